@@ -1,0 +1,144 @@
+//! Keypoint orders. This module owns the one mapping between MANO's 16 joints plus five
+//! fingertip vertices and the 21-keypoint OpenPose / CMU / FreiHAND order used at every
+//! external boundary.
+
+/// The number of keypoints at every external boundary.
+pub const NUM_KEYPOINTS: usize = 21;
+
+/// The fingers, in the order the fingertip vertices are stored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Finger {
+    /// The thumb.
+    Thumb = 0,
+    /// The index finger.
+    Index = 1,
+    /// The middle finger.
+    Middle = 2,
+    /// The ring finger.
+    Ring = 3,
+    /// The little finger.
+    Little = 4,
+}
+
+/// The fingers in fingertip order.
+pub const FINGERS: [Finger; 5] = [Finger::Thumb, Finger::Index, Finger::Middle, Finger::Ring, Finger::Little];
+
+/// Where a keypoint comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Source {
+    /// A MANO joint (0..16).
+    Joint(usize),
+    /// The fingertip vertex of a finger.
+    Tip(Finger),
+}
+
+/// OpenPose keypoint `k` (0 wrist; 1-4 thumb, 5-8 index, 9-12 middle, 13-16 ring,
+/// 17-20 little, each from base to tip) as a MANO joint or fingertip.
+pub const OPENPOSE_FROM_MANO: [Source; NUM_KEYPOINTS] = {
+    use Source::{Joint as J, Tip as T};
+    [
+        J(0),
+        J(13),
+        J(14),
+        J(15),
+        T(Finger::Thumb),
+        J(1),
+        J(2),
+        J(3),
+        T(Finger::Index),
+        J(4),
+        J(5),
+        J(6),
+        T(Finger::Middle),
+        J(10),
+        J(11),
+        J(12),
+        T(Finger::Ring),
+        J(7),
+        J(8),
+        J(9),
+        T(Finger::Little),
+    ]
+};
+
+/// The names of the 21 keypoints in OpenPose order.
+pub const KEYPOINT_NAMES: [&str; NUM_KEYPOINTS] = [
+    "wrist", "thumb_cmc", "thumb_mcp", "thumb_ip", "thumb_tip", "index_mcp", "index_pip", "index_dip", "index_tip",
+    "middle_mcp", "middle_pip", "middle_dip", "middle_tip", "ring_mcp", "ring_pip", "ring_dip", "ring_tip",
+    "little_mcp", "little_pip", "little_dip", "little_tip",
+];
+
+/// The names of MANO's 16 joints in MANO order.
+pub const MANO_JOINT_NAMES: [&str; 16] = [
+    "wrist", "index1", "index2", "index3", "middle1", "middle2", "middle3", "little1", "little2", "little3", "ring1",
+    "ring2", "ring3", "thumb1", "thumb2", "thumb3",
+];
+
+/// The 20 bones of the 21-keypoint skeleton as (parent, child) keypoint pairs in OpenPose
+/// order.
+pub const SKELETON: [(usize, usize); 20] = [
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (3, 4),
+    (0, 5),
+    (5, 6),
+    (6, 7),
+    (7, 8),
+    (0, 9),
+    (9, 10),
+    (10, 11),
+    (11, 12),
+    (0, 13),
+    (13, 14),
+    (14, 15),
+    (15, 16),
+    (0, 17),
+    (17, 18),
+    (18, 19),
+    (19, 20),
+];
+
+/// Gathers the 21 OpenPose-order keypoints (`out`, 63 values) from the 16 posed joints
+/// (`joints`, 48 values) and the posed vertices (`vertices`, `3 V` values).
+pub fn gather<T: Copy>(joints: &[T], vertices: &[T], tips: &[u32; 5], out: &mut [T]) {
+    for (k, src) in OPENPOSE_FROM_MANO.iter().enumerate() {
+        let p = match *src {
+            Source::Joint(j) => &joints[3 * j..3 * j + 3],
+            Source::Tip(f) => {
+                let v = tips[f as usize] as usize;
+                &vertices[3 * v..3 * v + 3]
+            }
+        };
+        out[3 * k..3 * k + 3].copy_from_slice(p);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_mano_joint_and_tip_appears_once() {
+        let mut joints = [0; 16];
+        let mut tips = [0; 5];
+        for s in OPENPOSE_FROM_MANO {
+            match s {
+                Source::Joint(j) => joints[j] += 1,
+                Source::Tip(f) => tips[f as usize] += 1,
+            }
+        }
+        assert_eq!(joints, [1; 16]);
+        assert_eq!(tips, [1; 5]);
+    }
+
+    #[test]
+    fn skeleton_parents_follow_the_mano_tree() {
+        // Each skeleton bone's child keypoint, if a joint, has as MANO parent the parent keypoint's joint.
+        for (p, c) in SKELETON {
+            if let (Source::Joint(pj), Source::Joint(cj)) = (OPENPOSE_FROM_MANO[p], OPENPOSE_FROM_MANO[c]) {
+                assert_eq!(crate::data::MANO_PARENTS[cj], Some(pj), "bone {p}->{c}");
+            }
+        }
+    }
+}

@@ -1,0 +1,213 @@
+//! Mesh writers: Wavefront OBJ, binary PLY, binary glTF (GLB, with normals) and the JSON of
+//! the command-line contract. Every writer writes to a temporary file beside the target and
+//! renames it, so a failed write never leaves half a file.
+
+use crate::error::{Error, Result};
+use crate::rotation::{add, cross, norm, scale, sub};
+use std::io::Write;
+use std::path::Path;
+
+/// A triangle mesh with optional 21 keypoints, in metres.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Mesh {
+    /// Vertex positions.
+    pub vertices: Vec<[f64; 3]>,
+    /// Triangles (counter-clockwise seen from outside).
+    pub faces: Vec<[u32; 3]>,
+    /// The 21 keypoints in OpenPose order, if known.
+    pub keypoints: Vec<[f64; 3]>,
+}
+
+impl Mesh {
+    /// A mesh from flat vertex and keypoint arrays (3 values each) in any float type.
+    pub fn from_flat<T: crate::Real>(vertices: &[T], faces: &[[u32; 3]], keypoints: &[T]) -> Self {
+        let to3 = |s: &[T]| s.chunks_exact(3).map(|c| [c[0].to64(), c[1].to64(), c[2].to64()]).collect();
+        Mesh { vertices: to3(vertices), faces: faces.to_vec(), keypoints: to3(keypoints) }
+    }
+
+    /// Checks that faces index existing vertices and coordinates are finite.
+    pub fn validate(&self) -> Result<()> {
+        let n = self.vertices.len();
+        if let Some(f) = self.faces.iter().find(|f| f.iter().any(|&i| i as usize >= n)) {
+            return Err(Error::InvalidInput(format!("face {f:?} refers to a vertex beyond {n}")));
+        }
+        if self.vertices.iter().chain(&self.keypoints).flatten().any(|x| !x.is_finite()) {
+            return Err(Error::InvalidInput("mesh coordinates are not all finite".into()));
+        }
+        Ok(())
+    }
+
+    /// Area-weighted unit vertex normals.
+    pub fn normals(&self) -> Vec<[f64; 3]> {
+        let mut n = vec![[0.0; 3]; self.vertices.len()];
+        for f in &self.faces {
+            let [a, b, c] = f.map(|v| self.vertices[v as usize]);
+            let fnrm = cross(&sub(&b, &a), &sub(&c, &a));
+            for &v in f {
+                n[v as usize] = add(&n[v as usize], &fnrm);
+            }
+        }
+        n.into_iter()
+            .map(|v| {
+                let l = norm(&v);
+                if l > 0.0 { scale(&v, 1.0 / l) } else { [0.0, 0.0, 1.0] }
+            })
+            .collect()
+    }
+
+    /// The mesh as Wavefront OBJ text.
+    pub fn to_obj(&self) -> String {
+        let mut s = String::with_capacity(self.vertices.len() * 40 + self.faces.len() * 20);
+        s.push_str("# wildhand mesh, metres\n");
+        for v in &self.vertices {
+            s.push_str(&format!("v {} {} {}\n", v[0], v[1], v[2]));
+        }
+        for f in &self.faces {
+            s.push_str(&format!("f {} {} {}\n", f[0] + 1, f[1] + 1, f[2] + 1));
+        }
+        s
+    }
+
+    /// The mesh as binary little-endian PLY (float32 positions, uint32 indices).
+    pub fn to_ply(&self) -> Vec<u8> {
+        let mut b = format!(
+            "ply\nformat binary_little_endian 1.0\ncomment wildhand mesh, metres\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nelement face {}\nproperty list uchar uint vertex_indices\nend_header\n",
+            self.vertices.len(),
+            self.faces.len()
+        )
+        .into_bytes();
+        for v in &self.vertices {
+            for x in v {
+                b.extend_from_slice(&(*x as f32).to_le_bytes());
+            }
+        }
+        for f in &self.faces {
+            b.push(3);
+            for i in f {
+                b.extend_from_slice(&i.to_le_bytes());
+            }
+        }
+        b
+    }
+
+    /// The mesh as binary glTF 2.0 (GLB): float32 positions and normals, uint32 indices.
+    pub fn to_glb(&self) -> Vec<u8> {
+        let normals = self.normals();
+        let mut bin: Vec<u8> = vec![];
+        let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+        for v in &self.vertices {
+            for k in 0..3 {
+                let x = v[k] as f32;
+                lo[k] = lo[k].min(x);
+                hi[k] = hi[k].max(x);
+                bin.extend_from_slice(&x.to_le_bytes());
+            }
+        }
+        let pos_len = bin.len();
+        for n in &normals {
+            for x in n {
+                bin.extend_from_slice(&(*x as f32).to_le_bytes());
+            }
+        }
+        let idx_off = bin.len();
+        for f in &self.faces {
+            for i in f {
+                bin.extend_from_slice(&i.to_le_bytes());
+            }
+        }
+        let idx_len = bin.len() - idx_off;
+        while bin.len() % 4 != 0 {
+            bin.push(0);
+        }
+        let nv = self.vertices.len();
+        if nv == 0 {
+            lo = [0.0; 3];
+            hi = [0.0; 3];
+        }
+        let json = serde_json::json!({
+            "asset": {"version": "2.0", "generator": "wildhand"},
+            "scene": 0,
+            "scenes": [{"nodes": [0]}],
+            "nodes": [{"mesh": 0, "name": "hand"}],
+            "meshes": [{"name": "hand", "primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2, "mode": 4}]}],
+            "buffers": [{"byteLength": bin.len()}],
+            "bufferViews": [
+                {"buffer": 0, "byteOffset": 0, "byteLength": pos_len, "target": 34962},
+                {"buffer": 0, "byteOffset": pos_len, "byteLength": pos_len, "target": 34962},
+                {"buffer": 0, "byteOffset": idx_off, "byteLength": idx_len, "target": 34963}
+            ],
+            "accessors": [
+                {"bufferView": 0, "componentType": 5126, "count": nv, "type": "VEC3", "min": lo, "max": hi},
+                {"bufferView": 1, "componentType": 5126, "count": nv, "type": "VEC3"},
+                {"bufferView": 2, "componentType": 5125, "count": 3 * self.faces.len(), "type": "SCALAR"}
+            ]
+        });
+        let mut js = json.to_string().into_bytes();
+        while js.len() % 4 != 0 {
+            js.push(b' ');
+        }
+        let total = 12 + 8 + js.len() + 8 + bin.len();
+        let mut out = Vec::with_capacity(total);
+        out.extend_from_slice(b"glTF");
+        out.extend_from_slice(&2u32.to_le_bytes());
+        out.extend_from_slice(&(total as u32).to_le_bytes());
+        out.extend_from_slice(&(js.len() as u32).to_le_bytes());
+        out.extend_from_slice(b"JSON");
+        out.extend_from_slice(&js);
+        out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+        out.extend_from_slice(b"BIN\0");
+        out.extend_from_slice(&bin);
+        out
+    }
+
+    /// The contract's JSON: `{"vertices", "joints" (the 21 keypoints), "faces", "units": "m"}`.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "vertices": self.vertices,
+            "joints": self.keypoints,
+            "faces": self.faces,
+            "units": "m",
+        })
+    }
+
+    /// Writes the mesh in the format its extension names: `.obj`, `.ply`, `.glb` or `.json`.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        self.validate()?;
+        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        let bytes = match ext.as_deref() {
+            Some("obj") => self.to_obj().into_bytes(),
+            Some("ply") => self.to_ply(),
+            Some("glb") => self.to_glb(),
+            Some("json") => {
+                let mut v = serde_json::to_vec(&self.to_json()).map_err(|e| Error::InvalidInput(e.to_string()))?;
+                v.push(b'\n');
+                v
+            }
+            _ => {
+                return Err(Error::InvalidInput(format!(
+                    "{}: unknown mesh format; use .obj, .ply, .glb or .json",
+                    path.display()
+                )));
+            }
+        };
+        write_atomic(path, &bytes)
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so that
+/// readers never see a partial file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().ok_or_else(|| Error::InvalidInput(format!("{}: not a file path", path.display())))?;
+    let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io(path, e)
+    })
+}
