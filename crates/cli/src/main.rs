@@ -1,1 +1,42 @@
-fn main() {}
+//! `wildhand`: the command-line front end. Each subcommand is a thin layer over the crates.
+
+mod model_cmd;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// wildhand: 3D hand shape and pose from one RGB image (Boukhayma, de Bem and Torr, CVPR 2019).
+#[derive(Parser)]
+#[command(name = "wildhand", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the main job on the built-in defaults: pose hands from the pose prior and write
+    /// their meshes and a summary.
+    Demo(model_cmd::DemoArgs),
+    /// Inspect or export a hand model.
+    #[command(subcommand)]
+    Model(model_cmd::ModelCommand),
+    /// Pose the hand model and write its mesh (JSON, OBJ, PLY or GLB).
+    Mesh(model_cmd::MeshArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Demo(a) => model_cmd::demo(a),
+        Command::Model(c) => model_cmd::model(c),
+        Command::Mesh(a) => model_cmd::mesh(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -30,6 +30,26 @@ macro_rules! impl_real {
                 if m == 0 || n == 0 {
                     return;
                 }
+                if m <= 4 {
+                    // A few rows: packing the right-hand matrix (as the blocked kernel does)
+                    // costs more than the product, so accumulate rows directly.
+                    for r in 0..m {
+                        let row = &mut c[r * n..(r + 1) * n];
+                        if beta == 0.0 {
+                            row.fill(0.0);
+                        } else if beta != 1.0 {
+                            row.iter_mut().for_each(|x| *x *= beta);
+                        }
+                        for (kk, &x) in a[r * k..(r + 1) * k].iter().enumerate() {
+                            if x != 0.0 {
+                                for (cv, &bv) in row.iter_mut().zip(&b[kk * n..(kk + 1) * n]) {
+                                    *cv += x * bv;
+                                }
+                            }
+                        }
+                    }
+                    return;
+                }
                 // SAFETY: the slices are at least as long as the row-major matrices they hold
                 // (checked above), the strides describe exactly those layouts, and `c` does not
                 // alias `a` or `b` (it is borrowed mutably).

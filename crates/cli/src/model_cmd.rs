@@ -1,0 +1,286 @@
+//! `wildhand demo`, `wildhand model info|export` and `wildhand mesh`.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use wildhand_model::mesh_io::{Mesh, write_atomic};
+use wildhand_model::rng::SplitMix64;
+use wildhand_model::{HandModel, ManoData, Params, PoseConfig, PoseSpace, Side, builtin, keypoints};
+
+/// Which hand to use when no model file is given.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum SideArg {
+    /// The right hand (canonical).
+    Right,
+    /// The left hand (the right one mirrored).
+    Left,
+}
+
+/// Where the model comes from.
+#[derive(Args, Clone, Debug)]
+pub struct ModelArgs {
+    /// A model file: MANO_RIGHT.pkl / MANO_LEFT.pkl, or an .npz with MANO's keys. Without it,
+    /// the licence-free built-in hand.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// The side of the built-in hand (ignored with --model).
+    #[arg(long, value_enum, default_value = "right")]
+    side: SideArg,
+}
+
+impl ModelArgs {
+    fn load(&self) -> Result<ManoData> {
+        match &self.model {
+            Some(p) => Ok(wildhand_model::load(p)?),
+            None => Ok(builtin::builtin(match self.side {
+                SideArg::Right => Side::Right,
+                SideArg::Left => Side::Left,
+            })),
+        }
+    }
+}
+
+/// `wildhand model ...`.
+#[derive(Subcommand)]
+pub enum ModelCommand {
+    /// Print a model's sizes, proportions and components.
+    Info {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write a model as .npz with MANO's keys and dtypes (readable by smplx and numpy).
+    Export {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// The .npz file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+/// `wildhand mesh`.
+#[derive(Args)]
+pub struct MeshArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    /// Shape coefficients, comma-separated (missing ones are zero).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    betas: Vec<f64>,
+    /// Pose: PCA coefficients (up to --ncomps; missing ones are zero) or 45 axis-angle values.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pose: Vec<f64>,
+    /// How --pose is given.
+    #[arg(long, value_enum, default_value = "pca")]
+    pose_space: PoseSpaceArg,
+    /// The number of PCA components (1 to 45).
+    #[arg(long, default_value_t = 10)]
+    ncomps: usize,
+    /// Do not add the mean pose (hands_mean): zero pose is the flat hand.
+    #[arg(long)]
+    flat_hand_mean: bool,
+    /// MANO's global_orient: the root's axis-angle rotation about the rest-pose wrist.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    rot: Vec<f64>,
+    /// The mesh file: .json, .obj, .ply or .glb.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Pose parametrisations.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq)]
+pub enum PoseSpaceArg {
+    /// PCA coefficients.
+    Pca,
+    /// 45 axis-angle values.
+    AxisAngle,
+}
+
+/// `wildhand demo`.
+#[derive(Args)]
+pub struct DemoArgs {
+    /// Output folder.
+    #[arg(long, default_value = "out/demo")]
+    out: PathBuf,
+    /// How many hands to pose.
+    #[arg(long, default_value_t = 8)]
+    count: usize,
+    /// Random seed (same seed, same files).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[command(flatten)]
+    model: ModelArgs,
+    /// No progress bar or summary line.
+    #[arg(long)]
+    quiet: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Dispatches `wildhand model`.
+pub fn model(c: ModelCommand) -> Result<()> {
+    match c {
+        ModelCommand::Info { model, json } => info(&model, json),
+        ModelCommand::Export { model, out } => {
+            let data = model.load()?;
+            wildhand_model::save_npz(&data, &out)?;
+            println!("wrote {} ({} vertices, {:?} hand)", out.display(), data.num_vertices(), data.side);
+            Ok(())
+        }
+    }
+}
+
+fn dist(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
+}
+
+fn info(args: &ModelArgs, json: bool) -> Result<()> {
+    let data = args.load()?;
+    let model = HandModel::<f64>::new(data.clone())?;
+    let cfg = PoseConfig { space: PoseSpace::AxisAngle, flat_hand_mean: true };
+    let rest = model.forward(&cfg, &Params { betas: &vec![0.0; model.num_betas()], pose: &[0.0; 45], global_orient: &[0.0; 3] })?;
+    let kp = &rest.keypoints;
+    let length = dist(&kp[0..3], &kp[36..39]);
+    let breadth = dist(&kp[15..18], &kp[51..54]);
+    let source = args.model.as_ref().map_or("built-in (licence-free)".to_string(), |p| p.display().to_string());
+    let correctives = data.posedirs.iter().filter(|x| **x != 0.0).count();
+    let v = serde_json::json!({
+        "source": source,
+        "side": data.side,
+        "vertices": data.num_vertices(),
+        "faces": data.faces.len(),
+        "joints": 16,
+        "keypoints": 21,
+        "num_betas": data.num_betas,
+        "pose_components": 45,
+        "fingertips": data.tips,
+        "wrist_to_middle_tip_m": length,
+        "index_to_little_knuckles_m": breadth,
+        "nonzero_pose_correctives": correctives,
+        "shape_components": if args.model.is_none() { serde_json::json!(builtin::SHAPE_NAMES) } else { serde_json::Value::Null },
+        "keypoint_order": keypoints::KEYPOINT_NAMES,
+    });
+    if json {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("model:       {source}");
+        println!("side:        {:?}", data.side);
+        println!("mesh:        {} vertices, {} faces", data.num_vertices(), data.faces.len());
+        println!("joints:      16 (MANO order) + 5 fingertips = 21 keypoints (OpenPose order)");
+        println!("fingertips:  {:?} (thumb, index, middle, ring, little)", data.tips);
+        println!("shape:       {} components", data.num_betas);
+        println!("pose:        45 PCA components over 45 axis-angle values; correctives: {correctives} non-zero");
+        println!("size:        wrist to middle fingertip {:.1} mm; index to little knuckle centres {:.1} mm", length * 1e3, breadth * 1e3);
+        if args.model.is_none() {
+            for (i, n) in builtin::SHAPE_NAMES.iter().enumerate() {
+                println!("  beta[{i}]: {n}");
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Pads `values` with zeros to `n`, refusing more than `n`.
+fn padded(name: &str, values: &[f64], n: usize) -> Result<Vec<f64>> {
+    if values.len() > n {
+        bail!("--{name} has {} values; at most {n} are allowed", values.len());
+    }
+    if let Some(x) = values.iter().find(|x| !x.is_finite()) {
+        bail!("--{name} holds {x}, which is not a finite number");
+    }
+    let mut v = values.to_vec();
+    v.resize(n, 0.0);
+    Ok(v)
+}
+
+/// `wildhand mesh`.
+pub fn mesh(a: MeshArgs) -> Result<()> {
+    let data = a.model.load()?;
+    let model = HandModel::<f64>::new(data)?;
+    let space = match a.pose_space {
+        PoseSpaceArg::Pca => PoseSpace::Pca(a.ncomps),
+        PoseSpaceArg::AxisAngle => PoseSpace::AxisAngle,
+    };
+    let cfg = PoseConfig { space, flat_hand_mean: a.flat_hand_mean };
+    cfg.validate()?;
+    if a.pose_space == PoseSpaceArg::AxisAngle && !a.pose.is_empty() && a.pose.len() != 45 {
+        bail!("--pose has {} values; axis-angle pose needs 45 (15 joints x 3)", a.pose.len());
+    }
+    if !a.rot.is_empty() && a.rot.len() != 3 {
+        bail!("--rot has {} values; it needs 3 (an axis-angle vector)", a.rot.len());
+    }
+    let betas = padded("betas", &a.betas, model.num_betas())?;
+    let pose = padded("pose", &a.pose, space.len())?;
+    let rot = padded("rot", &a.rot, 3)?;
+    let out = model.forward(&cfg, &Params { betas: &betas, pose: &pose, global_orient: &rot })?;
+    Mesh::from_flat(&out.vertices, model.faces(), &out.keypoints).write(&a.out)?;
+    println!("wrote {} ({} vertices)", a.out.display(), model.num_vertices());
+    Ok(())
+}
+
+/// `wildhand demo`: hands posed from the pose prior, as OBJ and GLB, with a summary.
+pub fn demo(a: DemoArgs) -> Result<()> {
+    let start = Instant::now();
+    if a.count == 0 {
+        bail!("--count must be at least 1");
+    }
+    let data = a.model.load()?;
+    let model = HandModel::<f64>::new(data)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    let cfg = PoseConfig::default();
+    let nb = model.num_betas();
+    let mut rng = SplitMix64::new(a.seed);
+    // The pose prior: PCA coefficients ~ N(0, 1) (one standard deviation each), kept
+    // within the paper's [-2, 2]; shapes ~ N(0, 1) within [-2, 2].
+    let draw = |rng: &mut SplitMix64, n: usize| -> Vec<f64> { (0..n).map(|_| rng.normal().clamp(-2.0, 2.0)).collect() };
+    let poses: Vec<Vec<f64>> = (0..a.count).map(|_| draw(&mut rng, 10)).collect();
+    let betas: Vec<Vec<f64>> = (0..a.count).map(|_| draw(&mut rng, nb)).collect();
+    let bar = if a.quiet || a.json { ProgressBar::hidden() } else { ProgressBar::new(a.count as u64) };
+    bar.set_style(ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
+    bar.set_message("posing hands");
+    let mut hands = vec![];
+    for (i, (pose, beta)) in poses.iter().zip(&betas).enumerate() {
+        let out = model.forward(&cfg, &Params { betas: beta, pose, global_orient: &[0.0; 3] })?;
+        let mesh = Mesh::from_flat(&out.vertices, model.faces(), &out.keypoints);
+        let stem = format!("hand_{i:02}");
+        for ext in ["obj", "glb"] {
+            mesh.write(&a.out.join(format!("{stem}.{ext}")))?;
+        }
+        let kp = &out.keypoints;
+        hands.push(serde_json::json!({
+            "mesh": format!("{stem}.obj"),
+            "betas": beta,
+            "pose": pose,
+            "keypoints": kp.chunks(3).collect::<Vec<_>>(),
+            "wrist_to_middle_tip_m": dist(&kp[0..3], &kp[36..39]),
+        }));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let summary = serde_json::json!({
+        "model": a.model.model.as_ref().map_or("built-in".into(), |p: &PathBuf| p.display().to_string()),
+        "count": a.count,
+        "seed": a.seed,
+        "vertices": model.num_vertices(),
+        "pose_space": "pca10, hands_mean added",
+        "hands": hands,
+    });
+    let summary_path = a.out.join("summary.json");
+    write_atomic(&summary_path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    let secs = start.elapsed().as_secs_f64();
+    if a.json {
+        println!("{}", serde_json::json!({"out": a.out, "count": a.count, "seconds": secs, "summary": summary_path}));
+    } else if !a.quiet {
+        println!("demo: posed {} hands ({} vertices each) in {secs:.2} s; meshes and summary.json in {}", a.count, model.num_vertices(), display(&a.out));
+    }
+    Ok(())
+}
+
+fn display(p: &Path) -> String {
+    p.display().to_string()
+}
