@@ -20,6 +20,7 @@ pub mod data;
 pub mod error;
 pub mod io;
 pub mod jacobian;
+pub mod keypoint_file;
 pub mod keypoints;
 pub mod linalg;
 pub mod mesh_io;

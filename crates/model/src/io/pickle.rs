@@ -112,9 +112,48 @@ impl Value {
 }
 
 /// Interprets a pickle and returns the value it builds. Errors are one line.
+///
+/// The result is a tree: a pickle whose containers refer to themselves (which a model file
+/// never does) is refused, and every container the interpreter made is emptied before it
+/// returns, so no reference cycle outlives it.
 pub fn parse(bytes: &[u8]) -> Result<Value, String> {
-    let mut m = Machine { b: bytes, pos: 0, stack: vec![], marks: vec![], memo: HashMap::new() };
-    m.run()
+    let mut m = Machine { b: bytes, pos: 0, stack: vec![], marks: vec![], memo: HashMap::new(), made: vec![] };
+    let v = m.run()?;
+    detach(&v, 0)
+}
+
+/// The deepest nesting a model file needs is a handful of levels.
+const MAX_DEPTH: usize = 32;
+
+/// A copy of `v` with fresh containers, refusing cycles and deep nesting.
+fn detach(v: &Value, depth: usize) -> Result<Value, String> {
+    if depth > MAX_DEPTH {
+        return Err("the pickle nests containers too deeply (or refers to itself)".into());
+    }
+    Ok(match v {
+        Value::Tuple(t) => Value::Tuple(t.iter().map(|x| detach(x, depth + 1)).collect::<Result<Vec<_>, _>>()?.into()),
+        Value::List(l) => {
+            let items = l.borrow().iter().map(|x| detach(x, depth + 1)).collect::<Result<Vec<_>, _>>()?;
+            Value::List(Rc::new(RefCell::new(items)))
+        }
+        Value::Dict(d) => {
+            let items = d
+                .borrow()
+                .iter()
+                .map(|(k, x)| Ok((detach(k, depth + 1)?, detach(x, depth + 1)?)))
+                .collect::<Result<Vec<_>, String>>()?;
+            Value::Dict(Rc::new(RefCell::new(items)))
+        }
+        Value::Object(o) => {
+            let o = o.borrow();
+            Value::Object(Rc::new(RefCell::new(Object {
+                class: o.class.clone(),
+                args: o.args.iter().map(|x| detach(x, depth + 1)).collect::<Result<_, _>>()?,
+                state: detach(&o.state, depth + 1)?,
+            })))
+        }
+        other => other.clone(),
+    })
 }
 
 struct Machine<'a> {
@@ -123,6 +162,25 @@ struct Machine<'a> {
     stack: Vec<Value>,
     marks: Vec<usize>,
     memo: HashMap<u64, Value>,
+    /// Every mutable container made, emptied on drop to break any reference cycle.
+    made: Vec<Value>,
+}
+
+impl Drop for Machine<'_> {
+    fn drop(&mut self) {
+        for v in &self.made {
+            match v {
+                Value::List(l) => l.borrow_mut().clear(),
+                Value::Dict(d) => d.borrow_mut().clear(),
+                Value::Object(o) => {
+                    let mut o = o.borrow_mut();
+                    o.args.clear();
+                    o.state = Value::None;
+                }
+                _ => {}
+            }
+        }
+    }
 }
 
 impl<'a> Machine<'a> {
@@ -164,6 +222,9 @@ impl<'a> Machine<'a> {
         Ok(self.stack.split_off(m))
     }
     fn push(&mut self, v: Value) {
+        if matches!(v, Value::List(_) | Value::Dict(_) | Value::Object(_)) {
+            self.made.push(v.clone());
+        }
         self.stack.push(v);
     }
     fn global(&mut self, module: &str, name: &str) -> Result<(), String> {
@@ -663,4 +724,27 @@ fn csc_to_dense(state: &Value) -> Result<Array, String> {
         }
     }
     Ok(Array::new(vec![rows, cols], DType::F64, dense))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn self_referential_containers_are_refused_without_leaking() {
+        // ] q0 h0 a . : a list appended to itself (found by the fuzzer as a leak).
+        let e = parse(b"\x80\x02]q\x00h\x00a.").unwrap_err();
+        assert!(e.contains("refers to itself"), "{e}");
+        // A dict whose value is itself.
+        assert!(parse(b"}q\x00U\x01kh\x00s.").is_err());
+    }
+
+    #[test]
+    fn plain_values_parse() {
+        let v = parse(b"\x80\x02}q\x00(U\x01aK\x05U\x01bG?\xf8\x00\x00\x00\x00\x00\x00U\x01c]q\x01(\x88\x89NeU\x01d\x8a\x02\x00\x80u.").unwrap();
+        assert!(matches!(v.get("a"), Some(Value::Int(5))));
+        assert!(matches!(v.get("b"), Some(Value::Float(x)) if x == 1.5));
+        assert!(matches!(v.get("c"), Some(Value::List(_))));
+        assert!(matches!(v.get("d"), Some(Value::Int(-32768))));
+    }
 }

@@ -1,0 +1,383 @@
+//! The fit objective, initialisation and the multi-hypothesis search.
+
+use crate::dogleg::{self, Problem};
+use wildhand_model::keypoint_file::Keypoints2d;
+use wildhand_model::keypoints::NUM_KEYPOINTS;
+use wildhand_model::rotation::{Mat3, mat_vec, rodrigues, rodrigues_with_derivatives};
+use wildhand_model::{HandModel, Params, PoseConfig};
+
+/// 2D keypoints to fit: 21 points in OpenPose order with a weight each (the detector's
+/// confidence; 0 or a non-finite point means missing).
+pub type Observation = Keypoints2d;
+
+/// A weak-perspective camera: `x = s Pi(R X) + t`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    /// Axis-angle rotation R (about the origin, applied to the hand posed with zero
+    /// global_orient).
+    pub rot: [f64; 3],
+    /// Image translation t (pixels).
+    pub t: [f64; 2],
+    /// Scale s (pixels per metre).
+    pub s: f64,
+}
+
+impl Camera {
+    /// Projects a model-space point.
+    pub fn project(&self, p: &[f64; 3]) -> [f64; 2] {
+        let q = mat_vec(&rodrigues(&self.rot), p);
+        [self.s * q[0] + self.t[0], self.s * q[1] + self.t[1]]
+    }
+}
+
+/// Fit settings. The defaults are the paper's objective.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitOptions {
+    /// Pose parametrisation (PCA with 10 components by default, hands_mean added).
+    pub pose: PoseConfig,
+    /// Weight of `|beta|^2` (1e4 in the paper).
+    pub shape_weight: f64,
+    /// Weight of `|theta|^2` (1 in the paper).
+    pub pose_weight: f64,
+    /// Number of rotation hypotheses (1 = the identity only).
+    pub hypotheses: usize,
+    /// Dogleg iterations every hypothesis gets before the best quarter is kept (which then
+    /// gets twice as many, and so on down to two, which are solved to convergence).
+    pub probe_iterations: usize,
+    /// Settings of the final solve.
+    pub solver: dogleg::Options,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            pose: PoseConfig::default(),
+            shape_weight: 1e4,
+            pose_weight: 1.0,
+            hypotheses: 32,
+            probe_iterations: 8,
+            solver: dogleg::Options { max_iterations: 200, ..Default::default() },
+        }
+    }
+}
+
+/// A finished fit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitResult {
+    /// Shape coefficients.
+    pub betas: Vec<f64>,
+    /// Pose values (PCA coefficients or axis-angle).
+    pub pose: Vec<f64>,
+    /// The camera.
+    pub camera: Camera,
+    /// `R J` in metres (21 keypoints, OpenPose order).
+    pub joints3d: Vec<[f64; 3]>,
+    /// `s Pi(R J) + t` in the input's pixels.
+    pub joints2d: Vec<[f64; 2]>,
+    /// `R V` in metres: the posed, rotated mesh.
+    pub vertices: Vec<[f64; 3]>,
+    /// The final objective E.
+    pub objective: f64,
+    /// Dogleg iterations of the final solve.
+    pub iterations: usize,
+    /// Which rotation hypothesis won.
+    pub hypothesis: usize,
+}
+
+/// A fitter bound to a model.
+pub struct Fitter<'m> {
+    model: &'m HandModel<f64>,
+    options: FitOptions,
+}
+
+/// Parameter layout: rot (3), t (2), log s (1), betas (nb), pose (np).
+const CAM: usize = 6;
+
+struct Objective<'a> {
+    model: &'a HandModel<f64>,
+    opt: &'a FitOptions,
+    obs: &'a Observation,
+    sqrt_w: [f64; NUM_KEYPOINTS],
+}
+
+impl Problem for Objective<'_> {
+    fn dims(&self) -> (usize, usize) {
+        let (nb, np) = (self.model.num_betas(), self.opt.pose.space.len());
+        (2 * NUM_KEYPOINTS + nb + np, CAM + nb + np)
+    }
+
+    fn eval(&self, x: &[f64], r: &mut [f64], jac: Option<&mut [f64]>) {
+        let (nb, np) = (self.model.num_betas(), self.opt.pose.space.len());
+        let n = CAM + nb + np;
+        let rot = [x[0], x[1], x[2]];
+        let s = x[5].exp();
+        let betas = &x[CAM..CAM + nb];
+        let pose = &x[CAM + nb..];
+        let params = Params { betas, pose, global_orient: &[0.0; 3] };
+        let (rm, drm) = rodrigues_with_derivatives(&rot);
+        let want_jac = jac.is_some();
+        let (kp, kj, kcols) = if want_jac {
+            match self.model.keypoint_jacobian(&self.opt.pose, &params) {
+                Ok(j) => (j.values.clone(), j.jacobian, j.cols),
+                Err(_) => (vec![f64::NAN; 63], vec![0.0; 63], 1),
+            }
+        } else {
+            match self.model.forward(&self.opt.pose, &params) {
+                Ok(o) => (o.keypoints, vec![], 0),
+                Err(_) => (vec![f64::NAN; 63], vec![], 0),
+            }
+        };
+        let mut jac = jac;
+        if let Some(j) = jac.as_deref_mut() {
+            j.fill(0.0);
+        }
+        for i in 0..NUM_KEYPOINTS {
+            let w = self.sqrt_w[i];
+            let p = [kp[3 * i], kp[3 * i + 1], kp[3 * i + 2]];
+            let q = mat_vec(&rm, &p);
+            for d in 0..2 {
+                r[2 * i + d] = if w > 0.0 { w * (s * q[d] + x[3 + d] - self.obs.points[i][d]) } else { 0.0 };
+            }
+            let Some(j) = jac.as_deref_mut() else { continue };
+            if w == 0.0 {
+                continue;
+            }
+            for d in 0..2 {
+                let row = &mut j[(2 * i + d) * n..(2 * i + d + 1) * n];
+                for a in 0..3 {
+                    let dq = mat_vec(&drm[a], &p);
+                    row[a] = w * s * dq[d];
+                }
+                row[3 + d] = w;
+                row[5] = w * s * q[d];
+                // Model parameters: s Pi(R dX/dparam).
+                for c in 0..nb + np {
+                    let dx = [kj[(3 * i) * kcols + c], kj[(3 * i + 1) * kcols + c], kj[(3 * i + 2) * kcols + c]];
+                    let rd = rm[3 * d] * dx[0] + rm[3 * d + 1] * dx[1] + rm[3 * d + 2] * dx[2];
+                    row[CAM + c] = w * s * rd;
+                }
+            }
+        }
+        // Priors.
+        let (sb, sp) = (self.opt.shape_weight.sqrt(), self.opt.pose_weight.sqrt());
+        let m0 = 2 * NUM_KEYPOINTS;
+        for b in 0..nb {
+            r[m0 + b] = sb * betas[b];
+        }
+        for k in 0..np {
+            r[m0 + nb + k] = sp * pose[k];
+        }
+        if let Some(j) = jac {
+            for b in 0..nb {
+                j[(m0 + b) * n + CAM + b] = sb;
+            }
+            for k in 0..np {
+                j[(m0 + nb + k) * n + CAM + nb + k] = sp;
+            }
+        }
+    }
+}
+
+/// `count` rotations spread evenly over SO(3) (a super-Fibonacci spiral of unit
+/// quaternions, Alexa 2022), as axis-angle vectors. The first is the identity.
+pub fn rotation_hypotheses(count: usize) -> Vec<[f64; 3]> {
+    let mut out = vec![[0.0; 3]];
+    let n = count.saturating_sub(1);
+    let phi = 2f64.sqrt();
+    let psi = 1.533_751_168_755_204_3;
+    for i in 0..n {
+        let s = i as f64 + 0.5;
+        let (r, big_r) = ((s / n as f64).sqrt(), (1.0 - s / n as f64).sqrt());
+        let (a, b) = (2.0 * std::f64::consts::PI * s / phi, 2.0 * std::f64::consts::PI * s / psi);
+        let q = [r * a.sin(), r * a.cos(), big_r * b.sin(), big_r * b.cos()]; // (x, y, z, w)
+        let (v, w) = ([q[0], q[1], q[2]], q[3]);
+        let vn = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        let angle = 2.0 * vn.atan2(w);
+        out.push(if vn < 1e-12 { [0.0; 3] } else { [v[0] / vn * angle, v[1] / vn * angle, v[2] / vn * angle] });
+    }
+    out.truncate(count.max(1));
+    out
+}
+
+/// Errors of a fit.
+#[derive(Debug, thiserror::Error)]
+pub enum FitError {
+    /// Too few usable keypoints.
+    #[error("only {0} keypoints have a positive confidence; the fit needs at least 3")]
+    TooFewKeypoints(usize),
+    /// Bad options.
+    #[error("invalid fit options: {0}")]
+    Options(String),
+}
+
+impl<'m> Fitter<'m> {
+    /// A fitter for `model`.
+    pub fn new(model: &'m HandModel<f64>, options: FitOptions) -> Result<Self, FitError> {
+        options.pose.validate().map_err(|e| FitError::Options(e.to_string()))?;
+        if !(options.shape_weight >= 0.0 && options.pose_weight >= 0.0) {
+            return Err(FitError::Options("regularisation weights must be non-negative".into()));
+        }
+        Ok(Fitter { model, options })
+    }
+
+    /// The options.
+    pub fn options(&self) -> &FitOptions {
+        &self.options
+    }
+
+    fn objective<'a>(&'a self, obs: &'a Observation) -> Objective<'a> {
+        let mut sqrt_w = [0.0; NUM_KEYPOINTS];
+        for i in 0..NUM_KEYPOINTS {
+            let ok = obs.points[i].iter().all(|v| v.is_finite());
+            sqrt_w[i] = if ok && obs.confidence[i] > 0.0 { obs.confidence[i].sqrt() } else { 0.0 };
+        }
+        Objective { model: self.model, opt: &self.options, obs, sqrt_w }
+    }
+
+    /// The starting point for a rotation: the mean hand, s and t matching the keypoints'
+    /// weighted spread and centre.
+    fn start(&self, obj: &Objective<'_>, rot: [f64; 3], mean_kp: &[f64]) -> Vec<f64> {
+        let (nb, np) = (self.model.num_betas(), self.options.pose.space.len());
+        let rm: Mat3<f64> = rodrigues(&rot);
+        let (mut wsum, mut cx, mut cp) = (0.0, [0.0; 2], [0.0; 2]);
+        let proj: Vec<[f64; 3]> = (0..NUM_KEYPOINTS).map(|i| mat_vec(&rm, &[mean_kp[3 * i], mean_kp[3 * i + 1], mean_kp[3 * i + 2]])).collect();
+        for i in 0..NUM_KEYPOINTS {
+            let w = obj.sqrt_w[i].powi(2);
+            wsum += w;
+            for d in 0..2 {
+                cx[d] += w * obj.obs.points[i][d];
+                cp[d] += w * proj[i][d];
+            }
+        }
+        for d in 0..2 {
+            cx[d] /= wsum;
+            cp[d] /= wsum;
+        }
+        let (mut sx, mut sp) = (0.0, 0.0);
+        for i in 0..NUM_KEYPOINTS {
+            let w = obj.sqrt_w[i].powi(2);
+            for d in 0..2 {
+                sx += w * (obj.obs.points[i][d] - cx[d]).powi(2);
+                sp += w * (proj[i][d] - cp[d]).powi(2);
+            }
+        }
+        let s = (sx / sp.max(1e-12)).sqrt().max(1e-6);
+        let mut x = vec![0.0; CAM + nb + np];
+        x[..3].copy_from_slice(&rot);
+        x[3] = cx[0] - s * cp[0];
+        x[4] = cx[1] - s * cp[1];
+        x[5] = s.ln();
+        x
+    }
+
+    /// Fits the model to `obs`.
+    pub fn fit(&self, obs: &Observation) -> Result<FitResult, FitError> {
+        let obj = self.objective(obs);
+        let visible = obj.sqrt_w.iter().filter(|&&w| w > 0.0).count();
+        if visible < 3 {
+            return Err(FitError::TooFewKeypoints(visible));
+        }
+        let (nb, np) = (self.model.num_betas(), self.options.pose.space.len());
+        let mean = self
+            .model
+            .forward(&self.options.pose, &Params { betas: &vec![0.0; nb], pose: &vec![0.0; np], global_orient: &[0.0; 3] })
+            .map_err(|e| FitError::Options(e.to_string()))?;
+        let hyps = rotation_hypotheses(self.options.hypotheses.max(1));
+        // Successive halving: every hypothesis gets a few iterations, the best quarter gets
+        // twice as many more, and the best two are carried to convergence.
+        let mut alive: Vec<(usize, dogleg::Report)> = hyps
+            .iter()
+            .enumerate()
+            .map(|(k, rot)| {
+                let x0 = self.start(&obj, *rot, &mean.keypoints);
+                let cost = {
+                    let (m, _) = obj.dims();
+                    let mut r = vec![0.0; m];
+                    obj.eval(&x0, &mut r, None);
+                    r.iter().map(|v| v * v).sum()
+                };
+                (k, dogleg::Report { x: x0, cost, iterations: 0, evaluations: 1, stop: dogleg::Stop::MaxIterations })
+            })
+            .collect();
+        let mut budget = self.options.probe_iterations;
+        while alive.len() > 2 {
+            for (_, rep) in alive.iter_mut() {
+                *rep = dogleg::solve(&obj, &rep.x, &dogleg::Options { max_iterations: budget, ..self.options.solver });
+            }
+            alive.sort_by(|a, b| a.1.cost.total_cmp(&b.1.cost));
+            alive.truncate(alive.len().div_ceil(4).max(2));
+            budget *= 2;
+        }
+        let mut best: Option<(usize, dogleg::Report)> = None;
+        for (k, rep) in alive {
+            let rep = dogleg::solve(&obj, &rep.x, &self.options.solver);
+            if best.as_ref().is_none_or(|(_, b)| rep.cost < b.cost) {
+                best = Some((k, rep));
+            }
+        }
+        let (hypothesis, rep) = best.ok_or(FitError::TooFewKeypoints(0))?;
+        self.result(&rep, hypothesis).map_err(|e| FitError::Options(e.to_string()))
+    }
+
+    fn result(&self, rep: &dogleg::Report, hypothesis: usize) -> Result<FitResult, wildhand_model::Error> {
+        let (nb, np) = (self.model.num_betas(), self.options.pose.space.len());
+        let x = &rep.x;
+        let camera = Camera { rot: [x[0], x[1], x[2]], t: [x[3], x[4]], s: x[5].exp() };
+        let betas = x[CAM..CAM + nb].to_vec();
+        let pose = x[CAM + nb..CAM + nb + np].to_vec();
+        let out = self.model.forward(&self.options.pose, &Params { betas: &betas, pose: &pose, global_orient: &[0.0; 3] })?;
+        let rm = rodrigues(&camera.rot);
+        let rot3 = |s: &[f64]| s.chunks_exact(3).map(|c| mat_vec(&rm, &[c[0], c[1], c[2]])).collect::<Vec<_>>();
+        let joints3d = rot3(&out.keypoints);
+        let joints2d = joints3d.iter().map(|q| [camera.s * q[0] + camera.t[0], camera.s * q[1] + camera.t[1]]).collect();
+        Ok(FitResult {
+            betas,
+            pose,
+            camera,
+            joints3d,
+            joints2d,
+            vertices: rot3(&out.vertices),
+            objective: rep.cost,
+            iterations: rep.iterations,
+            hypothesis,
+        })
+    }
+
+    /// The objective E at given parameters (for checks and comparisons).
+    pub fn objective_at(&self, obs: &Observation, camera: &Camera, betas: &[f64], pose: &[f64]) -> f64 {
+        let obj = self.objective(obs);
+        let (m, _) = obj.dims();
+        let mut x = vec![camera.rot[0], camera.rot[1], camera.rot[2], camera.t[0], camera.t[1], camera.s.ln()];
+        x.extend_from_slice(betas);
+        x.extend_from_slice(pose);
+        let mut r = vec![0.0; m];
+        obj.eval(&x, &mut r, None);
+        r.iter().map(|v| v * v).sum()
+    }
+
+    /// Residuals and Jacobian of the objective at a parameter vector `[rot, t, log s,
+    /// betas, pose]`, for cross-checks with other solvers.
+    pub fn residuals(&self, obs: &Observation, x: &[f64], jac: Option<&mut [f64]>) -> Vec<f64> {
+        let obj = self.objective(obs);
+        let (m, _) = obj.dims();
+        let mut r = vec![0.0; m];
+        obj.eval(x, &mut r, jac);
+        r
+    }
+
+    /// The starting parameter vector for rotation hypothesis `rot`.
+    pub fn start_point(&self, obs: &Observation, rot: [f64; 3]) -> Vec<f64> {
+        let (nb, np) = (self.model.num_betas(), self.options.pose.space.len());
+        let mean = self
+            .model
+            .forward(&self.options.pose, &Params { betas: &vec![0.0; nb], pose: &vec![0.0; np], global_orient: &[0.0; 3] })
+            .map(|o| o.keypoints)
+            .unwrap_or_else(|_| vec![0.0; 63]);
+        self.start(&self.objective(obs), rot, &mean)
+    }
+
+    /// The number of parameters.
+    pub fn num_params(&self) -> usize {
+        CAM + self.model.num_betas() + self.options.pose.space.len()
+    }
+}

@@ -1,0 +1,19 @@
+//! # wildhand-fit
+//!
+//! The paper's "2D fit" baseline: the hand model and a weak-perspective camera fitted to 2D
+//! keypoints. It minimises
+//!
+//! `E(R, t, s, beta, theta) = sum_i p_i |s Pi(R J_i(beta, theta)) + t - x_i|^2 + w_beta |beta|^2 + w_theta |theta|^2`
+//!
+//! over the axis-angle camera rotation R, translation t, scale s (solved as log s, so it
+//! stays positive), shape beta and pose theta (PCA coefficients or 45 axis-angle values),
+//! with Powell's dogleg ([`dogleg`]) on the model's analytic Jacobians. Several rotation
+//! hypotheses, spread evenly over SO(3), are refined a few iterations each and the best is
+//! carried to convergence ([`fit`]).
+#![deny(missing_docs)]
+
+pub mod dogleg;
+mod fit;
+pub mod synthetic;
+
+pub use fit::{Camera, FitError, FitOptions, FitResult, Fitter, Observation, rotation_hypotheses};

@@ -1,0 +1,90 @@
+//! Synthetic fitting cases: random shapes, poses and cameras of a model, projected into a
+//! square crop as the paper's 2.2x keypoint-box crop would frame them, with Gaussian pixel
+//! noise and dropped keypoints. Used by the tests and by `wildhand bench fit2d`.
+
+use crate::fit::{Camera, Observation};
+use wildhand_model::keypoints::NUM_KEYPOINTS;
+use wildhand_model::rng::SplitMix64;
+use wildhand_model::rotation::{mat_vec, rodrigues};
+use wildhand_model::{HandModel, Params, PoseConfig};
+
+/// How cases are drawn.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CaseOptions {
+    /// Crop side in pixels (320 in the paper).
+    pub size: f64,
+    /// Standard deviation of the pixel noise.
+    pub noise_px: f64,
+    /// Fraction of keypoints dropped (confidence 0).
+    pub drop: f64,
+    /// Half-range of the uniform PCA pose coefficients (2 in the paper's pre-training).
+    pub pose_range: f64,
+    /// Half-range of the uniform shape coefficients (0.03 in the paper's pre-training).
+    pub shape_range: f64,
+}
+
+impl Default for CaseOptions {
+    fn default() -> Self {
+        CaseOptions { size: 320.0, noise_px: 2.0, drop: 0.1, pose_range: 2.0, shape_range: 0.03 }
+    }
+}
+
+/// One case with its truth.
+#[derive(Clone, Debug)]
+pub struct Case {
+    /// What the fitter sees.
+    pub observation: Observation,
+    /// The noise-free projected keypoints.
+    pub truth2d: Vec<[f64; 2]>,
+    /// The true `R J` (metres).
+    pub truth3d: Vec<[f64; 3]>,
+    /// The true camera.
+    pub camera: Camera,
+    /// The true shape.
+    pub betas: Vec<f64>,
+    /// The true pose.
+    pub pose: Vec<f64>,
+}
+
+/// A rotation drawn uniformly over SO(3) (a normalised Gaussian quaternion), as axis-angle.
+pub fn uniform_rotation(rng: &mut SplitMix64) -> [f64; 3] {
+    let q: [f64; 4] = std::array::from_fn(|_| rng.normal());
+    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let (w, v) = (q[3] / n, [q[0] / n, q[1] / n, q[2] / n]);
+    let (w, v) = if w < 0.0 { (-w, v.map(|x| -x)) } else { (w, v) };
+    let vn = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    if vn < 1e-12 {
+        return [0.0; 3];
+    }
+    let angle = 2.0 * vn.atan2(w);
+    v.map(|x| x / vn * angle)
+}
+
+/// Draws one case with PCA pose in `cfg` (its component count sets the pose length).
+pub fn case(model: &HandModel<f64>, cfg: &PoseConfig, opt: &CaseOptions, rng: &mut SplitMix64) -> Case {
+    let nb = model.num_betas();
+    let betas: Vec<f64> = (0..nb).map(|_| rng.range(-opt.shape_range, opt.shape_range)).collect();
+    let pose: Vec<f64> = (0..cfg.space.len()).map(|_| rng.range(-opt.pose_range, opt.pose_range)).collect();
+    let rot = uniform_rotation(rng);
+    let out = model.forward(cfg, &Params { betas: &betas, pose: &pose, global_orient: &[0.0; 3] }).unwrap_or_default();
+    let rm = rodrigues(&rot);
+    let truth3d: Vec<[f64; 3]> = out.keypoints.chunks_exact(3).map(|c| mat_vec(&rm, &[c[0], c[1], c[2]])).collect();
+    // Scale and place the hand so that its keypoint box is the crop / 2.2, give or take.
+    let (lo, hi) = truth3d.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| {
+        ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
+    });
+    let side = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1e-6);
+    let s = opt.size / 2.2 / side * rng.range(0.85, 1.15);
+    let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+    let t = [opt.size / 2.0 - s * centre[0] + rng.range(-10.0, 10.0), opt.size / 2.0 - s * centre[1] + rng.range(-10.0, 10.0)];
+    let camera = Camera { rot, t, s };
+    let truth2d: Vec<[f64; 2]> = truth3d.iter().map(|q| [s * q[0] + t[0], s * q[1] + t[1]]).collect();
+    let mut obs = Observation { points: [[0.0; 2]; NUM_KEYPOINTS], confidence: [1.0; NUM_KEYPOINTS], is_left: false };
+    for i in 0..NUM_KEYPOINTS {
+        obs.points[i] = [truth2d[i][0] + opt.noise_px * rng.normal(), truth2d[i][1] + opt.noise_px * rng.normal()];
+        if rng.uniform() < opt.drop {
+            obs.confidence[i] = 0.0;
+        }
+    }
+    Case { observation: obs, truth2d, truth3d, camera, betas, pose }
+}

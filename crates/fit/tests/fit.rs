@@ -1,0 +1,171 @@
+//! The 2D fit: its Jacobian against finite differences, exact recovery from noise-free
+//! keypoints, and agreement with an independent solver (the levenberg-marquardt crate).
+
+use wildhand_fit::synthetic::{CaseOptions, case};
+use wildhand_fit::{FitOptions, Fitter, rotation_hypotheses};
+use wildhand_model::rng::SplitMix64;
+use wildhand_model::{HandModel, PoseConfig, PoseSpace, builtin};
+
+fn model() -> HandModel<f64> {
+    HandModel::new(builtin::builtin_right().clone()).unwrap()
+}
+
+#[test]
+fn objective_jacobian_matches_finite_differences() {
+    let m = model();
+    for pose in [PoseConfig::default(), PoseConfig { space: PoseSpace::AxisAngle, flat_hand_mean: false }] {
+        let f = Fitter::new(&m, FitOptions { pose, ..Default::default() }).unwrap();
+        let mut rng = SplitMix64::new(3);
+        let c = case(&m, &PoseConfig::default(), &CaseOptions::default(), &mut rng);
+        let n = f.num_params();
+        let mut x = f.start_point(&c.observation, [0.3, -0.5, 1.0]);
+        for (i, v) in x.iter_mut().enumerate().skip(6) {
+            *v = 0.05 * ((i * 7 % 5) as f64 - 2.0);
+        }
+        let mut jac = vec![0.0; f.residuals(&c.observation, &x, None).len() * n];
+        let r = f.residuals(&c.observation, &x, Some(&mut jac));
+        let mut worst: f64 = 0.0;
+        for k in 0..n {
+            let h = 1e-6;
+            let (mut xp, mut xm) = (x.clone(), x.clone());
+            xp[k] += h;
+            xm[k] -= h;
+            let (rp, rm) = (f.residuals(&c.observation, &xp, None), f.residuals(&c.observation, &xm, None));
+            for i in 0..r.len() {
+                let fd = (rp[i] - rm[i]) / (2.0 * h);
+                worst = worst.max((fd - jac[i * n + k]).abs() / (1.0 + fd.abs()));
+            }
+        }
+        assert!(worst < 1e-5, "{pose:?}: worst relative Jacobian error {worst}");
+    }
+}
+
+#[test]
+fn noise_free_keypoints_come_back_within_half_a_pixel() {
+    let m = model();
+    // With the paper's priors (|theta|^2 up to 40 for these poses) the minimum of E trades a
+    // fraction of a pixel for a smaller pose, so the truth is not quite the minimiser; with
+    // light priors it is, and the fit must find it.
+    let f = Fitter::new(&m, FitOptions { hypotheses: 64, pose_weight: 1e-4, shape_weight: 1.0, ..Default::default() }).unwrap();
+    let mut rng = SplitMix64::new(11);
+    let opt = CaseOptions { noise_px: 0.0, drop: 0.0, ..Default::default() };
+    let mut worst: f64 = 0.0;
+    for _ in 0..10 {
+        let c = case(&m, &PoseConfig::default(), &opt, &mut rng);
+        let r = f.fit(&c.observation).unwrap();
+        let err = r.joints2d.iter().zip(&c.truth2d).map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()).sum::<f64>() / 21.0;
+        worst = worst.max(err);
+    }
+    assert!(worst < 0.5, "mean 2D error {worst} px");
+}
+
+#[test]
+fn dropped_keypoints_are_ignored_and_too_few_are_refused() {
+    let m = model();
+    let f = Fitter::new(&m, FitOptions { hypotheses: 8, ..Default::default() }).unwrap();
+    let mut rng = SplitMix64::new(5);
+    let mut c = case(&m, &PoseConfig::default(), &CaseOptions { noise_px: 0.0, drop: 0.0, ..Default::default() }, &mut rng);
+    // Garbage in a dropped keypoint changes nothing.
+    c.observation.confidence[7] = 0.0;
+    let a = f.fit(&c.observation).unwrap();
+    c.observation.points[7] = [1e6, -1e6];
+    let b = f.fit(&c.observation).unwrap();
+    assert_eq!(a.objective, b.objective);
+    c.observation.confidence = [0.0; 21];
+    c.observation.confidence[0] = 1.0;
+    c.observation.confidence[1] = 1.0;
+    assert!(f.fit(&c.observation).unwrap_err().to_string().contains("only 2 keypoints"));
+}
+
+#[test]
+fn hypotheses_spread_over_so3() {
+    let h = rotation_hypotheses(32);
+    assert_eq!(h.len(), 32);
+    assert_eq!(h[0], [0.0; 3]);
+    // Every rotation of a fine random sample lies within 70 degrees of some hypothesis.
+    let mut rng = SplitMix64::new(1);
+    let rm: Vec<_> = h.iter().map(wildhand_model::rotation::rodrigues).collect();
+    for _ in 0..500 {
+        let q = wildhand_model::rotation::rodrigues(&wildhand_fit::synthetic::uniform_rotation(&mut rng));
+        let best = rm
+            .iter()
+            .map(|r| {
+                let tr: f64 = (0..3).map(|i| (0..3).map(|k| r[k * 3 + i] * q[k * 3 + i]).sum::<f64>()).sum();
+                ((tr - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees()
+            })
+            .fold(f64::MAX, f64::min);
+        assert!(best < 70.0, "a rotation {best} degrees from every hypothesis");
+    }
+}
+
+/// The same objective solved by the levenberg-marquardt crate from the same start.
+mod lm {
+    use super::*;
+    use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+    use nalgebra::{DMatrix, DVector, Dyn, Owned};
+
+    struct P<'a> {
+        f: &'a Fitter<'a>,
+        obs: &'a wildhand_fit::Observation,
+        x: DVector<f64>,
+    }
+
+    impl LeastSquaresProblem<f64, Dyn, Dyn> for P<'_> {
+        type ResidualStorage = Owned<f64, Dyn>;
+        type JacobianStorage = Owned<f64, Dyn, Dyn>;
+        type ParameterStorage = Owned<f64, Dyn>;
+        fn set_params(&mut self, x: &DVector<f64>) {
+            self.x.copy_from(x);
+        }
+        fn params(&self) -> DVector<f64> {
+            self.x.clone()
+        }
+        fn residuals(&self) -> Option<DVector<f64>> {
+            Some(DVector::from_vec(self.f.residuals(self.obs, self.x.as_slice(), None)))
+        }
+        fn jacobian(&self) -> Option<DMatrix<f64>> {
+            let n = self.x.len();
+            let m = self.f.residuals(self.obs, self.x.as_slice(), None).len();
+            let mut j = vec![0.0; m * n];
+            self.f.residuals(self.obs, self.x.as_slice(), Some(&mut j));
+            Some(DMatrix::from_row_slice(m, n, &j))
+        }
+    }
+
+    #[test]
+    fn dogleg_reaches_the_objective_an_independent_solver_reaches() {
+        let m = model();
+        let f = Fitter::new(&m, FitOptions { hypotheses: 1, ..Default::default() }).unwrap();
+        let mut rng = SplitMix64::new(42);
+        let mut compared = 0;
+        for _ in 0..8 {
+            let c = case(&m, &PoseConfig::default(), &CaseOptions::default(), &mut rng);
+            // The same start for both: the truth perturbed (rotation by about 0.1 rad, pose
+            // by 0.3, shape zeroed), so that both local methods descend into one basin.
+            let r = c.camera.rot;
+            let mut x0 = f.start_point(&c.observation, [r[0] + 0.08, r[1] - 0.05, r[2] + 0.05]);
+            for (k, p) in c.pose.iter().enumerate() {
+                x0[16 + k] = p + 0.3 * rng.normal();
+            }
+            let ours = wildhand_fit::dogleg::solve(&ObjectiveRef(&f, &c.observation), &x0, &f.options().solver);
+            let (p, report) = LevenbergMarquardt::new().with_patience(400).minimize(P { f: &f, obs: &c.observation, x: DVector::from_vec(x0.clone()) });
+            if !report.termination.was_successful() {
+                continue;
+            }
+            let theirs: f64 = f.residuals(&c.observation, p.x.as_slice(), None).iter().map(|v| v * v).sum();
+            assert!((ours.cost - theirs).abs() <= 0.01 * theirs, "dogleg {} vs levenberg-marquardt {}", ours.cost, theirs);
+            compared += 1;
+        }
+        assert!(compared >= 6, "only {compared} comparisons");
+    }
+
+    struct ObjectiveRef<'a>(&'a Fitter<'a>, &'a wildhand_fit::Observation);
+    impl wildhand_fit::dogleg::Problem for ObjectiveRef<'_> {
+        fn dims(&self) -> (usize, usize) {
+            (self.0.residuals(self.1, &vec![0.0; self.0.num_params()], None).len(), self.0.num_params())
+        }
+        fn eval(&self, x: &[f64], r: &mut [f64], jac: Option<&mut [f64]>) {
+            r.copy_from_slice(&self.0.residuals(self.1, x, jac));
+        }
+    }
+}
