@@ -1,5 +1,6 @@
 //! `wildhand`: the command-line front end. Each subcommand is a thin layer over the crates.
 
+mod fit_cmd;
 mod model_cmd;
 
 use clap::{Parser, Subcommand};
@@ -23,6 +24,18 @@ enum Command {
     Model(model_cmd::ModelCommand),
     /// Pose the hand model and write its mesh (JSON, OBJ, PLY or GLB).
     Mesh(model_cmd::MeshArgs),
+    /// Fit the hand model and a weak-perspective camera to 2D keypoints (the paper's 2D fit).
+    Fit2d(fit_cmd::Fit2dArgs),
+    /// Print speed and accuracy figures.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// The 2D fit on synthetic keypoints: errors, right-basin share and fits per second for
+    /// several hypothesis counts.
+    Fit2d(fit_cmd::BenchFit2dArgs),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +44,8 @@ fn main() -> ExitCode {
         Command::Demo(a) => model_cmd::demo(a),
         Command::Model(c) => model_cmd::model(c),
         Command::Mesh(a) => model_cmd::mesh(a),
+        Command::Fit2d(a) => fit_cmd::fit2d(a),
+        Command::Bench(BenchCommand::Fit2d(a)) => fit_cmd::bench_fit2d(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -31,7 +31,8 @@ pub struct ModelArgs {
 }
 
 impl ModelArgs {
-    fn load(&self) -> Result<ManoData> {
+    /// Loads the chosen model.
+    pub fn load(&self) -> Result<ManoData> {
         match &self.model {
             Some(p) => Ok(wildhand_model::load(p)?),
             None => Ok(builtin::builtin(match self.side {

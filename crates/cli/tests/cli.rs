@@ -103,3 +103,50 @@ fn bad_input_gives_one_line_errors_and_no_output() {
     }
     assert!(std::fs::read_dir(&d).unwrap().all(|e| e.unwrap().file_name() == "junk.pkl"), "a failed command left a file");
 }
+
+#[test]
+fn fit2d_reads_both_formats_mirrors_left_hands_and_runs_batches() {
+    let d = tmp("fit2d");
+    // Keypoints of a posed built-in hand, projected: take them from `mesh`.
+    let mesh = d.join("m.json");
+    assert!(wildhand(&["mesh", "--pose", "0.5,-0.5,0.3", "--rot", "0.3,-0.2,0.1", "--out", mesh.to_str().unwrap()]).0);
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(&mesh).unwrap()).unwrap();
+    let pts: Vec<[f64; 3]> = m["joints"].as_array().unwrap().iter().map(|j| [1000.0 * j[0].as_f64().unwrap() + 160.0, 1000.0 * j[1].as_f64().unwrap() + 160.0, 1.0]).collect();
+    let cmu = d.join("cmu.json");
+    std::fs::write(&cmu, serde_json::json!({"hand_pts": pts, "is_left": 0}).to_string()).unwrap();
+    let flat: Vec<f64> = pts.iter().map(|p| [320.0 - p[0], p[1], p[2]]).flatten().collect();
+    let op = d.join("openpose.json");
+    std::fs::write(&op, serde_json::json!({"people": [{"hand_left_keypoints_2d": flat}]}).to_string()).unwrap();
+    for (input, left) in [(&cmu, false), (&op, true)] {
+        let out = d.join(format!("{}.fit.json", input.file_stem().unwrap().to_str().unwrap()));
+        let (ok, _, err) = wildhand(&["fit2d", "--keypoints", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--hypotheses", "16"]);
+        assert!(ok, "{err}");
+        let f: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+        assert_eq!(f["is_left"], left);
+        for k in ["betas", "pose", "rot", "t", "s", "joints2d", "joints3d", "vertices", "objective", "iterations"] {
+            assert!(!f[k].is_null(), "missing {k}");
+        }
+        // The fitted 2D keypoints land on the input's (mirrored back for the left hand).
+        let j2 = f["joints2d"].as_array().unwrap();
+        let err: f64 = j2
+            .iter()
+            .zip(&pts)
+            .map(|(a, p)| {
+                let u = if left { 320.0 - p[0] } else { p[0] };
+                ((a[0].as_f64().unwrap() - u).powi(2) + (a[1].as_f64().unwrap() - p[1]).powi(2)).sqrt()
+            })
+            .sum::<f64>()
+            / 21.0;
+        assert!(err < 1.0, "{input:?}: mean 2D error {err} px");
+    }
+    // A folder with one good and one bad file: the good one is fitted, the bad one named, exit 1.
+    let batch = d.join("batch");
+    std::fs::create_dir_all(&batch).unwrap();
+    std::fs::copy(&cmu, batch.join("a.json")).unwrap();
+    std::fs::write(batch.join("b.json"), "{\"hand_pts\": [[1, 2, 1]]}").unwrap();
+    let out = d.join("fits");
+    let (ok, _, err) = wildhand(&["fit2d", "--keypoints", batch.to_str().unwrap(), "--out", out.to_str().unwrap(), "--hypotheses", "4", "--quiet", "--mesh", "obj"]);
+    assert!(!ok);
+    assert!(err.contains("b: ") && err.contains("expected 21"), "{err}");
+    assert!(out.join("a.json").exists() && out.join("a.obj").exists() && !out.join("b.json").exists());
+}

@@ -169,3 +169,21 @@ mod lm {
         }
     }
 }
+
+#[test]
+fn real_photos_fit_within_a_few_pixels() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/wild");
+    if !dir.exists() {
+        eprintln!("skipped: {} is absent", dir.display());
+        return;
+    }
+    let m = model();
+    let f = Fitter::new(&m, FitOptions::default()).unwrap();
+    for i in 0..2 {
+        let k = wildhand_model::keypoint_file::Keypoints2d::read(&dir.join(format!("image_{i}.json"))).unwrap();
+        let r = f.fit(&k).unwrap();
+        let err = r.joints2d.iter().zip(&k.points).map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()).sum::<f64>() / 21.0;
+        // Measured: 3.3 and 3.4 px on hands about 60 px across.
+        assert!(err < 6.0, "image_{i}: mean 2D error {err} px");
+    }
+}

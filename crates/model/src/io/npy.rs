@@ -49,6 +49,9 @@ impl DType {
     }
     /// Parses a NumPy type string such as `<f8`; returns the type and whether it is big-endian.
     pub fn parse(descr: &str) -> Option<(DType, bool)> {
+        if !descr.is_char_boundary(1.min(descr.len())) {
+            return None;
+        }
         let (order, code) = descr.split_at(descr.len().min(1));
         let big = match order {
             "<" | "|" | "=" => false,
@@ -300,5 +303,7 @@ mod tests {
         let p = bad.windows(3).position(|w| w == b"<f8").unwrap();
         bad[p..p + 3].copy_from_slice(b"<c8");
         assert!(parse_npy(&bad, "x").unwrap_err().contains("unsupported dtype"));
+        // A type code that starts with a multi-byte character (found by the fuzzer).
+        assert!(DType::parse("\u{e9}f8").is_none());
     }
 }
