@@ -160,7 +160,7 @@ impl ManoData {
     /// that the tree is a tree whose parents come first, and that no value is NaN or infinite.
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::InvalidModel(m));
-        if self.v_template.len() % 3 != 0 || self.v_template.is_empty() {
+        if !self.v_template.len().is_multiple_of(3) || self.v_template.is_empty() {
             return bad(format!("v_template has {} values, not (V, 3)", self.v_template.len()));
         }
         let v = self.num_vertices();

@@ -116,7 +116,7 @@ impl Mesh {
             }
         }
         let idx_len = bin.len() - idx_off;
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let nv = self.vertices.len();
@@ -143,7 +143,7 @@ impl Mesh {
             ]
         });
         let mut js = json.to_string().into_bytes();
-        while js.len() % 4 != 0 {
+        while !js.len().is_multiple_of(4) {
             js.push(b' ');
         }
         let total = 12 + 8 + js.len() + 8 + bin.len();

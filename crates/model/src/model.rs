@@ -51,11 +51,10 @@ impl Default for PoseConfig {
 impl PoseConfig {
     /// Checks the configuration.
     pub fn validate(&self) -> Result<()> {
-        if let PoseSpace::Pca(n) = self.space {
-            if n == 0 || n > NUM_POSE {
+        if let PoseSpace::Pca(n) = self.space
+            && (n == 0 || n > NUM_POSE) {
                 return Err(Error::InvalidInput(format!("PCA component count {n} is outside 1..=45")));
             }
-        }
         Ok(())
     }
 }
@@ -263,7 +262,7 @@ impl<T: Real> HandModel<T> {
     pub fn check_params(&self, cfg: &PoseConfig, p: &Params<'_, T>) -> Result<usize> {
         cfg.validate()?;
         let np = cfg.space.len();
-        if p.global_orient.len() % 3 != 0 {
+        if !p.global_orient.len().is_multiple_of(3) {
             return Err(Error::InvalidInput(format!(
                 "global_orient has {} values, not a multiple of 3",
                 p.global_orient.len()

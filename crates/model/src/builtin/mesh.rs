@@ -500,13 +500,5 @@ pub fn build() -> HandGeometry {
 
 /// Area-weighted vertex normals of a mesh.
 pub fn vertex_normals(vertices: &[Vec3<f64>], faces: &[[u32; 3]]) -> Vec<Vec3<f64>> {
-    let mut n = vec![[0.0; 3]; vertices.len()];
-    for f in faces {
-        let [a, b, c] = f.map(|v| vertices[v as usize]);
-        let fnrm = cross(&sub(&b, &a), &sub(&c, &a));
-        for &v in f {
-            n[v as usize] = add(&n[v as usize], &fnrm);
-        }
-    }
-    n.into_iter().map(|v| { let l = norm(&v); if l > 0.0 { scale(&v, 1.0 / l) } else { v } }).collect()
+    crate::mesh_io::Mesh { vertices: vertices.to_vec(), faces: faces.to_vec(), keypoints: vec![] }.normals()
 }

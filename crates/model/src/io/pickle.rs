@@ -360,7 +360,7 @@ impl<'a> Machine<'a> {
                     let items = self.pop_mark()?;
                     self.push(Value::Tuple(items.into()));
                 }
-                0x85 | 0x86 | 0x87 => {
+                0x85..=0x87 => {
                     let n = (op - 0x84) as usize;
                     let mut items = vec![];
                     for _ in 0..n {
@@ -470,7 +470,7 @@ impl<'a> Machine<'a> {
 }
 
 fn pairs(items: Vec<Value>) -> Result<Vec<(Value, Value)>, String> {
-    if items.len() % 2 != 0 {
+    if !items.len().is_multiple_of(2) {
         return Err("odd number of dict items".into());
     }
     let mut it = items.into_iter();
@@ -541,7 +541,7 @@ fn call(f: &Value, args: Value) -> Result<Value, String> {
                 Some(Value::Bytes(b)) => b.clone(),
                 _ => return Err("scalar needs bytes".into()),
             };
-            if raw.len() < dtype_size(dtype) {
+            if raw.len() < dtype.size() {
                 return Err("truncated scalar".into());
             }
             let x = dtype.decode(&raw, big);
@@ -551,14 +551,6 @@ fn call(f: &Value, args: Value) -> Result<Value, String> {
             })
         }
         _ => Ok(Value::Object(Rc::new(RefCell::new(Object { class: name, args: args.to_vec(), state: Value::None })))),
-    }
-}
-
-fn dtype_size(d: DType) -> usize {
-    match d {
-        DType::F64 | DType::I64 | DType::U64 => 8,
-        DType::F32 | DType::I32 | DType::U32 => 4,
-        DType::U8 | DType::Bool => 1,
     }
 }
 
@@ -605,11 +597,11 @@ fn build(obj: Value, state: Value) -> Result<Value, String> {
             v => return Err(format!("array data is a {}, not bytes (object arrays are not supported)", v.describe())),
         };
         let count = shape.iter().try_fold(1usize, |a, &s| a.checked_mul(s)).ok_or("array too large")?;
-        let need = count.checked_mul(dtype_size(dtype)).ok_or("array too large")?;
+        let need = count.checked_mul(dtype.size()).ok_or("array too large")?;
         if raw.len() != need {
             return Err(format!("array of shape {shape:?} needs {need} bytes of data, has {}", raw.len()));
         }
-        let data: Vec<f64> = raw.chunks_exact(dtype_size(dtype)).map(|c| dtype.decode(c, big)).collect();
+        let data: Vec<f64> = raw.chunks_exact(dtype.size()).map(|c| dtype.decode(c, big)).collect();
         let a = if fortran { Array::from_fortran(shape, dtype, data) } else { Array::new(shape, dtype, data) };
         return Ok(Value::Array(Rc::new(a)));
     }
