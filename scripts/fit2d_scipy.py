@@ -98,7 +98,7 @@ def main():
         objs.append(2 * r.cost)
     dt = (time.perf_counter() - t0) / n
     print(f"scipy least_squares (trf, 2-point Jacobian), 1 hypothesis: {1 / dt:.2f} fits/s, mean objective {np.mean(objs):.1f}")
-    print(f"wildhand dogleg (analytic Jacobian), 1 hypothesis, 1 core: {ours['fits_per_s_one_core']:.1f} fits/s")
+    print(f"wildhand dogleg (analytic Jacobian), 1 hypothesis, 1 core: {ours['fits_per_s_one_core']:.1f} fits/s, mean objective {ours['mean_objective']:.1f}")
     print(f"ratio: {ours['fits_per_s_one_core'] * dt:.0f}x")
 
 

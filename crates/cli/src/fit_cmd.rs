@@ -292,11 +292,12 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
             let _ = fitter.fit(&c.observation);
         }
         let one = n1 as f64 / t.elapsed().as_secs_f64();
-        let (mut px, mut mm, mut basin, mut below, mut n) = (0.0, 0.0, 0, 0, 0);
+        let (mut px, mut mm, mut basin, mut below, mut n, mut obj) = (0.0, 0.0, 0, 0, 0, 0.0);
         for (c, f) in cases.iter().zip(&fits) {
             let Ok(f) = f else { continue };
             let e = case_error(c, &f.joints2d, &f.joints3d, &f.camera.rot);
             px += e.px;
+            obj += f.objective;
             mm += e.mm;
             basin += (e.rotation_deg < 30.0) as usize;
             below += (f.objective <= fitter.objective_at(&c.observation, &c.camera, &c.betas, &c.pose) * 1.001) as usize;
@@ -306,7 +307,7 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
         let row = serde_json::json!({
             "hypotheses": h, "cases": n, "mean_2d_px": px / nf, "mean_3d_mm": mm / nf,
             "right_basin": basin as f64 / nf, "objective_at_most_truth": below as f64 / nf,
-            "fits_per_s_one_core": one, "fits_per_s_all_cores": all,
+            "fits_per_s_one_core": one, "fits_per_s_all_cores": all, "mean_objective": obj / nf,
         });
         if a.json {
             println!("{row}");

@@ -132,15 +132,29 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
     let (mut xn, mut rn) = (vec![0.0; n], vec![0.0; m]);
     let mut radius = opt.initial_radius;
     // Normal equations in scaled variables z = D x: J~ = J D^-1.
-    let normal = |jac: &[f64], r: &[f64], d: &mut [f64], g: &mut [f64], jtj: &mut [f64]| {
+    // Row by row over the non-zero entries: regularisation rows hold one entry and rows of
+    // missing observations none, so this costs the sum of squared row fill-ins.
+    let mut nz: Vec<(usize, f64)> = Vec::with_capacity(n);
+    let mut normal = |jac: &[f64], r: &[f64], d: &mut [f64], g: &mut [f64], jtj: &mut [f64]| {
+        jtj.fill(0.0);
+        let mut jtr = vec![0.0; n];
+        for i in 0..m {
+            nz.clear();
+            nz.extend(jac[i * n..(i + 1) * n].iter().copied().enumerate().filter(|(_, v)| *v != 0.0));
+            for (ka, &(a, va)) in nz.iter().enumerate() {
+                jtr[a] += va * r[i];
+                for &(b, vb) in &nz[ka..] {
+                    jtj[a * n + b] += va * vb;
+                }
+            }
+        }
         for j in 0..n {
-            let c = (0..m).map(|i| jac[i * n + j] * jac[i * n + j]).sum::<f64>().sqrt();
-            d[j] = d[j].max(c).max(1e-12);
+            d[j] = d[j].max(jtj[j * n + j].sqrt()).max(1e-12);
         }
         for a in 0..n {
-            g[a] = (0..m).map(|i| jac[i * n + a] * r[i]).sum::<f64>() / d[a];
+            g[a] = jtr[a] / d[a];
             for b in a..n {
-                let v = (0..m).map(|i| jac[i * n + a] * jac[i * n + b]).sum::<f64>() / (d[a] * d[b]);
+                let v = jtj[a * n + b] / (d[a] * d[b]);
                 jtj[a * n + b] = v;
                 jtj[b * n + a] = v;
             }

@@ -122,8 +122,8 @@ impl Problem for Objective<'_> {
                 Err(_) => (vec![f64::NAN; 63], vec![0.0; 63], 1),
             }
         } else {
-            match self.model.forward(&self.opt.pose, &params) {
-                Ok(o) => (o.keypoints, vec![], 0),
+            match self.model.keypoints(&self.opt.pose, &params) {
+                Ok(k) => (k, vec![], 0),
                 Err(_) => (vec![f64::NAN; 63], vec![], 0),
             }
         };

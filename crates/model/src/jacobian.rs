@@ -216,6 +216,55 @@ impl<T: Real> HandModel<T> {
         }
     }
 
+    /// The skinned position of vertex `i` given the posed state.
+    fn vertex_value(&self, st: &State<T>, p: &Params<'_, T>, i: usize) -> [T; 3] {
+        let nb = self.nb;
+        let n3 = 3 * self.nv;
+        let mut vp: Vec3<T> = std::array::from_fn(|d| self.template[3 * i + d]);
+        for b in 0..nb {
+            for d in 0..3 {
+                vp[d] = vp[d] + self.shapedirs[(3 * i + d) * nb + b] * p.betas[b];
+            }
+        }
+        for (r, &f) in self.pose_rows.iter().enumerate() {
+            let (j, e) = (1 + f / 9, f % 9);
+            let eye = if e % 4 == 0 { T::one() } else { T::zero() };
+            let feat = st.local[j][e] - eye;
+            for d in 0..3 {
+                vp[d] = vp[d] + self.posedirs_t[r * n3 + 3 * i + d] * feat;
+            }
+        }
+        let mut v = [T::zero(); 3];
+        for e in self.w_offsets[i] as usize..self.w_offsets[i + 1] as usize {
+            let (j, w) = (self.w_joints[e] as usize, self.w_values[e]);
+            let y = rotation::add(&rotation::mat_vec(&st.world[j], &rotation::sub(&vp, &st.rest[j])), &st.posed[j]);
+            for d in 0..3 {
+                v[d] = v[d] + w * y[d];
+            }
+        }
+        v
+    }
+
+    /// The 21 keypoints (OpenPose order, 63 values) of one hand, without the rest of the
+    /// mesh: the 16 joints and the five fingertip vertices alone. Equal to the forward
+    /// function's keypoints, at a fraction of its cost.
+    pub fn keypoints(&self, cfg: &PoseConfig, params: &Params<'_, T>) -> Result<Vec<T>> {
+        let b = self.check_params(cfg, params)?;
+        if b != 1 {
+            return Err(Error::InvalidInput(format!("keypoints() is for one hand; got {b}")));
+        }
+        let st = self.state(cfg, params);
+        let mut out = vec![T::zero(); 63];
+        for (k, src) in OPENPOSE_FROM_MANO.iter().enumerate() {
+            let p = match *src {
+                Source::Joint(j) => st.posed[j],
+                Source::Tip(f) => self.vertex_value(&st, params, self.tips[f as usize] as usize),
+            };
+            out[3 * k..3 * k + 3].copy_from_slice(&p);
+        }
+        Ok(out)
+    }
+
     /// The Jacobian of the 21 keypoints (OpenPose order) of one hand.
     pub fn keypoint_jacobian(&self, cfg: &PoseConfig, params: &Params<'_, T>) -> Result<Jacobian<T>> {
         let points: Vec<Point> = OPENPOSE_FROM_MANO

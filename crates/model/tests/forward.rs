@@ -187,6 +187,18 @@ fn batches_equal_single_hands_and_f32_equals_f64() {
 }
 
 #[test]
+fn keypoints_alone_equal_the_forward_functions() {
+    let m = HandModel::<f64>::new(model_with_correctives(6)).unwrap();
+    let mut rng = SplitMix64::new(17);
+    for cfg in [PoseConfig::default(), PoseConfig { space: PoseSpace::AxisAngle, flat_hand_mean: true }] {
+        let (b, p, o) = (random(&mut rng, 10, 1.0), random(&mut rng, cfg.space.len(), 0.5), random(&mut rng, 3, 1.0));
+        let params = Params { betas: &b, pose: &p, global_orient: &o };
+        let full = m.forward(&cfg, &params).unwrap();
+        assert!(max_diff(&m.keypoints(&cfg, &params).unwrap(), &full.keypoints) < 1e-14);
+    }
+}
+
+#[test]
 fn the_mirrored_model_gives_the_mirror_image() {
     let right = model_with_correctives(4);
     let left = right.mirrored();
