@@ -10,25 +10,8 @@ use wildhand_model::{HandModel, Params, PoseConfig};
 /// confidence; 0 or a non-finite point means missing).
 pub type Observation = Keypoints2d;
 
-/// A weak-perspective camera: `x = s Pi(R X) + t`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Camera {
-    /// Axis-angle rotation R (about the origin, applied to the hand posed with zero
-    /// global_orient).
-    pub rot: [f64; 3],
-    /// Image translation t (pixels).
-    pub t: [f64; 2],
-    /// Scale s (pixels per metre).
-    pub s: f64,
-}
-
-impl Camera {
-    /// Projects a model-space point.
-    pub fn project(&self, p: &[f64; 3]) -> [f64; 2] {
-        let q = mat_vec(&rodrigues(&self.rot), p);
-        [self.s * q[0] + self.t[0], self.s * q[1] + self.t[1]]
-    }
-}
+/// The weak-perspective camera `x = s Pi(R X) + t`.
+pub type Camera = wildhand_model::camera::WeakPerspective;
 
 /// Fit settings. The defaults are the paper's objective.
 #[derive(Clone, Debug, PartialEq)]

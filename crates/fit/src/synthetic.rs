@@ -46,19 +46,7 @@ pub struct Case {
     pub pose: Vec<f64>,
 }
 
-/// A rotation drawn uniformly over SO(3) (a normalised Gaussian quaternion), as axis-angle.
-pub fn uniform_rotation(rng: &mut SplitMix64) -> [f64; 3] {
-    let q: [f64; 4] = std::array::from_fn(|_| rng.normal());
-    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
-    let (w, v) = (q[3] / n, [q[0] / n, q[1] / n, q[2] / n]);
-    let (w, v) = if w < 0.0 { (-w, v.map(|x| -x)) } else { (w, v) };
-    let vn = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    if vn < 1e-12 {
-        return [0.0; 3];
-    }
-    let angle = 2.0 * vn.atan2(w);
-    v.map(|x| x / vn * angle)
-}
+pub use wildhand_model::camera::uniform_rotation;
 
 /// Draws one case with PCA pose in `cfg` (its component count sets the pose length).
 pub fn case(model: &HandModel<f64>, cfg: &PoseConfig, opt: &CaseOptions, rng: &mut SplitMix64) -> Case {
@@ -69,14 +57,7 @@ pub fn case(model: &HandModel<f64>, cfg: &PoseConfig, opt: &CaseOptions, rng: &m
     let out = model.forward(cfg, &Params { betas: &betas, pose: &pose, global_orient: &[0.0; 3] }).unwrap_or_default();
     let rm = rodrigues(&rot);
     let truth3d: Vec<[f64; 3]> = out.keypoints.chunks_exact(3).map(|c| mat_vec(&rm, &[c[0], c[1], c[2]])).collect();
-    // Scale and place the hand so that its keypoint box is the crop / 2.2, give or take.
-    let (lo, hi) = truth3d.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| {
-        ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
-    });
-    let side = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1e-6);
-    let s = opt.size / 2.2 / side * rng.range(0.85, 1.15);
-    let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
-    let t = [opt.size / 2.0 - s * centre[0] + rng.range(-10.0, 10.0), opt.size / 2.0 - s * centre[1] + rng.range(-10.0, 10.0)];
+    let (s, t) = wildhand_model::camera::frame_in_crop(&truth3d, opt.size, rng);
     let camera = Camera { rot, t, s };
     let truth2d: Vec<[f64; 2]> = truth3d.iter().map(|q| [s * q[0] + t[0], s * q[1] + t[1]]).collect();
     let mut obs = Observation { points: [[0.0; 2]; NUM_KEYPOINTS], confidence: [1.0; NUM_KEYPOINTS], is_left: false };

@@ -16,6 +16,7 @@
 #![deny(missing_docs)]
 
 pub mod builtin;
+pub mod camera;
 pub mod data;
 pub mod error;
 pub mod io;
