@@ -2,6 +2,7 @@
 
 mod fit_cmd;
 mod model_cmd;
+mod render_cmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -24,6 +25,11 @@ enum Command {
     Model(model_cmd::ModelCommand),
     /// Pose the hand model and write its mesh (JSON, OBJ, PLY or GLB).
     Mesh(model_cmd::MeshArgs),
+    /// Draw a mesh (from parameters, a mesh JSON or a fit2d / predict output) over an image
+    /// or a plain background, optionally with the views from behind and the side.
+    Render(render_cmd::RenderArgs),
+    /// Write the synthetic pre-training data set (images, masks, labels.jsonl).
+    Synth(render_cmd::SynthArgs),
     /// Fit the hand model and a weak-perspective camera to 2D keypoints (the paper's 2D fit).
     Fit2d(fit_cmd::Fit2dArgs),
     /// Print speed and accuracy figures.
@@ -45,6 +51,8 @@ fn main() -> ExitCode {
         Command::Model(c) => model_cmd::model(c),
         Command::Mesh(a) => model_cmd::mesh(a),
         Command::Fit2d(a) => fit_cmd::fit2d(a),
+        Command::Render(a) => render_cmd::render(a),
+        Command::Synth(a) => render_cmd::synth(a),
         Command::Bench(BenchCommand::Fit2d(a)) => fit_cmd::bench_fit2d(a),
     };
     match result {

@@ -150,3 +150,34 @@ fn fit2d_reads_both_formats_mirrors_left_hands_and_runs_batches() {
     assert!(err.contains("b: ") && err.contains("expected 21"), "{err}");
     assert!(out.join("a.json").exists() && out.join("a.obj").exists() && !out.join("b.json").exists());
 }
+
+#[test]
+fn synth_then_fit_then_render() {
+    let d = tmp("synth");
+    let data = d.join("data");
+    let (ok, stdout, err) = wildhand(&["synth", "--out", data.to_str().unwrap(), "--count", "3", "--size", "64", "--seed", "4"]);
+    assert!(ok, "{err}");
+    assert!(stdout.starts_with("synth: wrote 3 images"), "{stdout}");
+    let labels = std::fs::read_to_string(data.join("labels.jsonl")).unwrap();
+    assert_eq!(labels.lines().count(), 3);
+    let fits = d.join("fits");
+    let (ok, _, err) = wildhand(&["fit2d", "--keypoints", data.join("labels.jsonl").to_str().unwrap(), "--out", fits.to_str().unwrap(), "--hypotheses", "8", "--quiet"]);
+    assert!(ok, "{err}");
+    let png = d.join("r.png");
+    let (ok, _, err) = wildhand(&[
+        "render", "--input", fits.join("000000.json").to_str().unwrap(), "--image", data.join("images/000000.png").to_str().unwrap(), "--views", "--out", png.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let bytes = std::fs::read(&png).unwrap();
+    assert!(bytes.starts_with(b"\x89PNG"));
+    // Three 64-px panels side by side: width 192, read from the IHDR chunk.
+    assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().unwrap()), 192);
+    for (args, want) in [
+        (vec!["synth", "--out", d.join("x").to_str().unwrap(), "--count", "0"], "--count"),
+        (vec!["synth", "--out", d.join("x").to_str().unwrap(), "--count", "2", "--backgrounds", "/no/such/dir"], "/no/such/dir"),
+        (vec!["render", "--input", "/no/fit.json", "--out", png.to_str().unwrap()], "/no/fit.json"),
+    ] {
+        let (ok, _, err) = wildhand(&args);
+        assert!(!ok && err.starts_with("error: ") && err.contains(want), "{args:?}: {err}");
+    }
+}

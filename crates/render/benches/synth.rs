@@ -1,0 +1,34 @@
+//! Synthetic images per second: 320 x 320, rendered with 2x2 supersampling, PNG-encoded
+//! (image and mask), on all cores, as `wildhand synth` makes them (without the disk).
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use rayon::prelude::*;
+use std::hint::black_box;
+use wildhand_model::{HandModel, builtin};
+use wildhand_render::synth::{Backgrounds, SynthOptions, sample};
+use wildhand_render::{png_gray, png_rgb};
+
+fn benches(c: &mut Criterion) {
+    let model = HandModel::<f64>::new(builtin::builtin_right().clone()).unwrap();
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/backgrounds");
+    let photos = if dir.exists() { Some(Backgrounds::from_dir(&dir).unwrap()) } else { None };
+    let opt = SynthOptions::default();
+    let mut g = c.benchmark_group("synth");
+    g.throughput(Throughput::Elements(64));
+    g.sample_size(10);
+    for (name, bg) in [("procedural", Some(Backgrounds::Procedural)), ("photos", photos)] {
+        let Some(bg) = bg else { continue };
+        g.bench_function(format!("{name}_320px_png_x64"), |b| {
+            b.iter(|| {
+                (0..64u64).into_par_iter().for_each(|i| {
+                    let s = sample(&model, &bg, &opt, i).unwrap();
+                    black_box((png_rgb(&s.image), png_gray(&s.mask)));
+                })
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(group, benches);
+criterion_main!(group);

@@ -1,0 +1,260 @@
+//! A z-buffer triangle rasteriser.
+//!
+//! Vertices are snapped to 1/256 pixel and edge functions are evaluated in exact integer
+//! arithmetic, so the top-left rule decides every sample that lies on an edge: a sample
+//! belongs to exactly one of two triangles sharing an edge, and no sample along it is lost.
+//! Pixel centres are at whole-number coordinates. With supersampling factor `k`, each pixel
+//! holds `k x k` samples on a regular grid; the silhouette mask is always taken at the pixel
+//! centres, so it is exactly the set of pixels whose centre the mesh covers.
+
+/// Sub-pixel precision: 2^8 steps per pixel.
+const FIX: f64 = 256.0;
+
+/// A projected vertex.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ScreenVertex {
+    /// Pixel coordinates (u right, v down).
+    pub x: f64,
+    /// Pixel coordinates (u right, v down).
+    pub y: f64,
+    /// Depth: smaller is nearer.
+    pub z: f64,
+    /// `1 / w` for perspective-correct interpolation (1 for orthographic projection).
+    pub inv_w: f64,
+    /// Linear RGB in [0, 1].
+    pub color: [f32; 3],
+    /// The surface normal in camera space.
+    pub normal: [f32; 3],
+}
+
+/// Per-sample shading: from the interpolated colour and (unit) normal to an RGB value.
+pub trait Shader {
+    /// The shaded colour.
+    fn shade(&self, color: [f32; 3], normal: [f32; 3]) -> [f32; 3];
+}
+
+/// Lambert plus ambient under one directional light.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lambert {
+    /// Unit direction towards the light, camera space.
+    pub light: [f32; 3],
+    /// Ambient term.
+    pub ambient: f32,
+    /// Diffuse term.
+    pub diffuse: f32,
+}
+
+impl Default for Lambert {
+    /// Light from the viewer's upper left.
+    fn default() -> Self {
+        let l = [-0.35f32, -0.45, -0.82];
+        let n = (l[0] * l[0] + l[1] * l[1] + l[2] * l[2]).sqrt();
+        Lambert { light: [l[0] / n, l[1] / n, l[2] / n], ambient: 0.35, diffuse: 0.7 }
+    }
+}
+
+impl Shader for Lambert {
+    fn shade(&self, c: [f32; 3], n: [f32; 3]) -> [f32; 3] {
+        let d = (n[0] * self.light[0] + n[1] * self.light[1] + n[2] * self.light[2]).max(0.0);
+        let k = self.ambient + self.diffuse * d;
+        [c[0] * k, c[1] * k, c[2] * k]
+    }
+}
+
+/// Flat colour, no lighting (for masks and tests).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Unlit;
+
+impl Shader for Unlit {
+    fn shade(&self, c: [f32; 3], _n: [f32; 3]) -> [f32; 3] {
+        c
+    }
+}
+
+/// A render target: samples (depth, colour) and the pixel-centre mask.
+#[derive(Clone, Debug)]
+pub struct Target {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Samples per pixel along each axis (1 = no anti-aliasing).
+    pub ss: usize,
+    /// Sample depths (`+inf` where empty), `(height * ss) x (width * ss)`.
+    pub depth: Vec<f32>,
+    /// Sample colours.
+    pub color: Vec<[f32; 3]>,
+    /// Which triangle each sample shows (`u32::MAX` where empty).
+    pub face: Vec<u32>,
+    /// 1 where the mesh covers the pixel centre, `height x width`.
+    pub mask: Vec<u8>,
+    /// Skip shading triangles that face away (clockwise on screen, for outward-oriented
+    /// meshes). Only for closed meshes, where front faces hide them anyway; the mask still
+    /// counts every triangle.
+    pub cull_back_faces: bool,
+}
+
+/// The result of resolving samples to pixels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Premultiplied RGB (the mean over a pixel's samples, empty samples counting as black).
+    pub rgb: Vec<[f32; 3]>,
+    /// Coverage in [0, 1].
+    pub alpha: Vec<f32>,
+    /// The pixel-centre mask (0 or 1).
+    pub mask: Vec<u8>,
+}
+
+impl Target {
+    /// An empty target. `ss` must be 1, 2, 4 or 8.
+    pub fn new(width: usize, height: usize, ss: usize) -> Target {
+        let ss = if matches!(ss, 1 | 2 | 4 | 8) { ss } else { 1 };
+        let n = width * height * ss * ss;
+        Target { width, height, ss, depth: vec![f32::INFINITY; n], color: vec![[0.0; 3]; n], face: vec![u32::MAX; n], mask: vec![0; width * height], cull_back_faces: false }
+    }
+
+    /// Clears the target for reuse.
+    pub fn clear(&mut self) {
+        self.depth.fill(f32::INFINITY);
+        self.face.fill(u32::MAX);
+        self.mask.fill(0);
+    }
+
+    /// Draws triangles.
+    pub fn draw(&mut self, verts: &[ScreenVertex], faces: &[[u32; 3]], shader: &dyn Shader) {
+        for (fi, f) in faces.iter().enumerate() {
+            let (Some(a), Some(b), Some(c)) = (verts.get(f[0] as usize), verts.get(f[1] as usize), verts.get(f[2] as usize)) else {
+                continue;
+            };
+            self.triangle(fi as u32, a, b, c, shader);
+        }
+    }
+
+    fn triangle(&mut self, fi: u32, a: &ScreenVertex, b: &ScreenVertex, c: &ScreenVertex, shader: &dyn Shader) {
+        let fix = |v: &ScreenVertex| -> Option<(i64, i64)> {
+            if !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite()) || v.x.abs() > 1e7 || v.y.abs() > 1e7 {
+                return None;
+            }
+            Some(((v.x * FIX).round() as i64, (v.y * FIX).round() as i64))
+        };
+        let (Some(pa), Some(pb), Some(pc)) = (fix(a), fix(b), fix(c)) else { return };
+        let (mut v, mut p) = ([a, b, c], [pa, pb, pc]);
+        let mut area = edge(p[0], p[1], p[2]);
+        if area == 0 {
+            return;
+        }
+        // Outward-oriented triangles facing the camera have positive area here.
+        let back = area < 0;
+        if back {
+            v.swap(1, 2);
+            p.swap(1, 2);
+            area = -area;
+        }
+        let bias = |s: (i64, i64), e: (i64, i64)| -> i64 {
+            let (dx, dy) = (e.0 - s.0, e.1 - s.1);
+            if dy > 0 || (dy == 0 && dx < 0) { 0 } else { -1 }
+        };
+        let biases = [bias(p[1], p[2]), bias(p[2], p[0]), bias(p[0], p[1])];
+        let xmin = p.iter().map(|q| q.0).min().unwrap_or(0);
+        let xmax = p.iter().map(|q| q.0).max().unwrap_or(0);
+        let ymin = p.iter().map(|q| q.1).min().unwrap_or(0);
+        let ymax = p.iter().map(|q| q.1).max().unwrap_or(0);
+        let inv_area = 1.0 / area as f64;
+        // Samples: sample index s along an axis sits at pixel coordinate (s + 0.5) / k - 0.5,
+        // i.e. at fixed-point (2 s + 1) * FIX / (2k) - FIX / 2.
+        let k = self.ss as i64;
+        let step = FIX as i64 / k;
+        let off = FIX as i64 / (2 * k) - FIX as i64 / 2;
+        let (sw, sh) = ((self.width * self.ss) as i64, (self.height * self.ss) as i64);
+        let first = |lo: i64| ((lo - off) as f64 / step as f64).ceil() as i64;
+        let last = |hi: i64| ((hi - off) as f64 / step as f64).floor() as i64;
+        let (sx0, sx1) = (first(xmin).max(0), last(xmax).min(sw - 1));
+        let (sy0, sy1) = (first(ymin).max(0), last(ymax).min(sh - 1));
+        let sy1 = if back && self.cull_back_faces { sy0 - 1 } else { sy1 };
+        for sy in sy0..=sy1 {
+            let py = sy * step + off;
+            for sx in sx0..=sx1 {
+                let q = (sx * step + off, py);
+                let w = [edge(p[1], p[2], q), edge(p[2], p[0], q), edge(p[0], p[1], q)];
+                if w[0] + biases[0] < 0 || w[1] + biases[1] < 0 || w[2] + biases[2] < 0 {
+                    continue;
+                }
+                let l = [w[0] as f64 * inv_area, w[1] as f64 * inv_area, w[2] as f64 * inv_area];
+                let z = l[0] * v[0].z + l[1] * v[1].z + l[2] * v[2].z;
+                let idx = (sy * sw + sx) as usize;
+                if z as f32 >= self.depth[idx] {
+                    continue;
+                }
+                // Perspective-correct attribute weights.
+                let pw = [l[0] * v[0].inv_w, l[1] * v[1].inv_w, l[2] * v[2].inv_w];
+                let sum = pw[0] + pw[1] + pw[2];
+                let wt = if sum != 0.0 { [pw[0] / sum, pw[1] / sum, pw[2] / sum] } else { l };
+                let mut col = [0.0f32; 3];
+                let mut nrm = [0.0f32; 3];
+                for j in 0..3 {
+                    col[j] = (wt[0] as f32) * v[0].color[j] + (wt[1] as f32) * v[1].color[j] + (wt[2] as f32) * v[2].color[j];
+                    nrm[j] = (wt[0] as f32) * v[0].normal[j] + (wt[1] as f32) * v[1].normal[j] + (wt[2] as f32) * v[2].normal[j];
+                }
+                let nl = (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]).sqrt();
+                if nl > 0.0 {
+                    nrm = [nrm[0] / nl, nrm[1] / nl, nrm[2] / nl];
+                }
+                self.depth[idx] = z as f32;
+                self.color[idx] = shader.shade(col, nrm);
+                self.face[idx] = fi;
+            }
+        }
+        // The mask at pixel centres (whole-number coordinates).
+        let (w, h) = (self.width as i64, self.height as i64);
+        let f = FIX as i64;
+        let (px0, px1) = ((xmin as f64 / FIX).ceil().max(0.0) as i64, ((xmax as f64 / FIX).floor() as i64).min(w - 1));
+        let (py0, py1) = ((ymin as f64 / FIX).ceil().max(0.0) as i64, ((ymax as f64 / FIX).floor() as i64).min(h - 1));
+        for py in py0..=py1 {
+            for px in px0..=px1 {
+                let q = (px * f, py * f);
+                let inside = edge(p[1], p[2], q) + biases[0] >= 0 && edge(p[2], p[0], q) + biases[1] >= 0 && edge(p[0], p[1], q) + biases[2] >= 0;
+                if inside {
+                    self.mask[(py * w + px) as usize] = 1;
+                }
+            }
+        }
+    }
+
+    /// Averages each pixel's samples.
+    pub fn resolve(&self) -> Frame {
+        let (w, h, k) = (self.width, self.height, self.ss);
+        let mut rgb = vec![[0.0f32; 3]; w * h];
+        let mut alpha = vec![0.0f32; w * h];
+        let inv = 1.0 / (k * k) as f32;
+        for y in 0..h {
+            for x in 0..w {
+                let (mut c, mut n) = ([0.0f32; 3], 0usize);
+                for sy in 0..k {
+                    for sx in 0..k {
+                        let i = (y * k + sy) * w * k + x * k + sx;
+                        if self.face[i] != u32::MAX {
+                            n += 1;
+                            for j in 0..3 {
+                                c[j] += self.color[i][j];
+                            }
+                        }
+                    }
+                }
+                rgb[y * w + x] = [c[0] * inv, c[1] * inv, c[2] * inv];
+                alpha[y * w + x] = n as f32 * inv;
+            }
+        }
+        Frame { width: w, height: h, rgb, alpha, mask: self.mask.clone() }
+    }
+}
+
+/// Twice the signed area of (a, b, p); positive when p is on the inner side of a -> b for
+/// triangles of positive orientation.
+#[inline]
+fn edge(a: (i64, i64), b: (i64, i64), p: (i64, i64)) -> i64 {
+    (p.0 - a.0) * (b.1 - a.1) - (p.1 - a.1) * (b.0 - a.0)
+}

@@ -1,0 +1,102 @@
+//! Meshes through cameras into frames, and frames over images.
+
+use crate::raster::{Frame, ScreenVertex, Shader, Target};
+use image::RgbImage;
+use wildhand_model::camera::WeakPerspective;
+use wildhand_model::rotation::{Mat3, mat_vec};
+
+/// How camera-space points reach the image.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Projection {
+    /// The paper's weak perspective: `s Pi(R X) + t`, depth `(R X).z`.
+    Weak(WeakPerspective),
+    /// A pinhole camera on points already in camera coordinates (z forward, metres).
+    Pinhole {
+        /// Focal lengths (pixels).
+        fx: f64,
+        /// Focal lengths (pixels).
+        fy: f64,
+        /// Principal point (pixels).
+        cx: f64,
+        /// Principal point (pixels).
+        cy: f64,
+    },
+}
+
+/// Area-weighted unit vertex normals, in f32.
+pub fn vertex_normals(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Vec<[f32; 3]> {
+    wildhand_model::mesh_io::Mesh { vertices: vertices.to_vec(), faces: faces.to_vec(), keypoints: vec![] }
+        .normals()
+        .into_iter()
+        .map(|n| [n[0] as f32, n[1] as f32, n[2] as f32])
+        .collect()
+}
+
+/// Projects vertices (with their normals and colours) to screen vertices.
+pub fn project(vertices: &[[f64; 3]], normals: &[[f32; 3]], colors: &[[f32; 3]], proj: &Projection, out: &mut Vec<ScreenVertex>) {
+    out.clear();
+    let (rm, rn): (Mat3<f64>, bool) = match proj {
+        Projection::Weak(c) => (c.matrix(), true),
+        Projection::Pinhole { .. } => (wildhand_model::rotation::identity(), false),
+    };
+    for (i, v) in vertices.iter().enumerate() {
+        let q = if rn { mat_vec(&rm, v) } else { *v };
+        let n = normals.get(i).copied().unwrap_or([0.0, 0.0, -1.0]);
+        let n64 = mat_vec(&rm, &[n[0] as f64, n[1] as f64, n[2] as f64]);
+        let normal = [n64[0] as f32, n64[1] as f32, n64[2] as f32];
+        let color = colors.get(i).copied().unwrap_or([0.8, 0.6, 0.5]);
+        let sv = match proj {
+            Projection::Weak(c) => ScreenVertex { x: c.s * q[0] + c.t[0], y: c.s * q[1] + c.t[1], z: q[2], inv_w: 1.0, color, normal },
+            Projection::Pinhole { fx, fy, cx, cy } => {
+                let z = q[2];
+                if z <= 1e-6 {
+                    ScreenVertex { x: f64::NAN, ..Default::default() }
+                } else {
+                    ScreenVertex { x: fx * q[0] / z + cx, y: fy * q[1] / z + cy, z, inv_w: 1.0 / z, color, normal }
+                }
+            }
+        };
+        out.push(sv);
+    }
+}
+
+/// Renders a mesh: `colors` per vertex (linear RGB in [0, 1]); `ss` samples per axis.
+pub fn render(
+    width: usize,
+    height: usize,
+    ss: usize,
+    vertices: &[[f64; 3]],
+    faces: &[[u32; 3]],
+    colors: &[[f32; 3]],
+    proj: &Projection,
+    shader: &dyn Shader,
+) -> Frame {
+    let normals = vertex_normals(vertices, faces);
+    let mut sv = Vec::with_capacity(vertices.len());
+    project(vertices, &normals, colors, proj, &mut sv);
+    let mut t = Target::new(width, height, ss);
+    t.draw(&sv, faces, shader);
+    t.resolve()
+}
+
+/// Composites a frame over an image (same size), blending the mesh at `opacity`.
+pub fn composite(frame: &Frame, under: &mut RgbImage, opacity: f32) {
+    for (i, p) in under.pixels_mut().enumerate() {
+        let a = frame.alpha[i] * opacity;
+        if a == 0.0 {
+            continue;
+        }
+        let c = frame.rgb[i];
+        for j in 0..3 {
+            // Float-to-integer casts saturate, so this clamps to 0..=255.
+            p.0[j] = (c[j] * opacity * 255.0 + (1.0 - a) * p.0[j] as f32 + 0.5) as u8;
+        }
+    }
+}
+
+/// A frame over a plain colour.
+pub fn to_image(frame: &Frame, background: [u8; 3]) -> RgbImage {
+    let mut img = RgbImage::from_pixel(frame.width as u32, frame.height as u32, image::Rgb(background));
+    composite(frame, &mut img, 1.0);
+    img
+}

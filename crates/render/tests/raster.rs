@@ -1,0 +1,139 @@
+//! The rasteriser against answers worked out by hand: coverage of a triangle on a small
+//! grid, the top-left rule, depth order, and no cracks or double coverage along shared
+//! edges and around shared vertices.
+
+use wildhand_model::rng::SplitMix64;
+use wildhand_render::raster::{ScreenVertex, Target, Unlit};
+
+fn v(x: f64, y: f64, z: f64) -> ScreenVertex {
+    ScreenVertex { x, y, z, inv_w: 1.0, color: [1.0, 1.0, 1.0], normal: [0.0, 0.0, -1.0] }
+}
+
+fn mask_of(w: usize, h: usize, verts: &[ScreenVertex], faces: &[[u32; 3]]) -> Vec<u8> {
+    let mut t = Target::new(w, h, 1);
+    t.draw(verts, faces, &Unlit);
+    t.mask
+}
+
+#[test]
+fn a_triangle_covers_the_pixel_centres_inside_it() {
+    // (0,0), (4,0), (0,4): centres (x, y) with x, y >= 0 and x + y < 4 (the hypotenuse is a
+    // bottom-right edge, excluded; the top and left edges are included): 4 + 3 + 2 + 1.
+    for order in [[0u32, 1, 2], [0, 2, 1]] {
+        let m = mask_of(6, 6, &[v(0.0, 0.0, 1.0), v(4.0, 0.0, 1.0), v(0.0, 4.0, 1.0)], &[order]);
+        for y in 0..6 {
+            for x in 0..6 {
+                let want = (x + y < 4) as u8;
+                assert_eq!(m[y * 6 + x], want, "pixel ({x}, {y}) with winding {order:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn top_left_rule_on_a_square() {
+    // The square [1, 3] x [1, 3] as two triangles: its left and top edges are in, its right
+    // and bottom edges out, so it covers centres x, y in {1, 2}.
+    let verts = [v(1.0, 1.0, 1.0), v(3.0, 1.0, 1.0), v(3.0, 3.0, 1.0), v(1.0, 3.0, 1.0)];
+    let m = mask_of(5, 5, &verts, &[[0, 1, 2], [0, 2, 3]]);
+    let covered: Vec<(usize, usize)> = (0..25).filter(|&i| m[i] == 1).map(|i| (i % 5, i / 5)).collect();
+    assert_eq!(covered, vec![(1, 1), (2, 1), (1, 2), (2, 2)]);
+}
+
+#[test]
+fn nearer_triangles_hide_farther_ones_whatever_the_order() {
+    let mut verts = vec![v(0.0, 0.0, 2.0), v(8.0, 0.0, 2.0), v(0.0, 8.0, 2.0)];
+    verts.extend([v(0.0, 0.0, 1.0), v(8.0, 0.0, 1.0), v(0.0, 8.0, 1.0)]);
+    for faces in [[[0u32, 1, 2], [3, 4, 5]], [[3, 4, 5], [0, 1, 2]]] {
+        let mut t = Target::new(8, 8, 1);
+        t.draw(&verts, &faces, &Unlit);
+        assert_eq!(t.face[2 * 8 + 2], if faces[0][0] == 3 { 0 } else { 1 }, "the nearer face must show");
+        assert_eq!(t.depth[2 * 8 + 2], 1.0);
+    }
+}
+
+/// How many triangles cover each pixel centre.
+fn coverage_counts(w: usize, h: usize, verts: &[ScreenVertex], faces: &[[u32; 3]]) -> Vec<u32> {
+    let mut counts = vec![0u32; w * h];
+    for f in faces {
+        let m = mask_of(w, h, verts, &[*f]);
+        for (c, x) in counts.iter_mut().zip(m) {
+            *c += x as u32;
+        }
+    }
+    counts
+}
+
+#[test]
+fn shared_edges_have_no_cracks_and_no_double_coverage() {
+    // A jittered grid triangulated both ways, vertices on and off the pixel lattice: every
+    // centre strictly inside the outer square is covered exactly once.
+    let mut rng = SplitMix64::new(7);
+    let (n, cell) = (6usize, 5.0);
+    let mut verts = vec![];
+    for j in 0..=n {
+        for i in 0..=n {
+            let inner = i > 0 && j > 0 && i < n && j < n;
+            let (dx, dy) = if inner { (rng.range(-1.5, 1.5), rng.range(-1.5, 1.5)) } else { (0.0, 0.0) };
+            // Some vertices exactly on pixel centres, some not.
+            let on_lattice = rng.uniform() < 0.5;
+            let snap = |x: f64| if on_lattice { x.round() } else { x };
+            verts.push(v(snap(2.0 + i as f64 * cell + dx), snap(2.0 + j as f64 * cell + dy), 1.0));
+        }
+    }
+    let mut faces = vec![];
+    for j in 0..n {
+        for i in 0..n {
+            let a = (j * (n + 1) + i) as u32;
+            let (b, c, d) = (a + 1, a + n as u32 + 2, a + n as u32 + 1);
+            if (i + j) % 2 == 0 {
+                faces.extend([[a, b, c], [a, c, d]]);
+            } else {
+                faces.extend([[a, b, d], [b, c, d]]);
+            }
+        }
+    }
+    let size = 2 + n * cell as usize + 3;
+    let counts = coverage_counts(size, size, &verts, &faces);
+    let (lo, hi) = (2.0, 2.0 + n as f64 * cell);
+    for y in 0..size {
+        for x in 0..size {
+            let (fx, fy) = (x as f64, y as f64);
+            let c = counts[y * size + x];
+            if fx > lo && fx < hi && fy > lo && fy < hi {
+                assert_eq!(c, 1, "pixel ({x}, {y}) covered {c} times");
+            }
+            assert!(c <= 1, "pixel ({x}, {y}) covered {c} times");
+        }
+    }
+}
+
+#[test]
+fn a_fan_around_a_lattice_vertex_covers_it_once() {
+    let centre = v(5.0, 5.0, 1.0);
+    let mut verts = vec![centre];
+    let k = 7;
+    for i in 0..k {
+        let a = i as f64 / k as f64 * std::f64::consts::TAU + 0.1;
+        verts.push(v(5.0 + 4.0 * a.cos(), 5.0 + 4.0 * a.sin(), 1.0));
+    }
+    let faces: Vec<[u32; 3]> = (0..k).map(|i| [0, 1 + i as u32, 1 + ((i + 1) % k) as u32]).collect();
+    let counts = coverage_counts(11, 11, &verts, &faces);
+    assert_eq!(counts[5 * 11 + 5], 1);
+}
+
+#[test]
+fn supersampled_coverage_is_the_covered_fraction() {
+    // The half-plane x < 2 (as a big triangle pair) over 4x4 samples per pixel: pixel 1
+    // spans sample x positions 0.625 .. 1.375, all inside; pixel 2's samples are at
+    // 1.625, 1.875, 2.125, 2.375: half inside.
+    let verts = [v(-10.0, -10.0, 1.0), v(2.0, -10.0, 1.0), v(2.0, 20.0, 1.0), v(-10.0, 20.0, 1.0)];
+    let mut t = Target::new(4, 4, 4);
+    t.draw(&verts, &[[0, 1, 2], [0, 2, 3]], &Unlit);
+    let f = t.resolve();
+    assert_eq!(f.alpha[4 + 1], 1.0);
+    assert_eq!(f.alpha[4 + 2], 0.5);
+    assert_eq!(f.alpha[4 + 3], 0.0);
+    // The mask is taken at pixel centres: x = 2 is on the right edge, outside.
+    assert_eq!(&f.mask[4..8], &[1, 1, 0, 0]);
+}
