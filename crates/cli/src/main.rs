@@ -1,6 +1,7 @@
 //! `wildhand`: the command-line front end. Each subcommand is a thin layer over the crates.
 
 mod fit_cmd;
+mod mask_cmd;
 mod model_cmd;
 mod render_cmd;
 
@@ -28,6 +29,8 @@ enum Command {
     /// Draw a mesh (from parameters, a mesh JSON or a fit2d / predict output) over an image
     /// or a plain background, optionally with the views from behind and the side.
     Render(render_cmd::RenderArgs),
+    /// GrabCut hand masks seeded from 2D keypoints, for one image or a data set.
+    Mask(mask_cmd::MaskArgs),
     /// Write the synthetic pre-training data set (images, masks, labels.jsonl).
     Synth(render_cmd::SynthArgs),
     /// Fit the hand model and a weak-perspective camera to 2D keypoints (the paper's 2D fit).
@@ -53,6 +56,7 @@ fn main() -> ExitCode {
         Command::Fit2d(a) => fit_cmd::fit2d(a),
         Command::Render(a) => render_cmd::render(a),
         Command::Synth(a) => render_cmd::synth(a),
+        Command::Mask(a) => mask_cmd::mask(a),
         Command::Bench(BenchCommand::Fit2d(a)) => fit_cmd::bench_fit2d(a),
     };
     match result {

@@ -181,3 +181,27 @@ fn synth_then_fit_then_render() {
         assert!(!ok && err.starts_with("error: ") && err.contains(want), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn mask_for_an_image_and_a_data_set() {
+    let d = tmp("mask");
+    let data = d.join("data");
+    assert!(wildhand(&["synth", "--out", data.to_str().unwrap(), "--count", "2", "--size", "96", "--seed", "1"]).0);
+    // One image, keypoints from the label as a CMU file.
+    let line = std::fs::read_to_string(data.join("labels.jsonl")).unwrap();
+    let l: serde_json::Value = serde_json::from_str(line.lines().next().unwrap()).unwrap();
+    let pts: Vec<serde_json::Value> = l["joints2d"].as_array().unwrap().iter().map(|p| serde_json::json!([p[0], p[1], 1])).collect();
+    let kp = d.join("kp.json");
+    std::fs::write(&kp, serde_json::json!({"hand_pts": pts}).to_string()).unwrap();
+    let out = d.join("m.png");
+    let (ok, stdout, err) = wildhand(&["mask", "--image", data.join("images/000000.png").to_str().unwrap(), "--keypoints", kp.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(stdout.starts_with("mask: "), "{stdout}");
+    assert!(std::fs::read(&out).unwrap().starts_with(b"\x89PNG"));
+    // The data set, with seeds.
+    let (ok, _, err) = wildhand(&["mask", "--dataset", data.to_str().unwrap(), "--out", d.join("masks").to_str().unwrap(), "--seeds", d.join("seeds").to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{err}");
+    assert!(d.join("masks/000001.png").exists() && d.join("seeds/000001.png").exists());
+    let (ok, _, err) = wildhand(&["mask", "--image", "/no/img.png", "--keypoints", kp.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!ok && err.contains("/no/img.png"), "{err}");
+}

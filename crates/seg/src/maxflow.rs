@@ -15,11 +15,17 @@ const ORPHAN: u8 = 10;
 const S: u8 = 0;
 const T: u8 = 1;
 
-/// A max-flow problem on a `width x height` grid.
+/// A max-flow problem on a `width x height` grid. Inside, the grid is padded with a ring
+/// of inert nodes (no capacity, never in a tree), so a neighbour is always a fixed offset
+/// away and needs no bounds check.
 #[derive(Clone, Debug)]
 pub struct GridGraph {
     width: usize,
     height: usize,
+    /// Padded row length.
+    stride: usize,
+    /// Index offset of each direction in the padded layout.
+    offset: [isize; 8],
     /// Residual capacity of the arc from node `i` to its neighbour in direction `d`, at `8 i + d`.
     cap: Vec<f64>,
     /// Net terminal residual: positive from the source, negative to the sink.
@@ -38,10 +44,14 @@ pub struct GridGraph {
 impl GridGraph {
     /// A grid with no capacities.
     pub fn new(width: usize, height: usize) -> Self {
-        let n = width * height;
+        let stride = width + 2;
+        let n = stride * (height + 2);
+        let offset = DIRS.map(|(dx, dy)| dx as isize + dy as isize * stride as isize);
         GridGraph {
             width,
             height,
+            stride,
+            offset,
             cap: vec![0.0; 8 * n],
             tr: vec![0.0; n],
             flow: 0.0,
@@ -56,7 +66,7 @@ impl GridGraph {
         }
     }
 
-    /// The node count.
+    /// The pixel count.
     pub fn len(&self) -> usize {
         self.width * self.height
     }
@@ -65,28 +75,34 @@ impl GridGraph {
         self.len() == 0
     }
 
-    /// The neighbour of `i` in direction `d`, if inside the grid.
-    #[inline]
+    /// The neighbour of pixel `i` in direction `d`, if inside the grid.
     pub fn neighbour(&self, i: usize, d: usize) -> Option<usize> {
         let (x, y) = ((i % self.width) as i32 + DIRS[d].0, (i / self.width) as i32 + DIRS[d].1);
         (x >= 0 && y >= 0 && (x as usize) < self.width && (y as usize) < self.height).then(|| y as usize * self.width + x as usize)
     }
 
+    /// The padded index of pixel `i`.
     #[inline]
-    fn nb(&self, i: usize, d: u8) -> usize {
-        let (x, y) = ((i % self.width) as i32 + DIRS[d as usize].0, (i / self.width) as i32 + DIRS[d as usize].1);
-        y as usize * self.width + x as usize
+    fn inner(&self, i: usize) -> usize {
+        (i / self.width + 1) * self.stride + i % self.width + 1
     }
 
-    /// Sets the capacity of the arc from `i` towards direction `d` (ignored off the grid).
+    #[inline]
+    fn nb(&self, i: usize, d: u8) -> usize {
+        (i as isize + self.offset[d as usize]) as usize
+    }
+
+    /// Sets the capacity of the arc from pixel `i` towards direction `d` (ignored off the grid).
     pub fn set_edge(&mut self, i: usize, d: usize, capacity: f64) {
         if self.neighbour(i, d).is_some() {
-            self.cap[8 * i + d] = capacity.max(0.0);
+            let k = self.inner(i);
+            self.cap[8 * k + d] = capacity.max(0.0);
         }
     }
 
-    /// Adds terminal capacities: `source` from the source to `i`, `sink` from `i` to the sink.
+    /// Adds terminal capacities: `source` from the source to pixel `i`, `sink` from it to the sink.
     pub fn add_terminal(&mut self, i: usize, source: f64, sink: f64) {
+        let i = self.inner(i);
         let (s, t) = (source.max(0.0), sink.max(0.0));
         let net = self.tr[i] + s - t;
         // The part both terminals share flows straight through.
@@ -103,7 +119,7 @@ impl GridGraph {
 
     /// Runs the algorithm and returns the maximum flow.
     pub fn maxflow(&mut self) -> f64 {
-        let n = self.len();
+        let n = self.tr.len();
         for i in 0..n {
             if self.tr[i] > 0.0 {
                 (self.tree[i], self.parent[i], self.ts[i], self.dist[i]) = (S, TERMINAL, 0, 1);
@@ -136,7 +152,7 @@ impl GridGraph {
             let mut found: Option<(usize, usize, usize)> = None;
             let t = self.tree[i];
             for d in 0..8 {
-                let Some(j) = self.neighbour(i, d) else { continue };
+                let j = self.nb(i, d as u8);
                 let residual = if t == S { self.cap[8 * i + d] } else { self.cap[8 * j + (d ^ 1)] };
                 if residual <= 0.0 {
                     continue;
@@ -278,7 +294,7 @@ impl GridGraph {
             let t = self.tree[o];
             let mut best: Option<(u8, u32)> = None;
             for d in 0..8 {
-                let Some(j) = self.neighbour(o, d) else { continue };
+                let j = self.nb(o, d as u8);
                 let residual = if t == S { self.cap[8 * j + (d ^ 1)] } else { self.cap[8 * o + d] };
                 if residual <= 0.0 || self.tree[j] != t || self.parent[j] == NONE || self.parent[j] == ORPHAN {
                     continue;
@@ -296,7 +312,7 @@ impl GridGraph {
             // No parent: o becomes free; neighbours that could grow into it become active,
             // and its children become orphans.
             for d in 0..8 {
-                let Some(j) = self.neighbour(o, d) else { continue };
+                let j = self.nb(o, d as u8);
                 if self.tree[j] != t || self.parent[j] == NONE {
                     continue;
                 }
@@ -317,6 +333,7 @@ impl GridGraph {
     /// sink tree (nodes neither tree reached go with the source, as in OpenCV's GrabCut for
     /// nodes never reached). Both sides then form a minimum cut.
     pub fn source_side(&self, i: usize) -> bool {
+        let i = self.inner(i);
         !(self.parent[i] != NONE && self.tree[i] == T)
     }
 

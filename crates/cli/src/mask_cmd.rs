@@ -1,0 +1,176 @@
+//! `wildhand mask`: GrabCut hand masks from keypoints, for one image or a data set.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use image::GrayImage;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use wildhand_model::keypoint_file::Keypoints2d;
+use wildhand_model::mesh_io::write_atomic;
+use wildhand_seg::grabcut::is_foreground;
+use wildhand_seg::{GrabCutOptions, SeedMode, grabcut, seed_mask};
+
+/// Seeding variants.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ModeArg {
+    /// The release: bones drawn --band px wide as probable foreground.
+    Release,
+    /// The paper: probable foreground within --band px of the sure foreground.
+    Paper,
+}
+
+/// `wildhand mask`.
+#[derive(Args)]
+pub struct MaskArgs {
+    /// The image (with --keypoints).
+    #[arg(long)]
+    image: Option<PathBuf>,
+    /// Its keypoints (CMU hand_labels or OpenPose JSON).
+    #[arg(long)]
+    keypoints: Option<PathBuf>,
+    /// A data set folder instead: CMU hand_labels (.json files beside their .jpg/.png), or a
+    /// folder with a `labels.jsonl` (as `wildhand synth` writes).
+    #[arg(long, conflicts_with_all = ["image", "keypoints"])]
+    dataset: Option<PathBuf>,
+    /// The mask PNG (one image) or the folder of masks (a data set).
+    #[arg(long)]
+    out: PathBuf,
+    /// How the probable band is drawn.
+    #[arg(long, value_enum, default_value = "release")]
+    mode: ModeArg,
+    /// Band width (release) or distance (paper), pixels.
+    #[arg(long, default_value_t = 70.0)]
+    band: f64,
+    /// GrabCut iterations.
+    #[arg(long, default_value_t = 5)]
+    iterations: usize,
+    /// Also write the seed labels (0 background, 1 foreground, 2 probable background,
+    /// 3 probable foreground): a PNG for one image, `seeds/` beside the masks for a data set.
+    #[arg(long)]
+    seeds: Option<PathBuf>,
+    /// No progress bar or summary line.
+    #[arg(long)]
+    quiet: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+struct Job {
+    id: String,
+    image: PathBuf,
+    keypoints: Result<Keypoints2d, String>,
+}
+
+fn png_gray(path: &Path, w: u32, h: u32, data: Vec<u8>) -> Result<()> {
+    let img = GrayImage::from_raw(w, h, data).context("mask size")?;
+    write_atomic(path, &wildhand_render::png_gray(&img))?;
+    Ok(())
+}
+
+fn run_one(job: &Job, a: &MaskArgs, out: &Path, seeds: Option<&Path>) -> Result<usize> {
+    let k = job.keypoints.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let img = wildhand_render::load_rgb(&job.image)?;
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let mode = match a.mode {
+        ModeArg::Release => SeedMode::Release,
+        ModeArg::Paper => SeedMode::Paper,
+    };
+    let mut m = seed_mask(w, h, k, mode, a.band);
+    if let Some(s) = seeds {
+        png_gray(s, w as u32, h as u32, m.clone())?;
+    }
+    grabcut(&img, &mut m, &GrabCutOptions { iterations: a.iterations, ..Default::default() }).with_context(|| job.image.display().to_string())?;
+    let area = m.iter().filter(|&&l| is_foreground(l)).count();
+    png_gray(out, w as u32, h as u32, m.iter().map(|&l| if is_foreground(l) { 255 } else { 0 }).collect())?;
+    Ok(area)
+}
+
+fn dataset_jobs(dir: &Path) -> Result<Vec<Job>> {
+    let labels = dir.join("labels.jsonl");
+    if labels.exists() {
+        let text = std::fs::read_to_string(&labels).with_context(|| format!("{}: cannot read", labels.display()))?;
+        let mut jobs = vec![];
+        for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+            let v: serde_json::Value = serde_json::from_str(line).with_context(|| format!("{}: line {}", labels.display(), n + 1))?;
+            let image = v.get("image").and_then(|i| i.as_str()).with_context(|| format!("{}: line {}: no 'image'", labels.display(), n + 1))?;
+            let kp = v
+                .get("joints2d")
+                .and_then(|p| p.as_array())
+                .map(|pts| pts.iter().map(|p| serde_json::json!([p[0], p[1], 1.0])).collect::<Vec<_>>())
+                .ok_or_else(|| format!("{}: line {}: no 'joints2d'", labels.display(), n + 1))
+                .and_then(|pts| Keypoints2d::from_json(&serde_json::json!({"hand_pts": pts})));
+            jobs.push(Job { id: format!("{n:06}"), image: dir.join(image), keypoints: kp });
+        }
+        return Ok(jobs);
+    }
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("{}: cannot list the folder", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        bail!("{}: neither labels.jsonl nor .json keypoint files", dir.display());
+    }
+    Ok(files
+        .into_iter()
+        .map(|f| {
+            let image = ["jpg", "png", "jpeg"].iter().map(|e| f.with_extension(e)).find(|p| p.exists()).unwrap_or_else(|| f.with_extension("jpg"));
+            Job { id: f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(), image, keypoints: Keypoints2d::read(&f).map_err(|e| e.to_string()) }
+        })
+        .collect())
+}
+
+/// `wildhand mask`.
+pub fn mask(a: MaskArgs) -> Result<()> {
+    let start = Instant::now();
+    if let Some(dir) = &a.dataset {
+        let jobs = dataset_jobs(dir)?;
+        std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+        let seeds_dir = a.seeds.clone();
+        if let Some(s) = &seeds_dir {
+            std::fs::create_dir_all(s).with_context(|| format!("{}: cannot create the folder", s.display()))?;
+        }
+        let bar = if a.quiet || a.json { ProgressBar::hidden() } else { ProgressBar::new(jobs.len() as u64) };
+        bar.set_style(ProgressStyle::with_template("mask [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
+        let results: Vec<Result<usize, String>> = jobs
+            .par_iter()
+            .map(|j| {
+                let seeds = seeds_dir.as_ref().map(|s| s.join(format!("{}.png", j.id)));
+                let r = run_one(j, &a, &a.out.join(format!("{}.png", j.id)), seeds.as_deref()).map_err(|e| format!("{}: {e:#}", j.id));
+                bar.inc(1);
+                r
+            })
+            .collect();
+        bar.finish_and_clear();
+        let failed: Vec<&String> = results.iter().filter_map(|r| r.as_ref().err()).collect();
+        for f in &failed {
+            eprintln!("mask: {f}");
+        }
+        let secs = start.elapsed().as_secs_f64();
+        let done = results.len() - failed.len();
+        if a.json {
+            println!("{}", serde_json::json!({"out": a.out, "masks": done, "failed": failed.len(), "seconds": secs}));
+        } else if !a.quiet {
+            println!("mask: {done} of {} masks in {secs:.1} s ({:.1}/s) in {}", results.len(), results.len() as f64 / secs, a.out.display());
+        }
+        if !failed.is_empty() {
+            bail!("{} of {} images could not be masked (listed above)", failed.len(), results.len());
+        }
+        return Ok(());
+    }
+    let (Some(image), Some(kp)) = (&a.image, &a.keypoints) else {
+        bail!("give --image and --keypoints, or --dataset");
+    };
+    let job = Job { id: String::new(), image: image.clone(), keypoints: Keypoints2d::read(kp).map_err(|e| e.to_string()) };
+    let area = run_one(&job, &a, &a.out, a.seeds.as_deref())?;
+    if a.json {
+        println!("{}", serde_json::json!({"out": a.out, "foreground_pixels": area, "seconds": start.elapsed().as_secs_f64()}));
+    } else if !a.quiet {
+        println!("mask: {area} hand pixels in {:.2} s; wrote {}", start.elapsed().as_secs_f64(), a.out.display());
+    }
+    Ok(())
+}
