@@ -1,0 +1,100 @@
+//! The crop protocol: the tightest square box of the visible keypoints, scaled (2.2x by
+//! default; 1.5x for the paper's STB experiment), padded with black where it leaves the
+//! image, resized to `size` pixels, keypoints and intrinsics transformed; left hands
+//! mirrored so every crop shows a right hand.
+//!
+//! Pixel centres are at whole numbers: the crop window `[x0, x0 + side)` maps onto the
+//! output's `[-0.5, size - 0.5)`, so `u' = (u - x0) size / side - 0.5`.
+
+use crate::{K, Sample};
+use image::RgbImage;
+
+/// Crop settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CropOptions {
+    /// Box scale over the tight keypoint box.
+    pub scale: f64,
+    /// Output side, pixels.
+    pub size: u32,
+    /// Mirror left hands.
+    pub mirror_left: bool,
+}
+
+impl Default for CropOptions {
+    fn default() -> Self {
+        CropOptions { scale: 2.2, size: 320, mirror_left: true }
+    }
+}
+
+/// Where a crop came from: `u' = (u - x0) k - 0.5`, then `u'' = size - 1 - u'` if mirrored.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CropWindow {
+    /// Left edge of the window in the source (pixels).
+    pub x0: f64,
+    /// Top edge.
+    pub y0: f64,
+    /// Window side in source pixels.
+    pub side: f64,
+    /// Output pixels per source pixel.
+    pub k: f64,
+    /// Whether the output is mirrored.
+    pub mirrored: bool,
+    /// Output side.
+    pub size: u32,
+}
+
+impl CropWindow {
+    /// The window around `sample`'s visible 2D keypoints, or `None` with fewer than two.
+    pub fn around(sample: &Sample, opt: &CropOptions) -> Option<CropWindow> {
+        let j2 = sample.joints2d.as_ref()?;
+        let pts: Vec<&[f64; 2]> = j2.iter().zip(&sample.visible).filter(|(_, v)| **v).map(|(p, _)| p).collect();
+        if pts.len() < 2 {
+            return None;
+        }
+        let (lo, hi) = pts.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])]));
+        let side = ((hi[0] - lo[0]).max(hi[1] - lo[1]) * opt.scale).max(1.0);
+        let c = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+        Some(CropWindow { x0: c[0] - side / 2.0, y0: c[1] - side / 2.0, side, k: opt.size as f64 / side, mirrored: opt.mirror_left && sample.is_left, size: opt.size })
+    }
+
+    /// A source point in output pixels.
+    pub fn map(&self, p: [f64; 2]) -> [f64; 2] {
+        let u = (p[0] - self.x0) * self.k - 0.5;
+        let v = (p[1] - self.y0) * self.k - 0.5;
+        [if self.mirrored { self.size as f64 - 1.0 - u } else { u }, v]
+    }
+
+    /// Intrinsics `[fx, fy, cx, cy]` of the output (the 3D points' x negated when mirrored).
+    pub fn intrinsics(&self, k: [f64; 4]) -> [f64; 4] {
+        let c = self.map([k[2], k[3]]);
+        [k[0] * self.k, k[1] * self.k, c[0], c[1]]
+    }
+
+    /// Crops and resizes an image (bilinear), black outside the source.
+    pub fn apply(&self, img: &RgbImage) -> RgbImage {
+        let (w, h) = (img.width() as i64, img.height() as i64);
+        let n = self.size;
+        RgbImage::from_fn(n, n, |i, j| {
+            let ii = if self.mirrored { n - 1 - i } else { i };
+            let sx = self.x0 + (ii as f64 + 0.5) / self.k - 0.5;
+            let sy = self.y0 + (j as f64 + 0.5) / self.k - 0.5;
+            let (x0, y0) = (sx.floor() as i64, sy.floor() as i64);
+            let (fx, fy) = (sx - x0 as f64, sy - y0 as f64);
+            let px = |x: i64, y: i64| if x >= 0 && y >= 0 && x < w && y < h { img.get_pixel(x as u32, y as u32).0.map(|c| c as f64) } else { [0.0; 3] };
+            let (a, b, c, d) = (px(x0, y0), px(x0 + 1, y0), px(x0, y0 + 1), px(x0 + 1, y0 + 1));
+            image::Rgb(std::array::from_fn(|q| ((a[q] * (1.0 - fx) + b[q] * fx) * (1.0 - fy) + (c[q] * (1.0 - fx) + d[q] * fx) * fy + 0.5) as u8))
+        })
+    }
+
+    /// The sample as seen in the crop: 2D keypoints and intrinsics mapped, 3D mirrored.
+    pub fn sample(&self, s: &Sample) -> Sample {
+        let mut out = s.clone();
+        out.joints2d = s.joints2d.as_ref().map(|j| j.iter().map(|p| self.map(*p)).collect());
+        if self.mirrored {
+            out.joints3d = s.joints3d.as_ref().map(|j| j.iter().map(|p| [-p[0], p[1], p[2]]).collect());
+        }
+        out.intrinsics = s.intrinsics.map(|k| self.intrinsics(k));
+        debug_assert!(out.visible.len() == K);
+        out
+    }
+}
