@@ -1,5 +1,6 @@
 //! `wildhand`: the command-line front end. Each subcommand is a thin layer over the crates.
 
+mod data_cmd;
 mod fit_cmd;
 mod mask_cmd;
 mod model_cmd;
@@ -35,6 +36,14 @@ enum Command {
     Synth(render_cmd::SynthArgs),
     /// Fit the hand model and a weak-perspective camera to 2D keypoints (the paper's 2D fit).
     Fit2d(fit_cmd::Fit2dArgs),
+    /// Data set readers.
+    #[command(subcommand)]
+    Data(data_cmd::DataCommand),
+    /// Write a cropped data set (2.2x keypoint box, 320 px, left hands mirrored).
+    Crop(data_cmd::CropArgs),
+    /// Score predictions against a data set (metrics.json, curves, PCK plots), or redraw the
+    /// paper's curves.
+    Eval(data_cmd::EvalArgs),
     /// Print speed and accuracy figures.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -57,6 +66,9 @@ fn main() -> ExitCode {
         Command::Render(a) => render_cmd::render(a),
         Command::Synth(a) => render_cmd::synth(a),
         Command::Mask(a) => mask_cmd::mask(a),
+        Command::Data(c) => data_cmd::data(c),
+        Command::Crop(a) => data_cmd::crop(a),
+        Command::Eval(a) => data_cmd::eval(a),
         Command::Bench(BenchCommand::Fit2d(a)) => fit_cmd::bench_fit2d(a),
     };
     match result {

@@ -205,3 +205,42 @@ fn mask_for_an_image_and_a_data_set() {
     let (ok, _, err) = wildhand(&["mask", "--image", "/no/img.png", "--keypoints", kp.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(!ok && err.contains("/no/img.png"), "{err}");
 }
+
+#[test]
+fn data_list_crop_and_eval_on_a_cmu_folder() {
+    let d = tmp("data");
+    let root = d.join("hand_labels");
+    std::fs::create_dir_all(root.join("manual_test")).unwrap();
+    let pts: Vec<[f64; 3]> = (0..21).map(|i| [60.0 + 3.0 * (i % 5) as f64, 50.0 + 4.0 * (i / 5) as f64, 1.0]).collect();
+    for (name, left) in [("a", 0), ("b", 1)] {
+        std::fs::write(root.join(format!("manual_test/{name}.json")), serde_json::json!({"hand_pts": pts, "is_left": left}).to_string()).unwrap();
+        image::RgbImage::from_pixel(160, 120, image::Rgb([40, 80, 120])).save(root.join(format!("manual_test/{name}.jpg"))).unwrap();
+    }
+    let (ok, stdout, err) = wildhand(&["data", "list", "--dataset", "mpii-nzsl", "--root", root.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let lines: Vec<serde_json::Value> = stdout.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[1]["is_left"], true);
+    assert!(lines[0]["joints3d"].is_null());
+    let crops = d.join("crops");
+    let (ok, _, err) = wildhand(&["crop", "--dataset", "mpii-nzsl", "--root", root.to_str().unwrap(), "--out", crops.to_str().unwrap(), "--size", "64", "--quiet"]);
+    assert!(ok, "{err}");
+    let labels = std::fs::read_to_string(crops.join("labels.jsonl")).unwrap();
+    let l: Vec<serde_json::Value> = labels.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(l[1]["mirrored"], true);
+    assert!(crops.join("images/000001.png").exists());
+    // Predictions 2 px off in u for sample "a", exact for "b": 2D EPE 1 px.
+    let pred = d.join("pred.jsonl");
+    let off: Vec<[f64; 2]> = pts.iter().map(|p| [p[0] + 2.0, p[1]]).collect();
+    let exact: Vec<[f64; 2]> = pts.iter().map(|p| [p[0], p[1]]).collect();
+    std::fs::write(&pred, format!("{}\n{}\n", serde_json::json!({"id": "a", "joints2d": off}), serde_json::json!({"id": "b", "joints2d": exact}))).unwrap();
+    let out = d.join("eval");
+    let (ok, _, err) = wildhand(&["eval", "--dataset", "mpii-nzsl", "--root", root.to_str().unwrap(), "--predictions", pred.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["count"], 2);
+    assert!((m["epe2d_px"].as_f64().unwrap() - 1.0).abs() < 1e-12);
+    assert!(m["epe3d_mm"].is_null());
+    let (ok, _, err) = wildhand(&["eval", "--dataset", "nope", "--root", root.to_str().unwrap(), "--predictions", pred.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!ok && err.contains("unknown data set"), "{err}");
+}

@@ -101,10 +101,20 @@ pub const STB_SEQUENCES: [&str; 12] = [
 /// index, thumb, each from base to tip.
 pub const STB_TO_OURS: [usize; K] = [0, 17, 18, 19, 20, 13, 14, 15, 16, 9, 10, 11, 12, 5, 6, 7, 8, 1, 2, 3, 4];
 
-/// Reads `handPara` (3 x 21 x N, millimetres) from a MATLAB v5 file.
+/// Reads `handPara` (3 x 21 x N, millimetres) from a MATLAB v5 file, in our joint order.
 pub fn read_hand_para(path: &Path) -> Result<Vec<[[f64; 3]; K]>> {
-    let f = std::fs::File::open(path).map_err(|e| Error::file(path, e))?;
-    let mat = matfile::MatFile::parse(std::io::BufReader::new(f)).map_err(|e| Error::file(path, format!("not a readable MATLAB file: {e:?}")))?;
+    let bytes = std::fs::read(path).map_err(|e| Error::file(path, e))?;
+    hand_para_from_bytes(&bytes, path)
+}
+
+/// [`read_hand_para`] on bytes already read (`path` names them in errors).
+pub fn hand_para_from_bytes(bytes: &[u8], path: &Path) -> Result<Vec<[[f64; 3]; K]>> {
+    if bytes.len() < 128 {
+        return Err(Error::file(path, format!("truncated: {} bytes, a MATLAB v5 header alone is 128", bytes.len())));
+    }
+    let mat = std::panic::catch_unwind(|| matfile::MatFile::parse(bytes))
+        .map_err(|_| Error::file(path, "not a readable MATLAB file (the parser failed)"))?
+        .map_err(|e| Error::file(path, format!("not a readable MATLAB file: {e:?}")))?;
     let a = mat.find_by_name("handPara").ok_or_else(|| Error::file(path, "no 'handPara' array"))?;
     let size = a.size();
     let frames = match size.as_slice() {
@@ -200,6 +210,13 @@ fn fingertip_line(line: &str, dims: usize, invalid: &dyn Fn(&[f64]) -> bool, pat
             Ok(if invalid(&v) || v.iter().any(|x| !x.is_finite()) { None } else { Some(v) })
         })
         .collect()
+}
+
+/// Parses a whole fingertip annotation text (Dexter+Object or EgoDexter style) of `dims`
+/// numbers per entry; `invalid` marks entries to drop. For tests and fuzzing.
+pub fn parse_fingertip_text(text: &str, dims: usize, invalid: f64, path: &Path) -> Result<Vec<Vec<Option<Vec<f64>>>>> {
+    let bad = |v: &[f64]| v.iter().any(|&x| x == invalid);
+    text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()).map(|(n, l)| fingertip_line(l, dims, &bad, path, n + 1)).collect()
 }
 
 fn fingertip_samples(id_prefix: &str, images: &dyn Fn(usize) -> PathBuf, f2d: &Path, f3d: &Path, inv2: &dyn Fn(&[f64]) -> bool, inv3: &dyn Fn(&[f64]) -> bool, is_left: bool) -> Result<Vec<Sample>> {

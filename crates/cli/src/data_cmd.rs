@@ -1,0 +1,312 @@
+//! `wildhand data list`, `wildhand crop` and `wildhand eval`.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use std::collections::HashMap;
+use std::path::PathBuf;
+use wildhand_data::crop::{CropOptions, CropWindow};
+use wildhand_data::{DatasetName, Root, Sample, Split};
+use wildhand_eval::plot::{Series, curve_csv, pck_plot};
+use wildhand_eval::{Align, EvalOptions, Pair, evaluate, read_reference};
+use wildhand_model::mesh_io::write_atomic;
+
+/// Which data set, where.
+#[derive(Args, Clone)]
+pub struct SetArgs {
+    /// stb, dexter-object, egodexter, mpii-nzsl, panoptic, freihand or synth.
+    #[arg(long)]
+    dataset: String,
+    /// The data set's folder.
+    #[arg(long)]
+    root: PathBuf,
+    /// train or test.
+    #[arg(long, default_value = "test")]
+    split: String,
+}
+
+impl SetArgs {
+    fn list(&self) -> Result<(DatasetName, Split, Vec<Sample>)> {
+        let name: DatasetName = self.dataset.parse()?;
+        let split: Split = self.split.parse()?;
+        Ok((name, split, wildhand_data::list(name, &self.root, split)?))
+    }
+}
+
+/// `wildhand data ...`.
+#[derive(Subcommand)]
+pub enum DataCommand {
+    /// Print a set's samples, one JSON object a line: {id, image, joints2d, joints3d, visible, is_left, root}.
+    List(SetArgs),
+}
+
+fn root_name(r: Root) -> &'static str {
+    match r {
+        Root::Wrist => "wrist",
+        Root::PalmCentre => "palm_centre",
+        Root::None => "none",
+    }
+}
+
+/// `wildhand data`.
+pub fn data(c: DataCommand) -> Result<()> {
+    match c {
+        DataCommand::List(a) => {
+            let (_, _, samples) = a.list()?;
+            let mut out = String::new();
+            for s in samples {
+                out.push_str(&serde_json::json!({"id": s.id, "image": s.image, "joints2d": s.joints2d, "joints3d": s.joints3d, "visible": s.visible, "is_left": s.is_left, "root": root_name(s.root)}).to_string());
+                out.push('\n');
+            }
+            print!("{out}");
+            Ok(())
+        }
+    }
+}
+
+/// `wildhand crop`.
+#[derive(Args)]
+pub struct CropArgs {
+    #[command(flatten)]
+    set: SetArgs,
+    /// Output folder (images/, labels.jsonl) that `train` and `fit2d` read.
+    #[arg(long)]
+    out: PathBuf,
+    /// Box scale over the tight keypoint box (1.5 for the paper's STB experiment).
+    #[arg(long, default_value_t = 2.2)]
+    scale: f64,
+    /// Output side, pixels.
+    #[arg(long, default_value_t = 320)]
+    size: u32,
+    /// No progress bar or summary.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// `wildhand crop`.
+pub fn crop(a: CropArgs) -> Result<()> {
+    let (_, _, samples) = a.set.list()?;
+    if !(a.scale > 0.0) || a.size < 8 {
+        bail!("--scale must be positive and --size at least 8");
+    }
+    let opt = CropOptions { scale: a.scale, size: a.size, mirror_left: true };
+    std::fs::create_dir_all(a.out.join("images")).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(samples.len() as u64) };
+    bar.set_style(ProgressStyle::with_template("crop [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
+    let lines: Vec<Result<String, String>> = samples
+        .par_iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let r = (|| -> Result<String> {
+                let w = CropWindow::around(s, &opt).context("fewer than two visible 2D keypoints")?;
+                let img = wildhand_render::load_rgb(&s.image)?;
+                let name = format!("images/{i:06}.png");
+                wildhand_render::save_png(&w.apply(&img), &a.out.join(&name))?;
+                let c = w.sample(s);
+                Ok(serde_json::json!({"image": name, "source": s.id, "joints2d": c.joints2d, "joints3d": c.joints3d, "visible": c.visible, "intrinsics": c.intrinsics, "is_left": false, "mirrored": w.mirrored}).to_string())
+            })();
+            bar.inc(1);
+            r.map_err(|e| format!("{}: {e:#}", s.id))
+        })
+        .collect();
+    bar.finish_and_clear();
+    let failed: Vec<&String> = lines.iter().filter_map(|l| l.as_ref().err()).collect();
+    for f in &failed {
+        eprintln!("crop: {f}");
+    }
+    let body: String = lines.iter().filter_map(|l| l.as_ref().ok()).map(|l| format!("{l}\n")).collect();
+    write_atomic(&a.out.join("labels.jsonl"), body.as_bytes())?;
+    if !a.quiet {
+        println!("crop: {} of {} samples cropped to {} px into {}", lines.len() - failed.len(), lines.len(), a.size, a.out.display());
+    }
+    if !failed.is_empty() {
+        bail!("{} samples could not be cropped (listed above)", failed.len());
+    }
+    Ok(())
+}
+
+/// 3D alignment choices.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum AlignArg {
+    /// Slot 0 (wrist, or STB's palm centre); the default except for fingertip-only sets.
+    Root,
+    /// The centroid of the visible keypoints (the default for fingertip-only sets).
+    Centroid,
+    /// None.
+    None,
+}
+
+/// `wildhand eval`.
+#[derive(Args)]
+pub struct EvalArgs {
+    /// The data set (omit to draw only --reference curves).
+    #[arg(long)]
+    dataset: Option<String>,
+    /// The data set's folder.
+    #[arg(long)]
+    root: Option<PathBuf>,
+    /// train or test.
+    #[arg(long, default_value = "test")]
+    split: String,
+    /// Predictions: one JSON object a line, {"id", "joints3d", "joints2d"} (either may be
+    /// absent), or FreiHAND's [xyz_list, verts_list] JSON.
+    #[arg(long)]
+    predictions: Option<PathBuf>,
+    /// The output folder: metrics.json, pck3d.csv, pck2d.csv, pck3d.svg/png.
+    #[arg(long)]
+    out: PathBuf,
+    /// A folder of the paper's curves (`../shared/reference/pck/<set>`) to draw beside ours.
+    #[arg(long)]
+    reference: Option<PathBuf>,
+    /// 3D alignment.
+    #[arg(long, value_enum)]
+    align: Option<AlignArg>,
+    /// AUC range (mm).
+    #[arg(long, value_delimiter = ',', default_value = "20,50")]
+    range: Vec<f64>,
+    /// Largest 3D threshold (mm); 50 by default, 100 for Dexter+Object and EgoDexter.
+    #[arg(long)]
+    max_mm: Option<f64>,
+    /// Print metrics.json.
+    #[arg(long)]
+    json: bool,
+}
+
+struct Pred {
+    j3: Option<Vec<[f64; 3]>>,
+    j2: Option<Vec<[f64; 2]>>,
+}
+
+fn read_predictions(path: &PathBuf, samples: &[Sample]) -> Result<HashMap<String, Pred>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut out = HashMap::new();
+    // FreiHAND style: [xyz_list, verts_list], in sample order.
+    if text.trim_start().starts_with("[[") {
+        let v: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not valid JSON", path.display()))?;
+        let xyz: Vec<Vec<[f64; 3]>> = serde_json::from_value(v.get(0).cloned().unwrap_or_default()).with_context(|| format!("{}: the first list is not 21 x [x, y, z] per sample", path.display()))?;
+        for (s, j) in samples.iter().zip(xyz) {
+            out.insert(s.id.clone(), Pred { j3: Some(j), j2: None });
+        }
+        return Ok(out);
+    }
+    for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let v: serde_json::Value = serde_json::from_str(line).with_context(|| format!("{}: line {}: not valid JSON", path.display(), n + 1))?;
+        let id = v.get("id").and_then(|x| x.as_str().map(String::from).or_else(|| x.as_u64().map(|u| u.to_string()))).with_context(|| format!("{}: line {}: no 'id'", path.display(), n + 1))?;
+        let j3 = v.get("joints3d").filter(|x| !x.is_null()).map(|x| serde_json::from_value::<Vec<[f64; 3]>>(x.clone())).transpose().with_context(|| format!("{}: line {}: 'joints3d' is not 21 x [x, y, z]", path.display(), n + 1))?;
+        let j2 = v.get("joints2d").filter(|x| !x.is_null()).map(|x| serde_json::from_value::<Vec<[f64; 2]>>(x.clone())).transpose().with_context(|| format!("{}: line {}: 'joints2d' is not 21 x [u, v]", path.display(), n + 1))?;
+        if j3.as_ref().is_some_and(|j| j.len() != 21) || j2.as_ref().is_some_and(|j| j.len() != 21) {
+            bail!("{}: line {}: keypoint lists must hold 21 points", path.display(), n + 1);
+        }
+        out.insert(id, Pred { j3, j2 });
+    }
+    Ok(out)
+}
+
+fn reference_curves(dir: &PathBuf) -> Result<Vec<(String, Vec<f64>, Vec<f64>)>> {
+    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    // The fingertip sets' files step 2 mm (51 values over 0-100 mm).
+    let step = if name == "dexter+object" || name == "egodexter" { 2.0 } else { 1.0 };
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir).with_context(|| format!("{}: cannot list the folder", dir.display()))?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_file()).collect();
+    files.sort();
+    let label = |f: &str| match f {
+        "rgb" => "Boukhayma et al. RGB".to_string(),
+        "rgb+2d" => "Boukhayma et al. RGB+2D".to_string(),
+        "2d" => "Boukhayma et al. 2D".to_string(),
+        "2dfit" => "Boukhayma et al. 2D fit".to_string(),
+        other => other.to_string(),
+    };
+    files
+        .iter()
+        .map(|f| {
+            let text = std::fs::read_to_string(f).with_context(|| format!("{}: cannot read", f.display()))?;
+            let (t, p) = read_reference(&text, step).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
+            Ok((label(&f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()), t, p))
+        })
+        .collect()
+}
+
+/// `wildhand eval`.
+pub fn eval(a: EvalArgs) -> Result<()> {
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    if a.range.len() != 2 || a.range[0] >= a.range[1] {
+        bail!("--range takes two increasing numbers, e.g. 20,50");
+    }
+    let refs = match &a.reference {
+        Some(d) => reference_curves(d)?,
+        None => vec![],
+    };
+    let mut series_owned: Vec<(String, Vec<f64>, Vec<f64>)> = vec![];
+    let mut metrics_json = serde_json::Value::Null;
+    let (mut title, mut max_mm) = ("PCK".to_string(), a.max_mm.unwrap_or(50.0));
+    if let Some(ds) = &a.dataset {
+        let root = a.root.as_ref().context("--dataset needs --root")?;
+        let set = SetArgs { dataset: ds.clone(), root: root.clone(), split: a.split.clone() };
+        let (name, _, samples) = set.list()?;
+        let tips_only = matches!(name, DatasetName::DexterObject | DatasetName::EgoDexter);
+        max_mm = a.max_mm.unwrap_or(if tips_only { 100.0 } else { 50.0 });
+        let align = match a.align.unwrap_or(if tips_only { AlignArg::Centroid } else { AlignArg::Root }) {
+            AlignArg::Root => Align::Root,
+            AlignArg::Centroid => Align::Centroid,
+            AlignArg::None => Align::None,
+        };
+        let preds = read_predictions(a.predictions.as_ref().context("--dataset needs --predictions")?, &samples)?;
+        let mut missing = 0;
+        let pairs: Vec<Pair> = samples
+            .iter()
+            .filter_map(|s| {
+                let p = preds.get(&s.id);
+                if p.is_none() {
+                    missing += 1;
+                }
+                p.map(|p| Pair { gt3d: s.joints3d.clone(), pred3d: p.j3.clone(), gt2d: s.joints2d.clone(), pred2d: p.j2.clone(), visible: s.visible.clone() })
+            })
+            .collect();
+        if pairs.is_empty() {
+            bail!("no prediction matches a sample id of {ds} ({} samples, {} predictions)", samples.len(), preds.len());
+        }
+        if missing > 0 {
+            eprintln!("eval: {missing} of {} samples have no prediction and are left out", samples.len());
+        }
+        let opt = EvalOptions { align, thresholds_mm: (0..=max_mm as usize).map(|x| x as f64).collect(), auc_range_mm: [a.range[0], a.range[1]], ..Default::default() };
+        let m = evaluate(ds, &a.split, &pairs, &opt);
+        if let Some(c) = &m.pck3d {
+            write_atomic(&a.out.join("pck3d.csv"), curve_csv("mm", &c.thresholds_mm, &c.pck).as_bytes())?;
+            series_owned.push((format!("wildhand (AUC {:.3})", m.auc3d.unwrap_or(f64::NAN)), c.thresholds_mm.clone(), c.pck.clone()));
+        }
+        if let Some(c) = &m.pck2d {
+            write_atomic(&a.out.join("pck2d.csv"), curve_csv("px", &c.thresholds_px, &c.pck).as_bytes())?;
+        }
+        metrics_json = serde_json::to_value(&m)?;
+        write_atomic(&a.out.join("metrics.json"), (serde_json::to_string_pretty(&m)? + "\n").as_bytes())?;
+        title = format!("3D PCK, {ds} {}", a.split);
+    }
+    let mut aucs = vec![];
+    for (n, t, p) in &refs {
+        let v = wildhand_eval::auc(t, p, a.range[0], a.range[1]);
+        aucs.push(serde_json::json!({"curve": n, "auc": v}));
+        series_owned.push((format!("{n} (AUC {v:.3})"), t.clone(), p.clone()));
+    }
+    if !refs.is_empty() && a.dataset.is_none() {
+        title = format!("3D PCK, {}", a.reference.as_ref().and_then(|d| d.file_name()).map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
+        max_mm = a.max_mm.unwrap_or(refs.iter().flat_map(|r| r.1.last().copied()).fold(0.0, f64::max));
+    }
+    if !series_owned.is_empty() {
+        let series: Vec<Series> = series_owned.iter().map(|(n, t, p)| Series { name: n, x: t, y: p }).collect();
+        let lo = if a.reference.is_some() && a.dataset.is_none() { a.range[0] } else { 0.0 };
+        if let Some(note) = pck_plot(&a.out.join("pck3d"), &title, "error threshold (mm)", (lo, max_mm), &series).map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))? {
+            eprintln!("eval: {note}");
+        }
+    }
+    if a.json {
+        println!("{}", serde_json::json!({"metrics": metrics_json, "reference_auc": aucs}));
+    } else {
+        if let Some(m) = metrics_json.as_object() {
+            println!("eval: {} samples, EPE {:.2} mm, AUC {:.4}, PA-MPJPE {:.2} mm, 2D EPE {:.2} px; wrote {}", m["count"], m["epe3d_mm"].as_f64().unwrap_or(f64::NAN), m["auc3d"].as_f64().unwrap_or(f64::NAN), m["pa_mpjpe_mm"].as_f64().unwrap_or(f64::NAN), m["epe2d_px"].as_f64().unwrap_or(f64::NAN), a.out.display());
+        }
+        for r in &aucs {
+            println!("reference {}: AUC {}-{} mm = {:.4}", r["curve"].as_str().unwrap_or(""), a.range[0], a.range[1], r["auc"].as_f64().unwrap_or(f64::NAN));
+        }
+    }
+    Ok(())
+}

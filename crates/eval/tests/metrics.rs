@@ -1,0 +1,70 @@
+//! Metrics on cases worked out by hand.
+
+use wildhand_eval::{Align, EvalOptions, Pair, auc, errors3d, evaluate, pck, procrustes, read_reference};
+
+fn hand() -> Vec<[f64; 3]> {
+    (0..21).map(|i| [0.01 * i as f64, 0.02 * ((i * 7) % 5) as f64, 0.5 + 0.003 * i as f64]).collect()
+}
+
+#[test]
+fn identical_inputs_give_zero_error_and_full_pck() {
+    let g = hand();
+    let m = evaluate("stb", "test", &[Pair { gt3d: Some(g.clone()), pred3d: Some(g.clone()), visible: vec![true; 21], ..Default::default() }], &EvalOptions::default());
+    assert_eq!(m.epe3d_mm, Some(0.0));
+    assert!(m.pck3d.unwrap().pck.iter().all(|&p| p == 1.0));
+    assert!((m.auc3d.unwrap() - 1.0).abs() < 1e-12);
+    assert!(m.pa_mpjpe_mm.unwrap() < 1e-9);
+}
+
+#[test]
+fn a_constant_offset_gives_that_error_and_a_step_in_the_curve() {
+    let g = hand();
+    // 12.5 mm along x on every keypoint but the root; root-aligned errors: 0 for the root,
+    // 12.5 for the other 20.
+    let p: Vec<[f64; 3]> = g.iter().enumerate().map(|(i, q)| if i == 0 { *q } else { [q[0] + 0.0125, q[1], q[2]] }).collect();
+    let e = errors3d(&p, &g, &[true; 21], Align::Root);
+    assert!((e[0]).abs() < 1e-12 && e[1..].iter().all(|&x| (x - 12.5).abs() < 1e-9));
+    let t: Vec<f64> = (0..=50).map(f64::from).collect();
+    let c = pck(&e, &t);
+    assert!((c[12] - 1.0 / 21.0).abs() < 1e-12 && c[13] == 1.0);
+    // AUC over 0-50: 1/21 up to 12, linear to 1 at 13, then 1: by hand.
+    let want = (12.0 / 21.0 + (1.0 / 21.0 + 1.0) / 2.0 + 37.0) / 50.0;
+    assert!((auc(&t, &c, 0.0, 50.0) - want).abs() < 1e-12);
+    // 20-50 on the same curve: all ones.
+    assert!((auc(&t, &c, 20.0, 50.0) - 1.0).abs() < 1e-12);
+    // Without alignment the root's error is 0 and the rest 12 as well; with centroid
+    // alignment the shared offset of 20 of 21 points mostly cancels.
+    let ec = errors3d(&p, &g, &[true; 21], Align::Centroid);
+    assert!((ec[1] - 12.5 / 21.0).abs() < 1e-9);
+}
+
+#[test]
+fn procrustes_removes_a_similarity_transform() {
+    let g = hand();
+    let r = wildhand_model::rotation::rodrigues(&[0.3, -0.7, 1.1]);
+    let p: Vec<[f64; 3]> = g.iter().map(|q| {
+        let m = wildhand_model::rotation::mat_vec(&r, q);
+        [1.7 * m[0] + 0.1, 1.7 * m[1] - 0.2, 1.7 * m[2] + 0.3]
+    }).collect();
+    let a = procrustes(&p, &g, &[true; 21]);
+    let e = errors3d(&a, &g, &[true; 21], Align::None);
+    assert!(e.iter().all(|&x| x < 1e-6), "{e:?}");
+}
+
+#[test]
+fn the_papers_stereo_curves_give_their_auc() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/pck/stereo");
+    if !dir.exists() {
+        eprintln!("skipped: {} is absent", dir.display());
+        return;
+    }
+    for m in ["rgb", "rgb+2d", "2d", "2dfit"] {
+        let (t, p) = read_reference(&std::fs::read_to_string(dir.join(m)).unwrap(), 1.0).unwrap();
+        assert_eq!(t.len(), 51);
+        assert!((p[0] - 1.0 / 21.0).abs() < 1e-9, "the root counts at 0 mm");
+        let a = auc(&t, &p, 20.0, 50.0);
+        eprintln!("stereo {m}: AUC 20-50 mm = {a:.4}");
+        // The paper's methods near 0.98-0.99 on STB, its 2D fit far lower.
+        assert!(if m == "2dfit" { (0.6..0.9).contains(&a) } else { a > 0.97 && a <= 1.0 }, "{m}: {a}");
+    }
+}
