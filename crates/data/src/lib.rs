@@ -7,6 +7,7 @@
 #![deny(missing_docs)]
 
 pub mod crop;
+pub mod mat5;
 pub mod readers;
 
 use serde::Serialize;

@@ -112,23 +112,16 @@ pub fn hand_para_from_bytes(bytes: &[u8], path: &Path) -> Result<Vec<[[f64; 3]; 
     if bytes.len() < 128 {
         return Err(Error::file(path, format!("truncated: {} bytes, a MATLAB v5 header alone is 128", bytes.len())));
     }
-    let mat = std::panic::catch_unwind(|| matfile::MatFile::parse(bytes))
-        .map_err(|_| Error::file(path, "not a readable MATLAB file (the parser failed)"))?
-        .map_err(|e| Error::file(path, format!("not a readable MATLAB file: {e:?}")))?;
-    let a = mat.find_by_name("handPara").ok_or_else(|| Error::file(path, "no 'handPara' array"))?;
-    let size = a.size();
-    let frames = match size.as_slice() {
+    let arrays = crate::mat5::read(bytes).map_err(|e| Error::file(path, format!("not a readable MATLAB file: {e}")))?;
+    let a = arrays.iter().find(|a| a.name == "handPara").ok_or_else(|| Error::file(path, "no 'handPara' array"))?;
+    let frames = match a.dims.as_slice() {
         [3, 21, n] => *n,
         [3, 21] => 1,
         s => return Err(Error::file(path, format!("'handPara' has shape {s:?}, expected [3, 21, N]"))),
     };
-    let data: Vec<f64> = match a.data() {
-        matfile::NumericData::Double { real, .. } => real.clone(),
-        matfile::NumericData::Single { real, .. } => real.iter().map(|&x| x as f64).collect(),
-        _ => return Err(Error::file(path, "'handPara' is not floating point")),
-    };
-    if data.len() != 63 * frames {
-        return Err(Error::file(path, format!("'handPara' holds {} values, expected {}", data.len(), 63 * frames)));
+    let data = &a.data;
+    if Some(data.len()) != frames.checked_mul(63) {
+        return Err(Error::file(path, format!("'handPara' holds {} values, expected 63 x {frames}", data.len())));
     }
     // Column-major: element (c, j, f) at c + 3 j + 63 f.
     Ok((0..frames)

@@ -119,6 +119,18 @@ fn stb_reads_hand_para_and_maps_joints() {
     // The training split needs the other ten sequences.
     let e = list(DatasetName::Stb, &d, Split::Train).unwrap_err().to_string();
     assert!(e.contains("B2Counting_BB.mat") && e.contains("missing"), "{e}");
+    // The same array as MATLAB's default (v7) writes it: a zlib-compressed miMATRIX.
+    let plain = mat_v5("handPara", &[3, 21, frames], &data);
+    let mut z = flate2::write::ZlibEncoder::new(vec![], flate2::Compression::default());
+    std::io::Write::write_all(&mut z, &plain[128..]).unwrap();
+    let packed = z.finish().unwrap();
+    let mut comp = plain[..128].to_vec();
+    comp.extend_from_slice(&15u32.to_le_bytes());
+    comp.extend_from_slice(&(packed.len() as u32).to_le_bytes());
+    comp.extend_from_slice(&packed);
+    let a = wildhand_data::readers::hand_para_from_bytes(&comp, Path::new("c.mat")).unwrap();
+    let b = wildhand_data::readers::hand_para_from_bytes(&plain, Path::new("p.mat")).unwrap();
+    assert_eq!(a, b);
     std::fs::write(d.join("labels/B1Random_SK.mat"), b"MATLAB 5.0 truncated").unwrap();
     assert!(list(DatasetName::Stb, &d, Split::Test).unwrap_err().to_string().contains("B1Random_SK.mat"));
     std::fs::write(d.join("labels/B1Random_SK.mat"), mat_v5("handPara", &[3, 20, 1], &[0.0; 60])).unwrap();
