@@ -1,6 +1,7 @@
 //! `wildhand`: the command-line front end. Each subcommand is a thin layer over the crates.
 
 mod data_cmd;
+mod demo_cmd;
 mod fit_cmd;
 mod mask_cmd;
 mod model_cmd;
@@ -19,9 +20,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run the main job on the built-in defaults: pose hands from the pose prior and write
-    /// their meshes and a summary.
-    Demo(model_cmd::DemoArgs),
+    /// Run the whole pipeline on built-in defaults: pose hands, render synthetic photos of
+    /// them, mask them with GrabCut, fit them with the 2D fit, score everything, and draw.
+    Demo(demo_cmd::DemoArgs),
     /// Inspect or export a hand model.
     #[command(subcommand)]
     Model(model_cmd::ModelCommand),
@@ -59,7 +60,7 @@ enum BenchCommand {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Demo(a) => model_cmd::demo(a),
+        Command::Demo(a) => demo_cmd::demo(a),
         Command::Model(c) => model_cmd::model(c),
         Command::Mesh(a) => model_cmd::mesh(a),
         Command::Fit2d(a) => fit_cmd::fit2d(a),

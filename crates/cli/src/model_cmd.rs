@@ -1,12 +1,9 @@
 //! `wildhand demo`, `wildhand model info|export` and `wildhand mesh`.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
-use std::path::{Path, PathBuf};
-use std::time::Instant;
-use wildhand_model::mesh_io::{Mesh, write_atomic};
-use wildhand_model::rng::SplitMix64;
+use std::path::PathBuf;
+use wildhand_model::mesh_io::Mesh;
 use wildhand_model::{HandModel, ManoData, Params, PoseConfig, PoseSpace, Side, builtin, keypoints};
 
 /// Which hand to use when no model file is given.
@@ -24,7 +21,7 @@ pub struct ModelArgs {
     /// A model file: MANO_RIGHT.pkl / MANO_LEFT.pkl, or an .npz with MANO's keys. Without it,
     /// the licence-free built-in hand.
     #[arg(long)]
-    model: Option<PathBuf>,
+    pub(crate) model: Option<PathBuf>,
     /// The side of the built-in hand (ignored with --model).
     #[arg(long, value_enum, default_value = "right")]
     side: SideArg,
@@ -101,28 +98,6 @@ pub enum PoseSpaceArg {
     AxisAngle,
 }
 
-/// `wildhand demo`.
-#[derive(Args)]
-pub struct DemoArgs {
-    /// Output folder.
-    #[arg(long, default_value = "out/demo")]
-    out: PathBuf,
-    /// How many hands to pose.
-    #[arg(long, default_value_t = 8)]
-    count: usize,
-    /// Random seed (same seed, same files).
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    #[command(flatten)]
-    model: ModelArgs,
-    /// No progress bar or summary line.
-    #[arg(long)]
-    quiet: bool,
-    /// Print the summary as JSON.
-    #[arg(long)]
-    json: bool,
-}
-
 /// Dispatches `wildhand model`.
 pub fn model(c: ModelCommand) -> Result<()> {
     match c {
@@ -136,7 +111,7 @@ pub fn model(c: ModelCommand) -> Result<()> {
     }
 }
 
-fn dist(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dist(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
 }
 
@@ -224,64 +199,3 @@ pub fn mesh(a: MeshArgs) -> Result<()> {
     Ok(())
 }
 
-/// `wildhand demo`: hands posed from the pose prior, as OBJ and GLB, with a summary.
-pub fn demo(a: DemoArgs) -> Result<()> {
-    let start = Instant::now();
-    if a.count == 0 {
-        bail!("--count must be at least 1");
-    }
-    let data = a.model.load()?;
-    let model = HandModel::<f64>::new(data)?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
-    let cfg = PoseConfig::default();
-    let nb = model.num_betas();
-    let mut rng = SplitMix64::new(a.seed);
-    // The pose prior: PCA coefficients ~ N(0, 1) (one standard deviation each), kept
-    // within the paper's [-2, 2]; shapes ~ N(0, 1) within [-2, 2].
-    let draw = |rng: &mut SplitMix64, n: usize| -> Vec<f64> { (0..n).map(|_| rng.normal().clamp(-2.0, 2.0)).collect() };
-    let poses: Vec<Vec<f64>> = (0..a.count).map(|_| draw(&mut rng, 10)).collect();
-    let betas: Vec<Vec<f64>> = (0..a.count).map(|_| draw(&mut rng, nb)).collect();
-    let bar = if a.quiet || a.json { ProgressBar::hidden() } else { ProgressBar::new(a.count as u64) };
-    bar.set_style(ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
-    bar.set_message("posing hands");
-    let mut hands = vec![];
-    for (i, (pose, beta)) in poses.iter().zip(&betas).enumerate() {
-        let out = model.forward(&cfg, &Params { betas: beta, pose, global_orient: &[0.0; 3] })?;
-        let mesh = Mesh::from_flat(&out.vertices, model.faces(), &out.keypoints);
-        let stem = format!("hand_{i:02}");
-        for ext in ["obj", "glb"] {
-            mesh.write(&a.out.join(format!("{stem}.{ext}")))?;
-        }
-        let kp = &out.keypoints;
-        hands.push(serde_json::json!({
-            "mesh": format!("{stem}.obj"),
-            "betas": beta,
-            "pose": pose,
-            "keypoints": kp.chunks(3).collect::<Vec<_>>(),
-            "wrist_to_middle_tip_m": dist(&kp[0..3], &kp[36..39]),
-        }));
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    let summary = serde_json::json!({
-        "model": a.model.model.as_ref().map_or("built-in".into(), |p: &PathBuf| p.display().to_string()),
-        "count": a.count,
-        "seed": a.seed,
-        "vertices": model.num_vertices(),
-        "pose_space": "pca10, hands_mean added",
-        "hands": hands,
-    });
-    let summary_path = a.out.join("summary.json");
-    write_atomic(&summary_path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
-    let secs = start.elapsed().as_secs_f64();
-    if a.json {
-        println!("{}", serde_json::json!({"out": a.out, "count": a.count, "seconds": secs, "summary": summary_path}));
-    } else if !a.quiet {
-        println!("demo: posed {} hands ({} vertices each) in {secs:.2} s; meshes and summary.json in {}", a.count, model.num_vertices(), display(&a.out));
-    }
-    Ok(())
-}
-
-fn display(p: &Path) -> String {
-    p.display().to_string()
-}

@@ -25,7 +25,7 @@ fn demo_writes_meshes_and_a_summary_and_is_deterministic() {
         assert!(ok, "{err}");
         assert!(stdout.starts_with("demo: posed 3 hands"), "{stdout}");
     }
-    for f in ["hand_00.obj", "hand_02.glb", "summary.json"] {
+    for f in ["meshes/hand_00.obj", "meshes/hand_02.glb", "summary.json", "synth/images/000001.png", "masks/000002.png", "fits/000000.json"] {
         assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f} differs between runs");
     }
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap();
