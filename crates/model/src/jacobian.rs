@@ -138,21 +138,7 @@ impl<T: Real> HandModel<T> {
     fn vertex_rows(&self, st: &State<T>, p: &Params<'_, T>, i: usize, value: &mut [T], rows: &mut [T], nfull: usize) {
         let nb = self.nb;
         let n3 = 3 * self.nv;
-        // The pose-corrected, shaped vertex and its pose features' blend directions.
-        let mut vp: Vec3<T> = std::array::from_fn(|d| self.template[3 * i + d]);
-        for b in 0..nb {
-            for d in 0..3 {
-                vp[d] = vp[d] + self.shapedirs[(3 * i + d) * nb + b] * p.betas[b];
-            }
-        }
-        for (r, &f) in self.pose_rows.iter().enumerate() {
-            let (j, e) = (1 + f / 9, f % 9);
-            let eye = if e % 4 == 0 { T::one() } else { T::zero() };
-            let feat = st.local[j][e] - eye;
-            for d in 0..3 {
-                vp[d] = vp[d] + self.posedirs_t[r * n3 + 3 * i + d] * feat;
-            }
-        }
+        let vp = self.corrected_vertex(st, p, i);
         // Blend sums over each joint's subtree.
         let mut wsum = [T::zero(); NUM_JOINTS];
         let mut ysum = [[T::zero(); 3]; NUM_JOINTS];
@@ -216,8 +202,8 @@ impl<T: Real> HandModel<T> {
         }
     }
 
-    /// The skinned position of vertex `i` given the posed state.
-    fn vertex_value(&self, st: &State<T>, p: &Params<'_, T>, i: usize) -> [T; 3] {
+    /// Vertex `i` shaped and pose-corrected, before skinning: `T + S beta + P f`.
+    fn corrected_vertex(&self, st: &State<T>, p: &Params<'_, T>, i: usize) -> Vec3<T> {
         let nb = self.nb;
         let n3 = 3 * self.nv;
         let mut vp: Vec3<T> = std::array::from_fn(|d| self.template[3 * i + d]);
@@ -234,6 +220,12 @@ impl<T: Real> HandModel<T> {
                 vp[d] = vp[d] + self.posedirs_t[r * n3 + 3 * i + d] * feat;
             }
         }
+        vp
+    }
+
+    /// The skinned position of vertex `i` given the posed state.
+    fn vertex_value(&self, st: &State<T>, p: &Params<'_, T>, i: usize) -> [T; 3] {
+        let vp = self.corrected_vertex(st, p, i);
         let mut v = [T::zero(); 3];
         for e in self.w_offsets[i] as usize..self.w_offsets[i + 1] as usize {
             let (j, w) = (self.w_joints[e] as usize, self.w_values[e]);
