@@ -142,3 +142,36 @@ mod tests {
         }
     }
 }
+
+/// The vertices whose centroid is the palm centre, STB's root keypoint: those moved by the
+/// root joint alone (rest skinning weight on joint 0 at least 0.99, so the set moves
+/// rigidly with the palm) whose projection on the wrist-to-middle-knuckle axis falls in the
+/// middle 60% of it. Taking both the back and the palm side of that band puts the centroid
+/// inside the hand, half-way along the metacarpals, where STB's annotators put theirs. It
+/// works for any MANO-form model, the official one included.
+pub fn palm_centre_vertices(data: &crate::ManoData) -> Vec<usize> {
+    let j = data.rest_joints();
+    let (w, m) = (j[0], j[4]);
+    let axis = [m[0] - w[0], m[1] - w[1], m[2] - w[2]];
+    let len2 = axis.iter().map(|a| a * a).sum::<f64>().max(1e-12);
+    (0..data.num_vertices())
+        .filter(|&i| data.weights[i * 16] >= 0.99)
+        .filter(|&i| {
+            let p = data.vertex(i);
+            let t = ((p[0] - w[0]) * axis[0] + (p[1] - w[1]) * axis[1] + (p[2] - w[2]) * axis[2]) / len2;
+            (0.2..=0.8).contains(&t)
+        })
+        .collect()
+}
+
+/// The palm centre of posed vertices (`3 V` values) as the centroid of `ids`.
+pub fn palm_centre<T: crate::Real>(vertices: &[T], ids: &[usize]) -> [T; 3] {
+    let n = T::of(ids.len().max(1) as f64);
+    let mut c = [T::zero(); 3];
+    for &i in ids {
+        for d in 0..3 {
+            c[d] = c[d] + vertices[3 * i + d] / n;
+        }
+    }
+    c
+}

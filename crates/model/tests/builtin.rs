@@ -240,3 +240,26 @@ fn pose_prior_closes_the_hand_and_stays_in_range() {
         }
     }
 }
+
+#[test]
+fn the_palm_centre_is_inside_the_palm_half_way_along_it() {
+    let m = builtin::builtin_right();
+    let ids = wildhand_model::keypoints::palm_centre_vertices(m);
+    assert!(ids.len() > 20, "{} palm vertices", ids.len());
+    let c = wildhand_model::keypoints::palm_centre(&m.v_template, &ids);
+    let j = m.rest_joints();
+    let axis = sub(&j[4], &j[0]);
+    let t = dot(&sub(&c, &j[0]), &axis) / dot(&axis, &axis);
+    assert!((0.35..0.65).contains(&t), "palm centre at {t} of wrist to middle knuckle");
+    // Inside: between the back and the palm surfaces, and across the palm's width.
+    let d = norm(&sub(&c, &j[0]));
+    assert!(c[1].abs() < 0.01 && c[2].abs() < 0.03 && d > 0.03, "{c:?}");
+    // It moves with the root: a global rotation rotates it about the wrist.
+    let model = HandModel::<f64>::new(m.clone()).unwrap();
+    let r = [0.3, 1.0, -0.4];
+    let cfg = PoseConfig { space: wildhand_model::PoseSpace::AxisAngle, flat_hand_mean: true };
+    let o = model.forward(&cfg, &Params { betas: &[0.0; 10], pose: &[0.0; 45], global_orient: &r }).unwrap();
+    let cr = wildhand_model::keypoints::palm_centre(&o.vertices, &ids);
+    let want = wildhand_model::rotation::add(&wildhand_model::rotation::mat_vec(&wildhand_model::rotation::rodrigues(&r), &sub(&c, &j[0])), &j[0]);
+    assert!(norm(&sub(&cr, &want)) < 1e-12);
+}

@@ -164,6 +164,7 @@ impl Target {
         let ymin = p.iter().map(|q| q.1).min().unwrap_or(0);
         let ymax = p.iter().map(|q| q.1).max().unwrap_or(0);
         let inv_area = 1.0 / area as f64;
+        let perspective = v.iter().any(|q| q.inv_w != 1.0);
         // Samples: sample index s along an axis sits at pixel coordinate (s + 0.5) / k - 0.5,
         // i.e. at fixed-point (2 s + 1) * FIX / (2k) - FIX / 2.
         let k = self.ss as i64;
@@ -184,14 +185,15 @@ impl Target {
                     continue;
                 }
                 let l = [w[0] as f64 * inv_area, w[1] as f64 * inv_area, w[2] as f64 * inv_area];
-                let z = l[0] * v[0].z + l[1] * v[1].z + l[2] * v[2].z;
+                // Perspective-correct weights: 1/w is linear on screen; depth is its inverse
+                // under a pinhole camera, and linear under weak perspective (all 1/w = 1).
+                let pw = [l[0] * v[0].inv_w, l[1] * v[1].inv_w, l[2] * v[2].inv_w];
+                let sum = pw[0] + pw[1] + pw[2];
+                let z = if perspective && sum > 0.0 { 1.0 / sum } else { l[0] * v[0].z + l[1] * v[1].z + l[2] * v[2].z };
                 let idx = (sy * sw + sx) as usize;
                 if z as f32 >= self.depth[idx] {
                     continue;
                 }
-                // Perspective-correct attribute weights.
-                let pw = [l[0] * v[0].inv_w, l[1] * v[1].inv_w, l[2] * v[2].inv_w];
-                let sum = pw[0] + pw[1] + pw[2];
                 let wt = if sum != 0.0 { [pw[0] / sum, pw[1] / sum, pw[2] / sum] } else { l };
                 let mut col = [0.0f32; 3];
                 let mut nrm = [0.0f32; 3];

@@ -137,3 +137,26 @@ fn supersampled_coverage_is_the_covered_fraction() {
     // The mask is taken at pixel centres: x = 2 is on the right edge, outside.
     assert_eq!(&f.mask[4..8], &[1, 1, 0, 0]);
 }
+
+#[test]
+fn pinhole_projection_and_perspective_correct_colours() {
+    use wildhand_render::scene::{Projection, project};
+    // A quad from x = -1 to 1 at depth 2 (left edge) to 6 (right edge), colour red on the
+    // left and black on the right.
+    let verts = [[-1.0, -1.0, 2.0], [1.0, -1.0, 6.0], [1.0, 1.0, 6.0], [-1.0, 1.0, 2.0]];
+    let colors = [[1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]];
+    let proj = Projection::Pinhole { fx: 100.0, fy: 100.0, cx: 50.0, cy: 50.0 };
+    let mut sv = vec![];
+    project(&verts, &[[0.0, 0.0, -1.0]; 4], &colors, &proj, &mut sv);
+    // u = fx X / Z + cx.
+    assert!((sv[0].x - (100.0 * -1.0 / 2.0 + 50.0)).abs() < 1e-12 && (sv[1].x - (100.0 / 6.0 + 50.0)).abs() < 1e-12);
+    let mut t = Target::new(100, 100, 1);
+    t.draw(&sv, &[[0, 1, 2], [0, 2, 3]], &Unlit);
+    // The pixel column where the world midpoint x = 0 (depth 4) lands: u = 50. There the
+    // colour is halfway (0.5) with perspective correction; screen-linear would give
+    // the value at the screen midpoint instead.
+    let red = t.color[50 * 100 + 50][0];
+    assert!((red - 0.5).abs() < 0.02, "perspective-correct colour {red}");
+    // The true depth (to the 1/256-px snapping of vertices), not the screen-linear one.
+    assert!((t.depth[50 * 100 + 50] - 4.0).abs() < 1e-3, "depth {}", t.depth[50 * 100 + 50]);
+}
