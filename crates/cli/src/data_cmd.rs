@@ -87,7 +87,7 @@ pub struct CropArgs {
 /// `wildhand crop`.
 pub fn crop(a: CropArgs) -> Result<()> {
     let (_, _, samples) = a.set.list()?;
-    if !(a.scale > 0.0) || a.size < 8 {
+    if a.scale.is_nan() || a.scale <= 0.0 || a.size < 8 {
         bail!("--scale must be positive and --size at least 8");
     }
     let opt = CropOptions { scale: a.scale, size: a.size, mirror_left: true };

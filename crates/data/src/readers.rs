@@ -208,7 +208,7 @@ fn fingertip_line(line: &str, dims: usize, invalid: &dyn Fn(&[f64]) -> bool, pat
 /// Parses a whole fingertip annotation text (Dexter+Object or EgoDexter style) of `dims`
 /// numbers per entry; `invalid` marks entries to drop. For tests and fuzzing.
 pub fn parse_fingertip_text(text: &str, dims: usize, invalid: f64, path: &Path) -> Result<Vec<Vec<Option<Vec<f64>>>>> {
-    let bad = |v: &[f64]| v.iter().any(|&x| x == invalid);
+    let bad = |v: &[f64]| v.contains(&invalid);
     text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()).map(|(n, l)| fingertip_line(l, dims, &bad, path, n + 1)).collect()
 }
 
@@ -248,7 +248,7 @@ pub fn dexter_object(root: &Path) -> Result<Vec<Sample>> {
     if seqs.is_empty() {
         return Err(Error::file(root, "no sequence folders with annotations/"));
     }
-    let bad = |v: &[f64]| v.iter().any(|&x| x == 32001.0);
+    let bad = |v: &[f64]| v.contains(&32001.0);
     let mut out = vec![];
     for s in seqs {
         let name = s.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();

@@ -299,11 +299,10 @@ impl GridGraph {
                 if residual <= 0.0 || self.tree[j] != t || self.parent[j] == NONE || self.parent[j] == ORPHAN {
                     continue;
                 }
-                if let Some(dj) = self.origin(j) {
-                    if best.is_none_or(|(_, b)| dj < b) {
+                if let Some(dj) = self.origin(j)
+                    && best.is_none_or(|(_, b)| dj < b) {
                         best = Some((d as u8, dj));
                     }
-                }
             }
             if let Some((d, dj)) = best {
                 (self.parent[o], self.ts[o], self.dist[o]) = (d, self.time, dj + 1);
