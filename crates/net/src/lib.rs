@@ -1,0 +1,13 @@
+//! # wildhand-net
+//!
+//! The network side of wildhand, on burn 0.22 (CPU `flex` backend by default). So far: the
+//! differentiable decoder, the hand model M(beta, theta) as tensor operations (shape and
+//! pose blend shapes, Rodrigues, joint regression, the kinematic chain, linear blend
+//! skinning, 21 keypoints) and the weak-perspective camera, equal to `wildhand-model`'s CPU
+//! forward function and differentiable end to end. The encoder, the losses and training
+//! build on it.
+#![deny(missing_docs)]
+
+pub mod decoder;
+
+pub use decoder::{Decoded, Decoder};
