@@ -9,5 +9,6 @@
 #![deny(missing_docs)]
 
 pub mod decoder;
+pub mod loss;
 
 pub use decoder::{Decoded, Decoder};

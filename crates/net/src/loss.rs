@@ -1,0 +1,79 @@
+//! The paper's losses: L = w2d L2D + w3d L3D + wmask Lmask + wreg Lreg (1, 100, 100, 10).
+//!
+//! - L2D: L1 distance of the projected keypoints to the 2D labels, averaged over visible
+//!   coordinates;
+//! - L3D: squared L2 distance of `R J` to the 3D labels, averaged over keypoints and over
+//!   the samples that have 3D labels;
+//! - Lmask: `1 - mean H(projected vertex)`, with the soft mask H sampled bilinearly,
+//!   averaged over the samples that have masks;
+//! - Lreg: `|theta|^2 + 1e4 |beta|^2`, averaged over the batch.
+
+use burn::tensor::{Int, Tensor};
+
+/// The loss weights (the paper's by default).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LossWeights {
+    /// L2D.
+    pub w2d: f32,
+    /// L3D.
+    pub w3d: f32,
+    /// Lmask.
+    pub wmask: f32,
+    /// Lreg.
+    pub wreg: f32,
+    /// The shape weight inside Lreg.
+    pub beta: f32,
+}
+
+impl Default for LossWeights {
+    fn default() -> Self {
+        LossWeights { w2d: 1.0, w3d: 100.0, wmask: 100.0, wreg: 10.0, beta: 1e4 }
+    }
+}
+
+/// L1 on projected keypoints `[B, K, 2]` against labels, over visible ones (`vis [B, K]`, 0/1).
+pub fn l2d(pred: Tensor<3>, gt: Tensor<3>, vis: Tensor<2>) -> Tensor<1> {
+    let [b, k, _] = pred.dims();
+    let v = vis.reshape([b, k, 1]);
+    let n = v.clone().sum().mul_scalar(2.0).clamp_min(1.0);
+    ((pred - gt).abs() * v).sum() / n
+}
+
+/// Squared L2 on 3D keypoints `[B, K, 3]`, averaged over keypoints and over samples with
+/// labels (`has [B]`, 0/1).
+pub fn l3d(pred: Tensor<3>, gt: Tensor<3>, has: Tensor<1>) -> Tensor<1> {
+    let [b, _, _] = pred.dims();
+    let per = (pred - gt).powf_scalar(2.0).sum_dim(2).mean_dim(1).reshape([b]);
+    (per * has.clone()).sum() / has.sum().clamp_min(1.0)
+}
+
+/// `|theta|^2 + beta_weight |beta|^2`, averaged over the batch.
+pub fn lreg(pose: Tensor<2>, betas: Tensor<2>, beta_weight: f32) -> Tensor<1> {
+    (pose.powf_scalar(2.0).sum_dim(1) + betas.powf_scalar(2.0).sum_dim(1).mul_scalar(beta_weight)).mean()
+}
+
+/// Bilinear samples `[B, N]` of fields `[B, H, W]` at pixel positions `[B, N, 2]` (u, v;
+/// pixel centres at whole numbers, clamped at the border); differentiable in the positions.
+pub fn sample_bilinear(field: Tensor<3>, pts: Tensor<3>) -> Tensor<2> {
+    let [b, h, w] = field.dims();
+    let n = pts.dims()[1];
+    let flat = field.reshape([b, h * w]);
+    let x = pts.clone().narrow(2, 0, 1).reshape([b, n]).clamp(0.0, (w - 1) as f32);
+    let y = pts.narrow(2, 1, 1).reshape([b, n]).clamp(0.0, (h - 1) as f32);
+    let x0 = x.clone().floor().detach().clamp(0.0, (w.max(2) - 2) as f32);
+    let y0 = y.clone().floor().detach().clamp(0.0, (h.max(2) - 2) as f32);
+    let (fx, fy) = (x - x0.clone(), y - y0.clone());
+    let idx = |dx: f32, dy: f32| -> Tensor<2, Int> { ((y0.clone() + dy) * w as f32 + x0.clone() + dx).int() };
+    let g = |i: Tensor<2, Int>| flat.clone().gather(1, i);
+    let (a, bb, c, d) = (g(idx(0.0, 0.0)), g(idx(1.0, 0.0)), g(idx(0.0, 1.0)), g(idx(1.0, 1.0)));
+    let one_x = fx.clone().neg().add_scalar(1.0);
+    let one_y = fy.clone().neg().add_scalar(1.0);
+    (a * one_x.clone() + bb * fx.clone()) * one_y + (c * one_x + d * fx) * fy
+}
+
+/// `1 - mean H(projected vertex)` over samples with masks (`has [B]`, 0/1).
+pub fn lmask(field: Tensor<3>, projected: Tensor<3>, has: Tensor<1>) -> Tensor<1> {
+    let b = field.dims()[0];
+    let per = sample_bilinear(field, projected).mean_dim(1).reshape([b]).neg().add_scalar(1.0);
+    (per * has.clone()).sum() / has.sum().clamp_min(1.0)
+}
