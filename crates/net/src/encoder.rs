@@ -155,7 +155,7 @@ impl Encoder {
         let mut head = LinearConfig::new(cin, cfg.outputs()).init(device);
         // Near-zero weights and the mean hand as bias: R = 0, t = centre, s = typical scale,
         // beta = 0, theta = 0 (the pose mean is added by the decoder).
-        let weight = head.weight.val().mul_scalar(1e-3);
+        let weight = head.weight.val().mul_scalar(1e-3).detach();
         head.weight = Param::from_tensor(weight);
         let mut bias = vec![0.0f32; cfg.outputs()];
         bias[3] = cfg.size as f32 / 2.0;

@@ -11,6 +11,7 @@
 pub mod decoder;
 pub mod encoder;
 pub mod loss;
+pub mod train;
 
 pub use decoder::{Decoded, Decoder};
 pub use encoder::{Depth, Encoder, EncoderConfig, InputMode};
