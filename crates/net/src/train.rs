@@ -6,6 +6,7 @@
 use crate::decoder::Decoder;
 use crate::encoder::{Encoder, EncoderConfig};
 use crate::loss::{LossWeights, l2d, l3d, lmask, lreg};
+use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, decay::WeightDecayConfig};
 use burn::tensor::{Device, Tensor};
 
@@ -61,8 +62,10 @@ fn scalar(t: Tensor<1>) -> f32 {
 }
 
 impl Trainer {
-    /// A trainer for `model` with the encoder `cfg` on `device` (an autodiff device).
-    pub fn new(model: &ManoData, cfg: &EncoderConfig, device: &Device) -> Self {
+    /// A trainer for `model` with the encoder `cfg` on `device` (an autodiff device); the
+    /// encoder's initial weights come from `seed`.
+    pub fn new(model: &ManoData, cfg: &EncoderConfig, device: &Device, seed: u64) -> Self {
+        device.seed(seed);
         let pose = PoseConfig { space: PoseSpace::Pca(cfg.pose_components), flat_hand_mean: false };
         Trainer {
             encoder: Some(Encoder::new(cfg, device)),
@@ -103,6 +106,51 @@ impl Trainer {
         let j2 = project(j3.clone());
         let pv = vertices.then(|| project(out.vertices.matmul(r)));
         (j2, j3, pv)
+    }
+
+    /// Writes the encoder's weights, the optimiser's state and the step count to `path`
+    /// (through a temporary file and a rename).
+    pub fn save_checkpoint(&self, path: &std::path::Path, step: u64) -> Result<(), String> {
+        let model = self.encoder().clone().into_record().into_bytes().map_err(|e| format!("{}: {e:?}", path.display()))?;
+        let optim = self.optim.to_record().into_bytes().map_err(|e| format!("{}: {e:?}", path.display()))?;
+        let mut out = b"WHCKPT01".to_vec();
+        out.extend_from_slice(&step.to_le_bytes());
+        out.extend_from_slice(&self.lr.to_le_bytes());
+        for part in [&model[..], &optim[..]] {
+            out.extend_from_slice(&(part.len() as u64).to_le_bytes());
+            out.extend_from_slice(part);
+        }
+        wildhand_model::mesh_io::write_atomic(path, &out).map_err(|e| e.to_string())
+    }
+
+    /// Restores a checkpoint written by [`Trainer::save_checkpoint`] into this trainer (same
+    /// encoder configuration); returns the step count.
+    pub fn load_checkpoint(&mut self, path: &std::path::Path) -> Result<u64, String> {
+        let b = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let bad = |m: &str| format!("{}: not a wildhand checkpoint ({m})", path.display());
+        if b.len() < 24 || &b[..8] != b"WHCKPT01" {
+            return Err(bad("bad header"));
+        }
+        let u64_at = |o: usize| -> Result<u64, String> { b.get(o..o + 8).map(|s| u64::from_le_bytes(s.try_into().unwrap_or([0; 8]))).ok_or_else(|| bad("truncated")) };
+        let step = u64_at(8)?;
+        self.lr = f64::from_le_bytes(b[16..24].try_into().map_err(|_| bad("truncated"))?);
+        let mut o = 24;
+        let mut parts = vec![];
+        for _ in 0..2 {
+            let n = u64_at(o)? as usize;
+            let part = b.get(o + 8..o + 8 + n).ok_or_else(|| bad("truncated"))?;
+            parts.push(burn::tensor::Bytes::from_bytes_vec(part.to_vec()));
+            o += 8 + n;
+        }
+        let optim_bytes = parts.pop().ok_or_else(|| bad("no optimiser"))?;
+        let model_bytes = parts.pop().ok_or_else(|| bad("no weights"))?;
+        let record = burn::store::ModuleRecord::from_bytes(model_bytes).map_err(|e| format!("{}: {e:?}", path.display()))?;
+        let enc = self.encoder.take().ok_or_else(|| bad("no encoder"))?;
+        self.encoder = Some(enc.try_load_record(record).map_err(|e| format!("{}: weights do not fit this encoder: {e:?}", path.display()))?);
+        let orec = burn::optim::OptimizerRecord::from_bytes(optim_bytes).map_err(|e| format!("{}: {e:?}", path.display()))?;
+        let fresh = AdamConfig::new().with_weight_decay(Some(WeightDecayConfig::new(1e-5))).init();
+        self.optim = std::mem::replace(&mut self.optim, fresh).load_record(orec);
+        Ok(step)
     }
 
     /// One optimisation step; returns the losses before the update.

@@ -40,9 +40,25 @@ fn loss_falls_over_thirty_steps() {
         has_mask: Tensor::<1>::ones([b], &device),
     };
     let cfg = EncoderConfig { depth: Depth::R18, input: InputMode::Rgb, width: 4, pose_components: 10, size, scale: size as f32 / 2.2 / 0.17 };
-    let mut trainer = Trainer::new(&data, &cfg, &device);
+    let mut trainer = Trainer::new(&data, &cfg, &device, 7);
     trainer.lr = 1e-3;
-    let losses: Vec<f32> = (0..30).map(|_| trainer.step(&batch).total).collect();
+    let mut losses: Vec<f32> = (0..20).map(|_| trainer.step(&batch).total).collect();
+    // A checkpoint at step 20; the next 10 steps, then the same 10 from the checkpoint in a
+    // fresh trainer: bit-identical losses.
+    let ckpt = dir.join("ckpt.bin");
+    trainer.save_checkpoint(&ckpt, 20).unwrap();
+    let after: Vec<f32> = (0..10).map(|_| trainer.step(&batch).total).collect();
+    let mut resumed = Trainer::new(&data, &cfg, &device, 7);
+    assert_eq!(resumed.load_checkpoint(&ckpt).unwrap(), 20);
+    let again: Vec<f32> = (0..10).map(|_| resumed.step(&batch).total).collect();
+    assert_eq!(after.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), again.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), "resume is not exact: {after:?} vs {again:?}");
+    losses.extend(after);
+    // The same seed gives the same run.
+    let mut twin = Trainer::new(&data, &cfg, &device, 7);
+    twin.lr = 1e-3;
+    assert_eq!(twin.step(&batch).total.to_bits(), losses[0].to_bits(), "the seed does not fix the initial weights");
+    std::fs::write(dir.join("bad.bin"), b"WHCKPT01short").unwrap();
+    assert!(resumed.load_checkpoint(&dir.join("bad.bin")).unwrap_err().contains("bad.bin"));
     assert!(losses.iter().all(|l| l.is_finite()), "{losses:?}");
     let first: f32 = losses[..5].iter().sum::<f32>() / 5.0;
     let last: f32 = losses[25..].iter().sum::<f32>() / 5.0;
