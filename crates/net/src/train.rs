@@ -58,7 +58,7 @@ pub struct Trainer {
 }
 
 fn scalar(t: Tensor<1>) -> f32 {
-    t.into_data().to_vec::<f32>().map(|v| v[0]).unwrap_or(f32::NAN)
+    t.into_data().try_to_vec::<f32>().ok().and_then(|v| v.first().copied()).unwrap_or(f32::NAN)
 }
 
 impl Trainer {

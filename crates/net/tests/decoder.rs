@@ -19,7 +19,7 @@ fn t2(v: &[f64], r: usize, c: usize, device: &Device) -> Tensor<2> {
 }
 
 fn values(t: Tensor<3>) -> Vec<f64> {
-    t.into_data().to_vec::<f32>().unwrap().into_iter().map(|x| x as f64).collect()
+    t.into_data().try_to_vec::<f32>().unwrap().into_iter().map(|x| x as f64).collect()
 }
 
 #[test]
@@ -61,7 +61,7 @@ fn decoder_gradients_match_the_analytic_jacobian_and_finite_differences() {
     let out = dec.forward(tb.clone(), tp.clone(), to.clone());
     let loss = (out.keypoints.reshape([1, 63]) * t2(&w, 1, 63, &device)).sum();
     let grads = loss.backward();
-    let g = |t: &Tensor<2>| t.grad(&grads).unwrap().into_data().to_vec::<f32>().unwrap().into_iter().map(|x| x as f64).collect::<Vec<f64>>();
+    let g = |t: &Tensor<2>| t.grad(&grads).unwrap().into_data().try_to_vec::<f32>().unwrap().into_iter().map(|x| x as f64).collect::<Vec<f64>>();
     let got: Vec<f64> = [g(&tb), g(&tp), g(&to)].concat();
     // The same gradient from the model's Jacobian: w^T J.
     let jac = cpu.keypoint_jacobian(&cfg, &Params { betas: &betas, pose: &pose, global_orient: &orient }).unwrap();

@@ -14,7 +14,7 @@ fn shapes_and_the_mean_hand_first() {
         let x = Tensor::<4>::ones([2, input.channels(), 64, 64], &device);
         let v = e.forward(x);
         assert_eq!(v.dims(), [2, 6 + 10 + 6]);
-        let vals = v.into_data().to_vec::<f32>().unwrap();
+        let vals = v.into_data().try_to_vec::<f32>().unwrap();
         // Centred, typical scale, near-zero rotation, shape and pose.
         assert!((vals[3] - 32.0).abs() < 0.5 && (vals[4] - 32.0).abs() < 0.5, "t = {:?}", &vals[3..5]);
         assert!((vals[5] - cfg.scale).abs() < 0.5);

@@ -8,7 +8,7 @@ fn t(v: Vec<f32>, shape: [usize; 3], d: &Device) -> Tensor<3> {
     Tensor::<3>::from_data(TensorData::new(v, shape), d)
 }
 fn scalar(x: Tensor<1>) -> f32 {
-    x.into_data().to_vec::<f32>().unwrap()[0]
+    x.into_data().try_to_vec::<f32>().unwrap()[0]
 }
 
 #[test]
@@ -47,7 +47,7 @@ fn mask_loss_values_and_gradients() {
     let pts = vec![3.3, 2.7, 6.5, 4.25, 9.9, 7.1];
     let tf = t(field.iter().map(|&x| x as f32).collect(), [1, h, w], &d);
     let tp = t(pts.iter().map(|&x| x as f32).collect(), [1, 3, 2], &d).require_grad();
-    let s = sample_bilinear(tf.clone(), tp.clone()).into_data().to_vec::<f32>().unwrap();
+    let s = sample_bilinear(tf.clone(), tp.clone()).into_data().try_to_vec::<f32>().unwrap();
     for k in 0..3 {
         assert!((s[k] as f64 - bilinear(&field, w, h, pts[2 * k], pts[2 * k + 1])).abs() < 1e-5);
     }
@@ -56,7 +56,7 @@ fn mask_loss_values_and_gradients() {
     let want = 1.0 - (0..3).map(|k| bilinear(&field, w, h, pts[2 * k], pts[2 * k + 1])).sum::<f64>() / 3.0;
     let grads = loss.clone().backward();
     assert!((scalar(loss) as f64 - want).abs() < 1e-5);
-    let g = tp.grad(&grads).unwrap().into_data().to_vec::<f32>().unwrap();
+    let g = tp.grad(&grads).unwrap().into_data().try_to_vec::<f32>().unwrap();
     for c in 0..6 {
         let e = 1e-4;
         let (mut a, mut b) = (pts.clone(), pts.clone());
