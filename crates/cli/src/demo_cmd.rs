@@ -38,12 +38,8 @@ pub struct DemoArgs {
     backgrounds: Option<PathBuf>,
     #[command(flatten)]
     model: ModelArgs,
-    /// No progress bar or summary line.
-    #[arg(long)]
-    quiet: bool,
-    /// Print the summary as JSON.
-    #[arg(long)]
-    json: bool,
+    #[command(flatten)]
+    report: crate::Report,
 }
 
 /// `wildhand demo`.
@@ -54,7 +50,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
     }
     let model = HandModel::<f64>::new(a.model.load()?)?;
     std::fs::create_dir_all(a.out.join("meshes")).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
-    let bar = if a.quiet || a.json { ProgressBar::hidden() } else { ProgressBar::new(4) };
+    let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(4) };
     bar.set_style(ProgressStyle::with_template("demo [{bar:20}] {pos}/{len} {msg}")?.progress_chars("=> "));
     // 1. Hands from the pose prior: coefficients ~ N(0, 1) within [-2, 2], as meshes.
     bar.set_message("posing hands");
@@ -136,9 +132,9 @@ pub fn demo(a: DemoArgs) -> Result<()> {
     bar.inc(1);
     bar.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
-    if a.json {
+    if a.report.json {
         println!("{}", serde_json::json!({"out": a.out, "count": a.count, "seconds": secs, "grabcut_mean_iou": iou, "fit2d_mean_error_px": px, "fit2d_mean_error_mm": mm, "summary": summary_path}));
-    } else if !a.quiet {
+    } else if !a.report.quiet {
         println!(
             "demo: posed {} hands ({} vertices each), rendered, masked (GrabCut IoU {iou:.3}) and fitted them (2D error {px:.2} px, 3D {mm:.1} mm) in {secs:.1} s; see {}",
             a.count,

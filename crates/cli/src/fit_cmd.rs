@@ -69,12 +69,8 @@ pub struct Fit2dArgs {
     model: ModelArgs,
     #[command(flatten)]
     fit: FitArgs,
-    /// No progress bar or summary line.
-    #[arg(long)]
-    quiet: bool,
-    /// Print the summary as JSON.
-    #[arg(long)]
-    json: bool,
+    #[command(flatten)]
+    report: crate::Report,
 }
 
 /// One input of a batch.
@@ -173,9 +169,9 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
         if let Some(m) = &a.mesh {
             mesh.write(Path::new(m))?;
         }
-        if a.json {
+        if a.report.json {
             println!("{}", serde_json::json!({"out": a.out, "objective": v["objective"], "seconds": start.elapsed().as_secs_f64()}));
-        } else if !a.quiet {
+        } else if !a.report.quiet {
             println!("fit2d: objective {:.3}, {} iterations, {:.3} s; wrote {}", v["objective"].as_f64().unwrap_or(f64::NAN), v["iterations"], start.elapsed().as_secs_f64(), a.out.display());
         }
         return Ok(());
@@ -186,7 +182,7 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
         Some(e) => bail!("--mesh for a batch is a format (obj, ply or glb), not {e:?}"),
     };
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
-    let bar = if a.quiet || a.json { ProgressBar::hidden() } else { ProgressBar::new(inputs.len() as u64) };
+    let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(inputs.len() as u64) };
     bar.set_style(ProgressStyle::with_template("fit2d [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
     let results: Vec<Result<f64, String>> = inputs
         .par_iter()
@@ -212,9 +208,9 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
     let ok: Vec<f64> = results.iter().filter_map(|r| r.as_ref().ok().copied()).collect();
     let mean = ok.iter().sum::<f64>() / ok.len().max(1) as f64;
     let secs = start.elapsed().as_secs_f64();
-    if a.json {
+    if a.report.json {
         println!("{}", serde_json::json!({"out": a.out, "fitted": ok.len(), "failed": failed.len(), "mean_objective": mean, "seconds": secs}));
-    } else if !a.quiet {
+    } else if !a.report.quiet {
         println!("fit2d: fitted {} of {} in {secs:.1} s ({:.1}/s), mean objective {mean:.2}; fits in {}", ok.len(), inputs.len(), inputs.len() as f64 / secs, a.out.display());
     }
     if !failed.is_empty() {

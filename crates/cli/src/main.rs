@@ -7,7 +7,7 @@ mod mask_cmd;
 mod model_cmd;
 mod render_cmd;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use std::process::ExitCode;
 
 /// wildhand: 3D hand shape and pose from one RGB image (Boukhayma, de Bem and Torr, CVPR 2019).
@@ -55,6 +55,17 @@ enum BenchCommand {
     /// The 2D fit on synthetic keypoints: errors, right-basin share and fits per second for
     /// several hypothesis counts.
     Fit2d(fit_cmd::BenchFit2dArgs),
+}
+
+/// How a long command reports: a progress bar and a summary line, nothing, or JSON.
+#[derive(Args, Clone, Copy, Debug)]
+pub struct Report {
+    /// No progress bar or summary line.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 fn main() -> ExitCode {

@@ -50,12 +50,8 @@ pub struct MaskArgs {
     /// 3 probable foreground): a PNG for one image, `seeds/` beside the masks for a data set.
     #[arg(long)]
     seeds: Option<PathBuf>,
-    /// No progress bar or summary line.
-    #[arg(long)]
-    quiet: bool,
-    /// Print the summary as JSON.
-    #[arg(long)]
-    json: bool,
+    #[command(flatten)]
+    report: crate::Report,
 }
 
 struct Job {
@@ -134,7 +130,7 @@ pub fn mask(a: MaskArgs) -> Result<()> {
         if let Some(s) = &seeds_dir {
             std::fs::create_dir_all(s).with_context(|| format!("{}: cannot create the folder", s.display()))?;
         }
-        let bar = if a.quiet || a.json { ProgressBar::hidden() } else { ProgressBar::new(jobs.len() as u64) };
+        let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(jobs.len() as u64) };
         bar.set_style(ProgressStyle::with_template("mask [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
         let results: Vec<Result<usize, String>> = jobs
             .par_iter()
@@ -152,9 +148,9 @@ pub fn mask(a: MaskArgs) -> Result<()> {
         }
         let secs = start.elapsed().as_secs_f64();
         let done = results.len() - failed.len();
-        if a.json {
+        if a.report.json {
             println!("{}", serde_json::json!({"out": a.out, "masks": done, "failed": failed.len(), "seconds": secs}));
-        } else if !a.quiet {
+        } else if !a.report.quiet {
             println!("mask: {done} of {} masks in {secs:.1} s ({:.1}/s) in {}", results.len(), results.len() as f64 / secs, a.out.display());
         }
         if !failed.is_empty() {
@@ -167,9 +163,9 @@ pub fn mask(a: MaskArgs) -> Result<()> {
     };
     let job = Job { id: String::new(), image: image.clone(), keypoints: Keypoints2d::read(kp).map_err(|e| e.to_string()) };
     let area = run_one(&job, &a, &a.out, a.seeds.as_deref())?;
-    if a.json {
+    if a.report.json {
         println!("{}", serde_json::json!({"out": a.out, "foreground_pixels": area, "seconds": start.elapsed().as_secs_f64()}));
-    } else if !a.quiet {
+    } else if !a.report.quiet {
         println!("mask: {area} hand pixels in {:.2} s; wrote {}", start.elapsed().as_secs_f64(), a.out.display());
     }
     Ok(())

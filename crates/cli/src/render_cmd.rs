@@ -173,12 +173,8 @@ pub struct SynthArgs {
     antialias: usize,
     #[command(flatten)]
     model: ModelArgs,
-    /// No progress bar or summary line.
-    #[arg(long)]
-    quiet: bool,
-    /// Print the summary as JSON.
-    #[arg(long)]
-    json: bool,
+    #[command(flatten)]
+    report: crate::Report,
 }
 
 /// `wildhand synth`.
@@ -199,14 +195,14 @@ pub fn synth(a: SynthArgs) -> Result<()> {
         None => Backgrounds::Procedural,
     };
     let opt = SynthOptions { size: a.size, seed: a.seed, occluders: a.occluders, antialias: a.antialias, ..Default::default() };
-    let bar = if a.quiet || a.json { ProgressBar::hidden() } else { ProgressBar::new(a.count as u64) };
+    let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(a.count as u64) };
     bar.set_style(ProgressStyle::with_template("synth [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
     write_dataset(&model, &bg, &opt, &a.out, a.count, &|n| bar.set_position(n as u64))?;
     bar.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
-    if a.json {
+    if a.report.json {
         println!("{}", serde_json::json!({"out": a.out, "count": a.count, "seconds": secs, "images_per_s": a.count as f64 / secs}));
-    } else if !a.quiet {
+    } else if !a.report.quiet {
         println!("synth: wrote {} images of {} px in {secs:.1} s ({:.0}/s) to {}", a.count, a.size, a.count as f64 / secs, a.out.display());
     }
     Ok(())
