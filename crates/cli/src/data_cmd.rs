@@ -2,8 +2,6 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 use std::collections::HashMap;
 use std::path::PathBuf;
 use wildhand_data::crop::{CropOptions, CropWindow};
@@ -92,36 +90,21 @@ pub fn crop(a: CropArgs) -> Result<()> {
     }
     let opt = CropOptions { scale: a.scale, size: a.size, mirror_left: true };
     std::fs::create_dir_all(a.out.join("images")).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
-    let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(samples.len() as u64) };
-    bar.set_style(ProgressStyle::with_template("crop [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
-    let lines: Vec<Result<String, String>> = samples
-        .par_iter()
-        .enumerate()
-        .map(|(i, s)| {
-            let r = (|| -> Result<String> {
-                let w = CropWindow::around(s, &opt).context("fewer than two visible 2D keypoints")?;
-                let img = wildhand_render::load_rgb(&s.image)?;
-                let name = format!("images/{i:06}.png");
-                wildhand_render::save_png(&w.apply(&img), &a.out.join(&name))?;
-                let c = w.sample(s);
-                Ok(serde_json::json!({"image": name, "source": s.id, "joints2d": c.joints2d, "joints3d": c.joints3d, "visible": c.visible, "intrinsics": c.intrinsics, "is_left": false, "mirrored": w.mirrored}).to_string())
-            })();
-            bar.inc(1);
-            r.map_err(|e| format!("{}: {e:#}", s.id))
-        })
-        .collect();
-    bar.finish_and_clear();
-    let failed: Vec<&String> = lines.iter().filter_map(|l| l.as_ref().err()).collect();
-    for f in &failed {
-        eprintln!("crop: {f}");
-    }
-    let body: String = lines.iter().filter_map(|l| l.as_ref().ok()).map(|l| format!("{l}\n")).collect();
+    let (lines, failed) = crate::batch::run("crop", &samples, a.quiet, |_, s| s.id.clone(), |i, s| {
+        let w = CropWindow::around(s, &opt).context("fewer than two visible 2D keypoints")?;
+        let img = wildhand_render::load_rgb(&s.image)?;
+        let name = format!("images/{i:06}.png");
+        wildhand_render::save_png(&w.apply(&img), &a.out.join(&name))?;
+        let c = w.sample(s);
+        Ok(serde_json::json!({"image": name, "source": s.id, "joints2d": c.joints2d, "joints3d": c.joints3d, "visible": c.visible, "intrinsics": c.intrinsics, "is_left": false, "mirrored": w.mirrored}).to_string())
+    })?;
+    let body: String = lines.iter().flatten().map(|l| format!("{l}\n")).collect();
     write_atomic(&a.out.join("labels.jsonl"), body.as_bytes())?;
     if !a.quiet {
-        println!("crop: {} of {} samples cropped to {} px into {}", lines.len() - failed.len(), lines.len(), a.size, a.out.display());
+        println!("crop: {} of {} samples cropped to {} px into {}", lines.len() - failed, lines.len(), a.size, a.out.display());
     }
-    if !failed.is_empty() {
-        bail!("{} samples could not be cropped (listed above)", failed.len());
+    if failed > 0 {
+        bail!("{failed} samples could not be cropped (listed above)");
     }
     Ok(())
 }

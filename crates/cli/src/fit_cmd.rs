@@ -2,7 +2,6 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -182,39 +181,25 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
         Some(e) => bail!("--mesh for a batch is a format (obj, ply or glb), not {e:?}"),
     };
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
-    let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(inputs.len() as u64) };
-    bar.set_style(ProgressStyle::with_template("fit2d [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
-    let results: Vec<Result<f64, String>> = inputs
-        .par_iter()
-        .map(|inp| {
-            let res = (|| -> Result<f64> {
-                let k = inp.keypoints.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
-                let (v, mesh) = run(k)?;
-                write_atomic(&a.out.join(format!("{}.json", inp.id)), (serde_json::to_string(&v)? + "\n").as_bytes())?;
-                if let Some(e) = &ext {
-                    mesh.write(&a.out.join(format!("{}.{e}", inp.id)))?;
-                }
-                Ok(v["objective"].as_f64().unwrap_or(f64::NAN))
-            })();
-            bar.inc(1);
-            res.map_err(|e| format!("{}: {e:#}", inp.id))
-        })
-        .collect();
-    bar.finish_and_clear();
-    let failed: Vec<&String> = results.iter().filter_map(|r| r.as_ref().err()).collect();
-    for f in &failed {
-        eprintln!("fit2d: {f}");
-    }
-    let ok: Vec<f64> = results.iter().filter_map(|r| r.as_ref().ok().copied()).collect();
+    let (results, failed) = crate::batch::run("fit2d", &inputs, a.report.quiet || a.report.json, |_, inp| inp.id.clone(), |_, inp| {
+        let k = inp.keypoints.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
+        let (v, mesh) = run(k)?;
+        write_atomic(&a.out.join(format!("{}.json", inp.id)), (serde_json::to_string(&v)? + "\n").as_bytes())?;
+        if let Some(e) = &ext {
+            mesh.write(&a.out.join(format!("{}.{e}", inp.id)))?;
+        }
+        Ok(v["objective"].as_f64().unwrap_or(f64::NAN))
+    })?;
+    let ok: Vec<f64> = results.into_iter().flatten().collect();
     let mean = ok.iter().sum::<f64>() / ok.len().max(1) as f64;
     let secs = start.elapsed().as_secs_f64();
     if a.report.json {
-        println!("{}", serde_json::json!({"out": a.out, "fitted": ok.len(), "failed": failed.len(), "mean_objective": mean, "seconds": secs}));
+        println!("{}", serde_json::json!({"out": a.out, "fitted": ok.len(), "failed": failed, "mean_objective": mean, "seconds": secs}));
     } else if !a.report.quiet {
         println!("fit2d: fitted {} of {} in {secs:.1} s ({:.1}/s), mean objective {mean:.2}; fits in {}", ok.len(), inputs.len(), inputs.len() as f64 / secs, a.out.display());
     }
-    if !failed.is_empty() {
-        bail!("{} of {} inputs could not be fitted (listed above)", failed.len(), inputs.len());
+    if failed > 0 {
+        bail!("{failed} of {} inputs could not be fitted (listed above)", inputs.len());
     }
     Ok(())
 }

@@ -1,5 +1,6 @@
 //! `wildhand`: the command-line front end. Each subcommand is a thin layer over the crates.
 
+mod batch;
 mod data_cmd;
 mod demo_cmd;
 mod fit_cmd;

@@ -3,8 +3,6 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use image::GrayImage;
-use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wildhand_model::keypoint_file::Keypoints2d;
@@ -130,31 +128,19 @@ pub fn mask(a: MaskArgs) -> Result<()> {
         if let Some(s) = &seeds_dir {
             std::fs::create_dir_all(s).with_context(|| format!("{}: cannot create the folder", s.display()))?;
         }
-        let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(jobs.len() as u64) };
-        bar.set_style(ProgressStyle::with_template("mask [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
-        let results: Vec<Result<usize, String>> = jobs
-            .par_iter()
-            .map(|j| {
-                let seeds = seeds_dir.as_ref().map(|s| s.join(format!("{}.png", j.id)));
-                let r = run_one(j, &a, &a.out.join(format!("{}.png", j.id)), seeds.as_deref()).map_err(|e| format!("{}: {e:#}", j.id));
-                bar.inc(1);
-                r
-            })
-            .collect();
-        bar.finish_and_clear();
-        let failed: Vec<&String> = results.iter().filter_map(|r| r.as_ref().err()).collect();
-        for f in &failed {
-            eprintln!("mask: {f}");
-        }
+        let (results, failed) = crate::batch::run("mask", &jobs, a.report.quiet || a.report.json, |_, j| j.id.clone(), |_, j| {
+            let seeds = seeds_dir.as_ref().map(|s| s.join(format!("{}.png", j.id)));
+            run_one(j, &a, &a.out.join(format!("{}.png", j.id)), seeds.as_deref())
+        })?;
         let secs = start.elapsed().as_secs_f64();
-        let done = results.len() - failed.len();
+        let done = results.len() - failed;
         if a.report.json {
-            println!("{}", serde_json::json!({"out": a.out, "masks": done, "failed": failed.len(), "seconds": secs}));
+            println!("{}", serde_json::json!({"out": a.out, "masks": done, "failed": failed, "seconds": secs}));
         } else if !a.report.quiet {
             println!("mask: {done} of {} masks in {secs:.1} s ({:.1}/s) in {}", results.len(), results.len() as f64 / secs, a.out.display());
         }
-        if !failed.is_empty() {
-            bail!("{} of {} images could not be masked (listed above)", failed.len(), results.len());
+        if failed > 0 {
+            bail!("{failed} of {} images could not be masked (listed above)", results.len());
         }
         return Ok(());
     }

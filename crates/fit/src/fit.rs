@@ -71,6 +71,8 @@ pub struct FitResult {
 pub struct Fitter<'m> {
     model: &'m HandModel<f64>,
     options: FitOptions,
+    /// The mean hand's 21 keypoints (zero shape and pose), where every start begins.
+    mean: Vec<f64>,
 }
 
 /// Parameter layout: rot (3), t (2), log s (1), betas (nb), pose (np).
@@ -200,7 +202,11 @@ impl<'m> Fitter<'m> {
         if !(options.shape_weight >= 0.0 && options.pose_weight >= 0.0) {
             return Err(FitError::Options("regularisation weights must be non-negative".into()));
         }
-        Ok(Fitter { model, options })
+        let (nb, np) = (model.num_betas(), options.pose.space.len());
+        let mean = model
+            .keypoints(&options.pose, &Params { betas: &vec![0.0; nb], pose: &vec![0.0; np], global_orient: &[0.0; 3] })
+            .map_err(|e| FitError::Options(e.to_string()))?;
+        Ok(Fitter { model, options, mean })
     }
 
     /// The options.
@@ -219,7 +225,8 @@ impl<'m> Fitter<'m> {
 
     /// The starting point for a rotation: the mean hand, s and t matching the keypoints'
     /// weighted spread and centre.
-    fn start(&self, obj: &Objective<'_>, rot: [f64; 3], mean_kp: &[f64]) -> Vec<f64> {
+    fn start(&self, obj: &Objective<'_>, rot: [f64; 3]) -> Vec<f64> {
+        let mean_kp = &self.mean;
         let (nb, np) = (self.model.num_betas(), self.options.pose.space.len());
         let rm: Mat3<f64> = rodrigues(&rot);
         let (mut wsum, mut cx, mut cp) = (0.0, [0.0; 2], [0.0; 2]);
@@ -260,11 +267,6 @@ impl<'m> Fitter<'m> {
         if visible < 3 {
             return Err(FitError::TooFewKeypoints(visible));
         }
-        let (nb, np) = (self.model.num_betas(), self.options.pose.space.len());
-        let mean = self
-            .model
-            .forward(&self.options.pose, &Params { betas: &vec![0.0; nb], pose: &vec![0.0; np], global_orient: &[0.0; 3] })
-            .map_err(|e| FitError::Options(e.to_string()))?;
         let hyps = rotation_hypotheses(self.options.hypotheses.max(1));
         // Successive halving: every hypothesis gets a few iterations, the best quarter gets
         // twice as many more, and the best two are carried to convergence.
@@ -272,7 +274,7 @@ impl<'m> Fitter<'m> {
             .iter()
             .enumerate()
             .map(|(k, rot)| {
-                let x0 = self.start(&obj, *rot, &mean.keypoints);
+                let x0 = self.start(&obj, *rot);
                 let cost = {
                     let (m, _) = obj.dims();
                     let mut r = vec![0.0; m];
@@ -350,13 +352,7 @@ impl<'m> Fitter<'m> {
 
     /// The starting parameter vector for rotation hypothesis `rot`.
     pub fn start_point(&self, obs: &Observation, rot: [f64; 3]) -> Vec<f64> {
-        let (nb, np) = (self.model.num_betas(), self.options.pose.space.len());
-        let mean = self
-            .model
-            .forward(&self.options.pose, &Params { betas: &vec![0.0; nb], pose: &vec![0.0; np], global_orient: &[0.0; 3] })
-            .map(|o| o.keypoints)
-            .unwrap_or_else(|_| vec![0.0; 63]);
-        self.start(&self.objective(obs), rot, &mean)
+        self.start(&self.objective(obs), rot)
     }
 
     /// The number of parameters.
