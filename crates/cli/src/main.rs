@@ -7,6 +7,7 @@ mod fit_cmd;
 mod mask_cmd;
 mod model_cmd;
 mod render_cmd;
+mod train_cmd;
 
 use clap::{Args, Parser, Subcommand};
 use std::process::ExitCode;
@@ -46,6 +47,9 @@ enum Command {
     /// Score predictions against a data set (metrics.json, curves, PCK plots), or redraw the
     /// paper's curves.
     Eval(data_cmd::EvalArgs),
+    /// Train the network (pre-training on synthetic data, then end to end), with a
+    /// per-step log, checkpoints and exact resume.
+    Train(train_cmd::TrainArgs),
     /// Print speed and accuracy figures.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -82,6 +86,7 @@ fn main() -> ExitCode {
         Command::Data(c) => data_cmd::data(c),
         Command::Crop(a) => data_cmd::crop(a),
         Command::Eval(a) => data_cmd::eval(a),
+        Command::Train(a) => train_cmd::run(a),
         Command::Bench(BenchCommand::Fit2d(a)) => fit_cmd::bench_fit2d(a),
     };
     match result {

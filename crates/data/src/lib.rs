@@ -6,6 +6,7 @@
 //! never panics on its input.
 #![deny(missing_docs)]
 
+pub mod augment;
 pub mod crop;
 pub mod mat5;
 pub mod readers;

@@ -71,6 +71,15 @@ impl EncoderConfig {
     pub fn outputs(&self) -> usize {
         6 + 10 + self.pose_components
     }
+    /// The mean-hand v: R = 0, t = the crop centre, s = the typical scale, beta = 0,
+    /// theta = 0 (the decoder adds the pose mean).
+    pub fn mean_v(&self) -> Vec<f32> {
+        let mut v = vec![0.0f32; self.outputs()];
+        v[3] = self.size as f32 / 2.0;
+        v[4] = self.size as f32 / 2.0;
+        v[5] = self.scale;
+        v
+    }
 }
 
 #[derive(Module, Debug)]
@@ -157,10 +166,7 @@ impl Encoder {
         // beta = 0, theta = 0 (the pose mean is added by the decoder).
         let weight = head.weight.val().mul_scalar(1e-3).detach();
         head.weight = Param::from_tensor(weight);
-        let mut bias = vec![0.0f32; cfg.outputs()];
-        bias[3] = cfg.size as f32 / 2.0;
-        bias[4] = cfg.size as f32 / 2.0;
-        bias[5] = cfg.scale;
+        let bias = cfg.mean_v();
         head.bias = Some(Param::from_tensor(Tensor::<1>::from_data(TensorData::new(bias, [cfg.outputs()]), device)));
         Encoder {
             stem: ConvBn::new(cfg.input.channels(), w, 7, 2, device),
@@ -168,6 +174,26 @@ impl Encoder {
             blocks,
             head,
         }
+    }
+
+    /// A new encoder whose initial weights come from `seed` alone. The device's random
+    /// generator is global, so seeding and initialising hold one lock: two threads making
+    /// encoders at once still get their own seed's weights.
+    /// burn initialises parameters lazily, at first use, so every one is touched here,
+    /// inside the lock.
+    pub fn seeded(cfg: &EncoderConfig, device: &Device, seed: u64) -> Self {
+        struct Touch;
+        impl burn::module::ModuleVisitor for Touch {
+            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+                let _ = param.val();
+            }
+        }
+        static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
+        device.seed(seed);
+        let enc = Encoder::new(cfg, device);
+        enc.visit(&mut Touch);
+        enc
     }
 
     /// v for a batch of inputs `[B, C, H, W]`: `[B, 6 + 10 + pose components]`.

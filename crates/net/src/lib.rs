@@ -5,13 +5,34 @@
 //! pose blend shapes, Rodrigues, joint regression, the kinematic chain, linear blend
 //! skinning, 21 keypoints) and the weak-perspective camera, equal to `wildhand-model`'s CPU
 //! forward function and differentiable end to end ([`decoder`]); the ResNet encoder
-//! ([`encoder`]); the paper's losses ([`loss`]). Training and prediction build on them.
+//! ([`encoder`]); the paper's losses ([`loss`]); a training step with exact checkpoints
+//! ([`train`]); data loading and augmentation ([`data`]); whole runs with logs and resume
+//! ([`run`], configured by [`config`]); and inference ([`predict`]).
 #![deny(missing_docs)]
 
+pub mod config;
+pub mod data;
 pub mod decoder;
 pub mod encoder;
 pub mod loss;
+pub mod predict;
+pub mod run;
 pub mod train;
 
 pub use decoder::{Decoded, Decoder};
 pub use encoder::{Depth, Encoder, EncoderConfig, InputMode};
+
+/// The devices the network runs on.
+pub mod device {
+    use burn::tensor::Device;
+
+    /// The training device: the CPU (`flex`) with autodiff.
+    pub fn training() -> Device {
+        inference().autodiff()
+    }
+
+    /// The inference device: the CPU (`flex`).
+    pub fn inference() -> Device {
+        Device::flex()
+    }
+}

@@ -6,7 +6,10 @@
 //!   the samples that have 3D labels;
 //! - Lmask: `1 - mean H(projected vertex)`, with the soft mask H sampled bilinearly,
 //!   averaged over the samples that have masks;
-//! - Lreg: `|theta|^2 + 1e4 |beta|^2`, averaged over the batch.
+//! - Lreg: `|theta|^2 + 1e4 |beta|^2`, averaged over the batch;
+//! - Lparams (pre-training on synthetic data): squared distance of v to the true v, the
+//!   rotation compared as matrices (no wrap-around at pi), t in tenths of the crop side, s in
+//!   tenths of the typical scale, beta in units of 0.03 (the synthetic range), theta as is.
 
 use burn::tensor::{Int, Tensor};
 
@@ -75,5 +78,27 @@ pub fn sample_bilinear(field: Tensor<3>, pts: Tensor<3>) -> Tensor<2> {
 pub fn lmask(field: Tensor<3>, projected: Tensor<3>, has: Tensor<1>) -> Tensor<1> {
     let b = field.dims()[0];
     let per = sample_bilinear(field, projected).mean_dim(1).reshape([b]).neg().add_scalar(1.0);
+    (per * has.clone()).sum() / has.sum().clamp_min(1.0)
+}
+
+/// The pre-training loss on v `[B, 16 + P]` (rot, t, s, beta, theta) against the true v,
+/// over samples that have it (`has [B]`, 0/1); `size` is the crop side and `scale` the
+/// typical weak-perspective scale.
+pub fn lparams(pred: Tensor<2>, gt: Tensor<2>, has: Tensor<1>, size: f32, scale: f32) -> Tensor<1> {
+    let [b, n] = pred.dims();
+    let rp = crate::decoder::Decoder::rodrigues(pred.clone().narrow(1, 0, 3));
+    let rg = crate::decoder::Decoder::rodrigues(gt.clone().narrow(1, 0, 3));
+    let rot = (rp - rg).powf_scalar(2.0).reshape([b, 9]).sum_dim(1);
+    let d = pred.narrow(1, 3, n - 3) - gt.narrow(1, 3, n - 3);
+    let mut w = vec![1.0f32; n - 3];
+    w[0] = 10.0 / size;
+    w[1] = 10.0 / size;
+    w[2] = 10.0 / scale;
+    for x in w.iter_mut().skip(3).take(10) {
+        *x = 1.0 / 0.03;
+    }
+    let w = Tensor::<2>::from_data(burn::tensor::TensorData::new(w, [1, n - 3]), &d.device());
+    let rest = (d * w).powf_scalar(2.0).sum_dim(1);
+    let per = (rot + rest).reshape([b]);
     (per * has.clone()).sum() / has.sum().clamp_min(1.0)
 }

@@ -5,7 +5,7 @@
 
 use crate::decoder::Decoder;
 use crate::encoder::{Encoder, EncoderConfig};
-use crate::loss::{LossWeights, l2d, l3d, lmask, lreg};
+use crate::loss::{LossWeights, l2d, l3d, lmask, lparams, lreg};
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, decay::WeightDecayConfig};
 use burn::tensor::{Device, Tensor};
@@ -28,6 +28,10 @@ pub struct Batch {
     pub masks: Tensor<3>,
     /// Which samples have masks `[B]` (0/1).
     pub has_mask: Tensor<1>,
+    /// The true v `[B, 16 + P]` (rot, t, s, beta, theta), for pre-training.
+    pub params: Tensor<2>,
+    /// Which samples have v `[B]` (0/1).
+    pub has_params: Tensor<1>,
 }
 
 /// The loss terms of one step (weighted total first).
@@ -43,6 +47,8 @@ pub struct StepLosses {
     pub lmask: f32,
     /// Lreg.
     pub lreg: f32,
+    /// Lparams (pre-training only; 0 otherwise).
+    pub lparams: f32,
 }
 
 /// Encoder, decoder and optimiser.
@@ -54,7 +60,19 @@ pub struct Trainer {
     pub lr: f64,
     /// Loss weights.
     pub weights: LossWeights,
+    /// The weight of Lparams in the pre-training stage.
+    pub wparams: f32,
+    /// Weight decay (fixed when the trainer is made; kept for checkpoints).
+    weight_decay: f32,
     pose: usize,
+    size: f32,
+    scale: f32,
+}
+
+fn adam(weight_decay: f32) -> ModuleOptimizer {
+    let cfg = AdamConfig::new();
+    let cfg = if weight_decay > 0.0 { cfg.with_weight_decay(Some(WeightDecayConfig::new(weight_decay))) } else { cfg };
+    cfg.init()
 }
 
 fn scalar(t: Tensor<1>) -> f32 {
@@ -65,28 +83,30 @@ impl Trainer {
     /// A trainer for `model` with the encoder `cfg` on `device` (an autodiff device); the
     /// encoder's initial weights come from `seed`.
     pub fn new(model: &ManoData, cfg: &EncoderConfig, device: &Device, seed: u64) -> Self {
-        device.seed(seed);
         let pose = PoseConfig { space: PoseSpace::Pca(cfg.pose_components), flat_hand_mean: false };
         Trainer {
-            encoder: Some(Encoder::new(cfg, device)),
+            encoder: Some(Encoder::seeded(cfg, device, seed)),
             decoder: Decoder::new(model, &pose, device),
-            optim: AdamConfig::new().with_weight_decay(Some(WeightDecayConfig::new(1e-5))).init(),
+            optim: adam(1e-5),
             lr: 1e-4,
             weights: LossWeights::default(),
+            wparams: 1.0,
+            weight_decay: 1e-5,
             pose: cfg.pose_components,
+            size: cfg.size as f32,
+            scale: cfg.scale,
         }
+    }
+
+    /// Sets Adam's weight decay (the paper's 1e-5 by default); call before the first step.
+    pub fn set_weight_decay(&mut self, weight_decay: f32) {
+        self.weight_decay = weight_decay;
+        self.optim = adam(weight_decay);
     }
 
     /// The encoder.
     pub fn encoder(&self) -> &Encoder {
         self.encoder.as_ref().expect("the encoder is only taken out during a step")
-    }
-
-    /// The predicted 2D and 3D keypoints of a batch (no gradient step).
-    pub fn predict(&self, input: Tensor<4>) -> (Tensor<3>, Tensor<3>) {
-        let v = self.encoder().forward(input);
-        let (j2, j3, _) = self.decode(v, false);
-        (j2, j3)
     }
 
     /// From v: 2D keypoints `s Pi(R J) + t`, 3D keypoints `R J`, and (if asked) the
@@ -113,7 +133,7 @@ impl Trainer {
     pub fn save_checkpoint(&self, path: &std::path::Path, step: u64) -> Result<(), String> {
         let model = self.encoder().clone().into_record().into_bytes().map_err(|e| format!("{}: {e:?}", path.display()))?;
         let optim = self.optim.to_record().into_bytes().map_err(|e| format!("{}: {e:?}", path.display()))?;
-        let mut out = b"WHCKPT01".to_vec();
+        let mut out = crate::predict::CHECKPOINT_MAGIC.to_vec();
         out.extend_from_slice(&step.to_le_bytes());
         out.extend_from_slice(&self.lr.to_le_bytes());
         for part in [&model[..], &optim[..]] {
@@ -126,36 +146,27 @@ impl Trainer {
     /// Restores a checkpoint written by [`Trainer::save_checkpoint`] into this trainer (same
     /// encoder configuration); returns the step count.
     pub fn load_checkpoint(&mut self, path: &std::path::Path) -> Result<u64, String> {
-        let b = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let bad = |m: &str| format!("{}: not a wildhand checkpoint ({m})", path.display());
-        if b.len() < 24 || &b[..8] != b"WHCKPT01" {
-            return Err(bad("bad header"));
-        }
-        let u64_at = |o: usize| -> Result<u64, String> { b.get(o..o + 8).map(|s| u64::from_le_bytes(s.try_into().unwrap_or([0; 8]))).ok_or_else(|| bad("truncated")) };
-        let step = u64_at(8)?;
-        self.lr = f64::from_le_bytes(b[16..24].try_into().map_err(|_| bad("truncated"))?);
-        let mut o = 24;
-        let mut parts = vec![];
-        for _ in 0..2 {
-            let n = u64_at(o)? as usize;
-            let part = b.get(o + 8..o + 8 + n).ok_or_else(|| bad("truncated"))?;
-            parts.push(burn::tensor::Bytes::from_bytes_vec(part.to_vec()));
-            o += 8 + n;
-        }
-        let optim_bytes = parts.pop().ok_or_else(|| bad("no optimiser"))?;
-        let model_bytes = parts.pop().ok_or_else(|| bad("no weights"))?;
-        let record = burn::store::ModuleRecord::from_bytes(model_bytes).map_err(|e| format!("{}: {e:?}", path.display()))?;
-        let enc = self.encoder.take().ok_or_else(|| bad("no encoder"))?;
-        self.encoder = Some(enc.try_load_record(record).map_err(|e| format!("{}: weights do not fit this encoder: {e:?}", path.display()))?);
-        let orec = burn::optim::OptimizerRecord::from_bytes(optim_bytes).map_err(|e| format!("{}: {e:?}", path.display()))?;
-        let fresh = AdamConfig::new().with_weight_decay(Some(WeightDecayConfig::new(1e-5))).init();
+        let parts = crate::predict::read_checkpoint(path)?;
+        self.lr = parts.lr;
+        let enc = self.encoder.take().ok_or_else(|| format!("{}: no encoder", path.display()))?;
+        self.encoder = Some(crate::predict::load_weights(enc, parts.weights, path)?);
+        let orec = burn::optim::OptimizerRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(parts.optim)).map_err(|e| format!("{}: {e:?}", path.display()))?;
+        let fresh = adam(self.weight_decay);
         self.optim = std::mem::replace(&mut self.optim, fresh).load_record(orec);
-        Ok(step)
+        Ok(parts.step)
     }
 
-    /// One optimisation step; returns the losses before the update.
+    /// One optimisation step of the end-to-end stage; returns the losses before the update.
     pub fn step(&mut self, batch: &Batch) -> StepLosses {
+        self.step_stage(batch, false)
+    }
+
+    /// One optimisation step; `pretrain` selects the pre-training loss
+    /// `w2d L2D + w3d L3D + wmask Lmask + wparams Lparams` (v supervised, no Lreg) instead of
+    /// the paper's end-to-end loss.
+    pub fn step_stage(&mut self, batch: &Batch, pretrain: bool) -> StepLosses {
         let v = self.encoder().forward(batch.input.clone());
+        let vp = pretrain.then(|| v.clone());
         let betas = v.clone().narrow(1, 6, 10);
         let pose = v.clone().narrow(1, 16, self.pose);
         let (j2, j3, pv) = self.decode(v, true);
@@ -165,8 +176,15 @@ impl Trainer {
         let t3 = l3d(j3, batch.joints3d.clone(), batch.has3d.clone());
         let tm = lmask(batch.masks.clone(), pv, batch.has_mask.clone());
         let tr = lreg(pose, betas, w.beta);
-        let total = t2.clone().mul_scalar(w.w2d) + t3.clone().mul_scalar(w.w3d) + tm.clone().mul_scalar(w.wmask) + tr.clone().mul_scalar(w.wreg);
-        let losses = StepLosses { total: scalar(total.clone()), l2d: scalar(t2), l3d: scalar(t3), lmask: scalar(tm), lreg: scalar(tr) };
+        let common = t2.clone().mul_scalar(w.w2d) + t3.clone().mul_scalar(w.w3d) + tm.clone().mul_scalar(w.wmask);
+        let (total, lp) = match vp {
+            Some(v) => {
+                let lp = lparams(v, batch.params.clone(), batch.has_params.clone(), self.size, self.scale);
+                (common + lp.clone().mul_scalar(self.wparams), scalar(lp))
+            }
+            None => (common + tr.clone().mul_scalar(w.wreg), 0.0),
+        };
+        let losses = StepLosses { total: scalar(total.clone()), l2d: scalar(t2), l3d: scalar(t3), lmask: scalar(tm), lreg: scalar(tr), lparams: lp };
         let grads = GradientsParams::from_grads(total.backward(), self.encoder());
         if let Some(enc) = self.encoder.take() {
             self.encoder = Some(self.optim.step(self.lr, enc, grads));

@@ -38,6 +38,8 @@ fn loss_falls_over_thirty_steps() {
         has3d: Tensor::<1>::ones([b], &device),
         masks: Tensor::<3>::from_data(t(masks, vec![b, size, size]), &device),
         has_mask: Tensor::<1>::ones([b], &device),
+        params: Tensor::<2>::zeros([b, 26], &device),
+        has_params: Tensor::<1>::zeros([b], &device),
     };
     let cfg = EncoderConfig { depth: Depth::R18, input: InputMode::Rgb, width: 4, pose_components: 10, size, scale: size as f32 / 2.2 / 0.17 };
     let mut trainer = Trainer::new(&data, &cfg, &device, 7);

@@ -1,0 +1,150 @@
+//! `wildhand train`.
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use wildhand_net::config::{DepthName, InputName, TrainConfig};
+use wildhand_net::data::TrainSet;
+use wildhand_net::run::{Limits, train};
+
+use crate::model_cmd::ModelArgs;
+
+/// `wildhand train`.
+#[derive(Args)]
+pub struct TrainArgs {
+    /// A folder with labels.jsonl (`wildhand synth` or `wildhand crop` output); repeat to mix
+    /// several (samples are drawn from all of them).
+    #[arg(long, required = true)]
+    data: Vec<PathBuf>,
+    /// The run folder: config.json, log.jsonl, checkpoint.bin, summary.json.
+    #[arg(long)]
+    out: PathBuf,
+    /// A TOML configuration ([net], [loss], [optim], [augment]; every key optional, the
+    /// paper's values by default). The flags below override it.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Go on from the run folder's checkpoint (exactly: weights, Adam state, step, data order).
+    #[arg(long)]
+    resume: bool,
+    /// Stop after this many steps in this invocation (a later --resume goes on).
+    #[arg(long)]
+    max_steps: Option<u64>,
+    /// Stop after this many minutes.
+    #[arg(long)]
+    max_minutes: Option<f64>,
+    /// ResNet depth.
+    #[arg(long, value_parser = ["resnet18", "resnet34", "resnet50"])]
+    depth: Option<String>,
+    /// Input: rgb, rgb+2d or 2d.
+    #[arg(long, value_parser = ["rgb", "rgb+2d", "2d"])]
+    input: Option<String>,
+    /// Input side (pixels).
+    #[arg(long)]
+    size: Option<usize>,
+    /// Samples per step.
+    #[arg(long)]
+    batch: Option<usize>,
+    /// All steps (pre-training included).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Pre-training steps.
+    #[arg(long)]
+    pretrain_steps: Option<u64>,
+    /// Learning rate.
+    #[arg(long)]
+    lr: Option<f64>,
+    /// Seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
+    report: crate::Report,
+}
+
+fn config(a: &TrainArgs) -> Result<TrainConfig> {
+    let mut c = match &a.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
+            toml::from_str::<TrainConfig>(&text).map_err(|e| anyhow!("{}: {}", p.display(), e.to_string().trim().replace('\n', " ")))?
+        }
+        None => TrainConfig::default(),
+    };
+    if let Some(d) = &a.depth {
+        c.net.depth = match d.as_str() {
+            "resnet18" => DepthName::Resnet18,
+            "resnet34" => DepthName::Resnet34,
+            _ => DepthName::Resnet50,
+        };
+    }
+    if let Some(i) = &a.input {
+        c.net.input = match i.as_str() {
+            "rgb" => InputName::Rgb,
+            "rgb+2d" => InputName::RgbAnd2d,
+            _ => InputName::Only2d,
+        };
+    }
+    macro_rules! set {
+        ($flag:expr, $field:expr) => {
+            if let Some(v) = $flag {
+                $field = v;
+            }
+        };
+    }
+    set!(a.size, c.net.size);
+    set!(a.batch, c.optim.batch);
+    set!(a.steps, c.optim.steps);
+    set!(a.pretrain_steps, c.optim.pretrain_steps);
+    set!(a.lr, c.optim.lr);
+    set!(a.seed, c.optim.seed);
+    if a.steps.is_some() && a.pretrain_steps.is_none() {
+        c.optim.pretrain_steps = c.optim.pretrain_steps.min(c.optim.steps);
+    }
+    c.validate().map_err(|e| anyhow!("{}: {e}", a.config.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "the configuration".into())))?;
+    Ok(c)
+}
+
+/// `wildhand train`.
+pub fn run(a: TrainArgs) -> Result<()> {
+    let cfg = config(&a)?;
+    let model = a.model.load()?;
+    let set = TrainSet::open(&a.data).map_err(|e| anyhow!(e))?;
+    let n = set.len();
+    if a.resume && !a.out.join("checkpoint.bin").exists() {
+        bail!("{}: no checkpoint.bin to resume from", a.out.display());
+    }
+    let device = wildhand_net::device::training();
+    let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(cfg.optim.steps) };
+    bar.set_style(ProgressStyle::with_template("train {bar:30} {pos}/{len} steps  {per_sec}  ETA {eta}  {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    let mut smooth = f32::NAN;
+    let mut on_step = |l: &wildhand_net::run::LogLine| {
+        if bar.position() == 0 {
+            bar.set_position(l.step);
+            bar.reset_eta();
+        }
+        smooth = if smooth.is_nan() { l.total } else { 0.95 * smooth + 0.05 * l.total };
+        bar.set_message(format!("{} loss {smooth:.3} (2D {:.2} px)", l.stage, l.l2d));
+        bar.set_position(l.step + 1);
+    };
+    let limits = Limits { max_steps: a.max_steps, max_minutes: a.max_minutes };
+    let s = train(&model, set, &cfg, &a.out, a.resume, limits, &device, &mut on_step).map_err(|e| anyhow!(e))?;
+    bar.finish_and_clear();
+    if a.report.json {
+        println!("{}", serde_json::to_string(&s)?);
+    } else if !a.report.quiet {
+        println!(
+            "train: steps {}..{} of {} on {n} samples in {:.1} min ({:.2} s/step), loss {:.3} -> {:.3}, stopped: {}; run in {}",
+            s.start_step,
+            s.steps,
+            s.planned_steps,
+            s.seconds / 60.0,
+            s.seconds / (s.steps - s.start_step).max(1) as f64,
+            s.first_loss,
+            s.last_loss,
+            s.stopped,
+            a.out.display()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,172 @@
+//! The training configuration: what `wildhand train --config FILE.toml` reads (every field
+//! has the paper's default) and what a run saves beside itself as `config.json`.
+
+use crate::encoder::{Depth, EncoderConfig, InputMode};
+use crate::loss::LossWeights;
+use serde::{Deserialize, Serialize};
+use wildhand_data::augment::AugmentOptions;
+
+/// The network.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NetConfig {
+    /// `resnet18`, `resnet34` or `resnet50`.
+    pub depth: DepthName,
+    /// `rgb`, `rgb+2d` or `2d`.
+    pub input: InputName,
+    /// Width of the first stage (64 in ResNets).
+    pub width: usize,
+    /// Pose PCA components predicted (10 in the paper, 6 in its release).
+    pub pose_components: usize,
+    /// Input side in pixels (320 in the paper, 256 in its release).
+    pub size: usize,
+    /// Gaussian heat-map sigma (pixels at `size`) for the 2D input modes.
+    pub heatmap_sigma: f64,
+}
+
+impl Default for NetConfig {
+    fn default() -> Self {
+        NetConfig { depth: DepthName::Resnet50, input: InputName::Rgb, width: 64, pose_components: 10, size: 320, heatmap_sigma: 5.0 }
+    }
+}
+
+/// ResNet depth names in files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+#[allow(missing_docs)]
+pub enum DepthName {
+    Resnet18,
+    Resnet34,
+    Resnet50,
+}
+
+/// Input mode names in files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[allow(missing_docs)]
+pub enum InputName {
+    #[serde(rename = "rgb")]
+    Rgb,
+    #[serde(rename = "rgb+2d")]
+    RgbAnd2d,
+    #[serde(rename = "2d")]
+    Only2d,
+}
+
+impl NetConfig {
+    /// The encoder's settings.
+    pub fn encoder(&self) -> EncoderConfig {
+        let depth = match self.depth {
+            DepthName::Resnet18 => Depth::R18,
+            DepthName::Resnet34 => Depth::R34,
+            DepthName::Resnet50 => Depth::R50,
+        };
+        let input = match self.input {
+            InputName::Rgb => InputMode::Rgb,
+            InputName::RgbAnd2d => InputMode::RgbAnd2d,
+            InputName::Only2d => InputMode::Only2d,
+        };
+        // A hand's keypoint box is about 0.17 m and the crop 2.2 boxes across.
+        EncoderConfig { depth, input, width: self.width, pose_components: self.pose_components, size: self.size, scale: self.size as f32 / 2.2 / 0.17 }
+    }
+}
+
+/// Loss weights in files (the paper's by default; `params` weighs the pre-training stage's
+/// supervision of v).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct LossConfig {
+    pub w2d: f32,
+    pub w3d: f32,
+    pub wmask: f32,
+    pub wreg: f32,
+    /// The weight of |beta|^2 inside Lreg (1e4).
+    pub beta: f32,
+    /// The weight of the pre-training loss on v (rotation matrix, t/size, s/scale, beta/0.03, theta).
+    pub wparams: f32,
+    /// Soft-mask fall-off (pixels at `size`).
+    pub mask_sigma: f32,
+}
+
+impl Default for LossConfig {
+    fn default() -> Self {
+        let w = LossWeights::default();
+        LossConfig { w2d: w.w2d, w3d: w.w3d, wmask: w.wmask, wreg: w.wreg, beta: w.beta, wparams: 1.0, mask_sigma: 4.0 }
+    }
+}
+
+impl LossConfig {
+    /// The weights of the end-to-end stage.
+    pub fn weights(&self) -> LossWeights {
+        LossWeights { w2d: self.w2d, w3d: self.w3d, wmask: self.wmask, wreg: self.wreg, beta: self.beta }
+    }
+}
+
+/// The optimisation.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OptimConfig {
+    /// Samples per step.
+    pub batch: usize,
+    /// Adam's learning rate (1e-4).
+    pub lr: f64,
+    /// Weight decay (1e-5).
+    pub weight_decay: f32,
+    /// Steps of the pre-training stage (v and keypoints supervised; samples without v are
+    /// skipped by that term).
+    pub pretrain_steps: u64,
+    /// All steps, pre-training included.
+    pub steps: u64,
+    /// Seed of the initial weights, the sample order and the augmentation.
+    pub seed: u64,
+    /// Steps between checkpoints.
+    pub checkpoint_every: u64,
+    /// Data-loading threads (0: all cores); batches are prepared one ahead.
+    pub loader_threads: usize,
+}
+
+impl Default for OptimConfig {
+    fn default() -> Self {
+        OptimConfig { batch: 16, lr: 1e-4, weight_decay: 1e-5, pretrain_steps: 10_000, steps: 50_000, seed: 0, checkpoint_every: 500, loader_threads: 0 }
+    }
+}
+
+/// Everything a run needs.
+#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// The network.
+    pub net: NetConfig,
+    /// The losses.
+    pub loss: LossConfig,
+    /// The optimisation.
+    pub optim: OptimConfig,
+    /// The augmentation.
+    pub augment: AugmentOptions,
+}
+
+impl TrainConfig {
+    /// Checks the values that would otherwise fail deep inside a run.
+    pub fn validate(&self) -> Result<(), String> {
+        let n = &self.net;
+        if !(1..=45).contains(&n.pose_components) {
+            return Err(format!("net.pose_components must be 1 to 45, not {}", n.pose_components));
+        }
+        if n.size < 32 {
+            return Err(format!("net.size must be at least 32 pixels, not {}", n.size));
+        }
+        if n.width < 1 {
+            return Err("net.width must be at least 1".into());
+        }
+        if self.optim.batch < 1 {
+            return Err("optim.batch must be at least 1".into());
+        }
+        if !(self.optim.lr > 0.0 && self.optim.lr.is_finite()) {
+            return Err(format!("optim.lr must be positive, not {}", self.optim.lr));
+        }
+        if self.optim.pretrain_steps > self.optim.steps {
+            return Err(format!("optim.pretrain_steps ({}) is more than optim.steps ({})", self.optim.pretrain_steps, self.optim.steps));
+        }
+        Ok(())
+    }
+}
