@@ -133,9 +133,21 @@ pub struct EvalArgs {
     #[arg(long, default_value = "test")]
     split: String,
     /// Predictions: one JSON object a line, {"id", "joints3d", "joints2d"} (either may be
-    /// absent), or FreiHAND's [xyz_list, verts_list] JSON.
-    #[arg(long)]
+    /// absent), FreiHAND's [xyz_list, verts_list] JSON, or a folder of <id>.json files (as
+    /// `wildhand fit2d` writes for a labels.jsonl).
+    #[arg(long, conflicts_with = "checkpoint")]
     predictions: Option<PathBuf>,
+    /// Or a `wildhand train` run folder: predict first (as `wildhand predict --dataset`).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// With --checkpoint: score the mean-hand baseline instead of the network.
+    #[arg(long, requires = "checkpoint")]
+    mean_hand: bool,
+    /// With --checkpoint: how images are cropped (default: whole for synth, else keypoints).
+    #[arg(long, value_enum, requires = "checkpoint")]
+    crop: Option<crate::predict_cmd::CropArg>,
+    #[command(flatten)]
+    model: crate::model_cmd::ModelArgs,
     /// The output folder: metrics.json, pck3d.csv, pck2d.csv, pck3d.svg/png.
     #[arg(long)]
     out: PathBuf,
@@ -161,9 +173,30 @@ struct Pred {
     j2: Option<Vec<[f64; 2]>>,
 }
 
+/// One prediction object (`joints3d` and `joints2d` optional); `at` names it in errors.
+fn parse_prediction(v: &serde_json::Value, at: &str) -> Result<Pred> {
+    let j3 = v.get("joints3d").filter(|x| !x.is_null()).map(|x| serde_json::from_value::<Vec<[f64; 3]>>(x.clone())).transpose().with_context(|| format!("{at}: 'joints3d' is not 21 x [x, y, z]"))?;
+    let j2 = v.get("joints2d").filter(|x| !x.is_null()).map(|x| serde_json::from_value::<Vec<[f64; 2]>>(x.clone())).transpose().with_context(|| format!("{at}: 'joints2d' is not 21 x [u, v]"))?;
+    if j3.as_ref().is_some_and(|j| j.len() != 21) || j2.as_ref().is_some_and(|j| j.len() != 21) {
+        bail!("{at}: keypoint lists must hold 21 points");
+    }
+    Ok(Pred { j3, j2 })
+}
+
 fn read_predictions(path: &PathBuf, samples: &[Sample]) -> Result<HashMap<String, Pred>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
     let mut out = HashMap::new();
+    if path.is_dir() {
+        // A folder of <id>.json (fit2d's batch output).
+        for s in samples {
+            let f = path.join(format!("{}.json", s.id));
+            if let Ok(text) = std::fs::read_to_string(&f) {
+                let v: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not valid JSON", f.display()))?;
+                out.insert(s.id.clone(), parse_prediction(&v, &f.display().to_string())?);
+            }
+        }
+        return Ok(out);
+    }
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
     // FreiHAND style: [xyz_list, verts_list], in sample order.
     if text.trim_start().starts_with("[[") {
         let v: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not valid JSON", path.display()))?;
@@ -174,14 +207,10 @@ fn read_predictions(path: &PathBuf, samples: &[Sample]) -> Result<HashMap<String
         return Ok(out);
     }
     for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        let v: serde_json::Value = serde_json::from_str(line).with_context(|| format!("{}: line {}: not valid JSON", path.display(), n + 1))?;
-        let id = v.get("id").and_then(|x| x.as_str().map(String::from).or_else(|| x.as_u64().map(|u| u.to_string()))).with_context(|| format!("{}: line {}: no 'id'", path.display(), n + 1))?;
-        let j3 = v.get("joints3d").filter(|x| !x.is_null()).map(|x| serde_json::from_value::<Vec<[f64; 3]>>(x.clone())).transpose().with_context(|| format!("{}: line {}: 'joints3d' is not 21 x [x, y, z]", path.display(), n + 1))?;
-        let j2 = v.get("joints2d").filter(|x| !x.is_null()).map(|x| serde_json::from_value::<Vec<[f64; 2]>>(x.clone())).transpose().with_context(|| format!("{}: line {}: 'joints2d' is not 21 x [u, v]", path.display(), n + 1))?;
-        if j3.as_ref().is_some_and(|j| j.len() != 21) || j2.as_ref().is_some_and(|j| j.len() != 21) {
-            bail!("{}: line {}: keypoint lists must hold 21 points", path.display(), n + 1);
-        }
-        out.insert(id, Pred { j3, j2 });
+        let at = format!("{}: line {}", path.display(), n + 1);
+        let v: serde_json::Value = serde_json::from_str(line).with_context(|| format!("{at}: not valid JSON"))?;
+        let id = v.get("id").and_then(|x| x.as_str().map(String::from).or_else(|| x.as_u64().map(|u| u.to_string()))).with_context(|| format!("{at}: no 'id'"))?;
+        out.insert(id, parse_prediction(&v, &at)?);
     }
     Ok(out)
 }
@@ -233,7 +262,15 @@ pub fn eval(a: EvalArgs) -> Result<()> {
             AlignArg::Centroid => Align::Centroid,
             AlignArg::None => Align::None,
         };
-        let preds = read_predictions(a.predictions.as_ref().context("--dataset needs --predictions")?, &samples)?;
+        let preds = match (&a.predictions, &a.checkpoint) {
+            (Some(p), _) => read_predictions(p, &samples)?,
+            (None, Some(run)) => {
+                let p = crate::predict_cmd::open(run, &a.model)?;
+                let crop = a.crop.unwrap_or(if name == DatasetName::Synth { crate::predict_cmd::CropArg::Whole } else { crate::predict_cmd::CropArg::Keypoints });
+                crate::predict_cmd::predict_samples(&p, &samples, crop, a.mean_hand, a.json)?.into_iter().map(|(id, q)| (id, Pred { j3: Some(q.joints3d), j2: Some(q.joints2d) })).collect()
+            }
+            (None, None) => bail!("--dataset needs --predictions or --checkpoint"),
+        };
         let mut missing = 0;
         let pairs: Vec<Pair> = samples
             .iter()

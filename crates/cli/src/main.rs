@@ -6,6 +6,7 @@ mod demo_cmd;
 mod fit_cmd;
 mod mask_cmd;
 mod model_cmd;
+mod predict_cmd;
 mod render_cmd;
 mod train_cmd;
 
@@ -50,6 +51,9 @@ enum Command {
     /// Train the network (pre-training on synthetic data, then end to end), with a
     /// per-step log, checkpoints and exact resume.
     Train(train_cmd::TrainArgs),
+    /// Run a trained network on a photo (cropped from keypoints, a box or the whole image)
+    /// or on a data set (predictions for `eval`).
+    Predict(predict_cmd::PredictArgs),
     /// Print speed and accuracy figures.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -87,6 +91,7 @@ fn main() -> ExitCode {
         Command::Crop(a) => data_cmd::crop(a),
         Command::Eval(a) => data_cmd::eval(a),
         Command::Train(a) => train_cmd::run(a),
+        Command::Predict(a) => predict_cmd::run(a),
         Command::Bench(BenchCommand::Fit2d(a)) => fit_cmd::bench_fit2d(a),
     };
     match result {

@@ -244,3 +244,78 @@ fn data_list_crop_and_eval_on_a_cmu_folder() {
     let (ok, _, err) = wildhand(&["eval", "--dataset", "nope", "--root", root.to_str().unwrap(), "--predictions", pred.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(!ok && err.contains("unknown data set"), "{err}");
 }
+
+#[test]
+fn train_resume_predict_and_eval() {
+    let d = tmp("train");
+    let data = d.join("synth");
+    let (ok, _, err) = wildhand(&["synth", "--out", data.to_str().unwrap(), "--count", "8", "--size", "56", "--seed", "3", "--quiet"]);
+    assert!(ok, "{err}");
+    let cfg = d.join("tiny.toml");
+    std::fs::write(&cfg, "[net]\ndepth = \"resnet18\"\nwidth = 4\nsize = 48\n\n[optim]\nbatch = 4\nsteps = 4\npretrain_steps = 2\ncheckpoint_every = 2\nlr = 1e-3\n").unwrap();
+    let run = d.join("run");
+    let (r, c) = (run.to_str().unwrap(), cfg.to_str().unwrap());
+    let (ok, stdout, err) = wildhand(&["train", "--data", data.to_str().unwrap(), "--out", r, "--config", c, "--max-steps", "3", "--json"]);
+    assert!(ok, "{err}");
+    let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!((s["steps"].as_u64(), s["stopped"].as_str()), (Some(3), Some("max-steps")));
+    let (ok, stdout, err) = wildhand(&["train", "--data", data.to_str().unwrap(), "--out", r, "--config", c, "--resume", "--json"]);
+    assert!(ok, "{err}");
+    let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!((s["start_step"].as_u64(), s["steps"].as_u64()), (Some(3), Some(4)));
+    let log = std::fs::read_to_string(run.join("log.jsonl")).unwrap();
+    assert_eq!(log.lines().count(), 4);
+    let saved: serde_json::Value = serde_json::from_slice(&std::fs::read(run.join("config.json")).unwrap()).unwrap();
+    assert_eq!(saved["net"]["size"], 48);
+    assert_eq!(saved["loss"]["w3d"], 100.0);
+    // A misspelt key is named, with the file.
+    let bad = d.join("bad.toml");
+    std::fs::write(&bad, "[optim]\nbacth = 4\n").unwrap();
+    let (ok, _, err) = wildhand(&["train", "--data", data.to_str().unwrap(), "--out", d.join("x").to_str().unwrap(), "--config", bad.to_str().unwrap()]);
+    assert!(!ok && err.contains("bad.toml") && err.contains("bacth") && err.trim().lines().count() == 1, "{err}");
+
+    // One photo, cropped from keypoints (right and left): the image-space camera draws the
+    // 3D keypoints onto the 2D ones.
+    let label: serde_json::Value = serde_json::from_str(std::fs::read_to_string(data.join("labels.jsonl")).unwrap().lines().next().unwrap()).unwrap();
+    let pts: Vec<serde_json::Value> = label["joints2d"].as_array().unwrap().iter().map(|p| serde_json::json!([p[0], p[1], 1.0])).collect();
+    for left in [0, 1] {
+        let kp = d.join(format!("kp{left}.json"));
+        std::fs::write(&kp, serde_json::json!({"hand_pts": pts, "is_left": left}).to_string()).unwrap();
+        let out = d.join(format!("pred{left}"));
+        let (ok, _, err) = wildhand(&["predict", "--checkpoint", r, "--image", data.join("images/000000.png").to_str().unwrap(), "--keypoints", kp.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+        assert!(ok, "{err}");
+        let p: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("prediction.json")).unwrap()).unwrap();
+        assert_eq!(p["is_left"].as_bool(), Some(left == 1));
+        let (s, t) = (p["s"].as_f64().unwrap(), [p["t"][0].as_f64().unwrap(), p["t"][1].as_f64().unwrap()]);
+        for j in 0..21 {
+            for k in 0..2 {
+                let want = s * p["joints3d"][j][k].as_f64().unwrap() + t[k];
+                assert!((p["joints2d"][j][k].as_f64().unwrap() - want).abs() < 1e-6, "left {left}, keypoint {j}");
+            }
+        }
+        for f in ["mesh.obj", "mesh.glb", "overlay.png", "views.png"] {
+            assert!(out.join(f).exists(), "{f}");
+        }
+    }
+    // A data set: predictions file, then eval from it and straight from the run agree.
+    let preds = d.join("preds.jsonl");
+    let (ok, _, err) = wildhand(&["predict", "--checkpoint", r, "--dataset", "synth", "--root", data.to_str().unwrap(), "--out", preds.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{err}");
+    assert_eq!(std::fs::read_to_string(&preds).unwrap().lines().count(), 8);
+    let mut epe = vec![];
+    let ev = d.join("eval");
+    for extra in [vec!["--predictions", preds.to_str().unwrap()], vec!["--checkpoint", r], vec!["--checkpoint", r, "--mean-hand"]] {
+        let mut args = vec!["eval", "--dataset", "synth", "--root", data.to_str().unwrap(), "--out", ev.to_str().unwrap(), "--json"];
+        args.extend(extra);
+        let (ok, stdout, err) = wildhand(&args);
+        assert!(ok, "{err}");
+        let m: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        assert_eq!(m["metrics"]["count"], 8);
+        epe.push(m["metrics"]["epe3d_mm"].as_f64().unwrap());
+    }
+    assert!((epe[0] - epe[1]).abs() < 1e-9, "{epe:?}");
+    assert!(epe[2].is_finite() && epe[2] != epe[1]);
+    // Missing run folder: one line naming it.
+    let (ok, _, err) = wildhand(&["predict", "--checkpoint", d.join("nope").to_str().unwrap(), "--image", "x.png", "--out", d.join("o").to_str().unwrap()]);
+    assert!(!ok && err.contains("nope") && err.trim().lines().count() == 1, "{err}");
+}

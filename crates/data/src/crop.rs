@@ -46,15 +46,26 @@ pub struct CropWindow {
 impl CropWindow {
     /// The window around `sample`'s visible 2D keypoints, or `None` with fewer than two.
     pub fn around(sample: &Sample, opt: &CropOptions) -> Option<CropWindow> {
-        let j2 = sample.joints2d.as_ref()?;
-        let pts: Vec<&[f64; 2]> = j2.iter().zip(&sample.visible).filter(|(_, v)| **v).map(|(p, _)| p).collect();
+        CropWindow::around_points(sample.joints2d.as_ref()?, &sample.visible, sample.is_left, opt)
+    }
+
+    /// The window around the visible points (`opt.scale` times their tight box, square),
+    /// or `None` with fewer than two; mirrored when `is_left` and `opt.mirror_left`.
+    pub fn around_points(points: &[[f64; 2]], visible: &[bool], is_left: bool, opt: &CropOptions) -> Option<CropWindow> {
+        let pts: Vec<&[f64; 2]> = points.iter().zip(visible).filter(|(p, v)| **v && p.iter().all(|x| x.is_finite())).map(|(p, _)| p).collect();
         if pts.len() < 2 {
             return None;
         }
         let (lo, hi) = pts.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])]));
         let side = ((hi[0] - lo[0]).max(hi[1] - lo[1]) * opt.scale).max(1.0);
         let c = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
-        Some(CropWindow { x0: c[0] - side / 2.0, y0: c[1] - side / 2.0, side, k: opt.size as f64 / side, mirrored: opt.mirror_left && sample.is_left, size: opt.size })
+        Some(CropWindow { x0: c[0] - side / 2.0, y0: c[1] - side / 2.0, side, k: opt.size as f64 / side, mirrored: opt.mirror_left && is_left, size: opt.size })
+    }
+
+    /// The whole `w` x `h` image in a square window (centred, the longer side fitting).
+    pub fn whole(w: u32, h: u32, size: u32) -> CropWindow {
+        let side = w.max(h).max(1) as f64;
+        CropWindow { x0: (w as f64 - side) / 2.0, y0: (h as f64 - side) / 2.0, side, k: size as f64 / side, mirrored: false, size }
     }
 
     /// A source point in output pixels.
@@ -62,6 +73,12 @@ impl CropWindow {
         let u = (p[0] - self.x0) * self.k - 0.5;
         let v = (p[1] - self.y0) * self.k - 0.5;
         [if self.mirrored { self.size as f64 - 1.0 - u } else { u }, v]
+    }
+
+    /// An output point in source pixels (the inverse of [`CropWindow::map`]).
+    pub fn unmap(&self, q: [f64; 2]) -> [f64; 2] {
+        let u = if self.mirrored { self.size as f64 - 1.0 - q[0] } else { q[0] };
+        [(u + 0.5) / self.k + self.x0, (q[1] + 0.5) / self.k + self.y0]
     }
 
     /// Intrinsics `[fx, fy, cx, cy]` of the output (the 3D points' x negated when mirrored).
@@ -96,5 +113,33 @@ impl CropWindow {
         out.intrinsics = s.intrinsics.map(|k| self.intrinsics(k));
         debug_assert!(out.visible.len() == K);
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unmap_inverts_map_and_whole_fits_the_image() {
+        let opt = CropOptions { scale: 2.2, size: 64, mirror_left: true };
+        let pts = vec![[10.0, 20.0], [50.0, 90.0], [f64::NAN, 0.0]];
+        for left in [false, true] {
+            let w = CropWindow::around_points(&pts, &[true, true, true], left, &opt).unwrap();
+            assert_eq!(w.mirrored, left);
+            assert!((w.side - 2.2 * 70.0).abs() < 1e-12);
+            for p in [[10.0, 20.0], [33.3, -4.0]] {
+                let q = w.unmap(w.map(p));
+                assert!((q[0] - p[0]).abs() < 1e-9 && (q[1] - p[1]).abs() < 1e-9);
+            }
+        }
+        assert!(CropWindow::around_points(&pts, &[true, false, true], false, &opt).is_none());
+        // The whole image (map takes continuous coordinates, the image spanning [0, w] x
+        // [0, h]): its centre lands in the middle, its top-left corner on the output's edge.
+        let w = CropWindow::whole(200, 100, 50);
+        let c = w.map([100.0, 50.0]);
+        assert!((c[0] - 24.5).abs() < 1e-9 && (c[1] - 24.5).abs() < 1e-9, "{c:?}");
+        let a = w.map([0.0, 0.0]);
+        assert!((a[0] + 0.5).abs() < 1e-9 && (a[1] - 12.0).abs() < 1e-9, "{a:?}");
     }
 }
