@@ -64,6 +64,9 @@ enum BenchCommand {
     /// The 2D fit on synthetic keypoints: errors, right-basin share and fits per second for
     /// several hypothesis counts.
     Fit2d(fit_cmd::BenchFit2dArgs),
+    /// The encoder's train step and inference times (compare with
+    /// scripts/bench_torch_resnet.py on the same machine).
+    Net(train_cmd::BenchNetArgs),
 }
 
 /// How a long command reports: a progress bar and a summary line, nothing, or JSON.
@@ -93,6 +96,7 @@ fn main() -> ExitCode {
         Command::Train(a) => train_cmd::run(a),
         Command::Predict(a) => predict_cmd::run(a),
         Command::Bench(BenchCommand::Fit2d(a)) => fit_cmd::bench_fit2d(a),
+        Command::Bench(BenchCommand::Net(a)) => train_cmd::bench_net(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -148,3 +148,46 @@ pub fn run(a: TrainArgs) -> Result<()> {
     }
     Ok(())
 }
+
+/// `wildhand bench net`.
+#[derive(Args)]
+pub struct BenchNetArgs {
+    /// ResNet depth.
+    #[arg(long, value_parser = ["resnet18", "resnet34", "resnet50"], default_value = "resnet50")]
+    depth: String,
+    /// Train-step batch.
+    #[arg(long, default_value_t = 8)]
+    batch: usize,
+    /// Train-step input side.
+    #[arg(long, default_value_t = 224)]
+    size: usize,
+    /// Inference batch.
+    #[arg(long, default_value_t = 1)]
+    infer_batch: usize,
+    /// Inference input side.
+    #[arg(long, default_value_t = 320)]
+    infer_size: usize,
+    /// Unmeasured repetitions first.
+    #[arg(long, default_value_t = 1)]
+    warmup: usize,
+    /// Measured repetitions (inference runs twice as many).
+    #[arg(long, default_value_t = 3)]
+    reps: usize,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `wildhand bench net`: the encoder's train step and inference times on this machine.
+pub fn bench_net(a: BenchNetArgs) -> Result<()> {
+    let mut net = wildhand_net::config::NetConfig { depth: match a.depth.as_str() { "resnet18" => DepthName::Resnet18, "resnet34" => DepthName::Resnet34, _ => DepthName::Resnet50 }, size: a.size, ..Default::default() };
+    let train = wildhand_net::bench::encoder_train_step(&net.encoder(), a.batch, a.warmup, a.reps, &wildhand_net::device::training());
+    net.size = a.infer_size;
+    let infer = wildhand_net::bench::encoder_inference(&net.encoder(), a.infer_batch, a.warmup, 2 * a.reps, &wildhand_net::device::inference());
+    if a.json {
+        println!("{}", serde_json::json!({"framework": "burn 0.22.1 flex", "threads": rayon::current_num_threads(), "depth": a.depth, "train": train, "inference": infer}));
+    } else {
+        println!("bench net: {} train step, batch {} at {} px: {:.3} s (median of {}); inference, batch {} at {} px: {:.3} s ({} threads)", a.depth, a.batch, a.size, train.median, train.seconds.len(), a.infer_batch, a.infer_size, infer.median, rayon::current_num_threads());
+    }
+    Ok(())
+}

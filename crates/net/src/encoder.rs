@@ -131,7 +131,7 @@ pub struct Encoder {
     stem: ConvBn,
     pool: MaxPool2d,
     blocks: Vec<Block>,
-    head: Linear,
+    pub(crate) head: Linear,
 }
 
 impl Encoder {

@@ -10,6 +10,7 @@
 //! ([`run`], configured by [`config`]); and inference ([`predict`]).
 #![deny(missing_docs)]
 
+pub mod bench;
 pub mod config;
 pub mod data;
 pub mod decoder;
