@@ -3,6 +3,7 @@
 mod batch;
 mod data_cmd;
 mod demo_cmd;
+mod detect_cmd;
 mod fit_cmd;
 mod mask_cmd;
 mod model_cmd;
@@ -48,6 +49,12 @@ enum Command {
     /// Score predictions against a data set (metrics.json, curves, PCK plots), or redraw the
     /// paper's curves.
     Eval(data_cmd::EvalArgs),
+    /// The hand detector's models.
+    #[command(subcommand)]
+    Detector(detect_cmd::DetectorCommand),
+    /// Find hands in photos (MediaPipe's palm detector and landmark model, run in Rust):
+    /// 21 keypoints per hand as CMU hand_labels JSON.
+    Detect(detect_cmd::DetectArgs),
     /// Train the network (pre-training on synthetic data, then end to end), with a
     /// per-step log, checkpoints and exact resume.
     Train(train_cmd::TrainArgs),
@@ -94,6 +101,8 @@ fn main() -> ExitCode {
         Command::Crop(a) => data_cmd::crop(a),
         Command::Eval(a) => data_cmd::eval(a),
         Command::Train(a) => train_cmd::run(a),
+        Command::Detector(detect_cmd::DetectorCommand::Fetch(a)) => detect_cmd::fetch(a),
+        Command::Detect(a) => detect_cmd::detect(a),
         Command::Predict(a) => predict_cmd::run(a),
         Command::Bench(BenchCommand::Fit2d(a)) => fit_cmd::bench_fit2d(a),
         Command::Bench(BenchCommand::Net(a)) => train_cmd::bench_net(a),

@@ -1,0 +1,192 @@
+//! `wildhand detector fetch` and `wildhand detect`.
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::{Args, Subcommand};
+use std::path::{Path, PathBuf};
+use wildhand_detect::{Detector, Hand, models};
+use wildhand_model::io::npy::{Array, DType, to_npy};
+use wildhand_model::mesh_io::write_atomic;
+
+/// `wildhand detector ...`.
+#[derive(Subcommand)]
+pub enum DetectorCommand {
+    /// Download the pinned mediapipe wheel (pip, from the package registry), check its
+    /// hash, and extract the palm and landmark models and their licence.
+    Fetch(FetchArgs),
+}
+
+/// `wildhand detector fetch`.
+#[derive(Args)]
+pub struct FetchArgs {
+    /// Where the models go (default: $WILDHAND_MODELS or ~/.cache/wildhand/mediapipe-0.10.14).
+    #[arg(long)]
+    dir: Option<PathBuf>,
+    /// Use this already-downloaded wheel instead of pip.
+    #[arg(long)]
+    wheel: Option<PathBuf>,
+}
+
+/// Where the models are.
+#[derive(Args, Clone, Debug)]
+pub struct ModelsArg {
+    /// The detector's model folder (default: $WILDHAND_MODELS or ~/.cache/wildhand/mediapipe-0.10.14).
+    #[arg(long = "models")]
+    pub dir: Option<PathBuf>,
+    /// Use the lite landmark model.
+    #[arg(long)]
+    pub lite: bool,
+}
+
+impl ModelsArg {
+    /// Opens the detector.
+    pub fn open(&self) -> Result<Detector> {
+        Detector::open(&self.dir.clone().unwrap_or_else(models::default_dir), self.lite).map_err(|e| anyhow!(e))
+    }
+}
+
+/// `wildhand detect`.
+#[derive(Args)]
+pub struct DetectArgs {
+    /// A photo, or a folder of them (PNG or JPEG).
+    #[arg(long)]
+    image: PathBuf,
+    /// The keypoint JSON (one photo), or a folder (<name>.json per photo).
+    #[arg(long)]
+    out: PathBuf,
+    /// At most this many hands per photo.
+    #[arg(long, default_value_t = 2)]
+    max_hands: usize,
+    /// Also write the models' inputs and outputs (.npy) here, for the LiteRT comparison.
+    #[arg(long)]
+    dump: Option<PathBuf>,
+    #[command(flatten)]
+    models: ModelsArg,
+    #[command(flatten)]
+    report: crate::Report,
+}
+
+/// `wildhand detector fetch`.
+pub fn fetch(a: FetchArgs) -> Result<()> {
+    let dir = a.dir.unwrap_or_else(models::default_dir);
+    let tmp = std::env::temp_dir().join(format!("wildhand-fetch-{}", std::process::id()));
+    let wheel = match &a.wheel {
+        Some(w) => w.clone(),
+        None => models::download_wheel(&tmp).map_err(|e| anyhow!(e))?,
+    };
+    let files = models::extract_wheel(&wheel, &dir, Some(models::WHEEL_SHA256)).map_err(|e| anyhow!(e));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let files = files?;
+    println!("detector fetch: {} files (MediaPipe Hands models, Apache-2.0, licence in LICENSE) in {}", files.len(), dir.display());
+    Ok(())
+}
+
+/// The CMU hand_labels-style JSON of the hands found: the first (most confident palm) at
+/// the top level, every hand under "hands".
+pub fn hands_json(hands: &[Hand]) -> serde_json::Value {
+    let one = |h: &Hand| {
+        let pts: Vec<[f64; 3]> = h.keypoints.iter().map(|p| [p[0], p[1], h.presence as f64]).collect();
+        serde_json::json!({"hand_pts": pts, "is_left": h.is_left as u8, "presence": h.presence, "palm_score": h.palm_score, "handedness": h.handedness,
+            "region": {"cx": h.region.cx, "cy": h.region.cy, "size": h.region.w, "rotation": h.region.rotation}})
+    };
+    let mut v = one(&hands[0]);
+    v["hands"] = serde_json::Value::Array(hands.iter().map(one).collect());
+    v
+}
+
+fn npy(path: &Path, shape: Vec<usize>, data: &[f32]) -> Result<()> {
+    write_atomic(path, &to_npy(&Array::new(shape, DType::F32, data.iter().map(|&x| x as f64).collect())))?;
+    Ok(())
+}
+
+/// Detects hands in one image (dumping the models' tensors when asked).
+pub fn detect_image(det: &Detector, path: &Path, dump: Option<&Path>) -> Result<Vec<Hand>> {
+    let img = wildhand_render::load_rgb(path)?;
+    let hands = if let Some(d) = dump {
+        std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create the folder", d.display()))?;
+        let lb = wildhand_detect::pipeline::letterbox(&img);
+        let input = wildhand_detect::pipeline::warp(&img, &lb, 192);
+        let (reg, sc) = det.run_palm(&input).map_err(|e| anyhow!(e))?;
+        npy(&d.join("palm_input.npy"), input.shape.clone(), &input.data)?;
+        npy(&d.join("palm_regressors.npy"), vec![1, 2016, 18], &reg)?;
+        npy(&d.join("palm_scores.npy"), vec![1, 2016, 1], &sc)?;
+        let palms = det.palms(&img).map_err(|e| anyhow!(e))?;
+        let mut hands = vec![];
+        for (k, p) in palms.iter().enumerate() {
+            let r = wildhand_detect::pipeline::hand_region(p);
+            let li = wildhand_detect::pipeline::warp(&img, &r, 224);
+            let (lm, pres, hand) = det.run_landmark(&li).map_err(|e| anyhow!(e))?;
+            npy(&d.join(format!("landmark_input_{k}.npy")), li.shape.clone(), &li.data)?;
+            let mut out = lm.clone();
+            out.extend([pres, hand]);
+            npy(&d.join(format!("landmark_output_{k}.npy")), vec![65], &out)?;
+            let h = det.landmarks(&img, &r, p.score).map_err(|e| anyhow!(e))?;
+            if h.presence >= det.options.presence {
+                hands.push(h);
+            }
+        }
+        hands
+    } else {
+        det.detect(&img).map_err(|e| anyhow!(e))?
+    };
+    Ok(hands)
+}
+
+fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("{}: cannot list the folder", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().and_then(|e| e.to_str()).is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg")))
+        .collect();
+    v.sort();
+    if v.is_empty() {
+        bail!("{}: no PNG or JPEG images in the folder", dir.display());
+    }
+    Ok(v)
+}
+
+/// `wildhand detect`.
+pub fn detect(a: DetectArgs) -> Result<()> {
+    let t0 = std::time::Instant::now();
+    let mut det = a.models.open()?;
+    det.options.max_hands = a.max_hands.max(1);
+    if !a.image.is_dir() {
+        let hands = detect_image(&det, &a.image, a.dump.as_deref())?;
+        if hands.is_empty() {
+            bail!("{}: no hand found", a.image.display());
+        }
+        write_atomic(&a.out, (serde_json::to_string(&hands_json(&hands))? + "\n").as_bytes())?;
+        if a.report.json {
+            println!("{}", serde_json::json!({"out": a.out, "hands": hands.len(), "seconds": t0.elapsed().as_secs_f64()}));
+        } else if !a.report.quiet {
+            println!("detect: {} hand(s) in {} ({:.0} ms); wrote {}", hands.len(), a.image.display(), t0.elapsed().as_secs_f64() * 1e3, a.out.display());
+        }
+        return Ok(());
+    }
+    let files = images_in(&a.image)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    let (results, failed) = crate::batch::run("detect", &files, a.report.quiet || a.report.json, |_, f| f.display().to_string(), |_, f| {
+        let hands = detect_image(&det, f, None)?;
+        if hands.is_empty() {
+            bail!("no hand found");
+        }
+        let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        write_atomic(&a.out.join(format!("{stem}.json")), (serde_json::to_string(&hands_json(&hands))? + "\n").as_bytes())?;
+        Ok(hands.len())
+    })?;
+    let found: usize = results.iter().flatten().sum();
+    let secs = t0.elapsed().as_secs_f64();
+    if a.report.json {
+        println!("{}", serde_json::json!({"out": a.out, "images": files.len(), "hands": found, "failed": failed, "seconds": secs}));
+    } else if !a.report.quiet {
+        println!("detect: {found} hands in {} of {} images in {secs:.1} s; keypoints in {}", files.len() - failed, files.len(), a.out.display());
+    }
+    Ok(())
+}
+
+/// Detects the most confident hand of a photo, for commands given `--image` alone.
+pub fn keypoints_for(image: &Path, models: &ModelsArg) -> Result<wildhand_model::keypoint_file::Keypoints2d> {
+    let det = models.open()?;
+    let hands = detect_image(&det, image, None)?;
+    let h = hands.first().ok_or_else(|| anyhow!("{}: no hand found", image.display()))?;
+    wildhand_model::keypoint_file::Keypoints2d::from_json(&hands_json(std::slice::from_ref(h))).map_err(|e| anyhow!("{}: {e}", image.display()))
+}

@@ -1,0 +1,26 @@
+//! # wildhand-detect
+//!
+//! 2D hand detection for photos, so that a user with only an image can start the pipeline:
+//! MediaPipe Hands' palm detector and 21-landmark model (Apache-2.0; fetched from the
+//! `mediapipe` wheel, never committed), run by our own interpreter for exactly the TFLite
+//! operators they use.
+#![deny(missing_docs)]
+
+pub mod fbs;
+pub mod interp;
+pub mod models;
+pub mod pipeline;
+pub mod tflite;
+
+pub use pipeline::{Detector, Hand, Options, Palm, Region};
+
+impl Detector {
+    /// Opens the models in `dir` (see [`models::default_dir`]); `lite` picks the lite
+    /// landmark model.
+    pub fn open(dir: &std::path::Path, lite: bool) -> Result<Detector, String> {
+        let (palm, lm) = models::model_paths(dir, lite)?;
+        let read = |p: &std::path::Path| std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()));
+        let (pb, lb) = (read(&palm)?, read(&lm)?);
+        Detector::from_bytes(&pb, &lb).map_err(|e| format!("{}: {e}", if e.starts_with("palm") { palm.display() } else { lm.display() }))
+    }
+}

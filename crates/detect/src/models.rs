@@ -1,0 +1,100 @@
+//! Getting MediaPipe's model files: the pinned `mediapipe` wheel from the package registry
+//! (through pip), its hash checked, the three `.tflite` files and the licence extracted into
+//! a cache folder. The files are never committed.
+
+use sha2::{Digest, Sha256};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+/// The pinned wheel.
+pub const WHEEL: &str = "mediapipe-0.10.14-cp311-cp311-manylinux_2_17_x86_64.manylinux2014_x86_64.whl";
+/// Its SHA-256.
+pub const WHEEL_SHA256: &str = "a807328339e7356fda0bb14df12fedbf1d33bdf81649c5f8666b0026b1cc30b4";
+/// Files taken from the wheel: (path inside, name in the cache).
+pub const FILES: [(&str, &str); 4] = [
+    ("mediapipe/modules/palm_detection/palm_detection_full.tflite", "palm_detection_full.tflite"),
+    ("mediapipe/modules/hand_landmark/hand_landmark_full.tflite", "hand_landmark_full.tflite"),
+    ("mediapipe/modules/hand_landmark/hand_landmark_lite.tflite", "hand_landmark_lite.tflite"),
+    ("mediapipe-0.10.14.dist-info/LICENSE", "LICENSE"),
+];
+
+/// The cache folder: `$WILDHAND_MODELS`, else `$XDG_CACHE_HOME/wildhand/mediapipe-0.10.14`,
+/// else `~/.cache/wildhand/mediapipe-0.10.14`.
+pub fn default_dir() -> PathBuf {
+    if let Some(d) = std::env::var_os("WILDHAND_MODELS") {
+        return PathBuf::from(d);
+    }
+    let base = std::env::var_os("XDG_CACHE_HOME").map(PathBuf::from).or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache"))).unwrap_or_else(|| PathBuf::from(".cache"));
+    base.join("wildhand").join("mediapipe-0.10.14")
+}
+
+/// The hex SHA-256 of a file.
+pub fn sha256(path: &Path) -> Result<String, String> {
+    let mut f = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut h = Sha256::new();
+    let mut buf = vec![0u8; 1 << 16];
+    loop {
+        let n = f.read(&mut buf).map_err(|e| format!("{}: {e}", path.display()))?;
+        if n == 0 {
+            break;
+        }
+        h.update(&buf[..n]);
+    }
+    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// Extracts [`FILES`] from a wheel into `dir` (each through a temporary file and a rename),
+/// after checking the wheel's hash when `expected` is given.
+pub fn extract_wheel(wheel: &Path, dir: &Path, expected: Option<&str>) -> Result<Vec<PathBuf>, String> {
+    if let Some(want) = expected {
+        let got = sha256(wheel)?;
+        if got != want {
+            return Err(format!("{}: SHA-256 {got}, expected {want} (a different or damaged download)", wheel.display()));
+        }
+    }
+    let f = std::fs::File::open(wheel).map_err(|e| format!("{}: {e}", wheel.display()))?;
+    let mut z = zip::ZipArchive::new(f).map_err(|e| format!("{}: not a wheel (zip): {e}", wheel.display()))?;
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let mut out = vec![];
+    for (inside, name) in FILES {
+        let mut e = z.by_name(inside).map_err(|_| format!("{}: the wheel has no {inside}", wheel.display()))?;
+        let mut bytes = vec![];
+        e.read_to_end(&mut bytes).map_err(|err| format!("{}: {inside}: {err}", wheel.display()))?;
+        let path = dir.join(name);
+        wildhand_model::mesh_io::write_atomic(&path, &bytes).map_err(|e| e.to_string())?;
+        out.push(path);
+    }
+    Ok(out)
+}
+
+/// Downloads the pinned wheel with pip (`python3 -m pip download`, from the package
+/// registry pip is configured for) into `tmp`; returns its path.
+pub fn download_wheel(tmp: &Path) -> Result<PathBuf, String> {
+    std::fs::create_dir_all(tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    let py = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+    let status = std::process::Command::new(&py)
+        .args(["-m", "pip", "download", "mediapipe==0.10.14", "--no-deps", "--only-binary", ":all:", "--platform", "manylinux_2_17_x86_64", "--python-version", "311", "--quiet", "-d"])
+        .arg(tmp)
+        .status()
+        .map_err(|e| format!("cannot run {py} -m pip ({e}); download {WHEEL} yourself and pass it with --wheel"))?;
+    if !status.success() {
+        return Err(format!("pip could not download mediapipe 0.10.14 ({status}); download {WHEEL} yourself and pass it with --wheel"));
+    }
+    let path = tmp.join(WHEEL);
+    if !path.exists() {
+        return Err(format!("pip finished but {} is missing", path.display()));
+    }
+    Ok(path)
+}
+
+/// The model files in `dir`, or a message that says how to fetch them.
+pub fn model_paths(dir: &Path, lite: bool) -> Result<(PathBuf, PathBuf), String> {
+    let palm = dir.join(FILES[0].1);
+    let lm = dir.join(if lite { FILES[2].1 } else { FILES[1].1 });
+    for p in [&palm, &lm] {
+        if !p.exists() {
+            return Err(format!("{}: the hand detector's model is missing; run `wildhand detector fetch` (or set WILDHAND_MODELS to a folder that has it)", p.display()));
+        }
+    }
+    Ok((palm, lm))
+}

@@ -1,0 +1,304 @@
+//! MediaPipe Hands' pipeline on one image, as its graphs configure it: the palm detector
+//! on the letterboxed image (192 px, values in [0, 1]), SSD anchor decoding, weighted
+//! non-max suppression, the rotated square region around each palm (rotation from the wrist
+//! to the middle finger's base, scaled 2.6x and shifted up half a box), the landmark model
+//! on the upright 224 px warp of that region, and the landmarks mapped back to pixels.
+
+use crate::interp::{Value, run};
+use crate::tflite::Graph;
+use image::RgbImage;
+
+/// Settings of the pipeline (MediaPipe's defaults).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Options {
+    /// At most this many hands.
+    pub max_hands: usize,
+    /// Palm score threshold.
+    pub palm_score: f32,
+    /// IoU above which palms are merged.
+    pub nms_iou: f32,
+    /// Hand presence threshold (the landmark model's own score).
+    pub presence: f32,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options { max_hands: 2, palm_score: 0.5, nms_iou: 0.3, presence: 0.5 }
+    }
+}
+
+/// A palm: box and 7 keypoints in image pixels, and its score.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Palm {
+    /// `[xmin, ymin, xmax, ymax]`, pixels.
+    pub bbox: [f64; 4],
+    /// 7 palm keypoints (0 wrist, 2 middle finger base), pixels.
+    pub keypoints: [[f64; 2]; 7],
+    /// Sigmoid score.
+    pub score: f32,
+}
+
+/// A rotated rectangle in pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Region {
+    /// Centre x.
+    pub cx: f64,
+    /// Centre y.
+    pub cy: f64,
+    /// Width.
+    pub w: f64,
+    /// Height.
+    pub h: f64,
+    /// Rotation (radians; the crop's x axis is `(cos r, sin r)` in the image).
+    pub rotation: f64,
+}
+
+impl Region {
+    /// The image point of a point `(u, v)` of the region's unit square.
+    pub fn to_image(&self, u: f64, v: f64) -> [f64; 2] {
+        let (x, y) = ((u - 0.5) * self.w, (v - 0.5) * self.h);
+        let (c, s) = (self.rotation.cos(), self.rotation.sin());
+        [self.cx + c * x - s * y, self.cy + s * x + c * y]
+    }
+}
+
+/// One detected hand.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Hand {
+    /// 21 landmarks in OpenPose order, image pixels.
+    pub keypoints: [[f64; 2]; 21],
+    /// Their relative depth (the model's z, in crop pixels scaled to the image).
+    pub depth: [f64; 21],
+    /// The landmark model's hand presence score.
+    pub presence: f32,
+    /// The palm detector's score.
+    pub palm_score: f32,
+    /// Whether it is a left hand (for an unmirrored photo).
+    pub is_left: bool,
+    /// The handedness score behind `is_left` (the model's "right hand in a mirrored image").
+    pub handedness: f32,
+    /// The region the landmarks were read in.
+    pub region: Region,
+}
+
+/// SSD anchors of the palm model: 24x24x2 at stride 8 and 12x12x6 at stride 16 (2016),
+/// centres in [0, 1], unit size.
+pub fn anchors() -> Vec<[f32; 2]> {
+    let mut out = vec![];
+    for (stride, per) in [(8usize, 2usize), (16, 6)] {
+        let n = 192usize.div_ceil(stride);
+        for y in 0..n {
+            for x in 0..n {
+                for _ in 0..per {
+                    out.push([(x as f32 + 0.5) / n as f32, (y as f32 + 0.5) / n as f32]);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Bilinear sample of `img` at continuous pixel position (pixel centres at +0.5), zero
+/// outside; values in [0, 1].
+fn sample(img: &RgbImage, x: f64, y: f64, out: &mut [f32]) {
+    let (px, py) = (x - 0.5, y - 0.5);
+    let (x0, y0) = (px.floor(), py.floor());
+    let (fx, fy) = ((px - x0) as f32, (py - y0) as f32);
+    let (w, h) = (img.width() as f64, img.height() as f64);
+    let get = |xx: f64, yy: f64| -> [f32; 3] {
+        // Clamp to the border (replicate), as MediaPipe's image-to-tensor does inside the
+        // image; points outside the image are black.
+        if xx < -1.0 || yy < -1.0 || xx > w || yy > h {
+            return [0.0; 3];
+        }
+        let p = img.get_pixel(xx.clamp(0.0, w - 1.0) as u32, yy.clamp(0.0, h - 1.0) as u32).0;
+        [p[0] as f32 / 255.0, p[1] as f32 / 255.0, p[2] as f32 / 255.0]
+    };
+    let (a, b, c, d) = (get(x0, y0), get(x0 + 1.0, y0), get(x0, y0 + 1.0), get(x0 + 1.0, y0 + 1.0));
+    for k in 0..3 {
+        out[k] = (a[k] * (1.0 - fx) + b[k] * fx) * (1.0 - fy) + (c[k] * (1.0 - fx) + d[k] * fx) * fy;
+    }
+}
+
+/// The `size` x `size` input (NHWC, [0, 1]) of a region of `img`.
+pub fn warp(img: &RgbImage, r: &Region, size: usize) -> Value {
+    let mut data = vec![0.0f32; size * size * 3];
+    for j in 0..size {
+        for i in 0..size {
+            let p = r.to_image((i as f64 + 0.5) / size as f64, (j as f64 + 0.5) / size as f64);
+            sample(img, p[0], p[1], &mut data[(j * size + i) * 3..][..3]);
+        }
+    }
+    Value { data, shape: vec![1, size, size, 3] }
+}
+
+/// The letterbox region: the image's long side fits `size`, centred.
+pub fn letterbox(img: &RgbImage) -> Region {
+    let (w, h) = (img.width() as f64, img.height() as f64);
+    let side = w.max(h);
+    Region { cx: w / 2.0, cy: h / 2.0, w: side, h: side, rotation: 0.0 }
+}
+
+fn iou(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+    let iw = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
+    let ih = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
+    let inter = iw * ih;
+    let union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter;
+    if union > 0.0 { inter / union } else { 0.0 }
+}
+
+/// Decodes the palm model's outputs (`regressors [2016 x 18]`, `scores [2016]`) into palms
+/// in the letterbox's unit square, then merges overlapping ones by score-weighted averaging.
+pub fn decode_palms(regressors: &[f32], scores: &[f32], opt: &Options) -> Vec<Palm> {
+    let anchors = anchors();
+    let mut cands: Vec<Palm> = vec![];
+    for (i, a) in anchors.iter().enumerate() {
+        let (Some(r), Some(&raw)) = (regressors.get(i * 18..i * 18 + 18), scores.get(i)) else { break };
+        let score = 1.0 / (1.0 + (-raw.clamp(-100.0, 100.0)).exp());
+        if score < opt.palm_score {
+            continue;
+        }
+        let (cx, cy) = (r[0] as f64 / 192.0 + a[0] as f64, r[1] as f64 / 192.0 + a[1] as f64);
+        let (w, h) = (r[2] as f64 / 192.0, r[3] as f64 / 192.0);
+        let mut kp = [[0.0; 2]; 7];
+        for (k, p) in kp.iter_mut().enumerate() {
+            *p = [r[4 + 2 * k] as f64 / 192.0 + a[0] as f64, r[5 + 2 * k] as f64 / 192.0 + a[1] as f64];
+        }
+        cands.push(Palm { bbox: [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0], keypoints: kp, score });
+    }
+    cands.sort_by(|a, b| b.score.total_cmp(&a.score));
+    let mut out = vec![];
+    while let Some(top) = cands.first().cloned() {
+        let (group, rest): (Vec<Palm>, Vec<Palm>) = cands.into_iter().partition(|c| iou(&top.bbox, &c.bbox) > opt.nms_iou as f64);
+        cands = rest;
+        let total: f64 = group.iter().map(|c| c.score as f64).sum();
+        let mut merged = Palm { bbox: [0.0; 4], keypoints: [[0.0; 2]; 7], score: top.score };
+        for c in &group {
+            let w = c.score as f64 / total;
+            for k in 0..4 {
+                merged.bbox[k] += w * c.bbox[k];
+            }
+            for k in 0..7 {
+                merged.keypoints[k][0] += w * c.keypoints[k][0];
+                merged.keypoints[k][1] += w * c.keypoints[k][1];
+            }
+        }
+        out.push(merged);
+        if out.len() >= opt.max_hands {
+            break;
+        }
+    }
+    out
+}
+
+/// The hand region of a palm (in image pixels): rotation from keypoint 0 to keypoint 2
+/// made upright, the box squared on its long side, scaled 2.6x and shifted by -0.5 of its
+/// height along the hand's axis.
+pub fn hand_region(p: &Palm) -> Region {
+    let (x0, y0) = (p.keypoints[0][0], p.keypoints[0][1]);
+    let (x1, y1) = (p.keypoints[2][0], p.keypoints[2][1]);
+    let r = std::f64::consts::FRAC_PI_2 - (-(y1 - y0)).atan2(x1 - x0);
+    let rotation = r - 2.0 * std::f64::consts::PI * ((r + std::f64::consts::PI) / (2.0 * std::f64::consts::PI)).floor();
+    let (w, h) = (p.bbox[2] - p.bbox[0], p.bbox[3] - p.bbox[1]);
+    let (mut cx, mut cy) = ((p.bbox[0] + p.bbox[2]) / 2.0, (p.bbox[1] + p.bbox[3]) / 2.0);
+    let shift_y = -0.5;
+    cx += -h * shift_y * rotation.sin();
+    cy += h * shift_y * rotation.cos();
+    let side = w.max(h) * 2.6;
+    Region { cx, cy, w: side, h: side, rotation }
+}
+
+/// The two models.
+pub struct Detector {
+    palm: Graph,
+    landmark: Graph,
+    /// Settings.
+    pub options: Options,
+}
+
+impl Detector {
+    /// From the models' bytes.
+    pub fn from_bytes(palm: &[u8], landmark: &[u8]) -> Result<Detector, String> {
+        let palm = Graph::parse(palm).map_err(|e| format!("palm model: {e}"))?;
+        let landmark = Graph::parse(landmark).map_err(|e| format!("landmark model: {e}"))?;
+        let shape_ok = |g: &Graph, s: usize| g.inputs.len() == 1 && g.tensors[g.inputs[0]].shape == [1, s, s, 3];
+        if !shape_ok(&palm, 192) || palm.outputs.len() != 2 {
+            return Err("palm model: expected one 1x192x192x3 input and two outputs".into());
+        }
+        if !shape_ok(&landmark, 224) || landmark.outputs.len() != 4 {
+            return Err("landmark model: expected one 1x224x224x3 input and four outputs".into());
+        }
+        Ok(Detector { palm, landmark, options: Options::default() })
+    }
+
+    /// The palm model's raw outputs (regressors, scores) for an input.
+    pub fn run_palm(&self, input: &Value) -> Result<(Vec<f32>, Vec<f32>), String> {
+        let out = run(&self.palm, std::slice::from_ref(input))?;
+        let (mut reg, mut sc) = (None, None);
+        for v in out {
+            match v.shape.last() {
+                Some(18) => reg = Some(v.data),
+                Some(1) => sc = Some(v.data),
+                _ => {}
+            }
+        }
+        Ok((reg.ok_or("palm model: no 18-value regressor output")?, sc.ok_or("palm model: no score output")?))
+    }
+
+    /// The landmark model's raw outputs for an input: 63 landmark values (224 px crop
+    /// coordinates), presence, handedness.
+    pub fn run_landmark(&self, input: &Value) -> Result<(Vec<f32>, f32, f32), String> {
+        let out = run(&self.landmark, std::slice::from_ref(input))?;
+        let name = |n: &str| -> Result<Vec<f32>, String> {
+            let i = self.landmark.output_named(n).ok_or_else(|| format!("landmark model: no output {n:?}"))?;
+            let k = self.landmark.outputs.iter().position(|&o| o == i).unwrap_or(0);
+            Ok(out[k].data.clone())
+        };
+        let lm = name("Identity")?;
+        let presence = *name("Identity_1")?.first().ok_or("empty presence")?;
+        let handed = *name("Identity_2")?.first().ok_or("empty handedness")?;
+        if lm.len() != 63 {
+            return Err(format!("landmark model: {} landmark values, expected 63", lm.len()));
+        }
+        Ok((lm, presence, handed))
+    }
+
+    /// Palms in image pixels.
+    pub fn palms(&self, img: &RgbImage) -> Result<Vec<Palm>, String> {
+        let lb = letterbox(img);
+        let (reg, sc) = self.run_palm(&warp(img, &lb, 192))?;
+        Ok(decode_palms(&reg, &sc, &self.options)
+            .into_iter()
+            .map(|p| {
+                let to = |u: f64, v: f64| lb.to_image(u, v);
+                let (a, b) = (to(p.bbox[0], p.bbox[1]), to(p.bbox[2], p.bbox[3]));
+                Palm { bbox: [a[0], a[1], b[0], b[1]], keypoints: p.keypoints.map(|k| to(k[0], k[1])), score: p.score }
+            })
+            .collect())
+    }
+
+    /// The hand in a region.
+    pub fn landmarks(&self, img: &RgbImage, region: &Region, palm_score: f32) -> Result<Hand, String> {
+        let (lm, presence, handed) = self.run_landmark(&warp(img, region, 224))?;
+        let mut keypoints = [[0.0; 2]; 21];
+        let mut depth = [0.0; 21];
+        for k in 0..21 {
+            keypoints[k] = region.to_image(lm[3 * k] as f64 / 224.0, lm[3 * k + 1] as f64 / 224.0);
+            depth[k] = lm[3 * k + 2] as f64 / 224.0 * region.w;
+        }
+        // The model calls a hand "right" as seen in a mirrored (selfie) image.
+        Ok(Hand { keypoints, depth, presence, palm_score, is_left: handed > 0.5, handedness: handed, region: *region })
+    }
+
+    /// Every hand in the image (up to `options.max_hands`), most confident palm first.
+    pub fn detect(&self, img: &RgbImage) -> Result<Vec<Hand>, String> {
+        let mut out = vec![];
+        for p in self.palms(img)? {
+            let h = self.landmarks(img, &hand_region(&p), p.score)?;
+            if h.presence >= self.options.presence {
+                out.push(h);
+            }
+        }
+        Ok(out)
+    }
+}

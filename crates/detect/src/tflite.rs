@@ -1,0 +1,301 @@
+//! A TFLite model as a graph of the operators this crate runs: tensors (shapes, constant
+//! data widened to f32 at load, fp16 included), operators with their options, inputs and
+//! outputs. Any operator or data type outside that set is refused by name.
+
+use crate::fbs::{Buf, Table};
+
+/// The operators supported (TFLite builtin codes in comments). Fields: `act` the fused
+/// activation, `pad` the padding, `stride` / `dilation` / `filter` as [height, width].
+#[derive(Clone, Debug, PartialEq)]
+#[allow(missing_docs)]
+pub enum Op {
+    /// ADD (0).
+    Add { act: Act },
+    /// CONCATENATION (2).
+    Concat { axis: i32, act: Act },
+    /// CONV_2D (3).
+    Conv { pad: Padding, stride: [usize; 2], dilation: [usize; 2], act: Act },
+    /// DEPTHWISE_CONV_2D (4).
+    Depthwise { pad: Padding, stride: [usize; 2], dilation: [usize; 2], multiplier: usize, act: Act },
+    /// DEQUANTIZE (6), fp16 to f32.
+    Dequantize,
+    /// FULLY_CONNECTED (9).
+    FullyConnected { act: Act, keep_dims: bool },
+    /// LOGISTIC (14).
+    Logistic,
+    /// MAX_POOL_2D (17).
+    MaxPool { pad: Padding, stride: [usize; 2], filter: [usize; 2], act: Act },
+    /// RESHAPE (22).
+    Reshape,
+    /// RESIZE_BILINEAR (23).
+    ResizeBilinear { align_corners: bool, half_pixel: bool },
+    /// PAD (34).
+    Pad,
+    /// MEAN (40).
+    Mean { keep_dims: bool },
+    /// PRELU (54).
+    Prelu,
+}
+
+/// Padding schemes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Padding {
+    /// TensorFlow's SAME.
+    Same,
+    /// No padding.
+    Valid,
+}
+
+/// Fused activations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Act {
+    /// None.
+    None,
+    /// max(x, 0).
+    Relu,
+    /// clamp(x, -1, 1).
+    ReluN1To1,
+    /// clamp(x, 0, 6).
+    Relu6,
+    /// tanh.
+    Tanh,
+}
+
+/// One tensor.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TensorInfo {
+    /// Its name.
+    pub name: String,
+    /// NHWC shape.
+    pub shape: Vec<usize>,
+    /// Constant data (f32, or i32 values as f32 for shape-like inputs), if any.
+    pub data: Option<Vec<f32>>,
+    /// Constant integer data (int32 tensors).
+    pub ints: Option<Vec<i32>>,
+}
+
+/// One operator application.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Node {
+    /// The operator.
+    pub op: Op,
+    /// Input tensor indices (-1: absent optional input).
+    pub inputs: Vec<i32>,
+    /// Output tensor indices.
+    pub outputs: Vec<usize>,
+}
+
+/// A parsed model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Graph {
+    /// All tensors.
+    pub tensors: Vec<TensorInfo>,
+    /// Operators in execution order.
+    pub nodes: Vec<Node>,
+    /// Graph inputs.
+    pub inputs: Vec<usize>,
+    /// Graph outputs.
+    pub outputs: Vec<usize>,
+}
+
+fn act(code: i8) -> Result<Act, String> {
+    Ok(match code {
+        0 => Act::None,
+        1 => Act::Relu,
+        2 => Act::ReluN1To1,
+        3 => Act::Relu6,
+        4 => Act::Tanh,
+        c => return Err(format!("fused activation {c} is not supported")),
+    })
+}
+
+fn padding(code: i8) -> Result<Padding, String> {
+    match code {
+        0 => Ok(Padding::Same),
+        1 => Ok(Padding::Valid),
+        c => Err(format!("padding {c} is not supported")),
+    }
+}
+
+fn usize_pos(v: i32, what: &str) -> Result<usize, String> {
+    if v >= 1 { Ok(v as usize) } else { Err(format!("{what} must be positive, not {v}")) }
+}
+
+fn options(code: i32, o: Option<Table>) -> Result<Op, String> {
+    let need = |name: &str| o.ok_or_else(|| format!("{name} has no options"));
+    Ok(match code {
+        0 => Op::Add { act: act(o.map(|t| t.i8(0, 0)).transpose()?.unwrap_or(0))? },
+        2 => {
+            let t = need("CONCATENATION")?;
+            Op::Concat { axis: t.i32(0, 0)?, act: act(t.i8(1, 0)?)? }
+        }
+        3 => {
+            let t = need("CONV_2D")?;
+            Op::Conv {
+                pad: padding(t.i8(0, 0)?)?,
+                stride: [usize_pos(t.i32(2, 1)?, "stride_h")?, usize_pos(t.i32(1, 1)?, "stride_w")?],
+                act: act(t.i8(3, 0)?)?,
+                dilation: [usize_pos(t.i32(5, 1)?, "dilation_h")?, usize_pos(t.i32(4, 1)?, "dilation_w")?],
+            }
+        }
+        4 => {
+            let t = need("DEPTHWISE_CONV_2D")?;
+            Op::Depthwise {
+                pad: padding(t.i8(0, 0)?)?,
+                stride: [usize_pos(t.i32(2, 1)?, "stride_h")?, usize_pos(t.i32(1, 1)?, "stride_w")?],
+                multiplier: usize_pos(t.i32(3, 1)?, "depth_multiplier")?,
+                act: act(t.i8(4, 0)?)?,
+                dilation: [usize_pos(t.i32(6, 1)?, "dilation_h")?, usize_pos(t.i32(5, 1)?, "dilation_w")?],
+            }
+        }
+        6 => Op::Dequantize,
+        9 => {
+            let (a, keep) = match o {
+                Some(t) => (t.i8(0, 0)?, t.u8(2, 0)? != 0),
+                None => (0, false),
+            };
+            Op::FullyConnected { act: act(a)?, keep_dims: keep }
+        }
+        14 => Op::Logistic,
+        17 => {
+            let t = need("MAX_POOL_2D")?;
+            Op::MaxPool {
+                pad: padding(t.i8(0, 0)?)?,
+                stride: [usize_pos(t.i32(2, 1)?, "stride_h")?, usize_pos(t.i32(1, 1)?, "stride_w")?],
+                filter: [usize_pos(t.i32(4, 1)?, "filter_height")?, usize_pos(t.i32(3, 1)?, "filter_width")?],
+                act: act(t.i8(5, 0)?)?,
+            }
+        }
+        22 => Op::Reshape,
+        23 => {
+            let (a, h) = match o {
+                Some(t) => (t.u8(2, 0)? != 0, t.u8(3, 0)? != 0),
+                None => (false, false),
+            };
+            Op::ResizeBilinear { align_corners: a, half_pixel: h }
+        }
+        34 => Op::Pad,
+        40 => Op::Mean { keep_dims: o.map(|t| t.u8(0, 0)).transpose()?.unwrap_or(0) != 0 },
+        54 => Op::Prelu,
+        c => return Err(format!("operator {} (builtin code {c}) is not supported", builtin_name(c))),
+    })
+}
+
+/// A builtin operator's name, for messages.
+pub fn builtin_name(code: i32) -> &'static str {
+    match code {
+        0 => "ADD",
+        1 => "AVERAGE_POOL_2D",
+        2 => "CONCATENATION",
+        3 => "CONV_2D",
+        4 => "DEPTHWISE_CONV_2D",
+        6 => "DEQUANTIZE",
+        9 => "FULLY_CONNECTED",
+        14 => "LOGISTIC",
+        17 => "MAX_POOL_2D",
+        18 => "MUL",
+        19 => "RELU",
+        22 => "RESHAPE",
+        23 => "RESIZE_BILINEAR",
+        25 => "SOFTMAX",
+        32 => "CUSTOM",
+        34 => "PAD",
+        40 => "MEAN",
+        54 => "PRELU",
+        _ => "an unknown operator",
+    }
+}
+
+impl Graph {
+    /// Parses a `.tflite` file's bytes.
+    pub fn parse(bytes: &[u8]) -> Result<Graph, String> {
+        if bytes.len() < 8 || &bytes[4..8] != b"TFL3" {
+            return Err("not a TFLite model (no TFL3 identifier)".into());
+        }
+        let buf = Buf(bytes);
+        let model = buf.root()?;
+        let codes: Vec<i32> = model.tables(1)?.iter().map(|c| Ok::<i32, String>(c.i8(0, 0)? as i32).and_then(|d| Ok(d.max(c.i32(3, 0)?)))).collect::<Result<_, _>>()?;
+        let subgraphs = model.tables(2)?;
+        let sg = subgraphs.first().ok_or("the model has no subgraph")?;
+        let buffers = model.tables(4)?;
+        let mut tensors = vec![];
+        let mut fp16 = vec![];
+        for t in sg.tables(0)? {
+            let name = t.string(3)?.unwrap_or_default();
+            let shape: Vec<usize> = t.i32s(0)?.iter().map(|&d| if d >= 0 { Ok(d as usize) } else { Err(format!("tensor {name:?} has a dynamic dimension")) }).collect::<Result<_, _>>()?;
+            let ty = t.i8(1, 0)?;
+            let bi = t.u32(2, 0)? as usize;
+            let raw = match buffers.get(bi) {
+                Some(b) => b.bytes(0)?.filter(|d| !d.is_empty()),
+                None if bi == 0 => None,
+                None => return Err(format!("tensor {name:?} names buffer {bi}, which does not exist")),
+            };
+            let n: usize = shape.iter().product();
+            let (mut data, mut ints) = (None, None);
+            if let Some(raw) = raw {
+                let need = |size: usize| if raw.len() == n * size { Ok(()) } else { Err(format!("tensor {name:?} holds {} bytes, its shape {shape:?} needs {}", raw.len(), n * size)) };
+                match ty {
+                    0 => {
+                        need(4)?;
+                        data = Some(raw.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect());
+                    }
+                    1 => {
+                        need(2)?;
+                        data = Some(raw.chunks_exact(2).map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32()).collect());
+                        fp16.push(tensors.len());
+                    }
+                    2 => {
+                        need(4)?;
+                        ints = Some(raw.chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect::<Vec<_>>());
+                    }
+                    other => return Err(format!("tensor {name:?} has data type {other}, which is not supported")),
+                }
+            } else if ty != 0 && ty != 1 && ty != 2 {
+                return Err(format!("tensor {name:?} has data type {ty}, which is not supported"));
+            }
+            tensors.push(TensorInfo { name, shape, data, ints });
+        }
+        let nt = tensors.len();
+        let check = |i: i32, optional: bool| -> Result<i32, String> {
+            if (i == -1 && optional) || (i >= 0 && (i as usize) < nt) { Ok(i) } else { Err(format!("tensor index {i} is out of range ({nt} tensors)")) }
+        };
+        let mut nodes = vec![];
+        for o in sg.tables(3)? {
+            let oi = o.u32(0, 0)? as usize;
+            let code = *codes.get(oi).ok_or_else(|| format!("operator code {oi} does not exist"))?;
+            let op = options(code, o.table(4)?)?;
+            let inputs = o.i32s(1)?.into_iter().map(|i| check(i, true)).collect::<Result<Vec<_>, _>>()?;
+            let outputs = o.i32s(2)?.into_iter().map(|i| check(i, false).map(|i| i as usize)).collect::<Result<Vec<_>, _>>()?;
+            if outputs.is_empty() || inputs.is_empty() {
+                return Err(format!("a {} operator has no inputs or outputs", builtin_name(code)));
+            }
+            nodes.push(Node { op, inputs, outputs });
+        }
+        let inputs = sg.i32s(1)?.into_iter().map(|i| check(i, false).map(|i| i as usize)).collect::<Result<Vec<_>, _>>()?;
+        let outputs = sg.i32s(2)?.into_iter().map(|i| check(i, false).map(|i| i as usize)).collect::<Result<Vec<_>, _>>()?;
+        let mut g = Graph { tensors, nodes, inputs, outputs };
+        g.fold_dequantize();
+        Ok(g)
+    }
+
+    /// DEQUANTIZE of a constant becomes the constant itself (fp16 widened at load).
+    fn fold_dequantize(&mut self) {
+        let mut keep = vec![];
+        for n in std::mem::take(&mut self.nodes) {
+            if n.op == Op::Dequantize && n.inputs[0] >= 0 {
+                let src = n.inputs[0] as usize;
+                if let Some(d) = self.tensors[src].data.clone() {
+                    self.tensors[n.outputs[0]].data = Some(d);
+                    continue;
+                }
+            }
+            keep.push(n);
+        }
+        self.nodes = keep;
+    }
+
+    /// The tensor index of a graph output by name.
+    pub fn output_named(&self, name: &str) -> Option<usize> {
+        self.outputs.iter().copied().find(|&i| self.tensors[i].name == name)
+    }
+}
