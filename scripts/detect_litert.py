@@ -55,6 +55,9 @@ def main():
             fixture[f"landmark_{n}_{k}"] = ref
             row["landmarks"].append({"hand": int(k), "max_abs_diff": e, "presence": float(ref[63]), "handedness": float(ref[64])})
         report.append(row)
+        rp = os.path.join(d, "regions.json")
+        if os.path.exists(rp):
+            fixture[f"regions_{n}"] = np.array(json.load(open(rp)), dtype=np.float64)
     print(json.dumps({"runtime": "ai-edge-litert", "worst_max_abs_diff": worst, "within_1e-3": worst <= 1e-3, "dirs": report}, indent=1))
     if a.write:
         np.savez(a.write, **fixture)

@@ -35,12 +35,18 @@ pub struct ModelsArg {
     /// Use the lite landmark model.
     #[arg(long)]
     pub lite: bool,
+    /// Also search overlapping tiles for small hands (0: MediaPipe's single pass over the
+    /// whole image; 1: tiles of the short side; 2: and of half that, ...).
+    #[arg(long, default_value_t = 0)]
+    pub tiles: usize,
 }
 
 impl ModelsArg {
     /// Opens the detector.
     pub fn open(&self) -> Result<Detector> {
-        Detector::open(&self.dir.clone().unwrap_or_else(models::default_dir), self.lite).map_err(|e| anyhow!(e))
+        let mut d = Detector::open(&self.dir.clone().unwrap_or_else(models::default_dir), self.lite).map_err(|e| anyhow!(e))?;
+        d.options.tile_levels = self.tiles;
+        Ok(d)
     }
 }
 
@@ -111,8 +117,11 @@ pub fn detect_image(det: &Detector, path: &Path, dump: Option<&Path>) -> Result<
         npy(&d.join("palm_scores.npy"), vec![1, 2016, 1], &sc)?;
         let palms = det.palms(&img).map_err(|e| anyhow!(e))?;
         let mut hands = vec![];
+        let regions: Vec<_> = palms.iter().map(wildhand_detect::pipeline::hand_region).collect();
+        let rj: Vec<[f64; 4]> = regions.iter().map(|r| [r.cx, r.cy, r.w, r.rotation]).collect();
+        write_atomic(&d.join("regions.json"), serde_json::to_string(&rj)?.as_bytes())?;
         for (k, p) in palms.iter().enumerate() {
-            let r = wildhand_detect::pipeline::hand_region(p);
+            let r = regions[k];
             let li = wildhand_detect::pipeline::warp(&img, &r, 224);
             let (lm, pres, hand) = det.run_landmark(&li).map_err(|e| anyhow!(e))?;
             npy(&d.join(format!("landmark_input_{k}.npy")), li.shape.clone(), &li.data)?;
@@ -120,7 +129,7 @@ pub fn detect_image(det: &Detector, path: &Path, dump: Option<&Path>) -> Result<
             out.extend([pres, hand]);
             npy(&d.join(format!("landmark_output_{k}.npy")), vec![65], &out)?;
             let h = det.landmarks(&img, &r, p.score).map_err(|e| anyhow!(e))?;
-            if h.presence >= det.options.presence {
+            if h.presence >= det.options.presence && hands.len() < det.options.max_hands {
                 hands.push(h);
             }
         }

@@ -19,11 +19,15 @@ pub struct Options {
     pub nms_iou: f32,
     /// Hand presence threshold (the landmark model's own score).
     pub presence: f32,
+    /// Extra passes of the palm detector over overlapping square tiles, for hands too
+    /// small to find in the whole image: level 1 tiles the image with squares of its short
+    /// side, level 2 adds squares of half that, and so on (0: MediaPipe's single pass).
+    pub tile_levels: usize,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { max_hands: 2, palm_score: 0.5, nms_iou: 0.3, presence: 0.5 }
+        Options { max_hands: 2, palm_score: 0.5, nms_iou: 0.3, presence: 0.5, tile_levels: 0 }
     }
 }
 
@@ -75,7 +79,7 @@ pub struct Hand {
     pub palm_score: f32,
     /// Whether it is a left hand (for an unmirrored photo).
     pub is_left: bool,
-    /// The handedness score behind `is_left` (the model's "right hand in a mirrored image").
+    /// The handedness score behind `is_left` (above 0.5: a right hand).
     pub handedness: f32,
     /// The region the landmarks were read in.
     pub region: Region,
@@ -150,8 +154,14 @@ fn iou(a: &[f64; 4], b: &[f64; 4]) -> f64 {
 /// Decodes the palm model's outputs (`regressors [2016 x 18]`, `scores [2016]`) into palms
 /// in the letterbox's unit square, then merges overlapping ones by score-weighted averaging.
 pub fn decode_palms(regressors: &[f32], scores: &[f32], opt: &Options) -> Vec<Palm> {
-    let anchors = anchors();
     let mut cands: Vec<Palm> = vec![];
+    decode_candidates(regressors, scores, opt, &mut cands);
+    weighted_nms(cands, opt.nms_iou as f64, usize::MAX)
+}
+
+/// Every anchor's palm with a score over the threshold (the letterbox's unit square).
+fn decode_candidates(regressors: &[f32], scores: &[f32], opt: &Options, cands: &mut Vec<Palm>) {
+    let anchors = anchors();
     for (i, a) in anchors.iter().enumerate() {
         let (Some(r), Some(&raw)) = (regressors.get(i * 18..i * 18 + 18), scores.get(i)) else { break };
         let score = 1.0 / (1.0 + (-raw.clamp(-100.0, 100.0)).exp());
@@ -166,10 +176,15 @@ pub fn decode_palms(regressors: &[f32], scores: &[f32], opt: &Options) -> Vec<Pa
         }
         cands.push(Palm { bbox: [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0], keypoints: kp, score });
     }
+}
+
+/// MediaPipe's weighted non-max suppression: the best palm absorbs every other whose IoU
+/// with it exceeds `threshold`, its box and keypoints becoming their score-weighted mean.
+pub fn weighted_nms(mut cands: Vec<Palm>, threshold: f64, max: usize) -> Vec<Palm> {
     cands.sort_by(|a, b| b.score.total_cmp(&a.score));
     let mut out = vec![];
     while let Some(top) = cands.first().cloned() {
-        let (group, rest): (Vec<Palm>, Vec<Palm>) = cands.into_iter().partition(|c| iou(&top.bbox, &c.bbox) > opt.nms_iou as f64);
+        let (group, rest): (Vec<Palm>, Vec<Palm>) = cands.into_iter().partition(|c| iou(&top.bbox, &c.bbox) > threshold);
         cands = rest;
         let total: f64 = group.iter().map(|c| c.score as f64).sum();
         let mut merged = Palm { bbox: [0.0; 4], keypoints: [[0.0; 2]; 7], score: top.score };
@@ -184,8 +199,28 @@ pub fn decode_palms(regressors: &[f32], scores: &[f32], opt: &Options) -> Vec<Pa
             }
         }
         out.push(merged);
-        if out.len() >= opt.max_hands {
+        if out.len() >= max {
             break;
+        }
+    }
+    out
+}
+
+/// The square regions the palm detector looks at: the letterbox of the whole image, then
+/// for each tile level overlapping squares (half a side apart) covering the image.
+pub fn palm_regions(w: u32, h: u32, levels: usize) -> Vec<Region> {
+    let (wf, hf) = (w as f64, h as f64);
+    let mut out = vec![Region { cx: wf / 2.0, cy: hf / 2.0, w: wf.max(hf), h: wf.max(hf), rotation: 0.0 }];
+    for l in 1..=levels {
+        let side = wf.min(hf) / (1u64 << (l - 1)) as f64;
+        let steps = |len: f64| -> usize { (((len - side) / (side / 2.0)).ceil().max(0.0)) as usize + 1 };
+        let (nx, ny) = (steps(wf), steps(hf));
+        for j in 0..ny {
+            for i in 0..nx {
+                let x0 = if nx > 1 { (wf - side) * i as f64 / (nx - 1) as f64 } else { (wf - side) / 2.0 };
+                let y0 = if ny > 1 { (hf - side) * j as f64 / (ny - 1) as f64 } else { (hf - side) / 2.0 };
+                out.push(Region { cx: x0 + side / 2.0, cy: y0 + side / 2.0, w: side, h: side, rotation: 0.0 });
+            }
         }
     }
     out
@@ -263,18 +298,21 @@ impl Detector {
         Ok((lm, presence, handed))
     }
 
-    /// Palms in image pixels.
+    /// Palms in image pixels (the whole image, then the tiles of `options.tile_levels`),
+    /// merged across regions.
     pub fn palms(&self, img: &RgbImage) -> Result<Vec<Palm>, String> {
-        let lb = letterbox(img);
-        let (reg, sc) = self.run_palm(&warp(img, &lb, 192))?;
-        Ok(decode_palms(&reg, &sc, &self.options)
-            .into_iter()
-            .map(|p| {
-                let to = |u: f64, v: f64| lb.to_image(u, v);
+        let mut cands = vec![];
+        for region in palm_regions(img.width(), img.height(), self.options.tile_levels) {
+            let (reg, sc) = self.run_palm(&warp(img, &region, 192))?;
+            let mut local = vec![];
+            decode_candidates(&reg, &sc, &self.options, &mut local);
+            let to = |u: f64, v: f64| region.to_image(u, v);
+            cands.extend(local.into_iter().map(|p| {
                 let (a, b) = (to(p.bbox[0], p.bbox[1]), to(p.bbox[2], p.bbox[3]));
                 Palm { bbox: [a[0], a[1], b[0], b[1]], keypoints: p.keypoints.map(|k| to(k[0], k[1])), score: p.score }
-            })
-            .collect())
+            }));
+        }
+        Ok(weighted_nms(cands, self.options.nms_iou as f64, usize::MAX))
     }
 
     /// The hand in a region.
@@ -286,8 +324,10 @@ impl Detector {
             keypoints[k] = region.to_image(lm[3 * k] as f64 / 224.0, lm[3 * k + 1] as f64 / 224.0);
             depth[k] = lm[3 * k + 2] as f64 / 224.0 * region.w;
         }
-        // The model calls a hand "right" as seen in a mirrored (selfie) image.
-        Ok(Hand { keypoints, depth, presence, palm_score, is_left: handed > 0.5, handedness: handed, region: *region })
+        // The handedness output scores a right hand as the photo shows it: both annotated
+        // right hands of the reference photos score 0.67 and 0.87. (MediaPipe's labels
+        // assume a mirrored selfie image and swap the names.)
+        Ok(Hand { keypoints, depth, presence, palm_score, is_left: handed < 0.5, handedness: handed, region: *region })
     }
 
     /// Every hand in the image (up to `options.max_hands`), most confident palm first.
@@ -297,6 +337,9 @@ impl Detector {
             let h = self.landmarks(img, &hand_region(&p), p.score)?;
             if h.presence >= self.options.presence {
                 out.push(h);
+                if out.len() >= self.options.max_hands {
+                    break;
+                }
             }
         }
         Ok(out)

@@ -1,0 +1,157 @@
+//! The interpreter's operators against direct, independent computations on small random
+//! tensors, and the parser on damaged files (errors, never panics).
+
+use wildhand_detect::interp::{Value, run};
+use wildhand_detect::tflite::{Act, Graph, Node, Op, Padding, TensorInfo};
+use wildhand_model::rng::SplitMix64;
+
+fn rand(n: usize, seed: u64) -> Vec<f32> {
+    let mut r = SplitMix64::new(seed);
+    (0..n).map(|_| r.range(-1.0, 1.0) as f32).collect()
+}
+
+fn t(name: &str, shape: &[usize], data: Option<Vec<f32>>) -> TensorInfo {
+    TensorInfo { name: name.into(), shape: shape.to_vec(), data, ints: None }
+}
+
+/// A one-operator graph: input 0, constants after, output last.
+fn graph(op: Op, input: &[usize], consts: Vec<TensorInfo>, out: &[usize]) -> Graph {
+    let mut tensors = vec![t("x", input, None)];
+    let nc = consts.len();
+    tensors.extend(consts);
+    tensors.push(t("y", out, None));
+    let o = tensors.len() - 1;
+    Graph { tensors, nodes: vec![Node { op, inputs: (0..=nc as i32).collect(), outputs: vec![o] }], inputs: vec![0], outputs: vec![o] }
+}
+
+fn close(a: &[f32], b: &[f32], tol: f32) {
+    assert_eq!(a.len(), b.len());
+    let worst = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+    assert!(worst <= tol, "worst difference {worst}");
+}
+
+/// TensorFlow's SAME / VALID output size and leading pad, written out again.
+fn geometry(n: usize, k: usize, s: usize, d: usize, same: bool) -> (usize, isize) {
+    let ek = (k - 1) * d + 1;
+    if same {
+        let o = n.div_ceil(s);
+        let total = ((o - 1) * s + ek).saturating_sub(n);
+        (o, (total / 2) as isize)
+    } else {
+        ((n - ek) / s + 1, 0)
+    }
+}
+
+#[test]
+fn conv_and_depthwise_match_direct_loops() {
+    let (h, w, cin, cout) = (9, 7, 3, 5);
+    for (k, s, d, same) in [(3, 1, 1, true), (3, 2, 1, true), (5, 2, 1, false), (3, 1, 2, true), (1, 1, 1, true), (2, 2, 1, true)] {
+        let x = rand(h * w * cin, 1);
+        let wt = rand(cout * k * k * cin, 2);
+        let b = rand(cout, 3);
+        let (ho, pt) = geometry(h, k, s, d, same);
+        let (wo, pl) = geometry(w, k, s, d, same);
+        let mut want = vec![0.0f32; ho * wo * cout];
+        for oy in 0..ho {
+            for ox in 0..wo {
+                for co in 0..cout {
+                    let mut acc = b[co];
+                    for ky in 0..k {
+                        for kx in 0..k {
+                            let (iy, ix) = ((oy * s + ky * d) as isize - pt, (ox * s + kx * d) as isize - pl);
+                            if iy < 0 || ix < 0 || iy >= h as isize || ix >= w as isize {
+                                continue;
+                            }
+                            for ci in 0..cin {
+                                acc += x[(iy as usize * w + ix as usize) * cin + ci] * wt[((co * k + ky) * k + kx) * cin + ci];
+                            }
+                        }
+                    }
+                    want[(oy * wo + ox) * cout + co] = acc.max(0.0);
+                }
+            }
+        }
+        let pad = if same { Padding::Same } else { Padding::Valid };
+        let g = graph(Op::Conv { pad, stride: [s, s], dilation: [d, d], act: Act::Relu }, &[1, h, w, cin], vec![t("w", &[cout, k, k, cin], Some(wt.clone())), t("b", &[cout], Some(b.clone()))], &[1, ho, wo, cout]);
+        let got = run(&g, &[Value { data: x.clone(), shape: vec![1, h, w, cin] }]).unwrap();
+        close(&got[0].data, &want, 1e-5);
+
+        // Depthwise with multiplier 2 on the same input.
+        let m = 2;
+        let dw = rand(k * k * cin * m, 4);
+        let db = rand(cin * m, 5);
+        let mut want = vec![0.0f32; ho * wo * cin * m];
+        for oy in 0..ho {
+            for ox in 0..wo {
+                for c in 0..cin * m {
+                    let mut acc = db[c];
+                    for ky in 0..k {
+                        for kx in 0..k {
+                            let (iy, ix) = ((oy * s + ky * d) as isize - pt, (ox * s + kx * d) as isize - pl);
+                            if iy >= 0 && ix >= 0 && iy < h as isize && ix < w as isize {
+                                acc += x[(iy as usize * w + ix as usize) * cin + c / m] * dw[(ky * k + kx) * cin * m + c];
+                            }
+                        }
+                    }
+                    want[(oy * wo + ox) * cin * m + c] = acc.clamp(0.0, 6.0);
+                }
+            }
+        }
+        let g = graph(Op::Depthwise { pad, stride: [s, s], dilation: [d, d], multiplier: m, act: Act::Relu6 }, &[1, h, w, cin], vec![t("w", &[1, k, k, cin * m], Some(dw)), t("b", &[cin * m], Some(db))], &[1, ho, wo, cin * m]);
+        let got = run(&g, &[Value { data: x, shape: vec![1, h, w, cin] }]).unwrap();
+        close(&got[0].data, &want, 1e-5);
+    }
+}
+
+#[test]
+fn small_operators_by_hand() {
+    // Half-pixel bilinear 2x2 -> 4x4 of [[0, 1], [2, 3]]: TensorFlow gives rows
+    // [0, .25, .75, 1], [.5, .75, 1.25, 1.5], [1.5, 1.75, 2.25, 2.5], [2, 2.25, 2.75, 3].
+    let mut g = graph(Op::ResizeBilinear { align_corners: false, half_pixel: true }, &[1, 2, 2, 1], vec![t("size", &[2], None)], &[1, 4, 4, 1]);
+    g.tensors[1].ints = Some(vec![4, 4]);
+    let got = run(&g, &[Value { data: vec![0.0, 1.0, 2.0, 3.0], shape: vec![1, 2, 2, 1] }]).unwrap();
+    close(&got[0].data, &[0.0, 0.25, 0.75, 1.0, 0.5, 0.75, 1.25, 1.5, 1.5, 1.75, 2.25, 2.5, 2.0, 2.25, 2.75, 3.0], 1e-6);
+    // PAD one row above and a column right.
+    let mut g = graph(Op::Pad, &[1, 2, 2, 1], vec![t("p", &[4, 2], None)], &[1, 3, 3, 1]);
+    g.tensors[1].ints = Some(vec![0, 0, 1, 0, 0, 1, 0, 0]);
+    let got = run(&g, &[Value { data: vec![1.0, 2.0, 3.0, 4.0], shape: vec![1, 2, 2, 1] }]).unwrap();
+    assert_eq!(got[0].data, vec![0.0, 0.0, 0.0, 1.0, 2.0, 0.0, 3.0, 4.0, 0.0]);
+    // MEAN over H and W, keeping dims.
+    let mut g = graph(Op::Mean { keep_dims: true }, &[1, 2, 2, 2], vec![t("axes", &[2], None)], &[1, 1, 1, 2]);
+    g.tensors[1].ints = Some(vec![1, 2]);
+    let got = run(&g, &[Value { data: vec![1.0, 10.0, 2.0, 20.0, 3.0, 30.0, 4.0, 40.0], shape: vec![1, 2, 2, 2] }]).unwrap();
+    assert_eq!(got[0].data, vec![2.5, 25.0]);
+    // PReLU with per-channel alpha.
+    let g = graph(Op::Prelu, &[1, 1, 2, 2], vec![t("a", &[1, 1, 2], Some(vec![0.5, 0.1]))], &[1, 1, 2, 2]);
+    let got = run(&g, &[Value { data: vec![-2.0, -2.0, 3.0, -10.0], shape: vec![1, 1, 2, 2] }]).unwrap();
+    assert_eq!(got[0].data, vec![-1.0, -0.2, 3.0, -1.0]);
+    // MAX_POOL 2x2 stride 2.
+    let g = graph(Op::MaxPool { pad: Padding::Valid, stride: [2, 2], filter: [2, 2], act: Act::None }, &[1, 2, 4, 1], vec![], &[1, 1, 2, 1]);
+    let got = run(&g, &[Value { data: vec![1.0, 5.0, -1.0, -2.0, 3.0, 2.0, -3.0, -4.0], shape: vec![1, 2, 4, 1] }]).unwrap();
+    assert_eq!(got[0].data, vec![5.0, -1.0]);
+    // FULLY_CONNECTED then LOGISTIC values.
+    let g = graph(Op::FullyConnected { act: Act::None, keep_dims: false }, &[1, 3], vec![t("w", &[2, 3], Some(vec![1.0, 2.0, 3.0, -1.0, 0.0, 1.0])), t("b", &[2], Some(vec![0.5, -0.5]))], &[1, 2]);
+    let got = run(&g, &[Value { data: vec![1.0, 1.0, 2.0], shape: vec![1, 3] }]).unwrap();
+    assert_eq!(got[0].data, vec![9.5, 0.5]);
+    // ADD with broadcasting of a per-channel vector.
+    let g = graph(Op::Add { act: Act::None }, &[1, 1, 2, 2], vec![t("c", &[2], Some(vec![10.0, 20.0]))], &[1, 1, 2, 2]);
+    let got = run(&g, &[Value { data: vec![1.0, 2.0, 3.0, 4.0], shape: vec![1, 1, 2, 2] }]).unwrap();
+    assert_eq!(got[0].data, vec![11.0, 22.0, 13.0, 24.0]);
+    // A wrong input size is refused by name.
+    let e = run(&g, &[Value { data: vec![1.0], shape: vec![1] }]).unwrap_err();
+    assert!(e.contains("\"x\""), "{e}");
+}
+
+#[test]
+fn damaged_files_give_errors_not_panics() {
+    assert!(Graph::parse(b"").unwrap_err().contains("TFL3"));
+    assert!(Graph::parse(b"\x00\x00\x00\x00ABCD").unwrap_err().contains("TFL3"));
+    // Garbage after a valid identifier: every prefix and many random buffers.
+    let mut r = SplitMix64::new(9);
+    for n in 8..300 {
+        let mut b: Vec<u8> = (0..n).map(|_| r.next_u64() as u8).collect();
+        b[4..8].copy_from_slice(b"TFL3");
+        b[0..4].copy_from_slice(&((r.next_u64() % 64) as u32).to_le_bytes());
+        let _ = Graph::parse(&b);
+    }
+}

@@ -1,0 +1,100 @@
+//! With MediaPipe's models present (`wildhand detector fetch`; CI fetches them and sets
+//! WILDHAND_REQUIRE_MODELS=1, which makes their absence a failure): our interpreter against
+//! Google's runtime (LiteRT outputs stored by scripts/detect_litert.py), detection on the
+//! two reference photos against their annotations, and damaged model files.
+
+use std::path::{Path, PathBuf};
+use wildhand_detect::pipeline::{Region, letterbox, warp};
+use wildhand_detect::{Detector, models};
+
+fn detector() -> Option<Detector> {
+    let dir = models::default_dir();
+    match Detector::open(&dir, false) {
+        Ok(d) => Some(d),
+        Err(e) => {
+            assert!(std::env::var_os("WILDHAND_REQUIRE_MODELS").is_none(), "models required: {e}");
+            eprintln!("skipped: {e}");
+            None
+        }
+    }
+}
+
+fn photo(i: usize) -> (image::RgbImage, Vec<[f64; 3]>) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/wild");
+    let img = image::open(dir.join(format!("image_{i}.jpg"))).unwrap().to_rgb8();
+    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join(format!("image_{i}.json"))).unwrap()).unwrap();
+    (img, serde_json::from_value(j["hand_pts"].clone()).unwrap())
+}
+
+#[test]
+fn interpreter_matches_litert_to_1e_3() {
+    let Some(det) = detector() else { return };
+    let fx = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/litert_reference.npz");
+    let arrays = wildhand_model::io::npy::read_npz_from(std::fs::File::open(&fx).unwrap(), &fx).unwrap();
+    let get = |k: &str| arrays.get(k).unwrap_or_else(|| panic!("fixture lacks {k}; regenerate with scripts/detect_litert.py --write"));
+    let mut worst = 0.0f64;
+    let mut compared = 0;
+    for n in 0..2 {
+        let (img, _) = photo(n);
+        let (reg, sc) = det.run_palm(&warp(&img, &letterbox(&img), 192)).unwrap();
+        for (ours, key) in [(&reg, format!("palm_regressors_{n}")), (&sc, format!("palm_scores_{n}"))] {
+            let r = get(&key);
+            assert_eq!(r.data.len(), ours.len());
+            worst = worst.max(r.data.iter().zip(ours.iter()).map(|(a, b)| (a - *b as f64).abs()).fold(0.0, f64::max));
+        }
+        let regions = get(&format!("regions_{n}"));
+        for (k, r) in regions.data.chunks(4).enumerate() {
+            let region = Region { cx: r[0], cy: r[1], w: r[2], h: r[2], rotation: r[3] };
+            let (lm, pres, hand) = det.run_landmark(&warp(&img, &region, 224)).unwrap();
+            let want = get(&format!("landmark_{n}_{k}"));
+            let ours: Vec<f32> = lm.into_iter().chain([pres, hand]).collect();
+            worst = worst.max(want.data.iter().zip(&ours).map(|(a, b)| (a - *b as f64).abs()).fold(0.0, f64::max));
+            compared += 1;
+        }
+    }
+    eprintln!("largest difference from LiteRT: {worst:e} over 2 palm and {compared} landmark runs");
+    assert!(compared >= 2);
+    assert!(worst <= 1e-3, "largest difference from LiteRT {worst}");
+}
+
+#[test]
+fn reference_photos_against_their_annotations() {
+    let Some(mut det) = detector() else { return };
+    det.options.tile_levels = 1;
+    det.options.max_hands = 4;
+    for (i, limit) in [(0, 8.0), (1, 14.0)] {
+        let (img, gt) = photo(i);
+        let hands = det.detect(&img).unwrap();
+        let err = |h: &wildhand_detect::Hand| gt.iter().zip(&h.keypoints).map(|(g, p)| ((g[0] - p[0]).powi(2) + (g[1] - p[1]).powi(2)).sqrt()).sum::<f64>() / 21.0;
+        let best = hands.iter().min_by(|a, b| err(a).total_cmp(&err(b))).expect("no hand found");
+        eprintln!("image_{i}: {} hands, annotated hand found with mean error {:.1} px, is_left {}", hands.len(), err(best), best.is_left);
+        assert!(err(best) < limit, "image_{i}: {:.1} px", err(best));
+        assert!(!best.is_left, "image_{i} shows a right hand");
+    }
+}
+
+#[test]
+fn damaged_models_and_missing_files_are_named() {
+    let Some(_) = detector() else { return };
+    let dir = models::default_dir();
+    let palm = std::fs::read(dir.join("palm_detection_full.tflite")).unwrap();
+    let lm = std::fs::read(dir.join("hand_landmark_full.tflite")).unwrap();
+    for cut in [100, palm.len() / 3, palm.len() / 2] {
+        let e = Detector::from_bytes(&palm[..cut], &lm).err().expect("a truncated model must fail");
+        assert!(e.starts_with("palm model:"), "{e}");
+    }
+    let tmp = std::env::temp_dir().join(format!("wildhand-detect-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let e = Detector::open(&tmp, false).err().unwrap();
+    assert!(e.contains("wildhand detector fetch"), "{e}");
+    // A wheel with another hash, and one without the models.
+    let fake = tmp.join("fake.whl");
+    {
+        let mut z = zip::ZipWriter::new(std::fs::File::create(&fake).unwrap());
+        z.start_file("x.txt", zip::write::SimpleFileOptions::default()).unwrap();
+        std::io::Write::write_all(&mut z, b"x").unwrap();
+        z.finish().unwrap();
+    }
+    assert!(models::extract_wheel(&fake, &tmp, Some(models::WHEEL_SHA256)).unwrap_err().contains("SHA-256"));
+    assert!(models::extract_wheel(&fake, &tmp.join("out"), None).unwrap_err().contains("palm_detection_full.tflite"));
+}
