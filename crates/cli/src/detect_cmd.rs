@@ -35,18 +35,17 @@ pub struct ModelsArg {
     /// Use the lite landmark model.
     #[arg(long)]
     pub lite: bool,
-    /// Also search overlapping tiles for small hands (0: MediaPipe's single pass over the
-    /// whole image; 1: tiles of the short side; 2: and of half that, ...).
-    #[arg(long, default_value_t = 0)]
+    /// When MediaPipe's single pass over the whole image finds no hand, search overlapping
+    /// tiles for small ones, up to this level (1: squares of the short side; 2: and of half
+    /// that; 0: never).
+    #[arg(long, default_value_t = 1)]
     pub tiles: usize,
 }
 
 impl ModelsArg {
     /// Opens the detector.
     pub fn open(&self) -> Result<Detector> {
-        let mut d = Detector::open(&self.dir.clone().unwrap_or_else(models::default_dir), self.lite).map_err(|e| anyhow!(e))?;
-        d.options.tile_levels = self.tiles;
-        Ok(d)
+        Detector::open(&self.dir.clone().unwrap_or_else(models::default_dir), self.lite).map_err(|e| anyhow!(e))
     }
 }
 
@@ -62,7 +61,8 @@ pub struct DetectArgs {
     /// At most this many hands per photo.
     #[arg(long, default_value_t = 2)]
     max_hands: usize,
-    /// Also write the models' inputs and outputs (.npy) here, for the LiteRT comparison.
+    /// Also write the models' inputs and outputs (.npy) here, for the LiteRT comparison
+    /// (palms from the whole image and the level-1 tiles).
     #[arg(long)]
     dump: Option<PathBuf>,
     #[command(flatten)]
@@ -105,7 +105,7 @@ fn npy(path: &Path, shape: Vec<usize>, data: &[f32]) -> Result<()> {
 }
 
 /// Detects hands in one image (dumping the models' tensors when asked).
-pub fn detect_image(det: &Detector, path: &Path, dump: Option<&Path>) -> Result<Vec<Hand>> {
+pub fn detect_image(det: &Detector, path: &Path, tiles: usize, dump: Option<&Path>) -> Result<Vec<Hand>> {
     let img = wildhand_render::load_rgb(path)?;
     let hands = if let Some(d) = dump {
         std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create the folder", d.display()))?;
@@ -115,7 +115,7 @@ pub fn detect_image(det: &Detector, path: &Path, dump: Option<&Path>) -> Result<
         npy(&d.join("palm_input.npy"), input.shape.clone(), &input.data)?;
         npy(&d.join("palm_regressors.npy"), vec![1, 2016, 18], &reg)?;
         npy(&d.join("palm_scores.npy"), vec![1, 2016, 1], &sc)?;
-        let palms = det.palms(&img).map_err(|e| anyhow!(e))?;
+        let palms = det.palms_with(&img, 1).map_err(|e| anyhow!(e))?;
         let mut hands = vec![];
         let regions: Vec<_> = palms.iter().map(wildhand_detect::pipeline::hand_region).collect();
         let rj: Vec<[f64; 4]> = regions.iter().map(|r| [r.cx, r.cy, r.w, r.rotation]).collect();
@@ -135,7 +135,7 @@ pub fn detect_image(det: &Detector, path: &Path, dump: Option<&Path>) -> Result<
         }
         hands
     } else {
-        det.detect(&img).map_err(|e| anyhow!(e))?
+        det.detect_searching(&img, tiles).map_err(|e| anyhow!(e))?
     };
     Ok(hands)
 }
@@ -159,7 +159,7 @@ pub fn detect(a: DetectArgs) -> Result<()> {
     let mut det = a.models.open()?;
     det.options.max_hands = a.max_hands.max(1);
     if !a.image.is_dir() {
-        let hands = detect_image(&det, &a.image, a.dump.as_deref())?;
+        let hands = detect_image(&det, &a.image, a.models.tiles, a.dump.as_deref())?;
         if hands.is_empty() {
             bail!("{}: no hand found", a.image.display());
         }
@@ -174,7 +174,7 @@ pub fn detect(a: DetectArgs) -> Result<()> {
     let files = images_in(&a.image)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
     let (results, failed) = crate::batch::run("detect", &files, a.report.quiet || a.report.json, |_, f| f.display().to_string(), |_, f| {
-        let hands = detect_image(&det, f, None)?;
+        let hands = detect_image(&det, f, a.models.tiles, None)?;
         if hands.is_empty() {
             bail!("no hand found");
         }
@@ -195,7 +195,7 @@ pub fn detect(a: DetectArgs) -> Result<()> {
 /// Detects the most confident hand of a photo, for commands given `--image` alone.
 pub fn keypoints_for(image: &Path, models: &ModelsArg) -> Result<wildhand_model::keypoint_file::Keypoints2d> {
     let det = models.open()?;
-    let hands = detect_image(&det, image, None)?;
+    let hands = detect_image(&det, image, models.tiles, None)?;
     let h = hands.first().ok_or_else(|| anyhow!("{}: no hand found", image.display()))?;
     wildhand_model::keypoint_file::Keypoints2d::from_json(&hands_json(std::slice::from_ref(h))).map_err(|e| anyhow!("{}: {e}", image.display()))
 }

@@ -55,8 +55,13 @@ impl FitArgs {
 pub struct Fit2dArgs {
     /// Keypoints: a CMU hand_labels or OpenPose JSON file, a folder of them, or a
     /// labels.jsonl (as `wildhand synth` writes).
+    #[arg(long, required_unless_present = "image", conflicts_with = "image")]
+    keypoints: Option<PathBuf>,
+    /// A photo instead: the hand detector finds its keypoints first.
     #[arg(long)]
-    keypoints: PathBuf,
+    image: Option<PathBuf>,
+    #[command(flatten)]
+    detector: crate::detect_cmd::ModelsArg,
     /// The fit's JSON (one input), or a folder (a folder or labels.jsonl in).
     #[arg(long)]
     out: PathBuf,
@@ -153,8 +158,12 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
     let start = Instant::now();
     let model = HandModel::<f64>::new(a.model.load()?)?;
     let fitter = Fitter::new(&model, a.fit.options())?;
-    let inputs = read_inputs(&a.keypoints)?;
-    let batch = a.keypoints.is_dir() || a.keypoints.extension().is_some_and(|e| e == "jsonl");
+    let (inputs, source) = match (&a.keypoints, &a.image) {
+        (Some(k), _) => (read_inputs(k)?, k.clone()),
+        (None, Some(img)) => (vec![Input { id: String::new(), keypoints: Ok(crate::detect_cmd::keypoints_for(img, &a.detector)?) }], img.clone()),
+        (None, None) => bail!("give --keypoints or --image"),
+    };
+    let batch = a.keypoints.as_ref().is_some_and(|k| k.is_dir() || k.extension().is_some_and(|e| e == "jsonl"));
     let run = |k: &Keypoints2d| -> Result<(serde_json::Value, Mesh)> {
         let t = Instant::now();
         let obs: Observation = if k.is_left { k.mirrored() } else { k.clone() };
@@ -163,7 +172,7 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
     };
     if !batch {
         let k = inputs[0].keypoints.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
-        let (v, mesh) = run(k).with_context(|| format!("{}", a.keypoints.display()))?;
+        let (v, mesh) = run(k).with_context(|| format!("{}", source.display()))?;
         write_atomic(&a.out, (serde_json::to_string(&v)? + "\n").as_bytes())?;
         if let Some(m) = &a.mesh {
             mesh.write(Path::new(m))?;

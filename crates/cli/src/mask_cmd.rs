@@ -22,12 +22,14 @@ pub enum ModeArg {
 /// `wildhand mask`.
 #[derive(Args)]
 pub struct MaskArgs {
-    /// The image (with --keypoints).
+    /// The image (with --keypoints, or alone: the hand detector finds the keypoints).
     #[arg(long)]
     image: Option<PathBuf>,
     /// Its keypoints (CMU hand_labels or OpenPose JSON).
     #[arg(long)]
     keypoints: Option<PathBuf>,
+    #[command(flatten)]
+    detector: crate::detect_cmd::ModelsArg,
     /// A data set folder instead: CMU hand_labels (.json files beside their .jpg/.png), or a
     /// folder with a `labels.jsonl` (as `wildhand synth` writes).
     #[arg(long, conflicts_with_all = ["image", "keypoints"])]
@@ -144,10 +146,14 @@ pub fn mask(a: MaskArgs) -> Result<()> {
         }
         return Ok(());
     }
-    let (Some(image), Some(kp)) = (&a.image, &a.keypoints) else {
-        bail!("give --image and --keypoints, or --dataset");
+    let Some(image) = &a.image else {
+        bail!("give --image (with --keypoints, or alone to detect the hand), or --dataset");
     };
-    let job = Job { id: String::new(), image: image.clone(), keypoints: Keypoints2d::read(kp).map_err(|e| e.to_string()) };
+    let keypoints = match &a.keypoints {
+        Some(kp) => Keypoints2d::read(kp).map_err(|e| e.to_string()),
+        None => Ok(crate::detect_cmd::keypoints_for(image, &a.detector)?),
+    };
+    let job = Job { id: String::new(), image: image.clone(), keypoints };
     let area = run_one(&job, &a, &a.out, a.seeds.as_deref())?;
     if a.report.json {
         println!("{}", serde_json::json!({"out": a.out, "foreground_pixels": area, "seconds": start.elapsed().as_secs_f64()}));

@@ -41,6 +41,12 @@ pub struct PredictArgs {
     /// The hand's box instead, x0,y0,x1,y1 in pixels (cropped at 2.2x, like keypoints).
     #[arg(long = "box", value_delimiter = ',', num_args = 4)]
     bbox: Option<Vec<f64>>,
+    /// Take the whole image as the crop. Without --keypoints, --box or --whole, the hand
+    /// detector finds the keypoints and the crop is 2.2x their box.
+    #[arg(long, conflicts_with_all = ["keypoints", "bbox"])]
+    whole: bool,
+    #[command(flatten)]
+    detector: crate::detect_cmd::ModelsArg,
     /// With --image: the output folder (prediction.json, mesh.obj, mesh.glb, overlay.png,
     /// views.png). With --dataset: the predictions file (one JSON object a line, as
     /// `wildhand eval --predictions` reads).
@@ -190,10 +196,15 @@ pub fn run(a: PredictArgs) -> Result<()> {
     let img = wildhand_render::load_rgb(path)?;
     let size = p.config.net.size as u32;
     let opt = CropOptions { scale: 2.2, size, mirror_left: true };
-    let kp = a.keypoints.as_ref().map(|k| Keypoints2d::read(k)).transpose()?;
+    let detected = a.keypoints.is_none() && a.bbox.is_none() && !a.whole;
+    let kp = match &a.keypoints {
+        Some(k) => Some(Keypoints2d::read(k)?),
+        None if detected => Some(crate::detect_cmd::keypoints_for(path, &a.detector)?),
+        None => None,
+    };
     let vis: Vec<bool> = kp.as_ref().map(|k| k.confidence.iter().map(|&c| c > 0.0).collect()).unwrap_or_default();
     let w = match (&kp, &a.bbox) {
-        (Some(k), _) => CropWindow::around_points(&k.points, &vis, k.is_left, &opt).with_context(|| format!("{}: fewer than two keypoints with confidence above 0", a.keypoints.as_ref().map(|p| p.display().to_string()).unwrap_or_default()))?,
+        (Some(k), _) => CropWindow::around_points(&k.points, &vis, k.is_left, &opt).with_context(|| format!("{}: fewer than two keypoints with confidence above 0", a.keypoints.as_ref().unwrap_or(path).display()))?,
         (None, Some(b)) => {
             if b.len() != 4 || !b.iter().all(|x| x.is_finite()) || b[2] <= b[0] || b[3] <= b[1] {
                 bail!("--box takes x0,y0,x1,y1 with x1 > x0 and y1 > y0");
@@ -218,6 +229,10 @@ pub fn run(a: PredictArgs) -> Result<()> {
     let mesh = Mesh { vertices: q.vertices.clone(), faces: faces.clone(), keypoints: q.joints3d.clone() };
     mesh.write(&a.out.join("mesh.obj"))?;
     mesh.write(&a.out.join("mesh.glb"))?;
+    if let (true, Some(k)) = (detected, &kp) {
+        let pts: Vec<[f64; 3]> = k.points.iter().zip(&k.confidence).map(|(p, c)| [p[0], p[1], *c]).collect();
+        write_atomic(&a.out.join("keypoints.json"), (serde_json::json!({"hand_pts": pts, "is_left": k.is_left as u8}).to_string() + "\n").as_bytes())?;
+    }
     let mut over = img.clone();
     wildhand_render::overlay::mesh_over(&mut over, &q.vertices, &faces, q.s, q.t, 0.7);
     wildhand_render::overlay::skeleton(&mut over, &q.joints2d, None, 2.0);

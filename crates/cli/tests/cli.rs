@@ -319,3 +319,58 @@ fn train_resume_predict_and_eval() {
     let (ok, _, err) = wildhand(&["predict", "--checkpoint", d.join("nope").to_str().unwrap(), "--image", "x.png", "--out", d.join("o").to_str().unwrap()]);
     assert!(!ok && err.contains("nope") && err.trim().lines().count() == 1, "{err}");
 }
+
+#[test]
+fn detector_errors_without_models_and_with_damaged_ones() {
+    let d = tmp("detector");
+    let img = d.join("grey.png");
+    image::RgbImage::from_pixel(64, 48, image::Rgb([128, 128, 128])).save(&img).unwrap();
+    let out = d.join("kp.json");
+    let (ok, _, err) = wildhand(&["detect", "--image", img.to_str().unwrap(), "--out", out.to_str().unwrap(), "--models", d.join("none").to_str().unwrap()]);
+    assert!(!ok && err.contains("wildhand detector fetch") && err.trim().lines().count() == 1, "{err}");
+    let bad = d.join("bad");
+    std::fs::create_dir_all(&bad).unwrap();
+    for f in ["palm_detection_full.tflite", "hand_landmark_full.tflite"] {
+        std::fs::write(bad.join(f), b"\x10\x00\x00\x00TFL3garbage").unwrap();
+    }
+    let (ok, _, err) = wildhand(&["detect", "--image", img.to_str().unwrap(), "--out", out.to_str().unwrap(), "--models", bad.to_str().unwrap()]);
+    assert!(!ok && err.contains("palm_detection_full.tflite") && err.trim().lines().count() == 1, "{err}");
+    // mask and fit2d with --image alone go through the detector, and say so.
+    let (ok, _, err) = wildhand(&["fit2d", "--image", img.to_str().unwrap(), "--out", out.to_str().unwrap(), "--models", bad.to_str().unwrap()]);
+    assert!(!ok && err.contains("palm_detection_full.tflite"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn detect_then_fit_mask_and_predict_from_a_photo() {
+    let models = std::env::var_os("WILDHAND_MODELS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(std::env::var("HOME").unwrap_or_default()).join(".cache/wildhand/mediapipe-0.10.14"));
+    if !models.join("palm_detection_full.tflite").exists() {
+        assert!(std::env::var_os("WILDHAND_REQUIRE_MODELS").is_none(), "models required in {}", models.display());
+        eprintln!("skipped: no detector models in {}", models.display());
+        return;
+    }
+    let d = tmp("detect");
+    let photo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/wild/image_1.jpg");
+    let kp = d.join("kp.json");
+    let (ok, stdout, err) = wildhand(&["detect", "--image", photo.to_str().unwrap(), "--out", kp.to_str().unwrap(), "--json"]);
+    assert!(ok, "{err}");
+    let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert!(s["hands"].as_u64().unwrap() >= 1);
+    let k = wildhand_model::keypoint_file::Keypoints2d::read(&kp).unwrap();
+    assert!(k.points.iter().all(|p| p[0] > 0.0 && p[0] < 1920.0 && p[1] > 0.0 && p[1] < 1080.0));
+    // A photo with no hand.
+    let grey = d.join("grey.png");
+    image::RgbImage::from_pixel(200, 150, image::Rgb([90, 90, 90])).save(&grey).unwrap();
+    let (ok, _, err) = wildhand(&["detect", "--image", grey.to_str().unwrap(), "--out", d.join("none.json").to_str().unwrap()]);
+    assert!(!ok && err.contains("no hand found"), "{err}");
+    // fit2d and mask from the photo alone.
+    let fit = d.join("fit.json");
+    let (ok, _, err) = wildhand(&["fit2d", "--image", photo.to_str().unwrap(), "--out", fit.to_str().unwrap(), "--hypotheses", "4", "--quiet"]);
+    assert!(ok, "{err}");
+    let f: serde_json::Value = serde_json::from_slice(&std::fs::read(&fit).unwrap()).unwrap();
+    assert_eq!(f["joints2d"].as_array().unwrap().len(), 21);
+    let mask = d.join("mask.png");
+    let (ok, _, err) = wildhand(&["mask", "--image", photo.to_str().unwrap(), "--out", mask.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{err}");
+    assert!(mask.exists());
+}

@@ -301,8 +301,13 @@ impl Detector {
     /// Palms in image pixels (the whole image, then the tiles of `options.tile_levels`),
     /// merged across regions.
     pub fn palms(&self, img: &RgbImage) -> Result<Vec<Palm>, String> {
+        self.palms_with(img, self.options.tile_levels)
+    }
+
+    /// Palms from the whole image and `levels` tile levels.
+    pub fn palms_with(&self, img: &RgbImage, levels: usize) -> Result<Vec<Palm>, String> {
         let mut cands = vec![];
-        for region in palm_regions(img.width(), img.height(), self.options.tile_levels) {
+        for region in palm_regions(img.width(), img.height(), levels) {
             let (reg, sc) = self.run_palm(&warp(img, &region, 192))?;
             let mut local = vec![];
             decode_candidates(&reg, &sc, &self.options, &mut local);
@@ -330,10 +335,26 @@ impl Detector {
         Ok(Hand { keypoints, depth, presence, palm_score, is_left: handed < 0.5, handedness: handed, region: *region })
     }
 
+    /// MediaPipe's single pass first; while it finds no hand, again with one more tile
+    /// level, up to `max_levels`.
+    pub fn detect_searching(&self, img: &RgbImage, max_levels: usize) -> Result<Vec<Hand>, String> {
+        for level in 0..=max_levels {
+            let hands = self.detect_at(img, level)?;
+            if !hands.is_empty() {
+                return Ok(hands);
+            }
+        }
+        Ok(vec![])
+    }
+
     /// Every hand in the image (up to `options.max_hands`), most confident palm first.
     pub fn detect(&self, img: &RgbImage) -> Result<Vec<Hand>, String> {
+        self.detect_at(img, self.options.tile_levels)
+    }
+
+    fn detect_at(&self, img: &RgbImage, levels: usize) -> Result<Vec<Hand>, String> {
         let mut out = vec![];
-        for p in self.palms(img)? {
+        for p in self.palms_with(img, levels)? {
             let h = self.landmarks(img, &hand_region(&p), p.score)?;
             if h.presence >= self.options.presence {
                 out.push(h);
