@@ -133,8 +133,8 @@ fn depthwise(x: &Value, w: &Value, b: Option<&Value>, stride: [usize; 2], dil: [
                     let src = &xi[((iy as usize) * wd + ix as usize) * cin..][..cin];
                     let wk = &w.data[(ky * kw + kx) * cout..][..cout];
                     if mult == 1 {
-                        for c in 0..cout {
-                            acc[c] += src[c] * wk[c];
+                        for ((a, &x), &w) in acc.iter_mut().zip(src).zip(wk) {
+                            *a += x * w;
                         }
                     } else {
                         for c in 0..cout {
@@ -153,6 +153,15 @@ fn depthwise(x: &Value, w: &Value, b: Option<&Value>, stride: [usize; 2], dil: [
 fn broadcast(a: &Value, b: &Value, f: impl Fn(f32, f32) -> f32 + Sync) -> Result<Value, String> {
     if a.shape == b.shape {
         return Ok(Value { data: a.data.iter().zip(&b.data).map(|(&x, &y)| f(x, y)).collect(), shape: a.shape.clone() });
+    }
+    // A per-channel b (PReLU's alpha, a bias): ones everywhere but the last axis.
+    let c = *a.shape.last().unwrap_or(&0);
+    if c > 0 && b.data.len() == c && b.shape.last() == Some(&c) && b.shape.len() <= a.shape.len() {
+        let mut data = Vec::with_capacity(a.data.len());
+        for row in a.data.chunks_exact(c) {
+            data.extend(row.iter().zip(&b.data).map(|(&x, &y)| f(x, y)));
+        }
+        return Ok(Value { data, shape: a.shape.clone() });
     }
     let r = a.shape.len().max(b.shape.len());
     let pad = |s: &[usize]| -> Vec<usize> { std::iter::repeat_n(1, r - s.len()).chain(s.iter().copied()).collect() };
