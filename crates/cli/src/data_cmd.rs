@@ -265,7 +265,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         let preds = match (&a.predictions, &a.checkpoint) {
             (Some(p), _) => read_predictions(p, &samples)?,
             (None, Some(run)) => {
-                let p = crate::predict_cmd::open(run, &a.model)?;
+                let p = crate::predict_cmd::open(run, &a.model, "cpu")?;
                 let crop = a.crop.unwrap_or(if name == DatasetName::Synth { crate::predict_cmd::CropArg::Whole } else { crate::predict_cmd::CropArg::Keypoints });
                 crate::predict_cmd::predict_samples(&p, &samples, crop, a.mean_hand, a.json)?.into_iter().map(|(id, q)| (id, Pred { j3: Some(q.joints3d), j2: Some(q.joints2d) })).collect()
             }

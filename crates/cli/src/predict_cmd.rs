@@ -64,6 +64,9 @@ pub struct PredictArgs {
     /// The data set's crop: 2.2x the keypoint box, or the whole image (the default for synth).
     #[arg(long, value_enum)]
     crop: Option<CropArg>,
+    /// cpu, or cuda / wgpu / vulkan in builds with those features.
+    #[arg(long, default_value = "cpu")]
+    device: String,
     /// Ignore the weights: always predict the mean hand, centred at the typical scale (the
     /// baseline the network starts from).
     #[arg(long)]
@@ -130,9 +133,10 @@ fn encode_one(p: &Predictor, img: &image::RgbImage, w: CropWindow, points: Optio
     p.encode(&x, 1).map_err(|e| anyhow!(e))?.pop().context("no output")
 }
 
-/// Opens a run's predictor on the inference device.
-pub fn open(run: &Path, model: &ModelArgs) -> Result<Predictor> {
-    Predictor::open(run, &model.load()?, &wildhand_net::device::inference()).map_err(|e| anyhow!(e))
+/// Opens a run's predictor on a device (`cpu`, `cuda`, ...).
+pub fn open(run: &Path, model: &ModelArgs, device: &str) -> Result<Predictor> {
+    let device = wildhand_net::device::by_name(device).map_err(|e| anyhow!(e))?;
+    Predictor::open(run, &model.load()?, &device).map_err(|e| anyhow!(e))
 }
 
 /// Predictions for every sample (crop per `crop`), in batches of 16, with a progress bar.
@@ -174,7 +178,7 @@ pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: CropArg, mean_ha
 /// `wildhand predict`.
 pub fn run(a: PredictArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
-    let p = open(&a.checkpoint, &a.model)?;
+    let p = open(&a.checkpoint, &a.model, &a.device)?;
     if let Some(ds) = &a.dataset {
         let root = a.root.as_ref().context("--dataset needs --root")?;
         let name: DatasetName = ds.parse()?;

@@ -57,6 +57,9 @@ pub struct TrainArgs {
     /// Seed.
     #[arg(long)]
     seed: Option<u64>,
+    /// Where to train: cpu, or cuda / wgpu / vulkan in builds with those features.
+    #[arg(long, default_value = "cpu")]
+    device: String,
     #[command(flatten)]
     model: ModelArgs,
     #[command(flatten)]
@@ -114,7 +117,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
     if a.resume && !a.out.join("checkpoint.bin").exists() {
         bail!("{}: no checkpoint.bin to resume from", a.out.display());
     }
-    let device = wildhand_net::device::training();
+    let device = wildhand_net::device::by_name(&a.device).map_err(|e| anyhow!(e))?.autodiff();
     let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(cfg.optim.steps) };
     bar.set_style(ProgressStyle::with_template("train {bar:30} {pos}/{len} steps  {per_sec}  ETA {eta}  {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
     let mut smooth = f32::NAN;
@@ -173,6 +176,9 @@ pub struct BenchNetArgs {
     /// Measured repetitions (inference runs twice as many).
     #[arg(long, default_value_t = 3)]
     reps: usize,
+    /// cpu, or cuda / wgpu / vulkan in builds with those features.
+    #[arg(long, default_value = "cpu")]
+    device: String,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -181,11 +187,12 @@ pub struct BenchNetArgs {
 /// `wildhand bench net`: the encoder's train step and inference times on this machine.
 pub fn bench_net(a: BenchNetArgs) -> Result<()> {
     let mut net = wildhand_net::config::NetConfig { depth: match a.depth.as_str() { "resnet18" => DepthName::Resnet18, "resnet34" => DepthName::Resnet34, _ => DepthName::Resnet50 }, size: a.size, ..Default::default() };
-    let train = wildhand_net::bench::encoder_train_step(&net.encoder(), a.batch, a.warmup, a.reps, &wildhand_net::device::training());
+    let device = wildhand_net::device::by_name(&a.device).map_err(|e| anyhow!(e))?;
+    let train = wildhand_net::bench::encoder_train_step(&net.encoder(), a.batch, a.warmup, a.reps, &device.clone().autodiff());
     net.size = a.infer_size;
-    let infer = wildhand_net::bench::encoder_inference(&net.encoder(), a.infer_batch, a.warmup, 2 * a.reps, &wildhand_net::device::inference());
+    let infer = wildhand_net::bench::encoder_inference(&net.encoder(), a.infer_batch, a.warmup, 2 * a.reps, &device);
     if a.json {
-        println!("{}", serde_json::json!({"framework": "burn 0.22.1 flex", "threads": rayon::current_num_threads(), "depth": a.depth, "train": train, "inference": infer}));
+        println!("{}", serde_json::json!({"framework": "burn 0.22.1", "device": a.device, "threads": rayon::current_num_threads(), "depth": a.depth, "train": train, "inference": infer}));
     } else {
         println!("bench net: {} train step, batch {} at {} px: {:.3} s (median of {}); inference, batch {} at {} px: {:.3} s ({} threads)", a.depth, a.batch, a.size, train.median, train.seconds.len(), a.infer_batch, a.infer_size, infer.median, rayon::current_num_threads());
     }

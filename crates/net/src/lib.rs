@@ -27,6 +27,38 @@ pub use encoder::{Depth, Encoder, EncoderConfig, InputMode};
 pub mod device {
     use burn::tensor::Device;
 
+    /// The device names this build knows: `cpu` always, `cuda`, `wgpu` and `vulkan` when
+    /// built with those cargo features.
+    pub fn available() -> Vec<&'static str> {
+        let mut v = vec!["cpu"];
+        if cfg!(feature = "cuda") {
+            v.push("cuda");
+        }
+        if cfg!(feature = "wgpu") {
+            v.push("wgpu");
+        }
+        if cfg!(feature = "vulkan") {
+            v.push("vulkan");
+        }
+        v
+    }
+
+    /// The inference device by name (see [`available`]); `cuda:N` picks a GPU.
+    pub fn by_name(name: &str) -> Result<Device, String> {
+        let (kind, index) = name.split_once(':').map(|(k, i)| (k, i.parse::<usize>().ok())).unwrap_or((name, None));
+        let _ = index;
+        match kind {
+            "cpu" => Ok(Device::flex()),
+            #[cfg(feature = "cuda")]
+            "cuda" => Ok(Device::cuda(index.unwrap_or(0))),
+            #[cfg(feature = "wgpu")]
+            "wgpu" => Ok(Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
+            #[cfg(feature = "vulkan")]
+            "vulkan" => Ok(Device::vulkan(burn::tensor::DeviceKind::DefaultDevice)),
+            other => Err(format!("device {other:?} is not in this build (available: {}; GPU backends need `cargo build --release --features cuda` or `--features wgpu`)", available().join(", "))),
+        }
+    }
+
     /// The training device: the CPU (`flex`) with autodiff.
     pub fn training() -> Device {
         inference().autodiff()
