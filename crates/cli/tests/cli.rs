@@ -114,7 +114,7 @@ fn fit2d_reads_both_formats_mirrors_left_hands_and_runs_batches() {
     let pts: Vec<[f64; 3]> = m["joints"].as_array().unwrap().iter().map(|j| [1000.0 * j[0].as_f64().unwrap() + 160.0, 1000.0 * j[1].as_f64().unwrap() + 160.0, 1.0]).collect();
     let cmu = d.join("cmu.json");
     std::fs::write(&cmu, serde_json::json!({"hand_pts": pts, "is_left": 0}).to_string()).unwrap();
-    let flat: Vec<f64> = pts.iter().map(|p| [320.0 - p[0], p[1], p[2]]).flatten().collect();
+    let flat: Vec<f64> = pts.iter().flat_map(|p| [320.0 - p[0], p[1], p[2]]).collect();
     let op = d.join("openpose.json");
     std::fs::write(&op, serde_json::json!({"people": [{"hand_left_keypoints_2d": flat}]}).to_string()).unwrap();
     for (input, left) in [(&cmu, false), (&op, true)] {

@@ -48,7 +48,7 @@ fn mat_v5(name: &str, dims: &[usize], data: &[f64]) -> Vec<u8> {
     b.extend_from_slice(&0x0100u16.to_le_bytes());
     b.extend_from_slice(b"IM");
     let pad8 = |v: &mut Vec<u8>| {
-        while v.len() % 8 != 0 {
+        while !v.len().is_multiple_of(8) {
             v.push(0);
         }
     };

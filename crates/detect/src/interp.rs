@@ -54,7 +54,7 @@ fn conv(x: &Value, w: &Value, b: Option<&Value>, stride: [usize; 2], dil: [usize
     let mut out = vec![0.0f32; n * ho * wo * cout];
     let direct = kh == 1 && kw == 1 && stride == [1, 1] && pt == 0 && pl == 0;
     // Rows of output pixels per task.
-    let rows_per = 64usize.max(1);
+    let rows_per = 64usize;
     for img in 0..n {
         let xi = &x.data[img * h * wd * cin..(img + 1) * h * wd * cin];
         let oi = &mut out[img * ho * wo * cout..(img + 1) * ho * wo * cout];
@@ -361,7 +361,7 @@ fn fully_connected(x: &Value, w: &Value, b: Option<&Value>, act: Act, keep: bool
         return Err(format!("FULLY_CONNECTED weights must be 2-D, got {:?}", w.shape));
     }
     let (out_n, in_n) = (w.shape[0], w.shape[1]);
-    if in_n == 0 || x.data.len() % in_n != 0 {
+    if in_n == 0 || !x.data.len().is_multiple_of(in_n) {
         return Err(format!("FULLY_CONNECTED: input {:?} does not fit weights {:?}", x.shape, w.shape));
     }
     let batch = x.data.len() / in_n;

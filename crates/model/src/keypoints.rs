@@ -114,34 +114,6 @@ pub fn gather<T: Copy>(joints: &[T], vertices: &[T], tips: &[u32; 5], out: &mut 
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn every_mano_joint_and_tip_appears_once() {
-        let mut joints = [0; 16];
-        let mut tips = [0; 5];
-        for s in OPENPOSE_FROM_MANO {
-            match s {
-                Source::Joint(j) => joints[j] += 1,
-                Source::Tip(f) => tips[f as usize] += 1,
-            }
-        }
-        assert_eq!(joints, [1; 16]);
-        assert_eq!(tips, [1; 5]);
-    }
-
-    #[test]
-    fn skeleton_parents_follow_the_mano_tree() {
-        // Each skeleton bone's child keypoint, if a joint, has as MANO parent the parent keypoint's joint.
-        for (p, c) in SKELETON {
-            if let (Source::Joint(pj), Source::Joint(cj)) = (OPENPOSE_FROM_MANO[p], OPENPOSE_FROM_MANO[c]) {
-                assert_eq!(crate::data::MANO_PARENTS[cj], Some(pj), "bone {p}->{c}");
-            }
-        }
-    }
-}
 
 /// The vertices whose centroid is the palm centre, STB's root keypoint: those moved by the
 /// root joint alone (rest skinning weight on joint 0 at least 0.99, so the set moves
@@ -174,4 +146,33 @@ pub fn palm_centre<T: crate::Real>(vertices: &[T], ids: &[usize]) -> [T; 3] {
         }
     }
     c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_mano_joint_and_tip_appears_once() {
+        let mut joints = [0; 16];
+        let mut tips = [0; 5];
+        for s in OPENPOSE_FROM_MANO {
+            match s {
+                Source::Joint(j) => joints[j] += 1,
+                Source::Tip(f) => tips[f as usize] += 1,
+            }
+        }
+        assert_eq!(joints, [1; 16]);
+        assert_eq!(tips, [1; 5]);
+    }
+
+    #[test]
+    fn skeleton_parents_follow_the_mano_tree() {
+        // Each skeleton bone's child keypoint, if a joint, has as MANO parent the parent keypoint's joint.
+        for (p, c) in SKELETON {
+            if let (Source::Joint(pj), Source::Joint(cj)) = (OPENPOSE_FROM_MANO[p], OPENPOSE_FROM_MANO[c]) {
+                assert_eq!(crate::data::MANO_PARENTS[cj], Some(pj), "bone {p}->{c}");
+            }
+        }
+    }
 }

@@ -92,7 +92,7 @@ fn batches_are_seeded_and_labels_follow_the_augmentation() {
     let bad = dir.join("bad");
     std::fs::create_dir_all(&bad).unwrap();
     std::fs::write(bad.join("labels.jsonl"), "{\"image\": \"x.png\", \"joints2d\": [[1, 2]]}\n").unwrap();
-    let e = TrainSet::open(&[bad.clone()]).unwrap_err();
+    let e = TrainSet::open(std::slice::from_ref(&bad)).unwrap_err();
     assert!(e.contains("labels.jsonl: line 1") && e.contains("21"), "{e}");
 }
 

@@ -149,7 +149,7 @@ fn pinhole_projection_and_perspective_correct_colours() {
     let mut sv = vec![];
     project(&verts, &[[0.0, 0.0, -1.0]; 4], &colors, &proj, &mut sv);
     // u = fx X / Z + cx.
-    assert!((sv[0].x - (100.0 * -1.0 / 2.0 + 50.0)).abs() < 1e-12 && (sv[1].x - (100.0 / 6.0 + 50.0)).abs() < 1e-12);
+    assert!((sv[0].x - (-100.0 / 2.0 + 50.0)).abs() < 1e-12 && (sv[1].x - (100.0 / 6.0 + 50.0)).abs() < 1e-12);
     let mut t = Target::new(100, 100, 1);
     t.draw(&sv, &[[0, 1, 2], [0, 2, 3]], &Unlit);
     // The pixel column where the world midpoint x = 0 (depth 4) lands: u = 50. There the

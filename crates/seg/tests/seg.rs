@@ -72,7 +72,7 @@ fn seeds_follow_the_release() {
     assert_eq!(m[90 * 100 + 50], Label::Fgd as u8);
     assert_eq!(m[(k.points[8][1].round() as usize) * 100 + k.points[8][0].round() as usize], Label::Fgd as u8);
     assert_eq!(m[0], Label::Bgd as u8);
-    assert!(m.iter().any(|&l| l == Label::PrFgd as u8));
+    assert!(m.contains(&(Label::PrFgd as u8)));
     // A missing keypoint takes its bones with it.
     k.confidence[20] = 0.0;
     let m2 = seed_mask(100, 100, &k, SeedMode::Release, 70.0);

@@ -279,7 +279,7 @@ mod tests {
         // np.asfortranarray(np.arange(6, dtype='>i4').reshape(2, 3)): columns stored first.
         let mut b = b"\x93NUMPY\x01\x00".to_vec();
         let mut h = "{'descr': '>i4', 'fortran_order': True, 'shape': (2, 3), }".to_string();
-        while (10 + h.len() + 1) % 64 != 0 {
+        while !(10 + h.len() + 1).is_multiple_of(64) {
             h.push(' ');
         }
         h.push('\n');
