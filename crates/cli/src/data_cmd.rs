@@ -109,6 +109,29 @@ pub fn crop(a: CropArgs) -> Result<()> {
     Ok(())
 }
 
+/// A data set that a command may or may not be given.
+#[derive(Args)]
+pub struct OptionalSet {
+    /// The data set: stb, dexter-object, egodexter, mpii-nzsl, panoptic, freihand or synth.
+    #[arg(long)]
+    pub dataset: Option<String>,
+    /// The data set's folder.
+    #[arg(long)]
+    pub root: Option<PathBuf>,
+    /// train or test.
+    #[arg(long, default_value = "test")]
+    pub split: String,
+}
+
+impl OptionalSet {
+    /// The set's name, split and samples, if one was given.
+    pub fn list(&self) -> Result<Option<(DatasetName, Split, Vec<Sample>)>> {
+        let Some(ds) = &self.dataset else { return Ok(None) };
+        let root = self.root.as_ref().context("--dataset needs --root")?;
+        SetArgs { dataset: ds.clone(), root: root.clone(), split: self.split.clone() }.list().map(Some)
+    }
+}
+
 /// 3D alignment choices.
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum AlignArg {
@@ -124,14 +147,8 @@ pub enum AlignArg {
 #[derive(Args)]
 pub struct EvalArgs {
     /// The data set (omit to draw only --reference curves).
-    #[arg(long)]
-    dataset: Option<String>,
-    /// The data set's folder.
-    #[arg(long)]
-    root: Option<PathBuf>,
-    /// train or test.
-    #[arg(long, default_value = "test")]
-    split: String,
+    #[command(flatten)]
+    set: OptionalSet,
     /// Predictions: one JSON object a line, {"id", "joints3d", "joints2d"} (either may be
     /// absent), FreiHAND's [xyz_list, verts_list] JSON, or a folder of <id>.json files (as
     /// `wildhand fit2d` writes for a labels.jsonl).
@@ -251,10 +268,9 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     let mut series_owned: Vec<(String, Vec<f64>, Vec<f64>)> = vec![];
     let mut metrics_json = serde_json::Value::Null;
     let (mut title, mut max_mm) = ("PCK".to_string(), a.max_mm.unwrap_or(50.0));
-    if let Some(ds) = &a.dataset {
-        let root = a.root.as_ref().context("--dataset needs --root")?;
-        let set = SetArgs { dataset: ds.clone(), root: root.clone(), split: a.split.clone() };
-        let (name, _, samples) = set.list()?;
+    if let Some((name, _, samples)) = a.set.list()? {
+        let ds = a.set.dataset.clone().unwrap_or_default();
+        let ds = &ds;
         let tips_only = matches!(name, DatasetName::DexterObject | DatasetName::EgoDexter);
         max_mm = a.max_mm.unwrap_or(if tips_only { 100.0 } else { 50.0 });
         let align = match a.align.unwrap_or(if tips_only { AlignArg::Centroid } else { AlignArg::Root }) {
@@ -289,7 +305,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
             eprintln!("eval: {missing} of {} samples have no prediction and are left out", samples.len());
         }
         let opt = EvalOptions { align, thresholds_mm: (0..=max_mm as usize).map(|x| x as f64).collect(), auc_range_mm: [a.range[0], a.range[1]], ..Default::default() };
-        let m = evaluate(ds, &a.split, &pairs, &opt);
+        let m = evaluate(ds, &a.set.split, &pairs, &opt);
         if let Some(c) = &m.pck3d {
             write_atomic(&a.out.join("pck3d.csv"), curve_csv("mm", &c.thresholds_mm, &c.pck).as_bytes())?;
             series_owned.push((format!("wildhand (AUC {:.3})", m.auc3d.unwrap_or(f64::NAN)), c.thresholds_mm.clone(), c.pck.clone()));
@@ -299,7 +315,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         }
         metrics_json = serde_json::to_value(&m)?;
         write_atomic(&a.out.join("metrics.json"), (serde_json::to_string_pretty(&m)? + "\n").as_bytes())?;
-        title = format!("3D PCK, {ds} {}", a.split);
+        title = format!("3D PCK, {ds} {}", a.set.split);
     }
     let mut aucs = vec![];
     for (n, t, p) in &refs {
@@ -307,13 +323,13 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         aucs.push(serde_json::json!({"curve": n, "auc": v}));
         series_owned.push((format!("{n} (AUC {v:.3})"), t.clone(), p.clone()));
     }
-    if !refs.is_empty() && a.dataset.is_none() {
+    if !refs.is_empty() && a.set.dataset.is_none() {
         title = format!("3D PCK, {}", a.reference.as_ref().and_then(|d| d.file_name()).map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
         max_mm = a.max_mm.unwrap_or(refs.iter().flat_map(|r| r.1.last().copied()).fold(0.0, f64::max));
     }
     if !series_owned.is_empty() {
         let series: Vec<Series> = series_owned.iter().map(|(n, t, p)| Series { name: n, x: t, y: p }).collect();
-        let lo = if a.reference.is_some() && a.dataset.is_none() { a.range[0] } else { 0.0 };
+        let lo = if a.reference.is_some() && a.set.dataset.is_none() { a.range[0] } else { 0.0 };
         if let Some(note) = pck_plot(&a.out.join("pck3d"), &title, "error threshold (mm)", (lo, max_mm), &series).map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))? {
             eprintln!("eval: {note}");
         }

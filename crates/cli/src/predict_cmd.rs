@@ -7,7 +7,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use wildhand_data::crop::{CropOptions, CropWindow};
-use wildhand_data::{DatasetName, Sample, Split};
+use wildhand_data::{DatasetName, Sample};
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::mesh_io::{Mesh, write_atomic};
 use wildhand_net::data::input_planes;
@@ -31,7 +31,7 @@ pub struct PredictArgs {
     #[arg(long)]
     checkpoint: PathBuf,
     /// One photo.
-    #[arg(long, conflicts_with = "dataset")]
+    #[arg(long)]
     image: Option<PathBuf>,
     /// Its 2D keypoints (CMU hand_labels or OpenPose JSON): the crop is 2.2x their box, the
     /// hand is mirrored if they say it is a left one, and the 2D input modes draw their heat
@@ -52,15 +52,9 @@ pub struct PredictArgs {
     /// `wildhand eval --predictions` reads).
     #[arg(long)]
     out: PathBuf,
-    /// A data set to predict on (stb, ..., synth), with --root.
-    #[arg(long)]
-    dataset: Option<String>,
-    /// The data set's folder.
-    #[arg(long)]
-    root: Option<PathBuf>,
-    /// train or test.
-    #[arg(long, default_value = "test")]
-    split: String,
+    /// A data set to predict on instead of --image.
+    #[command(flatten)]
+    set: crate::data_cmd::OptionalSet,
     /// The data set's crop: 2.2x the keypoint box, or the whole image (the default for synth).
     #[arg(long, value_enum)]
     crop: Option<CropArg>,
@@ -179,11 +173,11 @@ pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: CropArg, mean_ha
 pub fn run(a: PredictArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let p = open(&a.checkpoint, &a.model, &a.device)?;
-    if let Some(ds) = &a.dataset {
-        let root = a.root.as_ref().context("--dataset needs --root")?;
-        let name: DatasetName = ds.parse()?;
-        let split: Split = a.split.parse()?;
-        let samples = wildhand_data::list(name, root, split)?;
+    if let Some((name, _, samples)) = a.set.list()? {
+        if a.image.is_some() {
+            bail!("give --image or --dataset, not both");
+        }
+        let ds = a.set.dataset.clone().unwrap_or_default();
         let crop = a.crop.unwrap_or(if name == DatasetName::Synth { CropArg::Whole } else { CropArg::Keypoints });
         let preds = predict_samples(&p, &samples, crop, a.mean_hand, a.report.quiet || a.report.json)?;
         let body: String = preds.iter().map(|(id, q)| serde_json::json!({"id": id, "joints2d": q.joints2d, "joints3d": q.joints3d}).to_string() + "\n").collect();

@@ -126,8 +126,8 @@ pub fn run(a: TrainArgs) -> Result<()> {
             bar.set_position(l.step);
             bar.reset_eta();
         }
-        smooth = if smooth.is_nan() { l.total } else { 0.95 * smooth + 0.05 * l.total };
-        bar.set_message(format!("{} loss {smooth:.3} (2D {:.2} px)", l.stage, l.l2d));
+        smooth = if smooth.is_nan() { l.losses.total } else { 0.95 * smooth + 0.05 * l.losses.total };
+        bar.set_message(format!("{} loss {smooth:.3} (2D {:.2} px)", l.stage, l.losses.l2d));
         bar.set_position(l.step + 1);
     };
     let limits = Limits { max_steps: a.max_steps, max_minutes: a.max_minutes };

@@ -38,6 +38,12 @@ fn window(input: usize, k: usize, stride: usize, dilation: usize, pad: Padding) 
     }
 }
 
+/// The input coordinate of output `o`'s tap `k`, if inside `0..size`.
+fn tap(o: usize, k: usize, stride: usize, dilation: usize, pad: usize, size: usize) -> Option<usize> {
+    let i = (o * stride + k * dilation) as isize - pad as isize;
+    (i >= 0 && i < size as isize).then_some(i as usize)
+}
+
 fn dims4(s: &[usize], what: &str) -> Result<[usize; 4], String> {
     if s.len() == 4 { Ok([s[0], s[1], s[2], s[3]]) } else { Err(format!("{what} needs a 4-D input, got {s:?}")) }
 }
@@ -68,16 +74,10 @@ fn conv(x: &Value, w: &Value, b: Option<&Value>, stride: [usize; 2], dil: [usize
                 for r in 0..rows {
                     let (oy, ox) = ((r0 + r) / wo, (r0 + r) % wo);
                     for ky in 0..kh {
-                        let iy = (oy * stride[0] + ky * dil[0]) as isize - pt as isize;
-                        if iy < 0 || iy >= h as isize {
-                            continue;
-                        }
+                        let Some(iy) = tap(oy, ky, stride[0], dil[0], pt, h) else { continue };
                         for kx in 0..kw {
-                            let ix = (ox * stride[1] + kx * dil[1]) as isize - pl as isize;
-                            if ix < 0 || ix >= wd as isize {
-                                continue;
-                            }
-                            let src = ((iy as usize) * wd + ix as usize) * cin;
+                            let Some(ix) = tap(ox, kx, stride[1], dil[1], pl, wd) else { continue };
+                            let src = (iy * wd + ix) * cin;
                             let dst = r * cols + (ky * kw + kx) * cin;
                             a[dst..dst + cin].copy_from_slice(&xi[src..src + cin]);
                         }
@@ -121,16 +121,10 @@ fn depthwise(x: &Value, w: &Value, b: Option<&Value>, stride: [usize; 2], dil: [
                 None => acc.fill(0.0),
             }
             for ky in 0..kh {
-                let iy = (oy * stride[0] + ky * dil[0]) as isize - pt as isize;
-                if iy < 0 || iy >= h as isize {
-                    continue;
-                }
+                let Some(iy) = tap(oy, ky, stride[0], dil[0], pt, h) else { continue };
                 for kx in 0..kw {
-                    let ix = (ox * stride[1] + kx * dil[1]) as isize - pl as isize;
-                    if ix < 0 || ix >= wd as isize {
-                        continue;
-                    }
-                    let src = &xi[((iy as usize) * wd + ix as usize) * cin..][..cin];
+                    let Some(ix) = tap(ox, kx, stride[1], dil[1], pl, wd) else { continue };
+                    let src = &xi[(iy * wd + ix) * cin..][..cin];
                     let wk = &w.data[(ky * kw + kx) * cout..][..cout];
                     if mult == 1 {
                         for ((a, &x), &w) in acc.iter_mut().zip(src).zip(wk) {
@@ -216,16 +210,10 @@ fn max_pool(x: &Value, stride: [usize; 2], filter: [usize; 2], pad: Padding, act
             for ox in 0..wo {
                 let o = &mut out[((img * ho + oy) * wo + ox) * c..][..c];
                 for ky in 0..filter[0] {
-                    let iy = (oy * stride[0] + ky) as isize - pt as isize;
-                    if iy < 0 || iy >= h as isize {
-                        continue;
-                    }
+                    let Some(iy) = tap(oy, ky, stride[0], 1, pt, h) else { continue };
                     for kx in 0..filter[1] {
-                        let ix = (ox * stride[1] + kx) as isize - pl as isize;
-                        if ix < 0 || ix >= w as isize {
-                            continue;
-                        }
-                        let s = &x.data[((img * h + iy as usize) * w + ix as usize) * c..][..c];
+                        let Some(ix) = tap(ox, kx, stride[1], 1, pl, w) else { continue };
+                        let s = &x.data[((img * h + iy) * w + ix) * c..][..c];
                         for k in 0..c {
                             o[k] = o[k].max(s[k]);
                         }

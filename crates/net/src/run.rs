@@ -49,18 +49,9 @@ pub struct LogLine {
     pub step: u64,
     /// `pretrain` or `end-to-end`.
     pub stage: &'static str,
-    /// Weighted total.
-    pub total: f32,
-    /// L2D (pixels).
-    pub l2d: f32,
-    /// L3D (m^2).
-    pub l3d: f32,
-    /// Lmask.
-    pub lmask: f32,
-    /// Lreg.
-    pub lreg: f32,
-    /// Lparams (pre-training).
-    pub lparams: f32,
+    /// The losses (L2D in pixels, L3D in m^2).
+    #[serde(flatten)]
+    pub losses: StepLosses,
     /// Seconds since this invocation began.
     pub seconds: f64,
 }
@@ -127,7 +118,7 @@ pub fn train(model: &ManoData, set: TrainSet, cfg: &TrainConfig, out: &Path, res
         if !l.total.is_finite() {
             return Err(format!("the loss is not finite at step {step} ({l:?}); the last checkpoint is {}", ckpt.display()));
         }
-        let line = LogLine { step, stage: if pretrain { "pretrain" } else { "end-to-end" }, total: l.total, l2d: l.l2d, l3d: l.l3d, lmask: l.lmask, lreg: l.lreg, lparams: l.lparams, seconds: t0.elapsed().as_secs_f64() };
+        let line = LogLine { step, stage: if pretrain { "pretrain" } else { "end-to-end" }, losses: l, seconds: t0.elapsed().as_secs_f64() };
         writeln!(log, "{}", serde_json::to_string(&line).map_err(|e| e.to_string())?).map_err(|e| format!("{}: {e}", log_path.display()))?;
         totals.push(l.total);
         step += 1;

@@ -35,7 +35,7 @@ pub struct Batch {
 }
 
 /// The loss terms of one step (weighted total first).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct StepLosses {
     /// The weighted sum.
     pub total: f32,
