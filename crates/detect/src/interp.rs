@@ -59,8 +59,9 @@ fn conv(x: &Value, w: &Value, b: Option<&Value>, stride: [usize; 2], dil: [usize
     let cols = kh * kw * cin;
     let mut out = vec![0.0f32; n * ho * wo * cout];
     let direct = kh == 1 && kw == 1 && stride == [1, 1] && pt == 0 && pl == 0;
-    // Rows of output pixels per task.
-    let rows_per = 64usize;
+    // Rows of output pixels per task: enough tasks for every thread, few enough that the
+    // GEMM's packing of the weights stays cheap.
+    let rows_per = (ho * wo).div_ceil(2 * rayon::current_num_threads()).clamp(8, 64);
     for img in 0..n {
         let xi = &x.data[img * h * wd * cin..(img + 1) * h * wd * cin];
         let oi = &mut out[img * ho * wo * cout..(img + 1) * ho * wo * cout];
@@ -102,6 +103,31 @@ fn conv(x: &Value, w: &Value, b: Option<&Value>, stride: [usize; 2], dil: [usize
     Ok(Value { data: out, shape: vec![n, ho, wo, cout] })
 }
 
+/// `acc += x * w` elementwise, with AVX2 and FMA where the CPU has them (checked once at
+/// run time), so the build stays portable.
+fn axpy(acc: &mut [f32], x: &[f32], w: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        static FMA: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+        if *FMA.get_or_init(|| is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")) {
+            // SAFETY: the features were detected on this CPU.
+            unsafe { axpy_fma(acc, x, w) };
+            return;
+        }
+    }
+    for ((a, &x), &w) in acc.iter_mut().zip(x).zip(w) {
+        *a += x * w;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn axpy_fma(acc: &mut [f32], x: &[f32], w: &[f32]) {
+    for ((a, &x), &w) in acc.iter_mut().zip(x).zip(w) {
+        *a = x.mul_add(w, *a);
+    }
+}
+
 fn depthwise(x: &Value, w: &Value, b: Option<&Value>, stride: [usize; 2], dil: [usize; 2], mult: usize, pad: Padding, act: Act) -> Result<Value, String> {
     let [n, h, wd, cin] = dims4(&x.shape, "DEPTHWISE_CONV_2D")?;
     let [_, kh, kw, cout] = dims4(&w.shape, "DEPTHWISE_CONV_2D weights")?;
@@ -127,9 +153,7 @@ fn depthwise(x: &Value, w: &Value, b: Option<&Value>, stride: [usize; 2], dil: [
                     let src = &xi[(iy * wd + ix) * cin..][..cin];
                     let wk = &w.data[(ky * kw + kx) * cout..][..cout];
                     if mult == 1 {
-                        for ((a, &x), &w) in acc.iter_mut().zip(src).zip(wk) {
-                            *a += x * w;
-                        }
+                        axpy(acc, src, wk);
                     } else {
                         for c in 0..cout {
                             acc[c] += src[c / mult] * wk[c];
@@ -370,6 +394,17 @@ fn fully_connected(x: &Value, w: &Value, b: Option<&Value>, act: Act, keep: bool
 
 /// Runs `g` on its inputs; returns every graph output in order.
 pub fn run(g: &Graph, inputs: &[Value]) -> Result<Vec<Value>, String> {
+    run_inner(g, inputs, None)
+}
+
+/// [`run`], also returning the seconds spent in each operator kind.
+pub fn run_profiled(g: &Graph, inputs: &[Value]) -> Result<(Vec<Value>, std::collections::BTreeMap<String, f64>), String> {
+    let mut prof = std::collections::BTreeMap::new();
+    let out = run_inner(g, inputs, Some(&mut prof))?;
+    Ok((out, prof))
+}
+
+fn run_inner(g: &Graph, inputs: &[Value], mut prof: Option<&mut std::collections::BTreeMap<String, f64>>) -> Result<Vec<Value>, String> {
     if inputs.len() != g.inputs.len() {
         return Err(format!("the model takes {} inputs, got {}", g.inputs.len(), inputs.len()));
     }
@@ -382,6 +417,7 @@ pub fn run(g: &Graph, inputs: &[Value]) -> Result<Vec<Value>, String> {
         vals[i] = Some(v.clone());
     }
     for node in &g.nodes {
+        let t0 = std::time::Instant::now();
         let get = |k: usize| -> Result<&Value, String> {
             let i = *node.inputs.get(k).ok_or("an operator lacks an input")?;
             if i < 0 {
@@ -437,6 +473,11 @@ pub fn run(g: &Graph, inputs: &[Value]) -> Result<Vec<Value>, String> {
             return Err(format!("tensor {:?}: computed shape {:?}, the model says {:?}", g.tensors[node.outputs[0]].name, out.shape, g.tensors[node.outputs[0]].shape));
         }
         vals[node.outputs[0]] = Some(out);
+        if let Some(p) = prof.as_deref_mut() {
+            let name = format!("{:?}", node.op);
+            let key = name.split([' ', '{']).next().unwrap_or_default().to_string();
+            *p.entry(key).or_default() += t0.elapsed().as_secs_f64();
+        }
     }
     g.outputs.iter().map(|&i| vals[i].clone().ok_or_else(|| format!("output {:?} was never computed", g.tensors[i].name))).collect()
 }
