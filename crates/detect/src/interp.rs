@@ -45,7 +45,7 @@ fn tap(o: usize, k: usize, stride: usize, dilation: usize, pad: usize, size: usi
 }
 
 fn dims4(s: &[usize], what: &str) -> Result<[usize; 4], String> {
-    if s.len() == 4 { Ok([s[0], s[1], s[2], s[3]]) } else { Err(format!("{what} needs a 4-D input, got {s:?}")) }
+    if s.len() == 4 && s.iter().all(|&d| d > 0) { Ok([s[0], s[1], s[2], s[3]]) } else { Err(format!("{what} needs a 4-D input with no empty axis, got {s:?}")) }
 }
 
 fn conv(x: &Value, w: &Value, b: Option<&Value>, stride: [usize; 2], dil: [usize; 2], pad: Padding, act: Act) -> Result<Value, String> {
@@ -280,7 +280,7 @@ fn resize_bilinear(x: &Value, oh: usize, ow: usize, align: bool, half: bool) -> 
 
 fn pad(x: &Value, p: &[i32]) -> Result<Value, String> {
     let r = x.shape.len();
-    if p.len() != 2 * r || p.iter().any(|&v| v < 0) {
+    if r == 0 || p.len() != 2 * r || p.iter().any(|&v| v < 0) {
         return Err(format!("PAD: paddings {p:?} do not fit shape {:?}", x.shape));
     }
     let shape: Vec<usize> = (0..r).map(|d| x.shape[d] + p[2 * d] as usize + p[2 * d + 1] as usize).collect();

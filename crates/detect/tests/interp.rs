@@ -137,6 +137,14 @@ fn small_operators_by_hand() {
     let g = graph(Op::Add { act: Act::None }, &[1, 1, 2, 2], vec![t("c", &[2], Some(vec![10.0, 20.0]))], &[1, 1, 2, 2]);
     let got = run(&g, &[Value { data: vec![1.0, 2.0, 3.0, 4.0], shape: vec![1, 1, 2, 2] }]).unwrap();
     assert_eq!(got[0].data, vec![11.0, 22.0, 13.0, 24.0]);
+    // Degenerate shapes from a damaged model are errors, not panics.
+    let g0 = graph(Op::ResizeBilinear { align_corners: false, half_pixel: true }, &[1, 0, 2, 1], vec![t("size", &[2], None)], &[1, 4, 4, 1]);
+    let mut g0 = g0;
+    g0.tensors[1].ints = Some(vec![4, 4]);
+    assert!(run(&g0, &[Value { data: vec![], shape: vec![1, 0, 2, 1] }]).unwrap_err().contains("empty axis"));
+    let mut gp = graph(Op::Pad, &[], vec![t("p", &[0], None)], &[]);
+    gp.tensors[1].ints = Some(vec![]);
+    assert!(run(&gp, &[Value { data: vec![1.0], shape: vec![] }]).is_err());
     // A wrong input size is refused by name.
     let e = run(&g, &[Value { data: vec![1.0], shape: vec![1] }]).unwrap_err();
     assert!(e.contains("\"x\""), "{e}");
