@@ -15,6 +15,22 @@ pub struct Value {
     pub shape: Vec<usize>,
 }
 
+/// A borrowed value: a constant of the graph or a computed tensor, read without copying.
+#[derive(Clone, Copy)]
+struct View<'a> {
+    data: &'a [f32],
+    shape: &'a [usize],
+}
+
+impl<'a> View<'a> {
+    fn of(v: &'a Value) -> View<'a> {
+        View { data: &v.data, shape: &v.shape }
+    }
+    fn to_value(self) -> Value {
+        Value { data: self.data.to_vec(), shape: self.shape.to_vec() }
+    }
+}
+
 fn activate(x: &mut [f32], a: Act) {
     match a {
         Act::None => {}
@@ -48,9 +64,9 @@ fn dims4(s: &[usize], what: &str) -> Result<[usize; 4], String> {
     if s.len() == 4 && s.iter().all(|&d| d > 0) { Ok([s[0], s[1], s[2], s[3]]) } else { Err(format!("{what} needs a 4-D input with no empty axis, got {s:?}")) }
 }
 
-fn conv(x: &Value, w: &Value, b: Option<&Value>, stride: [usize; 2], dil: [usize; 2], pad: Padding, act: Act) -> Result<Value, String> {
-    let [n, h, wd, cin] = dims4(&x.shape, "CONV_2D")?;
-    let [cout, kh, kw, wc] = dims4(&w.shape, "CONV_2D weights")?;
+fn conv(x: View, w: View, b: Option<View>, stride: [usize; 2], dil: [usize; 2], pad: Padding, act: Act) -> Result<Value, String> {
+    let [n, h, wd, cin] = dims4(x.shape, "CONV_2D")?;
+    let [cout, kh, kw, wc] = dims4(w.shape, "CONV_2D weights")?;
     if wc != cin {
         return Err(format!("CONV_2D: input has {cin} channels, weights {wc}"));
     }
@@ -128,9 +144,9 @@ unsafe fn axpy_fma(acc: &mut [f32], x: &[f32], w: &[f32]) {
     }
 }
 
-fn depthwise(x: &Value, w: &Value, b: Option<&Value>, stride: [usize; 2], dil: [usize; 2], mult: usize, pad: Padding, act: Act) -> Result<Value, String> {
-    let [n, h, wd, cin] = dims4(&x.shape, "DEPTHWISE_CONV_2D")?;
-    let [_, kh, kw, cout] = dims4(&w.shape, "DEPTHWISE_CONV_2D weights")?;
+fn depthwise(x: View, w: View, b: Option<View>, stride: [usize; 2], dil: [usize; 2], mult: usize, pad: Padding, act: Act) -> Result<Value, String> {
+    let [n, h, wd, cin] = dims4(x.shape, "DEPTHWISE_CONV_2D")?;
+    let [_, kh, kw, cout] = dims4(w.shape, "DEPTHWISE_CONV_2D weights")?;
     if cout != cin * mult {
         return Err(format!("DEPTHWISE_CONV_2D: {cin} channels x {mult} != {cout}"));
     }
@@ -168,22 +184,22 @@ fn depthwise(x: &Value, w: &Value, b: Option<&Value>, stride: [usize; 2], dil: [
 }
 
 /// Elementwise `f(a, b)` with numpy broadcasting.
-fn broadcast(a: &Value, b: &Value, f: impl Fn(f32, f32) -> f32 + Sync) -> Result<Value, String> {
+fn broadcast(a: View, b: View, f: impl Fn(f32, f32) -> f32 + Sync) -> Result<Value, String> {
     if a.shape == b.shape {
-        return Ok(Value { data: a.data.iter().zip(&b.data).map(|(&x, &y)| f(x, y)).collect(), shape: a.shape.clone() });
+        return Ok(Value { data: a.data.iter().zip(b.data).map(|(&x, &y)| f(x, y)).collect(), shape: a.shape.to_vec() });
     }
     // A per-channel b (PReLU's alpha, a bias): ones everywhere but the last axis.
     let c = *a.shape.last().unwrap_or(&0);
     if c > 0 && b.data.len() == c && b.shape.last() == Some(&c) && b.shape.len() <= a.shape.len() {
         let mut data = Vec::with_capacity(a.data.len());
         for row in a.data.chunks_exact(c) {
-            data.extend(row.iter().zip(&b.data).map(|(&x, &y)| f(x, y)));
+            data.extend(row.iter().zip(b.data).map(|(&x, &y)| f(x, y)));
         }
-        return Ok(Value { data, shape: a.shape.clone() });
+        return Ok(Value { data, shape: a.shape.to_vec() });
     }
     let r = a.shape.len().max(b.shape.len());
     let pad = |s: &[usize]| -> Vec<usize> { std::iter::repeat_n(1, r - s.len()).chain(s.iter().copied()).collect() };
-    let (sa, sb) = (pad(&a.shape), pad(&b.shape));
+    let (sa, sb) = (pad(a.shape), pad(b.shape));
     let mut shape = vec![0; r];
     for i in 0..r {
         shape[i] = match (sa[i], sb[i]) {
@@ -224,8 +240,8 @@ fn broadcast(a: &Value, b: &Value, f: impl Fn(f32, f32) -> f32 + Sync) -> Result
     Ok(Value { data, shape })
 }
 
-fn max_pool(x: &Value, stride: [usize; 2], filter: [usize; 2], pad: Padding, act: Act) -> Result<Value, String> {
-    let [n, h, w, c] = dims4(&x.shape, "MAX_POOL_2D")?;
+fn max_pool(x: View, stride: [usize; 2], filter: [usize; 2], pad: Padding, act: Act) -> Result<Value, String> {
+    let [n, h, w, c] = dims4(x.shape, "MAX_POOL_2D")?;
     let (ho, pt) = window(h, filter[0], stride[0], 1, pad);
     let (wo, pl) = window(w, filter[1], stride[1], 1, pad);
     let mut out = vec![f32::MIN; n * ho * wo * c];
@@ -250,8 +266,8 @@ fn max_pool(x: &Value, stride: [usize; 2], filter: [usize; 2], pad: Padding, act
     Ok(Value { data: out, shape: vec![n, ho, wo, c] })
 }
 
-fn resize_bilinear(x: &Value, oh: usize, ow: usize, align: bool, half: bool) -> Result<Value, String> {
-    let [n, h, w, c] = dims4(&x.shape, "RESIZE_BILINEAR")?;
+fn resize_bilinear(x: View, oh: usize, ow: usize, align: bool, half: bool) -> Result<Value, String> {
+    let [n, h, w, c] = dims4(x.shape, "RESIZE_BILINEAR")?;
     let scale = |i: usize, o: usize| if align && o > 1 { (i - 1) as f32 / (o - 1) as f32 } else { i as f32 / o as f32 };
     let (sy, sx) = (scale(h, oh), scale(w, ow));
     let interp = |v: usize, s: f32, size: usize| -> (usize, usize, f32) {
@@ -278,7 +294,7 @@ fn resize_bilinear(x: &Value, oh: usize, ow: usize, align: bool, half: bool) -> 
     Ok(Value { data: out, shape: vec![n, oh, ow, c] })
 }
 
-fn pad(x: &Value, p: &[i32]) -> Result<Value, String> {
+fn pad(x: View, p: &[i32]) -> Result<Value, String> {
     let r = x.shape.len();
     if r == 0 || p.len() != 2 * r || p.iter().any(|&v| v < 0) {
         return Err(format!("PAD: paddings {p:?} do not fit shape {:?}", x.shape));
@@ -307,7 +323,7 @@ fn pad(x: &Value, p: &[i32]) -> Result<Value, String> {
     Ok(Value { data: out, shape })
 }
 
-fn mean(x: &Value, axes: &[i32], keep: bool) -> Result<Value, String> {
+fn mean(x: View, axes: &[i32], keep: bool) -> Result<Value, String> {
     let r = x.shape.len() as i32;
     let mut reduce = vec![false; x.shape.len()];
     for &a in axes {
@@ -322,7 +338,7 @@ fn mean(x: &Value, axes: &[i32], keep: bool) -> Result<Value, String> {
     let mut sums = vec![0.0f64; total];
     let count: usize = x.shape.iter().zip(&reduce).filter(|(_, r)| **r).map(|(s, _)| *s).product();
     let mut idx = vec![0usize; x.shape.len()];
-    for &v in &x.data {
+    for &v in x.data {
         let mut o = 0;
         for d in 0..x.shape.len() {
             o = o * out_shape_full[d] + if reduce[d] { 0 } else { idx[d] };
@@ -340,7 +356,7 @@ fn mean(x: &Value, axes: &[i32], keep: bool) -> Result<Value, String> {
     Ok(Value { data: sums.iter().map(|&s| (s / count.max(1) as f64) as f32).collect(), shape })
 }
 
-fn concat(xs: &[&Value], axis: i32, act: Act) -> Result<Value, String> {
+fn concat(xs: &[View], axis: i32, act: Act) -> Result<Value, String> {
     let first = xs.first().ok_or("CONCATENATION without inputs")?;
     let r = first.shape.len() as i32;
     let axis = if axis < 0 { axis + r } else { axis };
@@ -349,13 +365,13 @@ fn concat(xs: &[&Value], axis: i32, act: Act) -> Result<Value, String> {
     }
     let a = axis as usize;
     for x in xs {
-        if x.shape.len() != first.shape.len() || x.shape.iter().zip(&first.shape).enumerate().any(|(d, (p, q))| d != a && p != q) {
+        if x.shape.len() != first.shape.len() || x.shape.iter().zip(first.shape).enumerate().any(|(d, (p, q))| d != a && p != q) {
             return Err(format!("CONCATENATION: shapes {:?} and {:?} differ off axis {a}", first.shape, x.shape));
         }
     }
     let outer: usize = first.shape[..a].iter().product();
     let inner: usize = first.shape[a + 1..].iter().product();
-    let mut shape = first.shape.clone();
+    let mut shape = first.shape.to_vec();
     shape[a] = xs.iter().map(|x| x.shape[a]).sum();
     let mut data = Vec::with_capacity(shape.iter().product());
     for o in 0..outer {
@@ -368,7 +384,7 @@ fn concat(xs: &[&Value], axis: i32, act: Act) -> Result<Value, String> {
     Ok(Value { data, shape })
 }
 
-fn fully_connected(x: &Value, w: &Value, b: Option<&Value>, act: Act, keep: bool) -> Result<Value, String> {
+fn fully_connected(x: View, w: View, b: Option<View>, act: Act, keep: bool) -> Result<Value, String> {
     if w.shape.len() != 2 {
         return Err(format!("FULLY_CONNECTED weights must be 2-D, got {:?}", w.shape));
     }
@@ -388,7 +404,7 @@ fn fully_connected(x: &Value, w: &Value, b: Option<&Value>, act: Act, keep: bool
         }
     }
     activate(&mut out, act);
-    let shape = if keep { let mut s = x.shape.clone(); if let Some(l) = s.last_mut() { *l = out_n; } s } else { vec![batch, out_n] };
+    let shape = if keep { let mut s = x.shape.to_vec(); if let Some(l) = s.last_mut() { *l = out_n; } s } else { vec![batch, out_n] };
     Ok(Value { data: out, shape })
 }
 
@@ -408,7 +424,7 @@ fn run_inner(g: &Graph, inputs: &[Value], mut prof: Option<&mut std::collections
     if inputs.len() != g.inputs.len() {
         return Err(format!("the model takes {} inputs, got {}", g.inputs.len(), inputs.len()));
     }
-    let mut vals: Vec<Option<Value>> = g.tensors.iter().map(|t| t.data.clone().map(|d| Value { data: d, shape: t.shape.clone() })).collect();
+    let mut vals: Vec<Option<Value>> = vec![None; g.tensors.len()];
     for (&i, v) in g.inputs.iter().zip(inputs) {
         let want: usize = g.tensors[i].shape.iter().product();
         if v.data.len() != want {
@@ -418,14 +434,16 @@ fn run_inner(g: &Graph, inputs: &[Value], mut prof: Option<&mut std::collections
     }
     for node in &g.nodes {
         let t0 = std::time::Instant::now();
-        let get = |k: usize| -> Result<&Value, String> {
+        // A computed tensor, else the graph's constant (borrowed, never copied).
+        let slot = |i: usize| -> Option<View> { vals[i].as_ref().map(View::of).or_else(|| g.tensors[i].data.as_deref().map(|d| View { data: d, shape: &g.tensors[i].shape })) };
+        let get = |k: usize| -> Result<View, String> {
             let i = *node.inputs.get(k).ok_or("an operator lacks an input")?;
             if i < 0 {
                 return Err("a required input is absent".into());
             }
-            vals[i as usize].as_ref().ok_or_else(|| format!("tensor {:?} is used before it is computed", g.tensors[i as usize].name))
+            slot(i as usize).ok_or_else(|| format!("tensor {:?} is used before it is computed", g.tensors[i as usize].name))
         };
-        let opt = |k: usize| -> Option<&Value> { node.inputs.get(k).filter(|&&i| i >= 0).and_then(|&i| vals[i as usize].as_ref()) };
+        let opt = |k: usize| -> Option<View> { node.inputs.get(k).filter(|&&i| i >= 0).and_then(|&i| slot(i as usize)) };
         let ints = |k: usize| -> Result<Vec<i32>, String> {
             let i = *node.inputs.get(k).ok_or("an operator lacks an input")?;
             g.tensors.get(i as usize).and_then(|t| t.ints.clone()).ok_or_else(|| "a shape-like input is not a constant int32 tensor".to_string())
@@ -438,25 +456,25 @@ fn run_inner(g: &Graph, inputs: &[Value], mut prof: Option<&mut std::collections
             }
             Op::Prelu => broadcast(get(0)?, get(1)?, |x, a| if x >= 0.0 { x } else { a * x })?,
             Op::Concat { axis, act } => {
-                let xs: Vec<&Value> = (0..node.inputs.len()).map(get).collect::<Result<_, _>>()?;
+                let xs: Vec<View> = (0..node.inputs.len()).map(get).collect::<Result<_, _>>()?;
                 concat(&xs, *axis, *act)?
             }
             Op::Conv { pad, stride, dilation, act } => conv(get(0)?, get(1)?, opt(2), *stride, *dilation, *pad, *act)?,
             Op::Depthwise { pad, stride, dilation, multiplier, act } => depthwise(get(0)?, get(1)?, opt(2), *stride, *dilation, *multiplier, *pad, *act)?,
-            Op::Dequantize => get(0)?.clone(),
+            Op::Dequantize => get(0)?.to_value(),
             Op::FullyConnected { act, keep_dims } => fully_connected(get(0)?, get(1)?, opt(2), *act, *keep_dims)?,
             Op::Logistic => {
                 let x = get(0)?;
-                Value { data: x.data.iter().map(|&v| 1.0 / (1.0 + (-v).exp())).collect(), shape: x.shape.clone() }
+                Value { data: x.data.iter().map(|&v| 1.0 / (1.0 + (-v).exp())).collect(), shape: x.shape.to_vec() }
             }
             Op::MaxPool { pad, stride, filter, act } => max_pool(get(0)?, *stride, *filter, *pad, *act)?,
             Op::Reshape => {
                 let x = get(0)?;
-                let shape = g.tensors[node.outputs[0]].shape.clone();
+                let shape = g.tensors[node.outputs[0]].shape.to_vec();
                 if shape.iter().product::<usize>() != x.data.len() {
                     return Err(format!("RESHAPE of {:?} to {shape:?}", x.shape));
                 }
-                Value { data: x.data.clone(), shape }
+                Value { data: x.data.to_vec(), shape }
             }
             Op::ResizeBilinear { align_corners, half_pixel } => {
                 let size = ints(1)?;
@@ -479,5 +497,8 @@ fn run_inner(g: &Graph, inputs: &[Value], mut prof: Option<&mut std::collections
             *p.entry(key).or_default() += t0.elapsed().as_secs_f64();
         }
     }
-    g.outputs.iter().map(|&i| vals[i].clone().ok_or_else(|| format!("output {:?} was never computed", g.tensors[i].name))).collect()
+    g.outputs
+        .iter()
+        .map(|&i| vals[i].clone().or_else(|| g.tensors[i].data.clone().map(|d| Value { data: d, shape: g.tensors[i].shape.clone() })).ok_or_else(|| format!("output {:?} was never computed", g.tensors[i].name)))
+        .collect()
 }

@@ -158,21 +158,21 @@ pub struct HostBatch {
 }
 
 impl HostBatch {
-    /// As tensors on `device`.
-    pub fn to_device(&self, device: &Device) -> Batch {
+    /// As tensors on `device` (the host buffers move into them).
+    pub fn into_device(self, device: &Device) -> Batch {
         let (b, s) = (self.b, self.size);
         let np = self.params.len() / b.max(1);
-        let t1 = |v: &Vec<f32>| Tensor::<1>::from_data(TensorData::new(v.clone(), [b]), device);
+        let t1 = |v: Vec<f32>| Tensor::<1>::from_data(TensorData::new(v, [b]), device);
         Batch {
-            input: Tensor::<4>::from_data(TensorData::new(self.input.clone(), [b, self.c, s, s]), device),
-            joints2d: Tensor::<3>::from_data(TensorData::new(self.joints2d.clone(), [b, 21, 2]), device),
-            visible: Tensor::<2>::from_data(TensorData::new(self.visible.clone(), [b, 21]), device),
-            joints3d: Tensor::<3>::from_data(TensorData::new(self.joints3d.clone(), [b, 21, 3]), device),
-            has3d: t1(&self.has3d),
-            masks: Tensor::<3>::from_data(TensorData::new(self.masks.clone(), [b, s, s]), device),
-            has_mask: t1(&self.has_mask),
-            params: Tensor::<2>::from_data(TensorData::new(self.params.clone(), [b, np]), device),
-            has_params: t1(&self.has_params),
+            input: Tensor::<4>::from_data(TensorData::new(self.input, [b, self.c, s, s]), device),
+            joints2d: Tensor::<3>::from_data(TensorData::new(self.joints2d, [b, 21, 2]), device),
+            visible: Tensor::<2>::from_data(TensorData::new(self.visible, [b, 21]), device),
+            joints3d: Tensor::<3>::from_data(TensorData::new(self.joints3d, [b, 21, 3]), device),
+            has3d: t1(self.has3d),
+            masks: Tensor::<3>::from_data(TensorData::new(self.masks, [b, s, s]), device),
+            has_mask: t1(self.has_mask),
+            params: Tensor::<2>::from_data(TensorData::new(self.params, [b, np]), device),
+            has_params: t1(self.has_params),
         }
     }
 }

@@ -114,7 +114,7 @@ pub fn train(model: &ManoData, set: TrainSet, cfg: &TrainConfig, out: &Path, res
         let (s, hb) = loader.next()?;
         debug_assert_eq!(s, step);
         let pretrain = step < cfg.optim.pretrain_steps;
-        let l: StepLosses = trainer.step_stage(&hb.to_device(device), pretrain);
+        let l: StepLosses = trainer.step_stage(&hb.into_device(device), pretrain);
         if !l.total.is_finite() {
             return Err(format!("the loss is not finite at step {step} ({l:?}); the last checkpoint is {}", ckpt.display()));
         }
