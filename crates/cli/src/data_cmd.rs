@@ -54,7 +54,10 @@ pub fn data(c: DataCommand) -> Result<()> {
             let (_, _, samples) = a.list()?;
             let mut out = String::new();
             for s in samples {
-                out.push_str(&serde_json::json!({"id": s.id, "image": s.image, "joints2d": s.joints2d, "joints3d": s.joints3d, "visible": s.visible, "is_left": s.is_left, "root": root_name(s.root)}).to_string());
+                out.push_str(
+                    &serde_json::json!({"id": s.id, "image": s.image, "joints2d": s.joints2d, "joints3d": s.joints3d, "visible": s.visible, "is_left": s.is_left, "root": root_name(s.root)})
+                        .to_string(),
+                );
                 out.push('\n');
             }
             print!("{out}");
@@ -90,14 +93,20 @@ pub fn crop(a: CropArgs) -> Result<()> {
     }
     let opt = CropOptions { scale: a.scale, size: a.size, mirror_left: true };
     std::fs::create_dir_all(a.out.join("images")).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
-    let (lines, failed) = crate::batch::run("crop", &samples, a.quiet, |_, s| s.id.clone(), |i, s| {
-        let w = CropWindow::around(s, &opt).context("fewer than two visible 2D keypoints")?;
-        let img = wildhand_render::load_rgb(&s.image)?;
-        let name = format!("images/{i:06}.png");
-        wildhand_render::save_png(&w.apply(&img), &a.out.join(&name))?;
-        let c = w.sample(s);
-        Ok(serde_json::json!({"image": name, "source": s.id, "joints2d": c.joints2d, "joints3d": c.joints3d, "visible": c.visible, "intrinsics": c.intrinsics, "is_left": false, "mirrored": w.mirrored}).to_string())
-    })?;
+    let (lines, failed) = crate::batch::run(
+        "crop",
+        &samples,
+        a.quiet,
+        |_, s| s.id.clone(),
+        |i, s| {
+            let w = CropWindow::around(s, &opt).context("fewer than two visible 2D keypoints")?;
+            let img = wildhand_render::load_rgb(&s.image)?;
+            let name = format!("images/{i:06}.png");
+            wildhand_render::save_png(&w.apply(&img), &a.out.join(&name))?;
+            let c = w.sample(s);
+            Ok(serde_json::json!({"image": name, "source": s.id, "joints2d": c.joints2d, "joints3d": c.joints3d, "visible": c.visible, "intrinsics": c.intrinsics, "is_left": false, "mirrored": w.mirrored}).to_string())
+        },
+    )?;
     let body: String = lines.iter().flatten().map(|l| format!("{l}\n")).collect();
     write_atomic(&a.out.join("labels.jsonl"), body.as_bytes())?;
     if !a.quiet {
@@ -236,7 +245,8 @@ fn reference_curves(dir: &PathBuf) -> Result<Vec<(String, Vec<f64>, Vec<f64>)>> 
     let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     // The fingertip sets' files step 2 mm (51 values over 0-100 mm).
     let step = if name == "dexter+object" || name == "egodexter" { 2.0 } else { 1.0 };
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir).with_context(|| format!("{}: cannot list the folder", dir.display()))?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_file()).collect();
+    let mut files: Vec<PathBuf> =
+        std::fs::read_dir(dir).with_context(|| format!("{}: cannot list the folder", dir.display()))?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_file()).collect();
     files.sort();
     let label = |f: &str| match f {
         "rgb" => "Boukhayma et al. RGB".to_string(),
@@ -338,7 +348,15 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         println!("{}", serde_json::json!({"metrics": metrics_json, "reference_auc": aucs}));
     } else {
         if let Some(m) = metrics_json.as_object() {
-            println!("eval: {} samples, EPE {:.2} mm, AUC {:.4}, PA-MPJPE {:.2} mm, 2D EPE {:.2} px; wrote {}", m["count"], m["epe3d_mm"].as_f64().unwrap_or(f64::NAN), m["auc3d"].as_f64().unwrap_or(f64::NAN), m["pa_mpjpe_mm"].as_f64().unwrap_or(f64::NAN), m["epe2d_px"].as_f64().unwrap_or(f64::NAN), a.out.display());
+            println!(
+                "eval: {} samples, EPE {:.2} mm, AUC {:.4}, PA-MPJPE {:.2} mm, 2D EPE {:.2} px; wrote {}",
+                m["count"],
+                m["epe3d_mm"].as_f64().unwrap_or(f64::NAN),
+                m["auc3d"].as_f64().unwrap_or(f64::NAN),
+                m["pa_mpjpe_mm"].as_f64().unwrap_or(f64::NAN),
+                m["epe2d_px"].as_f64().unwrap_or(f64::NAN),
+                a.out.display()
+            );
         }
         for r in &aucs {
             println!("reference {}: AUC {}-{} mm = {:.4}", r["curve"].as_str().unwrap_or(""), a.range[0], a.range[1], r["auc"].as_f64().unwrap_or(f64::NAN));

@@ -173,15 +173,21 @@ pub fn detect(a: DetectArgs) -> Result<()> {
     }
     let files = images_in(&a.image)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
-    let (results, failed) = crate::batch::run("detect", &files, a.report.quiet || a.report.json, |_, f| f.display().to_string(), |_, f| {
-        let hands = detect_image(&det, f, a.models.tiles, None)?;
-        if hands.is_empty() {
-            bail!("no hand found");
-        }
-        let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        write_atomic(&a.out.join(format!("{stem}.json")), (serde_json::to_string(&hands_json(&hands))? + "\n").as_bytes())?;
-        Ok(hands.len())
-    })?;
+    let (results, failed) = crate::batch::run(
+        "detect",
+        &files,
+        a.report.quiet || a.report.json,
+        |_, f| f.display().to_string(),
+        |_, f| {
+            let hands = detect_image(&det, f, a.models.tiles, None)?;
+            if hands.is_empty() {
+                bail!("no hand found");
+            }
+            let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            write_atomic(&a.out.join(format!("{stem}.json")), (serde_json::to_string(&hands_json(&hands))? + "\n").as_bytes())?;
+            Ok(hands.len())
+        },
+    )?;
     let found: usize = results.iter().flatten().sum();
     let secs = t0.elapsed().as_secs_f64();
     if a.report.json {

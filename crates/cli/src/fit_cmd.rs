@@ -40,13 +40,7 @@ impl FitArgs {
             PoseSpaceArg::Pca => PoseSpace::Pca(self.ncomps),
             PoseSpaceArg::AxisAngle => PoseSpace::AxisAngle,
         };
-        FitOptions {
-            pose: PoseConfig { space, flat_hand_mean: false },
-            shape_weight: self.shape_weight,
-            pose_weight: self.pose_weight,
-            hypotheses: self.hypotheses,
-            ..Default::default()
-        }
+        FitOptions { pose: PoseConfig { space, flat_hand_mean: false }, shape_weight: self.shape_weight, pose_weight: self.pose_weight, hypotheses: self.hypotheses, ..Default::default() }
     }
 }
 
@@ -96,10 +90,7 @@ fn read_inputs(path: &Path) -> Result<Vec<Input>> {
         }
         return Ok(files
             .iter()
-            .map(|f| Input {
-                id: f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
-                keypoints: Keypoints2d::read(f).map_err(|e| e.to_string()),
-            })
+            .map(|f| Input { id: f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(), keypoints: Keypoints2d::read(f).map_err(|e| e.to_string()) })
             .collect());
     }
     if path.extension().is_some_and(|e| e == "jsonl") {
@@ -190,15 +181,21 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
         Some(e) => bail!("--mesh for a batch is a format (obj, ply or glb), not {e:?}"),
     };
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
-    let (results, failed) = crate::batch::run("fit2d", &inputs, a.report.quiet || a.report.json, |_, inp| inp.id.clone(), |_, inp| {
-        let k = inp.keypoints.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
-        let (v, mesh) = run(k)?;
-        write_atomic(&a.out.join(format!("{}.json", inp.id)), (serde_json::to_string(&v)? + "\n").as_bytes())?;
-        if let Some(e) = &ext {
-            mesh.write(&a.out.join(format!("{}.{e}", inp.id)))?;
-        }
-        Ok(v["objective"].as_f64().unwrap_or(f64::NAN))
-    })?;
+    let (results, failed) = crate::batch::run(
+        "fit2d",
+        &inputs,
+        a.report.quiet || a.report.json,
+        |_, inp| inp.id.clone(),
+        |_, inp| {
+            let k = inp.keypoints.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
+            let (v, mesh) = run(k)?;
+            write_atomic(&a.out.join(format!("{}.json", inp.id)), (serde_json::to_string(&v)? + "\n").as_bytes())?;
+            if let Some(e) = &ext {
+                mesh.write(&a.out.join(format!("{}.{e}", inp.id)))?;
+            }
+            Ok(v["objective"].as_f64().unwrap_or(f64::NAN))
+        },
+    )?;
     let ok: Vec<f64> = results.into_iter().flatten().collect();
     let mean = ok.iter().sum::<f64>() / ok.len().max(1) as f64;
     let secs = start.elapsed().as_secs_f64();
@@ -262,12 +259,7 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
         write_atomic(p, s.as_bytes())?;
     }
     if !a.json {
-        println!(
-            "{} synthetic cases: 320 px crops, noise {} px, {:.0}% of keypoints dropped, theta ~ U[-2,2]^10, beta ~ U[-0.03,0.03]^10, R uniform",
-            a.cases,
-            a.noise,
-            a.drop * 100.0
-        );
+        println!("{} synthetic cases: 320 px crops, noise {} px, {:.0}% of keypoints dropped, theta ~ U[-2,2]^10, beta ~ U[-0.03,0.03]^10, R uniform", a.cases, a.noise, a.drop * 100.0);
         println!("{:>5} {:>10} {:>10} {:>10} {:>9} {:>12} {:>12}", "hyps", "2D px", "3D mm", "basin %", "obj<=true", "fits/s 1 core", "fits/s all");
     }
     for &h in &a.hypotheses {
@@ -302,13 +294,7 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
         if a.json {
             println!("{row}");
         } else {
-            println!(
-                "{h:>5} {:>10.2} {:>10.1} {:>10.1} {:>9.1} {one:>12.1} {all:>12.1}",
-                px / nf,
-                mm / nf,
-                100.0 * basin as f64 / nf,
-                100.0 * below as f64 / nf
-            );
+            println!("{h:>5} {:>10.2} {:>10.1} {:>10.1} {:>9.1} {one:>12.1} {all:>12.1}", px / nf, mm / nf, 100.0 * basin as f64 / nf, 100.0 * below as f64 / nf);
         }
     }
     Ok(())

@@ -130,10 +130,16 @@ pub fn mask(a: MaskArgs) -> Result<()> {
         if let Some(s) = &seeds_dir {
             std::fs::create_dir_all(s).with_context(|| format!("{}: cannot create the folder", s.display()))?;
         }
-        let (results, failed) = crate::batch::run("mask", &jobs, a.report.quiet || a.report.json, |_, j| j.id.clone(), |_, j| {
-            let seeds = seeds_dir.as_ref().map(|s| s.join(format!("{}.png", j.id)));
-            run_one(j, &a, &a.out.join(format!("{}.png", j.id)), seeds.as_deref())
-        })?;
+        let (results, failed) = crate::batch::run(
+            "mask",
+            &jobs,
+            a.report.quiet || a.report.json,
+            |_, j| j.id.clone(),
+            |_, j| {
+                let seeds = seeds_dir.as_ref().map(|s| s.join(format!("{}.png", j.id)));
+                run_one(j, &a, &a.out.join(format!("{}.png", j.id)), seeds.as_deref())
+            },
+        )?;
         let secs = start.elapsed().as_secs_f64();
         let done = results.len() - failed;
         if a.report.json {

@@ -198,4 +198,3 @@ pub fn mesh(a: MeshArgs) -> Result<()> {
     println!("wrote {} ({} vertices)", a.out.display(), model.num_vertices());
     Ok(())
 }
-

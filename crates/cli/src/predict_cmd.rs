@@ -202,7 +202,8 @@ pub fn run(a: PredictArgs) -> Result<()> {
     };
     let vis: Vec<bool> = kp.as_ref().map(|k| k.confidence.iter().map(|&c| c > 0.0).collect()).unwrap_or_default();
     let w = match (&kp, &a.bbox) {
-        (Some(k), _) => CropWindow::around_points(&k.points, &vis, k.is_left, &opt).with_context(|| format!("{}: fewer than two keypoints with confidence above 0", a.keypoints.as_ref().unwrap_or(path).display()))?,
+        (Some(k), _) => CropWindow::around_points(&k.points, &vis, k.is_left, &opt)
+            .with_context(|| format!("{}: fewer than two keypoints with confidence above 0", a.keypoints.as_ref().unwrap_or(path).display()))?,
         (None, Some(b)) => {
             if b.len() != 4 || !b.iter().all(|x| x.is_finite()) || b[2] <= b[0] || b[3] <= b[1] {
                 bail!("--box takes x0,y0,x1,y1 with x1 > x0 and y1 > y0");

@@ -53,10 +53,14 @@ pub struct RenderArgs {
 }
 
 fn points3(v: &serde_json::Value, key: &str) -> Option<Vec<[f64; 3]>> {
-    v.get(key)?.as_array()?.iter().map(|p| {
-        let a = p.as_array()?;
-        Some([a.first()?.as_f64()?, a.get(1)?.as_f64()?, a.get(2)?.as_f64()?])
-    }).collect()
+    v.get(key)?
+        .as_array()?
+        .iter()
+        .map(|p| {
+            let a = p.as_array()?;
+            Some([a.first()?.as_f64()?, a.get(1)?.as_f64()?, a.get(2)?.as_f64()?])
+        })
+        .collect()
 }
 
 /// `wildhand render`.

@@ -186,7 +186,15 @@ pub struct BenchNetArgs {
 
 /// `wildhand bench net`: the encoder's train step and inference times on this machine.
 pub fn bench_net(a: BenchNetArgs) -> Result<()> {
-    let mut net = wildhand_net::config::NetConfig { depth: match a.depth.as_str() { "resnet18" => DepthName::Resnet18, "resnet34" => DepthName::Resnet34, _ => DepthName::Resnet50 }, size: a.size, ..Default::default() };
+    let mut net = wildhand_net::config::NetConfig {
+        depth: match a.depth.as_str() {
+            "resnet18" => DepthName::Resnet18,
+            "resnet34" => DepthName::Resnet34,
+            _ => DepthName::Resnet50,
+        },
+        size: a.size,
+        ..Default::default()
+    };
     let device = wildhand_net::device::by_name(&a.device).map_err(|e| anyhow!(e))?;
     let train = wildhand_net::bench::encoder_train_step(&net.encoder(), a.batch, a.warmup, a.reps, &device.clone().autodiff());
     net.size = a.infer_size;
@@ -194,7 +202,18 @@ pub fn bench_net(a: BenchNetArgs) -> Result<()> {
     if a.json {
         println!("{}", serde_json::json!({"framework": "burn 0.22.1", "device": a.device, "threads": rayon::current_num_threads(), "depth": a.depth, "train": train, "inference": infer}));
     } else {
-        println!("bench net: {} train step, batch {} at {} px: {:.3} s (median of {}); inference, batch {} at {} px: {:.3} s ({} threads)", a.depth, a.batch, a.size, train.median, train.seconds.len(), a.infer_batch, a.infer_size, infer.median, rayon::current_num_threads());
+        println!(
+            "bench net: {} train step, batch {} at {} px: {:.3} s (median of {}); inference, batch {} at {} px: {:.3} s ({} threads)",
+            a.depth,
+            a.batch,
+            a.size,
+            train.median,
+            train.seconds.len(),
+            a.infer_batch,
+            a.infer_size,
+            infer.median,
+            rayon::current_num_threads()
+        );
     }
     Ok(())
 }

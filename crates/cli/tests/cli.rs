@@ -164,9 +164,8 @@ fn synth_then_fit_then_render() {
     let (ok, _, err) = wildhand(&["fit2d", "--keypoints", data.join("labels.jsonl").to_str().unwrap(), "--out", fits.to_str().unwrap(), "--hypotheses", "8", "--quiet"]);
     assert!(ok, "{err}");
     let png = d.join("r.png");
-    let (ok, _, err) = wildhand(&[
-        "render", "--input", fits.join("000000.json").to_str().unwrap(), "--image", data.join("images/000000.png").to_str().unwrap(), "--views", "--out", png.to_str().unwrap(),
-    ]);
+    let (ok, _, err) =
+        wildhand(&["render", "--input", fits.join("000000.json").to_str().unwrap(), "--image", data.join("images/000000.png").to_str().unwrap(), "--views", "--out", png.to_str().unwrap()]);
     assert!(ok, "{err}");
     let bytes = std::fs::read(&png).unwrap();
     assert!(bytes.starts_with(b"\x89PNG"));
@@ -282,7 +281,8 @@ fn train_resume_predict_and_eval() {
         let kp = d.join(format!("kp{left}.json"));
         std::fs::write(&kp, serde_json::json!({"hand_pts": pts, "is_left": left}).to_string()).unwrap();
         let out = d.join(format!("pred{left}"));
-        let (ok, _, err) = wildhand(&["predict", "--checkpoint", r, "--image", data.join("images/000000.png").to_str().unwrap(), "--keypoints", kp.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+        let (ok, _, err) =
+            wildhand(&["predict", "--checkpoint", r, "--image", data.join("images/000000.png").to_str().unwrap(), "--keypoints", kp.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
         assert!(ok, "{err}");
         let p: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("prediction.json")).unwrap()).unwrap();
         assert_eq!(p["is_left"].as_bool(), Some(left == 1));

@@ -112,9 +112,7 @@ impl Affine {
                 let p = self.unmap([i as f64, j as f64]);
                 let (x0, y0) = (p[0].floor(), p[1].floor());
                 let (fx, fy) = (p[0] - x0, p[1] - y0);
-                let px = |x: f64, y: f64| -> [f64; C] {
-                    if x >= 0.0 && y >= 0.0 && x < w as f64 && y < h as f64 { get(x as u32, y as u32).map(|c| c as f64) } else { [0.0; C] }
-                };
+                let px = |x: f64, y: f64| -> [f64; C] { if x >= 0.0 && y >= 0.0 && x < w as f64 && y < h as f64 { get(x as u32, y as u32).map(|c| c as f64) } else { [0.0; C] } };
                 let (a, b, c, d) = (px(x0, y0), px(x0 + 1.0, y0), px(x0, y0 + 1.0), px(x0 + 1.0, y0 + 1.0));
                 out.push(std::array::from_fn(|q| ((a[q] * (1.0 - fx) + b[q] * fx) * (1.0 - fy) + (c[q] * (1.0 - fx) + d[q] * fx) * fy + 0.5).clamp(0.0, 255.0) as u8));
             }

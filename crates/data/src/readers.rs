@@ -38,11 +38,7 @@ pub fn hand_labels(root: &Path, split: Split) -> Result<Vec<Sample>> {
         Split::Train => "manual_train",
         Split::Test => "manual_test",
     });
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .map_err(|e| Error::file(&dir, e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "json"))
-        .collect();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).map_err(|e| Error::file(&dir, e))?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|e| e == "json")).collect();
     files.sort();
     files
         .iter()
@@ -94,9 +90,7 @@ pub const STB_SK_DEPTH_TO_COLOR: ([f64; 3], [f64; 3]) = ([0.00531, -0.01196, 0.0
 /// Zimmermann and Brox's split: these two sequences are the test set, the other ten train.
 pub const STB_TEST: [&str; 2] = ["B1Counting", "B1Random"];
 /// All twelve sequences.
-pub const STB_SEQUENCES: [&str; 12] = [
-    "B1Counting", "B1Random", "B2Counting", "B2Random", "B3Counting", "B3Random", "B4Counting", "B4Random", "B5Counting", "B5Random", "B6Counting", "B6Random",
-];
+pub const STB_SEQUENCES: [&str; 12] = ["B1Counting", "B1Random", "B2Counting", "B2Random", "B3Counting", "B3Random", "B4Counting", "B4Random", "B5Counting", "B5Random", "B6Counting", "B6Random"];
 /// STB slot of each of our 21 keypoints: STB is palm centre, then little, ring, middle,
 /// index, thumb, each from base to tip.
 pub const STB_TO_OURS: [usize; K] = [0, 17, 18, 19, 20, 13, 14, 15, 16, 9, 10, 11, 12, 5, 6, 7, 8, 1, 2, 3, 4];
@@ -156,10 +150,7 @@ pub fn stb(root: &Path, split: Split) -> Result<Vec<Sample>> {
                 return Err(Error::file(&path, "missing (STB needs labels/<sequence>_BB.mat and _SK.mat)"));
             }
             for (f, joints) in read_hand_para(&path)?.into_iter().enumerate() {
-                let mm: Vec<[f64; 3]> = joints
-                    .iter()
-                    .map(|p| if file == "SK" { wildhand_model::rotation::add(&wildhand_model::rotation::mat_vec(&r, p), &tv) } else { *p })
-                    .collect();
+                let mm: Vec<[f64; 3]> = joints.iter().map(|p| if file == "SK" { wildhand_model::rotation::add(&wildhand_model::rotation::mat_vec(&r, p), &tv) } else { *p }).collect();
                 let j3: Vec<[f64; 3]> = mm.iter().map(|p| [p[0] / 1000.0, p[1] / 1000.0, p[2] / 1000.0]).collect();
                 let j2 = mm.iter().map(|p| project(p, &k)).collect();
                 out.push(Sample {
@@ -196,7 +187,12 @@ fn fingertip_line(line: &str, dims: usize, invalid: &dyn Fn(&[f64]) -> bool, pat
     entries
         .iter()
         .map(|e| {
-            let v: Vec<f64> = e.split([' ', ',', '\t']).filter(|s| !s.is_empty()).map(|s| s.parse::<f64>()).collect::<std::result::Result<_, _>>().map_err(|_| Error::line(path, n, format!("not numbers: {e:?}")))?;
+            let v: Vec<f64> = e
+                .split([' ', ',', '\t'])
+                .filter(|s| !s.is_empty())
+                .map(|s| s.parse::<f64>())
+                .collect::<std::result::Result<_, _>>()
+                .map_err(|_| Error::line(path, n, format!("not numbers: {e:?}")))?;
             if v.len() != dims {
                 return Err(Error::line(path, n, format!("{} values in an entry, expected {dims}", v.len())));
             }
@@ -274,7 +270,15 @@ pub fn egodexter(root: &Path) -> Result<Vec<Sample>> {
     for s in seqs {
         let name = s.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let dir = s.clone();
-        out.extend(fingertip_samples(&format!("{name}/"), &|n| dir.join("color").join(format!("image_{n:05}_color.png")), &s.join("annotation.txt"), &s.join("annotation.txt_3D.txt"), &bad2, &bad3, false)?);
+        out.extend(fingertip_samples(
+            &format!("{name}/"),
+            &|n| dir.join("color").join(format!("image_{n:05}_color.png")),
+            &s.join("annotation.txt"),
+            &s.join("annotation.txt_3D.txt"),
+            &bad2,
+            &bad3,
+            false,
+        )?);
     }
     Ok(out)
 }
@@ -316,7 +320,16 @@ pub fn freihand(root: &Path, split: Split) -> Result<Vec<Sample>> {
                 })
                 .collect::<Result<_>>()?;
             let j2 = j3.iter().map(|p| [m[0] * p[0] / p[2] + m[1] * p[1] / p[2] + m[2], m[4] * p[1] / p[2] + m[5]]).collect();
-            Ok(Sample { id: format!("{i:08}"), image: root.join(pre).join("rgb").join(format!("{i:08}.jpg")), joints2d: Some(j2), joints3d: Some(j3), visible: vec![true; K], intrinsics: Some(intr), is_left: false, root: Root::Wrist })
+            Ok(Sample {
+                id: format!("{i:08}"),
+                image: root.join(pre).join("rgb").join(format!("{i:08}.jpg")),
+                joints2d: Some(j2),
+                joints3d: Some(j3),
+                visible: vec![true; K],
+                intrinsics: Some(intr),
+                is_left: false,
+                root: Root::Wrist,
+            })
         })
         .collect()
 }
@@ -350,7 +363,16 @@ pub fn synth(root: &Path) -> Result<Vec<Sample>> {
             };
             let image = v.get("image").and_then(|x| x.as_str()).ok_or_else(|| Error::line(&path, n + 1, "no 'image'"))?;
             let intrinsics = v.get("intrinsics").and_then(|x| serde_json::from_value::<[f64; 4]>(x.clone()).ok());
-            Ok(Sample { id: format!("{n:06}"), image: root.join(image), joints2d: j2, joints3d: j3, visible, intrinsics, is_left: v.get("is_left").and_then(|x| x.as_bool()).unwrap_or(false), root: Root::Wrist })
+            Ok(Sample {
+                id: format!("{n:06}"),
+                image: root.join(image),
+                joints2d: j2,
+                joints3d: j3,
+                visible,
+                intrinsics,
+                is_left: v.get("is_left").and_then(|x| x.as_bool()).unwrap_or(false),
+                root: Root::Wrist,
+            })
         })
         .collect()
 }

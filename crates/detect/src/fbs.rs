@@ -125,11 +125,13 @@ impl<'a> Table<'a> {
     /// A `[Table]` field (empty when absent).
     pub fn tables(&self, i: usize) -> Result<Vec<Table<'a>>> {
         match self.vector(i, 4)? {
-            Some((p, n)) => (0..n).map(|k| {
-                let at = p + 4 * k;
-                let t = at + self.buf.u32(at)? as usize;
-                self.buf.table(t)
-            }).collect(),
+            Some((p, n)) => (0..n)
+                .map(|k| {
+                    let at = p + 4 * k;
+                    let t = at + self.buf.u32(at)? as usize;
+                    self.buf.table(t)
+                })
+                .collect(),
             None => Ok(vec![]),
         }
     }

@@ -404,7 +404,15 @@ fn fully_connected(x: View, w: View, b: Option<View>, act: Act, keep: bool) -> R
         }
     }
     activate(&mut out, act);
-    let shape = if keep { let mut s = x.shape.to_vec(); if let Some(l) = s.last_mut() { *l = out_n; } s } else { vec![batch, out_n] };
+    let shape = if keep {
+        let mut s = x.shape.to_vec();
+        if let Some(l) = s.last_mut() {
+            *l = out_n;
+        }
+        s
+    } else {
+        vec![batch, out_n]
+    };
     Ok(Value { data: out, shape })
 }
 
@@ -499,6 +507,11 @@ fn run_inner(g: &Graph, inputs: &[Value], mut prof: Option<&mut std::collections
     }
     g.outputs
         .iter()
-        .map(|&i| vals[i].clone().or_else(|| g.tensors[i].data.clone().map(|d| Value { data: d, shape: g.tensors[i].shape.clone() })).ok_or_else(|| format!("output {:?} was never computed", g.tensors[i].name)))
+        .map(|&i| {
+            vals[i]
+                .clone()
+                .or_else(|| g.tensors[i].data.clone().map(|d| Value { data: d, shape: g.tensors[i].shape.clone() }))
+                .ok_or_else(|| format!("output {:?} was never computed", g.tensors[i].name))
+        })
         .collect()
 }

@@ -72,7 +72,12 @@ fn conv_and_depthwise_match_direct_loops() {
             }
         }
         let pad = if same { Padding::Same } else { Padding::Valid };
-        let g = graph(Op::Conv { pad, stride: [s, s], dilation: [d, d], act: Act::Relu }, &[1, h, w, cin], vec![t("w", &[cout, k, k, cin], Some(wt.clone())), t("b", &[cout], Some(b.clone()))], &[1, ho, wo, cout]);
+        let g = graph(
+            Op::Conv { pad, stride: [s, s], dilation: [d, d], act: Act::Relu },
+            &[1, h, w, cin],
+            vec![t("w", &[cout, k, k, cin], Some(wt.clone())), t("b", &[cout], Some(b.clone()))],
+            &[1, ho, wo, cout],
+        );
         let got = run(&g, &[Value { data: x.clone(), shape: vec![1, h, w, cin] }]).unwrap();
         close(&got[0].data, &want, 1e-5);
 
@@ -97,7 +102,12 @@ fn conv_and_depthwise_match_direct_loops() {
                 }
             }
         }
-        let g = graph(Op::Depthwise { pad, stride: [s, s], dilation: [d, d], multiplier: m, act: Act::Relu6 }, &[1, h, w, cin], vec![t("w", &[1, k, k, cin * m], Some(dw)), t("b", &[cin * m], Some(db))], &[1, ho, wo, cin * m]);
+        let g = graph(
+            Op::Depthwise { pad, stride: [s, s], dilation: [d, d], multiplier: m, act: Act::Relu6 },
+            &[1, h, w, cin],
+            vec![t("w", &[1, k, k, cin * m], Some(dw)), t("b", &[cin * m], Some(db))],
+            &[1, ho, wo, cin * m],
+        );
         let got = run(&g, &[Value { data: x, shape: vec![1, h, w, cin] }]).unwrap();
         close(&got[0].data, &want, 1e-5);
     }

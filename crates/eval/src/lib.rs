@@ -72,10 +72,22 @@ pub fn procrustes(pred: &[[f64; 3]], gt: &[[f64; 3]], visible: &[bool]) -> Vec<[
     }
     let (sxx, sxy, sxz, syx, syy, syz, szx, szy, szz) = (s[0][0], s[0][1], s[0][2], s[1][0], s[1][1], s[1][2], s[2][0], s[2][1], s[2][2]);
     let nmat = [
-        sxx + syy + szz, syz - szy, szx - sxz, sxy - syx,
-        syz - szy, sxx - syy - szz, sxy + syx, szx + sxz,
-        szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy,
-        sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz,
+        sxx + syy + szz,
+        syz - szy,
+        szx - sxz,
+        sxy - syx,
+        syz - szy,
+        sxx - syy - szz,
+        sxy + syx,
+        szx + sxz,
+        szx - sxz,
+        sxy + syx,
+        -sxx + syy - szz,
+        syz + szy,
+        sxy - syx,
+        szx + sxz,
+        syz + szy,
+        -sxx - syy + szz,
     ];
     let (_, vecs) = symmetric_eigen(4, &nmat);
     let (w, x, y, z) = (vecs[0], vecs[1], vecs[2], vecs[3]);
@@ -85,15 +97,20 @@ pub fn procrustes(pred: &[[f64; 3]], gt: &[[f64; 3]], visible: &[bool]) -> Vec<[
         [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), w * w - x * x - y * y + z * z],
     ];
     let rot = |a: [f64; 3]| [r[0][0] * a[0] + r[0][1] * a[1] + r[0][2] * a[2], r[1][0] * a[0] + r[1][1] * a[1] + r[1][2] * a[2], r[2][0] * a[0] + r[2][1] * a[1] + r[2][2] * a[2]];
-    let dot: f64 = idx.iter().map(|&i| {
-        let (a, b) = (rot(sub(pred[i], cp)), sub(gt[i], cg));
-        a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-    }).sum();
+    let dot: f64 = idx
+        .iter()
+        .map(|&i| {
+            let (a, b) = (rot(sub(pred[i], cp)), sub(gt[i], cg));
+            a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+        })
+        .sum();
     let scale = if pp > 0.0 { dot / pp } else { 1.0 };
-    pred.iter().map(|&p| {
-        let q = rot(sub(p, cp));
-        [cg[0] + scale * q[0], cg[1] + scale * q[1], cg[2] + scale * q[2]]
-    }).collect()
+    pred.iter()
+        .map(|&p| {
+            let q = rot(sub(p, cp));
+            [cg[0] + scale * q[0], cg[1] + scale * q[1], cg[2] + scale * q[2]]
+        })
+        .collect()
 }
 
 /// The fraction of errors at or below each threshold.

@@ -42,10 +42,13 @@ fn a_constant_offset_gives_that_error_and_a_step_in_the_curve() {
 fn procrustes_removes_a_similarity_transform() {
     let g = hand();
     let r = wildhand_model::rotation::rodrigues(&[0.3, -0.7, 1.1]);
-    let p: Vec<[f64; 3]> = g.iter().map(|q| {
-        let m = wildhand_model::rotation::mat_vec(&r, q);
-        [1.7 * m[0] + 0.1, 1.7 * m[1] - 0.2, 1.7 * m[2] + 0.3]
-    }).collect();
+    let p: Vec<[f64; 3]> = g
+        .iter()
+        .map(|q| {
+            let m = wildhand_model::rotation::mat_vec(&r, q);
+            [1.7 * m[0] + 0.1, 1.7 * m[1] - 0.2, 1.7 * m[2] + 0.3]
+        })
+        .collect();
     let a = procrustes(&p, &g, &[true; 21]);
     let e = errors3d(&a, &g, &[true; 21], Align::None);
     assert!(e.iter().all(|&x| x < 1e-6), "{e:?}");

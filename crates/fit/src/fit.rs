@@ -33,14 +33,7 @@ pub struct FitOptions {
 
 impl Default for FitOptions {
     fn default() -> Self {
-        FitOptions {
-            pose: PoseConfig::default(),
-            shape_weight: 1e4,
-            pose_weight: 1.0,
-            hypotheses: 32,
-            probe_iterations: 8,
-            solver: dogleg::Options { max_iterations: 200, ..Default::default() },
-        }
+        FitOptions { pose: PoseConfig::default(), shape_weight: 1e4, pose_weight: 1.0, hypotheses: 32, probe_iterations: 8, solver: dogleg::Options { max_iterations: 200, ..Default::default() } }
     }
 }
 
@@ -203,9 +196,7 @@ impl<'m> Fitter<'m> {
             return Err(FitError::Options("regularisation weights must be non-negative".into()));
         }
         let (nb, np) = (model.num_betas(), options.pose.space.len());
-        let mean = model
-            .keypoints(&options.pose, &Params { betas: &vec![0.0; nb], pose: &vec![0.0; np], global_orient: &[0.0; 3] })
-            .map_err(|e| FitError::Options(e.to_string()))?;
+        let mean = model.keypoints(&options.pose, &Params { betas: &vec![0.0; nb], pose: &vec![0.0; np], global_orient: &[0.0; 3] }).map_err(|e| FitError::Options(e.to_string()))?;
         Ok(Fitter { model, options, mean })
     }
 
@@ -315,17 +306,7 @@ impl<'m> Fitter<'m> {
         let rot3 = |s: &[f64]| s.chunks_exact(3).map(|c| mat_vec(&rm, &[c[0], c[1], c[2]])).collect::<Vec<_>>();
         let joints3d = rot3(&out.keypoints);
         let joints2d = joints3d.iter().map(|q| [camera.s * q[0] + camera.t[0], camera.s * q[1] + camera.t[1]]).collect();
-        Ok(FitResult {
-            betas,
-            pose,
-            camera,
-            joints3d,
-            joints2d,
-            vertices: rot3(&out.vertices),
-            objective: rep.cost,
-            iterations: rep.iterations,
-            hypothesis,
-        })
+        Ok(FitResult { betas, pose, camera, joints3d, joints2d, vertices: rot3(&out.vertices), objective: rep.cost, iterations: rep.iterations, hypothesis })
     }
 
     /// The objective E at given parameters (for checks and comparisons).

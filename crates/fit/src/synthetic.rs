@@ -84,17 +84,9 @@ pub struct CaseError {
 
 /// Measures a fit against its case.
 pub fn case_error(case: &Case, joints2d: &[[f64; 2]], joints3d: &[[f64; 3]], rot: &[f64; 3]) -> CaseError {
-    let px = joints2d.iter().zip(&case.truth2d).map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()).sum::<f64>()
-        / joints2d.len() as f64;
+    let px = joints2d.iter().zip(&case.truth2d).map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()).sum::<f64>() / joints2d.len() as f64;
     let (ra, rb) = (joints3d[0], case.truth3d[0]);
-    let mm = joints3d
-        .iter()
-        .zip(&case.truth3d)
-        .skip(1)
-        .map(|(a, b)| (0..3).map(|k| ((a[k] - ra[k]) - (b[k] - rb[k])).powi(2)).sum::<f64>().sqrt())
-        .sum::<f64>()
-        / (joints3d.len() - 1) as f64
-        * 1000.0;
+    let mm = joints3d.iter().zip(&case.truth3d).skip(1).map(|(a, b)| (0..3).map(|k| ((a[k] - ra[k]) - (b[k] - rb[k])).powi(2)).sum::<f64>().sqrt()).sum::<f64>() / (joints3d.len() - 1) as f64 * 1000.0;
     let (ma, mb) = (rodrigues(rot), rodrigues(&case.camera.rot));
     let tr: f64 = (0..3).map(|i| (0..3).map(|k| ma[k * 3 + i] * mb[k * 3 + i]).sum::<f64>()).sum();
     CaseError { px, mm, rotation_deg: ((tr - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees() }

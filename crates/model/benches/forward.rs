@@ -41,9 +41,7 @@ fn benches(c: &mut Criterion) {
     let model = HandModel::<f64>::new(builtin::builtin_right().clone()).unwrap();
     let (b, p, o) = inputs::<f64>(1);
     let params = Params { betas: &b, pose: &p, global_orient: &o };
-    c.bench_function("keypoint_jacobian_f64", |bench| {
-        bench.iter(|| black_box(model.keypoint_jacobian(&PoseConfig::default(), black_box(&params)).unwrap()))
-    });
+    c.bench_function("keypoint_jacobian_f64", |bench| bench.iter(|| black_box(model.keypoint_jacobian(&PoseConfig::default(), black_box(&params)).unwrap())));
 }
 
 criterion_group!(name = group; config = Criterion::default().sample_size(30).measurement_time(std::time::Duration::from_secs(4)); targets = benches);

@@ -50,9 +50,7 @@ pub fn uniform_rotation(rng: &mut SplitMix64) -> [f64; 3] {
 /// `size`-pixel square crop as the paper's crop does: the keypoints' tight square box is
 /// `size / 2.2` across, times a factor in [0.85, 1.15], centred to within 10 pixels.
 pub fn frame_in_crop(rotated: &[[f64; 3]], size: f64, rng: &mut SplitMix64) -> (f64, [f64; 2]) {
-    let (lo, hi) = rotated.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| {
-        ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
-    });
+    let (lo, hi) = rotated.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])]));
     let side = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1e-6);
     let s = size / 2.2 / side * rng.range(0.85, 1.15);
     let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];

@@ -11,24 +11,7 @@ pub const NUM_POSE: usize = 45;
 pub const NUM_POSE_FEATURES: usize = 135;
 /// MANO's parents, in MANO's joint order (0 wrist, 1-3 index, 4-6 middle, 7-9 little,
 /// 10-12 ring, 13-15 thumb).
-pub const MANO_PARENTS: [Option<usize>; NUM_JOINTS] = [
-    None,
-    Some(0),
-    Some(1),
-    Some(2),
-    Some(0),
-    Some(4),
-    Some(5),
-    Some(0),
-    Some(7),
-    Some(8),
-    Some(0),
-    Some(10),
-    Some(11),
-    Some(0),
-    Some(13),
-    Some(14),
-];
+pub const MANO_PARENTS: [Option<usize>; NUM_JOINTS] = [None, Some(0), Some(1), Some(2), Some(0), Some(4), Some(5), Some(0), Some(7), Some(8), Some(0), Some(10), Some(11), Some(0), Some(13), Some(14)];
 /// The fingertip vertices commonly used with the official MANO mesh (778 vertices), in the
 /// order thumb, index, middle, ring, little.
 pub const OFFICIAL_MANO_TIPS: [u32; 5] = [745, 317, 444, 556, 673];
@@ -165,11 +148,7 @@ impl ManoData {
         }
         let v = self.num_vertices();
         let check = |name: &str, got: usize, want: usize, shape: String| -> Result<()> {
-            if got != want {
-                Err(Error::InvalidModel(format!("{name} has {got} values, expected shape {shape} = {want}")))
-            } else {
-                Ok(())
-            }
+            if got != want { Err(Error::InvalidModel(format!("{name} has {got} values, expected shape {shape} = {want}"))) } else { Ok(()) }
         };
         if self.num_betas == 0 {
             return bad("shapedirs has no shape components".into());
@@ -180,11 +159,7 @@ impl ManoData {
         check("hands_components", self.hands_components.len(), NUM_POSE * NUM_POSE, "(45, 45)".into())?;
         check("hands_mean", self.hands_mean.len(), NUM_POSE, "(45,)".into())?;
         if self.j_regressor.rows() != NUM_JOINTS || self.j_regressor.cols != v {
-            return bad(format!(
-                "J_regressor has shape ({}, {}), expected (16, {v})",
-                self.j_regressor.rows(),
-                self.j_regressor.cols
-            ));
+            return bad(format!("J_regressor has shape ({}, {}), expected (16, {v})", self.j_regressor.rows(), self.j_regressor.cols));
         }
         if self.j_regressor.indices.iter().any(|&c| c >= v) {
             return bad("J_regressor has a column index out of range".into());

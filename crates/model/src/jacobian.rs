@@ -98,9 +98,7 @@ impl<T: Real> HandModel<T> {
                 let rel = rotation::sub(&st.rest[j], &st.rest[par]);
                 st.posed[j] = rotation::add(&rotation::mat_vec(&parent_world, &rel), &st.posed[par]);
                 for b in 0..nb {
-                    let drel: Vec3<T> = std::array::from_fn(|d| {
-                        self.j_shapedirs[(3 * j + d) * nb + b] - self.j_shapedirs[(3 * par + d) * nb + b]
-                    });
+                    let drel: Vec3<T> = std::array::from_fn(|d| self.j_shapedirs[(3 * j + d) * nb + b] - self.j_shapedirs[(3 * par + d) * nb + b]);
                     let m = rotation::mat_vec(&parent_world, &drel);
                     for d in 0..3 {
                         st.dposed_dbeta[(3 * j + d) * nb + b] = st.dposed_dbeta[(3 * par + d) * nb + b] + m[d];
@@ -156,9 +154,7 @@ impl<T: Real> HandModel<T> {
             }
             // Shape: w (Rg_j (S_i - JS_j) + d o_j / d beta).
             for b in 0..nb {
-                let ds: Vec3<T> = std::array::from_fn(|d| {
-                    self.shapedirs[(3 * i + d) * nb + b] - self.j_shapedirs[(3 * j + d) * nb + b]
-                });
+                let ds: Vec3<T> = std::array::from_fn(|d| self.shapedirs[(3 * i + d) * nb + b] - self.j_shapedirs[(3 * j + d) * nb + b]);
                 let m = rotation::mat_vec(&st.world[j], &ds);
                 for d in 0..3 {
                     dbeta[d * nb + b] = dbeta[d * nb + b] + w * (m[d] + st.dposed_dbeta[(3 * j + d) * nb + b]);

@@ -37,8 +37,7 @@ impl Keypoints2d {
     /// Reads either format from a file.
     pub fn read(path: &Path) -> Result<Keypoints2d> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let v: serde_json::Value = serde_json::from_str(&text)
-            .map_err(|e| Error::format(path, format!("not valid JSON (line {}, column {}): {e}", e.line(), e.column())))?;
+        let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::format(path, format!("not valid JSON (line {}, column {}): {e}", e.line(), e.column())))?;
         Self::from_json(&v).map_err(|m| Error::format(path, m))
     }
 

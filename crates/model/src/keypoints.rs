@@ -36,68 +36,42 @@ pub enum Source {
 /// 17-20 little, each from base to tip) as a MANO joint or fingertip.
 pub const OPENPOSE_FROM_MANO: [Source; NUM_KEYPOINTS] = {
     use Source::{Joint as J, Tip as T};
-    [
-        J(0),
-        J(13),
-        J(14),
-        J(15),
-        T(Finger::Thumb),
-        J(1),
-        J(2),
-        J(3),
-        T(Finger::Index),
-        J(4),
-        J(5),
-        J(6),
-        T(Finger::Middle),
-        J(10),
-        J(11),
-        J(12),
-        T(Finger::Ring),
-        J(7),
-        J(8),
-        J(9),
-        T(Finger::Little),
-    ]
+    [J(0), J(13), J(14), J(15), T(Finger::Thumb), J(1), J(2), J(3), T(Finger::Index), J(4), J(5), J(6), T(Finger::Middle), J(10), J(11), J(12), T(Finger::Ring), J(7), J(8), J(9), T(Finger::Little)]
 };
 
 /// The names of the 21 keypoints in OpenPose order.
 pub const KEYPOINT_NAMES: [&str; NUM_KEYPOINTS] = [
-    "wrist", "thumb_cmc", "thumb_mcp", "thumb_ip", "thumb_tip", "index_mcp", "index_pip", "index_dip", "index_tip",
-    "middle_mcp", "middle_pip", "middle_dip", "middle_tip", "ring_mcp", "ring_pip", "ring_dip", "ring_tip",
-    "little_mcp", "little_pip", "little_dip", "little_tip",
+    "wrist",
+    "thumb_cmc",
+    "thumb_mcp",
+    "thumb_ip",
+    "thumb_tip",
+    "index_mcp",
+    "index_pip",
+    "index_dip",
+    "index_tip",
+    "middle_mcp",
+    "middle_pip",
+    "middle_dip",
+    "middle_tip",
+    "ring_mcp",
+    "ring_pip",
+    "ring_dip",
+    "ring_tip",
+    "little_mcp",
+    "little_pip",
+    "little_dip",
+    "little_tip",
 ];
 
 /// The names of MANO's 16 joints in MANO order.
-pub const MANO_JOINT_NAMES: [&str; 16] = [
-    "wrist", "index1", "index2", "index3", "middle1", "middle2", "middle3", "little1", "little2", "little3", "ring1",
-    "ring2", "ring3", "thumb1", "thumb2", "thumb3",
-];
+pub const MANO_JOINT_NAMES: [&str; 16] =
+    ["wrist", "index1", "index2", "index3", "middle1", "middle2", "middle3", "little1", "little2", "little3", "ring1", "ring2", "ring3", "thumb1", "thumb2", "thumb3"];
 
 /// The 20 bones of the 21-keypoint skeleton as (parent, child) keypoint pairs in OpenPose
 /// order.
-pub const SKELETON: [(usize, usize); 20] = [
-    (0, 1),
-    (1, 2),
-    (2, 3),
-    (3, 4),
-    (0, 5),
-    (5, 6),
-    (6, 7),
-    (7, 8),
-    (0, 9),
-    (9, 10),
-    (10, 11),
-    (11, 12),
-    (0, 13),
-    (13, 14),
-    (14, 15),
-    (15, 16),
-    (0, 17),
-    (17, 18),
-    (18, 19),
-    (19, 20),
-];
+pub const SKELETON: [(usize, usize); 20] =
+    [(0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (0, 9), (9, 10), (10, 11), (11, 12), (0, 13), (13, 14), (14, 15), (15, 16), (0, 17), (17, 18), (18, 19), (19, 20)];
 
 /// Gathers the 21 OpenPose-order keypoints (`out`, 63 values) from the 16 posed joints
 /// (`joints`, 48 values) and the posed vertices (`vertices`, `3 V` values).
@@ -113,7 +87,6 @@ pub fn gather<T: Copy>(joints: &[T], vertices: &[T], tips: &[u32; 5], out: &mut 
         out[3 * k..3 * k + 3].copy_from_slice(p);
     }
 }
-
 
 /// The vertices whose centroid is the palm centre, STB's root keypoint: those moved by the
 /// root joint alone (rest skinning weight on joint 0 at least 0.99, so the set moves

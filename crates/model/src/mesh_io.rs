@@ -184,10 +184,7 @@ impl Mesh {
                 v
             }
             _ => {
-                return Err(Error::InvalidInput(format!(
-                    "{}: unknown mesh format; use .obj, .ply, .glb or .json",
-                    path.display()
-                )));
+                return Err(Error::InvalidInput(format!("{}: unknown mesh format; use .obj, .ply, .glb or .json", path.display())));
             }
         };
         write_atomic(path, &bytes)

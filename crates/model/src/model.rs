@@ -52,9 +52,10 @@ impl PoseConfig {
     /// Checks the configuration.
     pub fn validate(&self) -> Result<()> {
         if let PoseSpace::Pca(n) = self.space
-            && (n == 0 || n > NUM_POSE) {
-                return Err(Error::InvalidInput(format!("PCA component count {n} is outside 1..=45")));
-            }
+            && (n == 0 || n > NUM_POSE)
+        {
+            return Err(Error::InvalidInput(format!("PCA component count {n} is outside 1..=45")));
+        }
         Ok(())
     }
 }
@@ -165,9 +166,7 @@ impl<T: Real> HandModel<T> {
             }
         }
         let shapedirs = data.shapedirs.iter().map(|&x| T::of(x)).collect();
-        let pose_rows: Vec<usize> = (0..NUM_POSE_FEATURES)
-            .filter(|&f| (0..n3).any(|i| data.posedirs[i * NUM_POSE_FEATURES + f] != 0.0))
-            .collect();
+        let pose_rows: Vec<usize> = (0..NUM_POSE_FEATURES).filter(|&f| (0..n3).any(|i| data.posedirs[i * NUM_POSE_FEATURES + f] != 0.0)).collect();
         let mut pose_row_of = [None; NUM_POSE_FEATURES];
         let mut posedirs_t = vec![T::zero(); pose_rows.len() * n3];
         for (r, &f) in pose_rows.iter().enumerate() {
@@ -215,26 +214,7 @@ impl<T: Real> HandModel<T> {
             *m = T::of(x);
         }
         let tips = data.tips;
-        Ok(HandModel {
-            data,
-            nv,
-            nb,
-            template,
-            shapedirs_t,
-            shapedirs,
-            pose_rows,
-            pose_row_of,
-            posedirs_t,
-            j_template,
-            j_shapedirs,
-            w_offsets,
-            w_joints,
-            w_values,
-            parents,
-            components,
-            mean,
-            tips,
-        })
+        Ok(HandModel { data, nv, nb, template, shapedirs_t, shapedirs, pose_rows, pose_row_of, posedirs_t, j_template, j_shapedirs, w_offsets, w_joints, w_values, parents, components, mean, tips })
     }
 
     /// The model data this was prepared from.
@@ -263,27 +243,14 @@ impl<T: Real> HandModel<T> {
         cfg.validate()?;
         let np = cfg.space.len();
         if !p.global_orient.len().is_multiple_of(3) {
-            return Err(Error::InvalidInput(format!(
-                "global_orient has {} values, not a multiple of 3",
-                p.global_orient.len()
-            )));
+            return Err(Error::InvalidInput(format!("global_orient has {} values, not a multiple of 3", p.global_orient.len())));
         }
         let b = p.global_orient.len() / 3;
         if p.betas.len() != b * self.nb {
-            return Err(Error::InvalidInput(format!(
-                "betas has {} values; {b} hands of this model need {} ({} each)",
-                p.betas.len(),
-                b * self.nb,
-                self.nb
-            )));
+            return Err(Error::InvalidInput(format!("betas has {} values; {b} hands of this model need {} ({} each)", p.betas.len(), b * self.nb, self.nb)));
         }
         if p.pose.len() != b * np {
-            return Err(Error::InvalidInput(format!(
-                "pose has {} values; {b} hands need {} ({np} each for {:?})",
-                p.pose.len(),
-                b * np,
-                cfg.space
-            )));
+            return Err(Error::InvalidInput(format!("pose has {} values; {b} hands need {} ({np} each for {:?})", p.pose.len(), b * np, cfg.space)));
         }
         for (name, s) in [("betas", p.betas), ("pose", p.pose), ("global_orient", p.global_orient)] {
             if let Some(i) = s.iter().position(|x| !x.is_finite()) {
@@ -340,16 +307,7 @@ impl<T: Real> HandModel<T> {
         let run = |ws: &mut Workspace<T>, c: usize, v: &mut [T], j: &mut [T], k: &mut [T]| {
             let h0 = c * CHUNK;
             let n = j.len() / 48;
-            self.run_chunk(
-                cfg,
-                &params.betas[h0 * nb..(h0 + n) * nb],
-                &params.pose[h0 * np..(h0 + n) * np],
-                &params.global_orient[h0 * 3..(h0 + n) * 3],
-                ws,
-                v,
-                j,
-                k,
-            );
+            self.run_chunk(cfg, &params.betas[h0 * nb..(h0 + n) * nb], &params.pose[h0 * np..(h0 + n) * np], &params.global_orient[h0 * 3..(h0 + n) * 3], ws, v, j, k);
         };
         if b <= CHUNK {
             let mut ws = self.workspace(b);
@@ -379,17 +337,7 @@ impl<T: Real> HandModel<T> {
 
     /// The forward function for `n <= CHUNK` hands, with no allocation.
     #[allow(clippy::too_many_arguments)]
-    fn run_chunk(
-        &self,
-        cfg: &PoseConfig,
-        betas: &[T],
-        pose: &[T],
-        orient: &[T],
-        ws: &mut Workspace<T>,
-        verts: &mut [T],
-        joints: &mut [T],
-        kps: &mut [T],
-    ) {
+    fn run_chunk(&self, cfg: &PoseConfig, betas: &[T], pose: &[T], orient: &[T], ws: &mut Workspace<T>, verts: &mut [T], joints: &mut [T], kps: &mut [T]) {
         let n = orient.len() / 3;
         let n3 = 3 * self.nv;
         let np = cfg.space.len();

@@ -54,10 +54,7 @@ macro_rules! impl_real {
                 // (checked above), the strides describe exactly those layouts, and `c` does not
                 // alias `a` or `b` (it is borrowed mutably).
                 unsafe {
-                    $f(
-                        m, k, n, 1.0, a.as_ptr(), k as isize, 1, b.as_ptr(), n as isize, 1, beta,
-                        c.as_mut_ptr(), n as isize, 1,
-                    );
+                    $f(m, k, n, 1.0, a.as_ptr(), k as isize, 1, b.as_ptr(), n as isize, 1, beta, c.as_mut_ptr(), n as isize, 1);
                 }
             }
         }

@@ -30,11 +30,7 @@ pub fn mat_mul<T: Real>(a: &Mat3<T>, b: &Mat3<T>) -> Mat3<T> {
 /// `a * v`.
 #[inline]
 pub fn mat_vec<T: Real>(a: &Mat3<T>, v: &Vec3<T>) -> Vec3<T> {
-    [
-        a[0] * v[0] + a[1] * v[1] + a[2] * v[2],
-        a[3] * v[0] + a[4] * v[1] + a[5] * v[2],
-        a[6] * v[0] + a[7] * v[1] + a[8] * v[2],
-    ]
+    [a[0] * v[0] + a[1] * v[1] + a[2] * v[2], a[3] * v[0] + a[4] * v[1] + a[5] * v[2], a[6] * v[0] + a[7] * v[1] + a[8] * v[2]]
 }
 
 /// `a^T`.
@@ -92,11 +88,7 @@ pub fn skew<T: Real>(v: &Vec3<T>) -> Mat3<T> {
 fn coefficients<T: Real>(theta2: T) -> (T, T, T) {
     if theta2 < T::of(1e-8) {
         let t2 = theta2;
-        (
-            T::one() - t2 / T::of(6.0) + t2 * t2 / T::of(120.0),
-            T::of(0.5) - t2 / T::of(24.0) + t2 * t2 / T::of(720.0),
-            T::of(1.0 / 6.0) - t2 / T::of(120.0) + t2 * t2 / T::of(5040.0),
-        )
+        (T::one() - t2 / T::of(6.0) + t2 * t2 / T::of(120.0), T::of(0.5) - t2 / T::of(24.0) + t2 * t2 / T::of(720.0), T::of(1.0 / 6.0) - t2 / T::of(120.0) + t2 * t2 / T::of(5040.0))
     } else {
         let t = theta2.sqrt();
         let (s, c) = t.sin_cos();
@@ -157,7 +149,13 @@ pub fn log_map(m: &Mat3<f64>) -> Vec3<f64> {
     if std::f64::consts::PI - theta < 1e-4 {
         // Near pi: the axis is the column of (R + I) / 2 with the largest diagonal.
         let b = [(m[0] + 1.0) / 2.0, (m[4] + 1.0) / 2.0, (m[8] + 1.0) / 2.0];
-        let i = if b[0] >= b[1] && b[0] >= b[2] { 0 } else if b[1] >= b[2] { 1 } else { 2 };
+        let i = if b[0] >= b[1] && b[0] >= b[2] {
+            0
+        } else if b[1] >= b[2] {
+            1
+        } else {
+            2
+        };
         let mut axis = [(m[i] + m[3 * i]) / 2.0, (m[3 + i] + m[3 * i + 1]) / 2.0, (m[6 + i] + m[3 * i + 2]) / 2.0];
         axis[i] = b[i];
         let n = norm(&axis);

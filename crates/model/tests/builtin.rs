@@ -87,8 +87,7 @@ fn rest_mesh_does_not_intersect_itself() {
             if fi.iter().any(|v| fj.contains(v)) {
                 continue;
             }
-            let cross_any = (0..3).any(|k| segment_hits(tris[i][k], tris[i][(k + 1) % 3], tris[j]))
-                || (0..3).any(|k| segment_hits(tris[j][k], tris[j][(k + 1) % 3], tris[i]));
+            let cross_any = (0..3).any(|k| segment_hits(tris[i][k], tris[i][(k + 1) % 3], tris[j])) || (0..3).any(|k| segment_hits(tris[j][k], tris[j][(k + 1) % 3], tris[i]));
             if cross_any {
                 hits.push((i, j));
             }

@@ -174,9 +174,7 @@ fn batches_equal_single_hands_and_f32_equals_f64() {
     let orient = random(&mut rng, 3 * n, 1.0);
     let batch = m64.forward(&cfg, &Params { betas: &betas, pose: &pose, global_orient: &orient }).unwrap();
     for h in [0, 15, 16, 36] {
-        let one = m64
-            .forward(&cfg, &Params { betas: &betas[10 * h..10 * h + 10], pose: &pose[10 * h..10 * h + 10], global_orient: &orient[3 * h..3 * h + 3] })
-            .unwrap();
+        let one = m64.forward(&cfg, &Params { betas: &betas[10 * h..10 * h + 10], pose: &pose[10 * h..10 * h + 10], global_orient: &orient[3 * h..3 * h + 3] }).unwrap();
         assert!(max_diff(batch.hand_vertices(h), &one.vertices) < 1e-15);
         assert!(max_diff(batch.hand_keypoints(h), &one.keypoints) < 1e-15);
     }

@@ -272,15 +272,25 @@ pub fn indices(len: usize, batch: usize, seed: u64, step: u64) -> Vec<usize> {
 pub fn build_batch(set: &TrainSet, cfg: &TrainConfig, step: u64) -> Result<HostBatch, String> {
     let b = cfg.optim.batch;
     let idx = indices(set.len(), b, cfg.optim.seed, step);
-    let ones: Vec<One> = idx
-        .par_iter()
-        .enumerate()
-        .map(|(k, &i)| load_one(&set.items[i], cfg, wildhand_render::synth::image_seed(cfg.optim.seed ^ 0xA116, step * b as u64 + k as u64)))
-        .collect::<Result<_, _>>()?;
+    let ones: Vec<One> =
+        idx.par_iter().enumerate().map(|(k, &i)| load_one(&set.items[i], cfg, wildhand_render::synth::image_seed(cfg.optim.seed ^ 0xA116, step * b as u64 + k as u64))).collect::<Result<_, _>>()?;
     let n = &cfg.net;
     let ss = n.size * n.size;
     let np = 16 + n.pose_components;
-    let mut hb = HostBatch { b, c: n.encoder().input.channels(), size: n.size, input: vec![], joints2d: vec![], visible: vec![], joints3d: vec![], has3d: vec![], masks: vec![], has_mask: vec![], params: vec![], has_params: vec![] };
+    let mut hb = HostBatch {
+        b,
+        c: n.encoder().input.channels(),
+        size: n.size,
+        input: vec![],
+        joints2d: vec![],
+        visible: vec![],
+        joints3d: vec![],
+        has3d: vec![],
+        masks: vec![],
+        has_mask: vec![],
+        params: vec![],
+        has_params: vec![],
+    };
     for o in ones {
         hb.input.extend(o.input);
         hb.joints2d.extend(o.joints2d);

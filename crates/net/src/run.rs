@@ -59,11 +59,7 @@ pub struct LogLine {
 /// Keeps the log lines of steps before `step` (a resumed run rewrites what follows).
 fn trim_log(path: &Path, step: u64) -> Result<(), String> {
     let Ok(text) = std::fs::read_to_string(path) else { return Ok(()) };
-    let kept: String = text
-        .lines()
-        .filter(|l| serde_json::from_str::<serde_json::Value>(l).ok().and_then(|v| v["step"].as_u64()).is_some_and(|s| s < step))
-        .map(|l| format!("{l}\n"))
-        .collect();
+    let kept: String = text.lines().filter(|l| serde_json::from_str::<serde_json::Value>(l).ok().and_then(|v| v["step"].as_u64()).is_some_and(|s| s < step)).map(|l| format!("{l}\n")).collect();
     wildhand_model::mesh_io::write_atomic(path, kept.as_bytes()).map_err(|e| e.to_string())
 }
 
@@ -130,7 +126,15 @@ pub fn train(model: &ManoData, set: TrainSet, cfg: &TrainConfig, out: &Path, res
     trainer.save_checkpoint(&ckpt, step)?;
     let mean = |v: &[f32]| if v.is_empty() { f32::NAN } else { v.iter().sum::<f32>() / v.len() as f32 };
     let k = totals.len().min(20);
-    let summary = Summary { start_step: start, steps: step, planned_steps: cfg.optim.steps, seconds: t0.elapsed().as_secs_f64(), first_loss: mean(&totals[..k]), last_loss: mean(&totals[totals.len() - k..]), stopped: stopped.into() };
+    let summary = Summary {
+        start_step: start,
+        steps: step,
+        planned_steps: cfg.optim.steps,
+        seconds: t0.elapsed().as_secs_f64(),
+        first_loss: mean(&totals[..k]),
+        last_loss: mean(&totals[totals.len() - k..]),
+        stopped: stopped.into(),
+    };
     let sj = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n";
     wildhand_model::mesh_io::write_atomic(&out.join("summary.json"), sj.as_bytes()).map_err(|e| e.to_string())?;
     Ok(summary)

@@ -51,9 +51,7 @@ pub fn view(vertices: &[[f64; 3]], faces: &[[u32; 3]], angle: f64, size: usize) 
     let c = vertices.iter().fold([0.0; 3], |a, v| [a[0] + v[0] / n, a[1] + v[1] / n, a[2] + v[2] / n]);
     let r = rodrigues(&[0.0, angle, 0.0]);
     let turned: Vec<[f64; 3]> = vertices.iter().map(|v| mat_vec(&r, &[v[0] - c[0], v[1] - c[1], v[2] - c[2]])).collect();
-    let (lo, hi) = turned.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| {
-        ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
-    });
+    let (lo, hi) = turned.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])]));
     let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1e-9);
     let s = 0.85 * size as f64 / extent;
     let t = [size as f64 / 2.0 - s * (lo[0] + hi[0]) / 2.0, size as f64 / 2.0 - s * (lo[1] + hi[1]) / 2.0];

@@ -25,11 +25,7 @@ pub enum Projection {
 
 /// Area-weighted unit vertex normals, in f32.
 pub fn vertex_normals(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Vec<[f32; 3]> {
-    wildhand_model::mesh_io::Mesh { vertices: vertices.to_vec(), faces: faces.to_vec(), keypoints: vec![] }
-        .normals()
-        .into_iter()
-        .map(|n| [n[0] as f32, n[1] as f32, n[2] as f32])
-        .collect()
+    wildhand_model::mesh_io::Mesh { vertices: vertices.to_vec(), faces: faces.to_vec(), keypoints: vec![] }.normals().into_iter().map(|n| [n[0] as f32, n[1] as f32, n[2] as f32]).collect()
 }
 
 /// Projects vertices (with their normals and colours) to screen vertices.
@@ -49,11 +45,7 @@ pub fn project(vertices: &[[f64; 3]], normals: &[[f32; 3]], colors: &[[f32; 3]],
             Projection::Weak(c) => ScreenVertex { x: c.s * q[0] + c.t[0], y: c.s * q[1] + c.t[1], z: q[2], inv_w: 1.0, color, normal },
             Projection::Pinhole { fx, fy, cx, cy } => {
                 let z = q[2];
-                if z <= 1e-6 {
-                    ScreenVertex { x: f64::NAN, ..Default::default() }
-                } else {
-                    ScreenVertex { x: fx * q[0] / z + cx, y: fy * q[1] / z + cy, z, inv_w: 1.0 / z, color, normal }
-                }
+                if z <= 1e-6 { ScreenVertex { x: f64::NAN, ..Default::default() } } else { ScreenVertex { x: fx * q[0] / z + cx, y: fy * q[1] / z + cy, z, inv_w: 1.0 / z, color, normal } }
             }
         };
         out.push(sv);
@@ -61,16 +53,7 @@ pub fn project(vertices: &[[f64; 3]], normals: &[[f32; 3]], colors: &[[f32; 3]],
 }
 
 /// Renders a mesh: `colors` per vertex (linear RGB in [0, 1]); `ss` samples per axis.
-pub fn render(
-    width: usize,
-    height: usize,
-    ss: usize,
-    vertices: &[[f64; 3]],
-    faces: &[[u32; 3]],
-    colors: &[[f32; 3]],
-    proj: &Projection,
-    shader: &dyn Shader,
-) -> Frame {
+pub fn render(width: usize, height: usize, ss: usize, vertices: &[[f64; 3]], faces: &[[u32; 3]], colors: &[[f32; 3]], proj: &Projection, shader: &dyn Shader) -> Frame {
     let normals = vertex_normals(vertices, faces);
     let mut sv = Vec::with_capacity(vertices.len());
     project(vertices, &normals, colors, proj, &mut sv);

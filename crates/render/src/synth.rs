@@ -195,15 +195,7 @@ fn procedural(size: usize, rng: &mut SplitMix64) -> RgbImage {
 
 /// Skin tones from very light to very dark (sRGB in [0, 1]); a hand takes a random point
 /// between two neighbours.
-const SKIN: [[f32; 3]; 7] = [
-    [0.96, 0.80, 0.69],
-    [0.90, 0.72, 0.60],
-    [0.80, 0.58, 0.45],
-    [0.69, 0.50, 0.36],
-    [0.55, 0.37, 0.26],
-    [0.38, 0.25, 0.17],
-    [0.25, 0.16, 0.11],
-];
+const SKIN: [[f32; 3]; 7] = [[0.96, 0.80, 0.69], [0.90, 0.72, 0.60], [0.80, 0.58, 0.45], [0.69, 0.50, 0.36], [0.55, 0.37, 0.26], [0.38, 0.25, 0.17], [0.25, 0.16, 0.11]];
 
 /// Per-vertex skin colours: a base tone and three smooth waves over the surface (a few
 /// centimetres long) that vary brightness and redness.
@@ -308,22 +300,9 @@ pub fn sample(model: &HandModel<f64>, bg: &Backgrounds, opt: &SynthOptions, inde
         target.resolve()
     });
     crate::scene::composite(&frame, &mut image, 1.0);
-    let mask = GrayImage::from_raw(size as u32, size as u32, frame.mask.iter().map(|&m| m * 255).collect())
-        .ok_or_else(|| Error::Invalid("mask size".into()))?;
+    let mask = GrayImage::from_raw(size as u32, size as u32, frame.mask.iter().map(|&m| m * 255).collect()).ok_or_else(|| Error::Invalid("mask size".into()))?;
     let visible = if rng.uniform() < opt.occluders { Some(occlude(&mut image, &mask, &joints2d, bg, &mut rng)) } else { None };
-    let label = Label {
-        image: String::new(),
-        mask: String::new(),
-        visible_mask: None,
-        betas,
-        pose,
-        rot,
-        t,
-        s,
-        joints2d,
-        joints3d,
-        is_left: false,
-    };
+    let label = Label { image: String::new(), mask: String::new(), visible_mask: None, betas, pose, rot, t, s, joints2d, joints3d, is_left: false };
     Ok(Sample { label, image, mask, visible })
 }
 
@@ -364,14 +343,7 @@ fn occlude(img: &mut RgbImage, mask: &GrayImage, kp: &[[f64; 2]], bg: &Backgroun
 /// Writes `count` samples into `dir` (`images/`, `masks/`, `visible/`, `labels.jsonl`),
 /// in parallel, in chunks so memory stays bounded; `progress` is called with the number
 /// done after each chunk. The labels file appears only when every image is written.
-pub fn write_dataset(
-    model: &HandModel<f64>,
-    bg: &Backgrounds,
-    opt: &SynthOptions,
-    dir: &Path,
-    count: usize,
-    progress: &(dyn Fn(usize) + Sync),
-) -> Result<()> {
+pub fn write_dataset(model: &HandModel<f64>, bg: &Backgrounds, opt: &SynthOptions, dir: &Path, count: usize, progress: &(dyn Fn(usize) + Sync)) -> Result<()> {
     for sub in ["images", "masks", "visible"] {
         std::fs::create_dir_all(dir.join(sub)).map_err(|e| Error::file(&dir.join(sub), e))?;
     }

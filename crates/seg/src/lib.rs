@@ -12,4 +12,3 @@ pub mod soft;
 
 pub use grabcut::{GrabCutOptions, Label, grabcut};
 pub use seed::{SeedMode, seed_mask};
-

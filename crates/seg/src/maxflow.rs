@@ -300,9 +300,10 @@ impl GridGraph {
                     continue;
                 }
                 if let Some(dj) = self.origin(j)
-                    && best.is_none_or(|(_, b)| dj < b) {
-                        best = Some((d as u8, dj));
-                    }
+                    && best.is_none_or(|(_, b)| dj < b)
+                {
+                    best = Some((d as u8, dj));
+                }
             }
             if let Some((d, dj)) = best {
                 (self.parent[o], self.ts[o], self.dist[o]) = (d, self.time, dj + 1);

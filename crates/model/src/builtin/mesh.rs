@@ -103,14 +103,8 @@ const FINGERS: [FingerSpec; 4] = [
 ];
 
 /// Palm rings: x position, half-width, half-thickness, superellipse exponent.
-const PALM_RINGS: [(f64, f64, f64, f64); 6] = [
-    (-0.018, 0.0290, 0.0180, 2.4),
-    (0.000, 0.0300, 0.0170, 2.6),
-    (0.018, 0.0365, 0.0160, 2.8),
-    (0.036, 0.0410, 0.0155, 3.0),
-    (0.054, 0.0425, 0.0150, 3.0),
-    (0.070, 0.0425, 0.0140, 3.0),
-];
+const PALM_RINGS: [(f64, f64, f64, f64); 6] =
+    [(-0.018, 0.0290, 0.0180, 2.4), (0.000, 0.0300, 0.0170, 2.6), (0.018, 0.0365, 0.0160, 2.8), (0.036, 0.0410, 0.0155, 3.0), (0.054, 0.0425, 0.0150, 3.0), (0.070, 0.0425, 0.0140, 3.0)];
 /// The palm's centre line (y, z).
 const PALM_CENTRE: (f64, f64) = (0.0, -0.0020);
 /// The palm ring of the wrist joint.
@@ -204,12 +198,7 @@ impl Builder {
 
     /// The boundary loop through `start`: follows edges whose reverse no face uses yet.
     fn boundary_loop(&self, start: usize) -> Vec<usize> {
-        let next: HashMap<u32, u32> = self
-            .edges
-            .iter()
-            .filter(|(a, b)| !self.edges.contains(&(*b, *a)))
-            .map(|&(a, b)| (a, b))
-            .collect();
+        let next: HashMap<u32, u32> = self.edges.iter().filter(|(a, b)| !self.edges.contains(&(*b, *a))).map(|&(a, b)| (a, b)).collect();
         let mut out = vec![start];
         let mut v = start as u32;
         while let Some(&n) = next.get(&v) {
@@ -224,14 +213,7 @@ impl Builder {
 
     /// A tube from `base` (an existing loop) through rings at the given centres, each
     /// `(centre, axis, a, b, s)`, closed by a cap; returns (rings, tip vertex).
-    fn tube(
-        &mut self,
-        part: Part,
-        base: &[usize],
-        angles: &[f64],
-        rings: &[(Vec3<f64>, Vec3<f64>, f64, f64, f64)],
-        tip: (Vec3<f64>, Vec3<f64>, f64),
-    ) -> (Vec<Vec<usize>>, usize) {
+    fn tube(&mut self, part: Part, base: &[usize], angles: &[f64], rings: &[(Vec3<f64>, Vec3<f64>, f64, f64, f64)], tip: (Vec3<f64>, Vec3<f64>, f64)) -> (Vec<Vec<usize>>, usize) {
         let mut prev = base.to_vec();
         let mut all = vec![];
         for &(c, axis, a, b, s) in rings {
@@ -254,11 +236,7 @@ impl Builder {
 }
 
 /// The rings of a digit along its chain: joint rings at the PIP and DIP (IP), a rounded cap.
-fn digit_rings(
-    chain: &Chain,
-    first: &[(usize, f64)],
-    ab: (f64, f64),
-) -> (Vec<(Vec3<f64>, Vec3<f64>, f64, f64, f64)>, [usize; 2], (Vec3<f64>, Vec3<f64>, f64)) {
+fn digit_rings(chain: &Chain, first: &[(usize, f64)], ab: (f64, f64)) -> (Vec<(Vec3<f64>, Vec3<f64>, f64, f64, f64)>, [usize; 2], (Vec3<f64>, Vec3<f64>, f64)) {
     let total = chain.arc(3);
     let mut rings = vec![];
     let mut joint_ring = [0; 2];
@@ -356,9 +334,7 @@ pub fn build() -> HandGeometry {
         .collect();
     palm_rings.push(knuckles);
     // Palm quads, leaving out the thumb hole.
-    let in_hole = |v: usize, u: usize| {
-        v >= THUMB_RINGS.0 && v < THUMB_RINGS.1 && THUMB_U[..3].contains(&u)
-    };
+    let in_hole = |v: usize, u: usize| v >= THUMB_RINGS.0 && v < THUMB_RINGS.1 && THUMB_U[..3].contains(&u);
     for v in 0..palm_rings.len() - 1 {
         for u in 0..PALM {
             if in_hole(v, u) {

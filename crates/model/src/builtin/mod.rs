@@ -52,8 +52,7 @@ pub fn generate() -> ManoData {
         }
     }
     let j_regressor = SparseRows::from_dense(NUM_JOINTS, nv, &dense_reg);
-    let (hands_components, hands_mean) =
-        pose_prior::pca(&geo, POSE_PRIOR_SEED, POSE_PRIOR_SAMPLES);
+    let (hands_components, hands_mean) = pose_prior::pca(&geo, POSE_PRIOR_SEED, POSE_PRIOR_SAMPLES);
     debug_assert_eq!(posedirs.len(), nv * 3 * NUM_POSE_FEATURES);
     ManoData {
         v_template: geo.vertices.iter().flatten().copied().collect(),

@@ -50,10 +50,7 @@ fn axes(geo: &HandGeometry) -> Vec<DigitAxes> {
     let flex2 = unit(cross(&d2, &perp(towards_palm, &d2)));
     let palmar = unit(cross(&d1, &perp([0.0, -1.0, 0.0], &d1)));
     let across = unit(cross(&d1, &perp(towards_palm, &d1)));
-    out.push(DigitAxes {
-        joints: t.joints,
-        axes: [[palmar, across, d1], [flex2, palmar, d2], [flex2, palmar, d2]],
-    });
+    out.push(DigitAxes { joints: t.joints, axes: [[palmar, across, d1], [flex2, palmar, d2], [flex2, palmar, d2]] });
     out
 }
 

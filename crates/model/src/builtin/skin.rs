@@ -80,7 +80,13 @@ pub fn weights(geo: &HandGeometry) -> Vec<f64> {
         }
     }
     for i in 0..nv {
-        let t = if junction.contains(&i) { 0.5 } else if near[i] && geo.tags[i].part == Part::Palm { 0.2 } else { continue };
+        let t = if junction.contains(&i) {
+            0.5
+        } else if near[i] && geo.tags[i].part == Part::Palm {
+            0.2
+        } else {
+            continue;
+        };
         let row = &mut w[i * NUM_JOINTS..(i + 1) * NUM_JOINTS];
         for x in row.iter_mut() {
             *x *= 1.0 - t;

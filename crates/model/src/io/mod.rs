@@ -54,8 +54,7 @@ fn pickle_arrays(bytes: &[u8], path: &Path) -> Result<BTreeMap<String, Array>> {
     Ok(out)
 }
 
-const REQUIRED: [&str; 9] =
-    ["v_template", "f", "shapedirs", "posedirs", "J_regressor", "weights", "kintree_table", "hands_components", "hands_mean"];
+const REQUIRED: [&str; 9] = ["v_template", "f", "shapedirs", "posedirs", "J_regressor", "weights", "kintree_table", "hands_components", "hands_mean"];
 
 fn shape_str(s: &[usize]) -> String {
     match s.len() {
@@ -120,10 +119,7 @@ pub fn from_arrays(a: &BTreeMap<String, Array>, path: &Path) -> Result<ManoData>
         Some(t) => return Err(Error::format(path, format!("key 'fingertips' must hold 5 vertex indices below {nv}, has shape {}", shape_str(&t.shape)))),
         None if nv == 778 => OFFICIAL_MANO_TIPS,
         None => {
-            return Err(Error::format(
-                path,
-                format!("no fingertip vertices: a {nv}-vertex model needs a 'fingertips' key (thumb, index, middle, ring, little)"),
-            ));
+            return Err(Error::format(path, format!("no fingertip vertices: a {nv}-vertex model needs a 'fingertips' key (thumb, index, middle, ring, little)")));
         }
     };
     let name = path.file_name().map(|n| n.to_string_lossy().to_uppercase()).unwrap_or_default();
@@ -164,12 +160,7 @@ impl MapToTips for Vec<f64> {
 /// plus `fingertips` (5,) and `is_left` ().
 pub fn to_arrays(d: &ManoData) -> Vec<(&'static str, Array)> {
     let nv = d.num_vertices();
-    let kt: Vec<f64> = d
-        .parents
-        .iter()
-        .map(|p| p.map_or(4294967295.0, |p| p as f64))
-        .chain((0..NUM_JOINTS).map(|j| j as f64))
-        .collect();
+    let kt: Vec<f64> = d.parents.iter().map(|p| p.map_or(4294967295.0, |p| p as f64)).chain((0..NUM_JOINTS).map(|j| j as f64)).collect();
     vec![
         ("v_template", Array::new(vec![nv, 3], DType::F64, d.v_template.clone())),
         ("f", Array::new(vec![d.faces.len(), 3], DType::U32, d.faces.iter().flatten().map(|&i| i as f64).collect())),

@@ -137,20 +137,12 @@ fn detach(v: &Value, depth: usize) -> Result<Value, String> {
             Value::List(Rc::new(RefCell::new(items)))
         }
         Value::Dict(d) => {
-            let items = d
-                .borrow()
-                .iter()
-                .map(|(k, x)| Ok((detach(k, depth + 1)?, detach(x, depth + 1)?)))
-                .collect::<Result<Vec<_>, String>>()?;
+            let items = d.borrow().iter().map(|(k, x)| Ok((detach(k, depth + 1)?, detach(x, depth + 1)?))).collect::<Result<Vec<_>, String>>()?;
             Value::Dict(Rc::new(RefCell::new(items)))
         }
         Value::Object(o) => {
             let o = o.borrow();
-            Value::Object(Rc::new(RefCell::new(Object {
-                class: o.class.clone(),
-                args: o.args.iter().map(|x| detach(x, depth + 1)).collect::<Result<_, _>>()?,
-                state: detach(&o.state, depth + 1)?,
-            })))
+            Value::Object(Rc::new(RefCell::new(Object { class: o.class.clone(), args: o.args.iter().map(|x| detach(x, depth + 1)).collect::<Result<_, _>>()?, state: detach(&o.state, depth + 1)? })))
         }
         other => other.clone(),
     })
@@ -658,11 +650,7 @@ pub fn to_array(v: &Value) -> Result<Array, String> {
                 "chumpy.reordering.Select" => {
                     let a = to_array(&o.state.get("a").ok_or("chumpy Select without 'a'")?)?;
                     let idxs = to_array(&o.state.get("idxs").ok_or("chumpy Select without 'idxs'")?)?;
-                    let data: Vec<f64> = idxs
-                        .data
-                        .iter()
-                        .map(|&i| a.data.get(i as usize).copied().ok_or_else(|| format!("Select index {i} out of range")))
-                        .collect::<Result<_, _>>()?;
+                    let data: Vec<f64> = idxs.data.iter().map(|&i| a.data.get(i as usize).copied().ok_or_else(|| format!("Select index {i} out of range"))).collect::<Result<_, _>>()?;
                     let shape = match o.state.get("preferred_shape") {
                         Some(Value::Tuple(t)) => t
                             .iter()
