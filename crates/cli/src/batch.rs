@@ -1,7 +1,10 @@
 //! Batch runs shared by the commands that work over a folder or a labels file.
 
+use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use wildhand_model::keypoint_file::Keypoints2d;
 
 /// Runs `f` over `items` in parallel with a progress bar (unless `hidden`), names each
 /// failure on stderr as `label: id: error`, and returns the results in input order (`None`
@@ -37,4 +40,76 @@ pub fn run<I: Sync, T: Send>(
         })
         .collect();
     Ok((out, failed))
+}
+
+/// One input of a batch.
+pub struct Input {
+    /// The id: a file stem, a labels.jsonl line number (`%06d`), or empty for one file.
+    pub id: String,
+    /// The keypoints, or why they could not be read.
+    pub keypoints: Result<Keypoints2d, String>,
+}
+
+/// Keypoint inputs: a keypoint JSON file, a folder of them, or a labels.jsonl.
+pub fn read_inputs(path: &Path) -> Result<Vec<Input>> {
+    if path.is_dir() {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+            .with_context(|| format!("{}: cannot list the folder", path.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|e| e == "json"))
+            .collect();
+        files.sort();
+        if files.is_empty() {
+            bail!("{}: no .json keypoint files in the folder", path.display());
+        }
+        return Ok(files
+            .iter()
+            .map(|f| Input { id: f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(), keypoints: Keypoints2d::read(f).map_err(|e| e.to_string()) })
+            .collect());
+    }
+    if path.extension().is_some_and(|e| e == "jsonl") {
+        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+        let mut out = vec![];
+        for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+            let parsed = serde_json::from_str::<serde_json::Value>(line)
+                .map_err(|e| format!("{}: line {}: {e}", path.display(), n + 1))
+                .and_then(|v| jsonl_keypoints(&v).map_err(|e| format!("{}: line {}: {e}", path.display(), n + 1)));
+            out.push(Input { id: format!("{:06}", n), keypoints: parsed });
+        }
+        return Ok(out);
+    }
+    Ok(vec![Input { id: String::new(), keypoints: Ok(Keypoints2d::read(path)?) }])
+}
+
+/// A `labels.jsonl` line: `joints2d` (21 x [u, v]), optional `visible` and `is_left`.
+pub fn jsonl_keypoints(v: &serde_json::Value) -> std::result::Result<Keypoints2d, String> {
+    let pts = v.get("joints2d").and_then(|p| p.as_array()).ok_or("no 'joints2d' list")?;
+    let vis = v.get("visible").and_then(|p| p.as_array());
+    let rows: Vec<serde_json::Value> = pts
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let c = vis.and_then(|v| v.get(i)).map_or(1.0, |c| c.as_f64().or(c.as_bool().map(|b| b as u8 as f64)).unwrap_or(0.0));
+            let mut row = p.as_array().cloned().unwrap_or_default();
+            row.truncate(2);
+            row.push(serde_json::json!(c));
+            serde_json::Value::Array(row)
+        })
+        .collect();
+    Keypoints2d::from_json(&serde_json::json!({"hand_pts": rows, "is_left": v.get("is_left").cloned().unwrap_or(serde_json::json!(0))}))
+}
+
+/// Whether a keypoint input path is a batch (a folder or a labels.jsonl).
+pub fn is_batch(path: &Path) -> bool {
+    path.is_dir() || path.extension().is_some_and(|e| e == "jsonl")
+}
+
+/// A right-hand result of a mirrored (u to -u) left hand, mirrored back into the input's
+/// frame: 2D and 3D points with x negated and the faces turned, or as they are for a right
+/// hand. Returns `(joints2d, joints3d, vertices, faces)`.
+pub fn mirrored_back(is_left: bool, j2: &[[f64; 2]], j3: &[[f64; 3]], verts: &[[f64; 3]], faces: &[[u32; 3]]) -> (Vec<[f64; 2]>, Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    let sx = if is_left { -1.0 } else { 1.0 };
+    let flip3 = |v: &[[f64; 3]]| v.iter().map(|p| [sx * p[0], p[1], p[2]]).collect::<Vec<_>>();
+    let faces = if is_left { faces.iter().map(|f| [f[0], f[2], f[1]]).collect() } else { faces.to_vec() };
+    (j2.iter().map(|p| [sx * p[0], p[1]]).collect(), flip3(j3), flip3(verts), faces)
 }

@@ -205,3 +205,108 @@ pub fn keypoints_for(image: &Path, models: &ModelsArg) -> Result<wildhand_model:
     let h = hands.first().ok_or_else(|| anyhow!("{}: no hand found", image.display()))?;
     wildhand_model::keypoint_file::Keypoints2d::from_json(&hands_json(std::slice::from_ref(h))).map_err(|e| anyhow!("{}: {e}", image.display()))
 }
+
+/// `wildhand bench detector-noise`.
+#[derive(Args)]
+pub struct BenchNoiseArgs {
+    /// Photo-like renders to measure on.
+    #[arg(long, default_value_t = 300)]
+    count: usize,
+    /// Their seed.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Annotated photos (image + keypoint JSON of the same name), e.g. ../shared/reference/wild.
+    #[arg(long)]
+    photos: Option<PathBuf>,
+    /// Background photos for the renders (default: procedural textures).
+    #[arg(long)]
+    backgrounds: Option<PathBuf>,
+    /// The chance of a dropped keypoint written into the model (the detector never drops one).
+    #[arg(long, default_value_t = 0.05)]
+    drop_rate: f64,
+    /// Write the noise model here (JSON, as `[stream] noise_file` reads it).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Also write the first few renders here, with their truth and detections drawn.
+    #[arg(long)]
+    samples: Option<PathBuf>,
+    #[command(flatten)]
+    detector: ModelsArg,
+    #[command(flatten)]
+    model: crate::model_cmd::ModelArgs,
+    #[command(flatten)]
+    report: crate::Report,
+}
+
+/// `wildhand bench detector-noise`: the detector's keypoint errors on photo-like renders
+/// with known keypoints and on annotated photos, and the noise model they give.
+pub fn bench_noise(a: BenchNoiseArgs) -> Result<()> {
+    if !(0.0..=1.0).contains(&a.drop_rate) {
+        bail!("--drop-rate must be in [0, 1], not {}", a.drop_rate);
+    }
+    if a.count == 0 || a.count > 100_000 {
+        bail!("--count must be 1 to 100000, not {}", a.count);
+    }
+    let det = a.detector.open()?;
+    let model = wildhand_model::HandModel::<f64>::new(a.model.load()?)?;
+    let bg = match &a.backgrounds {
+        Some(d) => wildhand_render::synth::Backgrounds::from_dir(d)?,
+        None => wildhand_render::synth::Backgrounds::Procedural,
+    };
+    let photos = match &a.photos {
+        Some(d) => wildhand_pipeline::noise::annotated_photos(d)?,
+        None => vec![],
+    };
+    let opt = wildhand_render::photo::PhotoOptions::default();
+    if let Some(dir) = &a.samples {
+        std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the folder", dir.display()))?;
+        for i in 0..8u64 {
+            let p = wildhand_render::photo::hand_photo(&model, &bg, &opt, wildhand_render::synth::image_seed(a.seed, i))?;
+            let mut img = p.image.clone();
+            wildhand_render::overlay::skeleton(&mut img, &p.joints2d, None, 1.5);
+            if let Some(h) = wildhand_pipeline::noise::nearest(&det, &p.image, &p.joints2d, a.detector.tiles)? {
+                for q in &h {
+                    wildhand_render::draw::disc(&mut img, *q, 2.0, [255, 40, 40]);
+                }
+            }
+            wildhand_render::save_png(&img, &dir.join(format!("render_{i}.png")))?;
+        }
+    }
+    let bar = if a.report.quiet || a.report.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(a.count as u64) };
+    bar.set_style(indicatif::ProgressStyle::with_template("detector-noise [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
+    let t0 = std::time::Instant::now();
+    let r = wildhand_pipeline::noise::measure_detector(&det, &model, &bg, &opt, a.count, a.seed, &photos, a.detector.tiles, a.drop_rate, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let mut m = r.model.clone();
+    let command = format!(
+        "wildhand bench detector-noise --count {} --seed {}{}{} --drop-rate {}",
+        a.count,
+        a.seed,
+        a.photos.as_ref().map(|p| format!(" --photos {}", p.display())).unwrap_or_default(),
+        a.backgrounds.as_ref().map(|p| format!(" --backgrounds {}", p.display())).unwrap_or_default(),
+        a.drop_rate
+    );
+    m.measured = Some(serde_json::json!({"command": command, "renders": r.renders, "photos": r.photos, "gain": r.gain}));
+    if let Some(out) = &a.out {
+        write_atomic(out, (serde_json::to_string_pretty(&m)? + "\n").as_bytes())?;
+    }
+    if a.report.json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else if !a.report.quiet {
+        println!(
+            "detector-noise: renders {}/{} found, RMS {:.4} box ({:.2} px mean); photos {}/{} found, RMS {:.4} box ({:.2} px mean); gain {:.2}; {:.1} s{}",
+            r.renders.found,
+            r.renders.images,
+            r.renders.rms,
+            r.renders.mean_distance_px,
+            r.photos.found,
+            r.photos.images,
+            r.photos.rms,
+            r.photos.mean_distance_px,
+            r.gain,
+            t0.elapsed().as_secs_f64(),
+            a.out.as_ref().map(|o| format!("; wrote {}", o.display())).unwrap_or_default()
+        );
+    }
+    Ok(())
+}

@@ -12,11 +12,39 @@ use wildhand_model::mesh_io::{Mesh, write_atomic};
 use wildhand_model::rng::SplitMix64;
 use wildhand_model::{HandModel, PoseConfig, PoseSpace};
 
+use crate::batch::{Input, is_batch, read_inputs};
 use crate::model_cmd::{ModelArgs, PoseSpaceArg};
+use wildhand_net::predict::Predictor;
+use wildhand_pipeline::solve::Init;
+
+/// How `fit2d` starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum InitArg {
+    /// From the 2D network's prediction and its depth-mirrored reading; the search runs
+    /// too only when that fit explains the keypoints poorly (see --fallback-rms).
+    Net,
+    /// From rotations spread over SO(3) (--hypotheses).
+    Search,
+}
 
 /// Settings of the fit shared by `fit2d` and `bench fit2d`.
 #[derive(Args, Clone, Debug)]
 pub struct FitArgs {
+    /// Where the fit starts: net (the default with the built-in hand model or --checkpoint)
+    /// or search (the default with --model, whose pose space the shipped network does not know).
+    #[arg(long, value_enum)]
+    init: Option<InitArg>,
+    /// With --init net: the 2D-input network run to start from (default: the shipped one).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// With --init net: run the search too when the fit's RMS keypoint residual exceeds this
+    /// many tight keypoint boxes.
+    #[arg(long, default_value_t = wildhand_pipeline::solve::FALLBACK_RMS)]
+    fallback_rms: f64,
+    /// With --init net: how much lower (a share of the cost) the depth-mirrored reading's
+    /// cost must be after a short probe to replace the network's own reading.
+    #[arg(long, default_value_t = wildhand_pipeline::solve::FLIP_MARGIN)]
+    flip_margin: f64,
     /// Rotation hypotheses spread over SO(3) (1 = start from the identity only).
     #[arg(long, default_value_t = 32)]
     hypotheses: usize,
@@ -71,67 +99,9 @@ pub struct Fit2dArgs {
     report: crate::Report,
 }
 
-/// One input of a batch.
-struct Input {
-    id: String,
-    keypoints: Result<Keypoints2d, String>,
-}
-
-fn read_inputs(path: &Path) -> Result<Vec<Input>> {
-    if path.is_dir() {
-        let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-            .with_context(|| format!("{}: cannot list the folder", path.display()))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|e| e == "json"))
-            .collect();
-        files.sort();
-        if files.is_empty() {
-            bail!("{}: no .json keypoint files in the folder", path.display());
-        }
-        return Ok(files
-            .iter()
-            .map(|f| Input { id: f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(), keypoints: Keypoints2d::read(f).map_err(|e| e.to_string()) })
-            .collect());
-    }
-    if path.extension().is_some_and(|e| e == "jsonl") {
-        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-        let mut out = vec![];
-        for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-            let parsed = serde_json::from_str::<serde_json::Value>(line)
-                .map_err(|e| format!("{}: line {}: {e}", path.display(), n + 1))
-                .and_then(|v| jsonl_keypoints(&v).map_err(|e| format!("{}: line {}: {e}", path.display(), n + 1)));
-            out.push(Input { id: format!("{:06}", n), keypoints: parsed });
-        }
-        return Ok(out);
-    }
-    Ok(vec![Input { id: String::new(), keypoints: Ok(Keypoints2d::read(path)?) }])
-}
-
-/// A `labels.jsonl` line: `joints2d` (21 x [u, v]), optional `visible` and `is_left`.
-fn jsonl_keypoints(v: &serde_json::Value) -> std::result::Result<Keypoints2d, String> {
-    let pts = v.get("joints2d").and_then(|p| p.as_array()).ok_or("no 'joints2d' list")?;
-    let vis = v.get("visible").and_then(|p| p.as_array());
-    let rows: Vec<serde_json::Value> = pts
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let c = vis.and_then(|v| v.get(i)).map_or(1.0, |c| c.as_f64().or(c.as_bool().map(|b| b as u8 as f64)).unwrap_or(0.0));
-            let mut row = p.as_array().cloned().unwrap_or_default();
-            row.truncate(2);
-            row.push(serde_json::json!(c));
-            serde_json::Value::Array(row)
-        })
-        .collect();
-    Keypoints2d::from_json(&serde_json::json!({"hand_pts": rows, "is_left": v.get("is_left").cloned().unwrap_or(serde_json::json!(0))}))
-}
-
 /// A fit as the contract's JSON; left hands are fitted mirrored and mirrored back.
 fn fit_json(r: &FitResult, is_left: bool, faces: &[[u32; 3]], seconds: f64) -> (serde_json::Value, Mesh) {
-    let sx = if is_left { -1.0 } else { 1.0 };
-    let j2: Vec<[f64; 2]> = r.joints2d.iter().map(|p| [sx * p[0], p[1]]).collect();
-    let j3: Vec<[f64; 3]> = r.joints3d.iter().map(|p| [sx * p[0], p[1], p[2]]).collect();
-    let verts: Vec<[f64; 3]> = r.vertices.iter().map(|p| [sx * p[0], p[1], p[2]]).collect();
-    let faces: Vec<[u32; 3]> = if is_left { faces.iter().map(|f| [f[0], f[2], f[1]]).collect() } else { faces.to_vec() };
+    let (j2, j3, verts, faces) = crate::batch::mirrored_back(is_left, &r.joints2d, &r.joints3d, &r.vertices, faces);
     let v = serde_json::json!({
         "betas": r.betas, "pose": r.pose, "rot": r.camera.rot, "t": r.camera.t, "s": r.camera.s,
         "joints2d": j2, "joints3d": j3, "vertices": verts,
@@ -144,26 +114,69 @@ fn fit_json(r: &FitResult, is_left: bool, faces: &[[u32; 3]], seconds: f64) -> (
     (v, Mesh { vertices: verts, faces, keypoints: j3 })
 }
 
+impl FitArgs {
+    /// The starting strategy and, for `net`, the network.
+    pub fn init(&self, model: &ModelArgs, data: &wildhand_model::ManoData) -> Result<(Init, Option<Predictor>)> {
+        let init = self.init.unwrap_or(if model.model.is_none() || self.checkpoint.is_some() { InitArg::Net } else { InitArg::Search });
+        if !(self.fallback_rms > 0.0 && self.fallback_rms.is_finite()) {
+            bail!("--fallback-rms must be a positive number, not {}", self.fallback_rms);
+        }
+        if !(0.0..=1.0).contains(&self.flip_margin) {
+            bail!("--flip-margin must be in [0, 1], not {}", self.flip_margin);
+        }
+        Ok(match init {
+            InitArg::Search => (Init::Search, None),
+            InitArg::Net => {
+                let p = match &self.checkpoint {
+                    Some(run) => crate::predict_cmd::open(run, model, "cpu")?,
+                    None => Predictor::shipped(data).map_err(|e| anyhow::anyhow!(e))?,
+                };
+                if !p.keypoints_only() {
+                    bail!("--checkpoint: --init net needs a network that reads keypoints alone (input keypoints or 2d), not images");
+                }
+                (Init::Net, Some(p))
+            }
+        })
+    }
+}
+
 /// `wildhand fit2d`.
 pub fn fit2d(a: Fit2dArgs) -> Result<()> {
     let start = Instant::now();
-    let model = HandModel::<f64>::new(a.model.load()?)?;
+    let data = a.model.load()?;
+    let model = HandModel::<f64>::new(data.clone())?;
     let fitter = Fitter::new(&model, a.fit.options())?;
+    let (init, net) = a.fit.init(&a.model, &data)?;
     let (inputs, source) = match (&a.keypoints, &a.image) {
         (Some(k), _) => (read_inputs(k)?, k.clone()),
         (None, Some(img)) => (vec![Input { id: String::new(), keypoints: Ok(crate::detect_cmd::keypoints_for(img, &a.detector)?) }], img.clone()),
         (None, None) => bail!("give --keypoints or --image"),
     };
-    let batch = a.keypoints.as_ref().is_some_and(|k| k.is_dir() || k.extension().is_some_and(|e| e == "jsonl"));
-    let run = |k: &Keypoints2d| -> Result<(serde_json::Value, Mesh)> {
+    let batch = a.keypoints.as_ref().is_some_and(|k| is_batch(k));
+    // Right-hand observations, and the network's predictions for them in one batch.
+    let t_net = Instant::now();
+    let obs: Vec<Option<Observation>> = inputs.iter().map(|i| i.keypoints.as_ref().ok().map(|k| if k.is_left { k.mirrored() } else { k.clone() })).collect();
+    let preds: Vec<Option<wildhand_net::predict::Prediction>> = match &net {
+        Some(p) => {
+            let ok: Vec<Observation> = obs.iter().flatten().cloned().collect();
+            let mut it = wildhand_pipeline::solve::predict(p, &ok).into_iter();
+            obs.iter().map(|o| o.as_ref().and_then(|_| it.next()).and_then(|r| r.ok())).collect()
+        }
+        None => vec![None; obs.len()],
+    };
+    let net_share = t_net.elapsed().as_secs_f64() / inputs.len().max(1) as f64;
+    let (fallback, margin) = (a.fit.fallback_rms, a.fit.flip_margin);
+    let run = |i: usize, k: &Keypoints2d| -> Result<(serde_json::Value, Mesh)> {
         let t = Instant::now();
-        let obs: Observation = if k.is_left { k.mirrored() } else { k.clone() };
-        let r = fitter.fit(&obs)?;
-        Ok(fit_json(&r, k.is_left, model.faces(), t.elapsed().as_secs_f64()))
+        let o = obs[i].as_ref().context("unreadable keypoints")?;
+        let solved = wildhand_pipeline::solve::fit(&fitter, o, init, preds[i].clone(), fallback, margin)?;
+        let (mut v, mesh) = fit_json(&solved.fit, k.is_left, model.faces(), t.elapsed().as_secs_f64() + if init == Init::Net { net_share } else { 0.0 });
+        v["start"] = serde_json::json!(solved.start);
+        Ok((v, mesh))
     };
     if !batch {
         let k = inputs[0].keypoints.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
-        let (v, mesh) = run(k).with_context(|| format!("{}", source.display()))?;
+        let (v, mesh) = run(0, k).with_context(|| format!("{}", source.display()))?;
         write_atomic(&a.out, (serde_json::to_string(&v)? + "\n").as_bytes())?;
         if let Some(m) = &a.mesh {
             mesh.write(Path::new(m))?;
@@ -186,9 +199,9 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
         &inputs,
         a.report.quiet || a.report.json,
         |_, inp| inp.id.clone(),
-        |_, inp| {
+        |i, inp| {
             let k = inp.keypoints.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
-            let (v, mesh) = run(k)?;
+            let (v, mesh) = run(i, k)?;
             write_atomic(&a.out.join(format!("{}.json", inp.id)), (serde_json::to_string(&v)? + "\n").as_bytes())?;
             if let Some(e) = &ext {
                 mesh.write(&a.out.join(format!("{}.{e}", inp.id)))?;

@@ -5,6 +5,7 @@ mod data_cmd;
 mod demo_cmd;
 mod detect_cmd;
 mod fit_cmd;
+mod keypoints_cmd;
 mod mask_cmd;
 mod model_cmd;
 mod predict_cmd;
@@ -61,6 +62,12 @@ enum Command {
     /// Run a trained network on a photo (cropped from keypoints, a box or the whole image)
     /// or on a data set (predictions for `eval`).
     Predict(predict_cmd::PredictArgs),
+    /// Write held-out 2D keypoint hands (no images) as the 2D network's training stream
+    /// draws them, with the detector's measured noise: a labels.jsonl for fit2d, predict and eval.
+    SynthKeypoints(keypoints_cmd::SynthKeypointsArgs),
+    /// The network's weights files and training runs' loss curves.
+    #[command(subcommand)]
+    Net(keypoints_cmd::NetCommand),
     /// Print speed and accuracy figures.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -74,6 +81,12 @@ enum BenchCommand {
     /// The encoder's train step and inference times (compare with
     /// scripts/bench_torch_resnet.py on the same machine).
     Net(train_cmd::BenchNetArgs),
+    /// The hand detector's keypoint errors on photo-like renders with known keypoints and on
+    /// annotated photos, and the noise model they give (the 2D network trains on it).
+    DetectorNoise(detect_cmd::BenchNoiseArgs),
+    /// The 2D-input network (shipped, or a run) on held-out streamed hands: 3D errors and
+    /// the time per hand.
+    Net2d(keypoints_cmd::BenchNet2dArgs),
 }
 
 /// How a long command reports: a progress bar and a summary line, nothing, or JSON.
@@ -106,6 +119,11 @@ fn main() -> ExitCode {
         Command::Predict(a) => predict_cmd::run(a),
         Command::Bench(BenchCommand::Fit2d(a)) => fit_cmd::bench_fit2d(a),
         Command::Bench(BenchCommand::Net(a)) => train_cmd::bench_net(a),
+        Command::Bench(BenchCommand::DetectorNoise(a)) => detect_cmd::bench_noise(a),
+        Command::Bench(BenchCommand::Net2d(a)) => keypoints_cmd::bench_net2d(a),
+        Command::SynthKeypoints(a) => keypoints_cmd::synth_keypoints(a),
+        Command::Net(keypoints_cmd::NetCommand::Export(a)) => keypoints_cmd::export(a),
+        Command::Net(keypoints_cmd::NetCommand::Plot(a)) => keypoints_cmd::plot(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

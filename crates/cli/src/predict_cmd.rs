@@ -27,15 +27,18 @@ pub enum CropArg {
 /// `wildhand predict`.
 #[derive(Args)]
 pub struct PredictArgs {
-    /// The run folder of `wildhand train` (config.json, checkpoint.bin).
+    /// The run folder of `wildhand train` (config.json, checkpoint.bin). Without it, the
+    /// shipped 2D-input network, which reads keypoints alone.
     #[arg(long)]
-    checkpoint: PathBuf,
+    checkpoint: Option<PathBuf>,
     /// One photo.
     #[arg(long)]
     image: Option<PathBuf>,
-    /// Its 2D keypoints (CMU hand_labels or OpenPose JSON): the crop is 2.2x their box, the
+    /// 2D keypoints (CMU hand_labels or OpenPose JSON): the crop is 2.2x their box, the
     /// hand is mirrored if they say it is a left one, and the 2D input modes draw their heat
-    /// maps from them.
+    /// maps from them. Without --image, a 2D-input network runs on the keypoints alone, and
+    /// this may be a folder of keypoint JSON files or a labels.jsonl (then --out is a
+    /// folder of <id>.json, or a .jsonl file, as `wildhand eval --predictions` reads).
     #[arg(long, conflicts_with = "bbox")]
     keypoints: Option<PathBuf>,
     /// The hand's box instead, x0,y0,x1,y1 in pixels (cropped at 2.2x, like keypoints).
@@ -169,10 +172,120 @@ pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: CropArg, mean_ha
     Ok(out)
 }
 
+/// A 2D network's hand for keypoints in an image's frame: a left hand is mirrored
+/// (u to -u) in, and its 2D and 3D results, mesh and face winding mirrored back out.
+/// Returns the record, the mesh and the crop window in the (mirrored) frame.
+pub fn keypoint_record(p: &Predictor, k: &Keypoints2d) -> Result<(serde_json::Value, Mesh)> {
+    let obs = if k.is_left { k.mirrored() } else { k.clone() };
+    let q = p.predict_keypoints(&[(obs.points, obs.confidence)]).pop().context("no prediction")?.map_err(|e| anyhow!(e))?;
+    Ok(record_of(&q, k.is_left, p.faces()))
+}
+
+/// A prediction in an observation's frame (mirrored for a left hand) as the record that
+/// predict writes, and its mesh.
+pub fn record_of(q: &Prediction, is_left: bool, faces: &[[u32; 3]]) -> (serde_json::Value, Mesh) {
+    let (j2, j3, verts, faces) = crate::batch::mirrored_back(is_left, &q.joints2d, &q.joints3d, &q.vertices, faces);
+    let v = serde_json::json!({
+        "betas": q.betas, "pose": q.pose, "rot": q.rot, "t": q.t, "s": q.s,
+        "joints2d": j2, "joints3d": j3, "vertices": verts,
+        "is_left": is_left, "mirrored": is_left, "units": "m",
+    });
+    (v, Mesh { vertices: verts, faces, keypoints: j3 })
+}
+
+/// `wildhand predict --keypoints` with no image: the 2D network on keypoints alone.
+fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Instant) -> Result<()> {
+    if !p.keypoints_only() {
+        bail!("this network reads images: give --image too (or no --checkpoint, for the shipped 2D network)");
+    }
+    let inputs = crate::batch::read_inputs(path)?;
+    let ok: Vec<(usize, Keypoints2d)> = inputs.iter().enumerate().filter_map(|(i, inp)| inp.keypoints.as_ref().ok().map(|k| (i, k.clone()))).collect();
+    let hands: Vec<([[f64; 2]; 21], [f64; 21])> = ok.iter().map(|(_, k)| if k.is_left { k.mirrored() } else { k.clone() }).map(|k| (k.points, k.confidence)).collect();
+    let mut preds = p.predict_keypoints_with(&hands, a.mean_hand).into_iter();
+    let mut results: Vec<Result<(serde_json::Value, Mesh), String>> = inputs.iter().map(|i| Err(i.keypoints.as_ref().err().cloned().unwrap_or_default())).collect();
+    for (i, k) in &ok {
+        results[*i] = preds.next().unwrap_or_else(|| Err("no prediction".into())).map(|q| record_of(&q, k.is_left, p.faces()));
+    }
+    let secs = t0.elapsed().as_secs_f64();
+    if !crate::batch::is_batch(path) {
+        let (v, mesh) = results.pop().context("no input")?.map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+        write_atomic(&a.out.join("prediction.json"), (serde_json::to_string(&v)? + "\n").as_bytes())?;
+        mesh.write(&a.out.join("mesh.obj"))?;
+        mesh.write(&a.out.join("mesh.glb"))?;
+        // No photo: draw on a blank 320-px canvas framing the keypoints as the crop does.
+        let k = ok.first().map(|(_, k)| k.clone()).context("no input")?;
+        let w = wildhand_data::stream::crop_of(&k.points, &k.confidence, false, 2.2, 320).context("fewer than two confident keypoints")?;
+        let j2: Vec<[f64; 2]> = serde_json::from_value::<Vec<[f64; 2]>>(v["joints2d"].clone())?.iter().map(|q| w.map(*q)).collect();
+        let (s, t) = image_camera(&j2, &mesh.keypoints);
+        let mut canvas = image::RgbImage::from_pixel(320, 320, image::Rgb([255, 255, 255]));
+        let observed: Vec<[f64; 2]> = k.points.iter().map(|q| w.map(*q)).collect();
+        wildhand_render::overlay::mesh_over(&mut canvas, &mesh.vertices, &mesh.faces, s, t, 0.7);
+        wildhand_render::overlay::skeleton(&mut canvas, &observed, Some(&k.confidence.map(|c| c > 0.0)), 2.0);
+        wildhand_render::save_png(&canvas, &a.out.join("overlay.png"))?;
+        let blank = image::RgbImage::from_pixel(320, 320, image::Rgb([255, 255, 255]));
+        let views = wildhand_render::overlay::three_views(&blank, &mesh.vertices, &mesh.faces, s, t);
+        wildhand_render::save_png(&views, &a.out.join("views.png"))?;
+        if a.report.json {
+            println!("{}", serde_json::json!({"out": a.out, "seconds": secs}));
+        } else if !a.report.quiet {
+            println!("predict: {} in {secs:.3} s; wrote prediction.json, mesh.obj, mesh.glb, overlay.png (the input keypoints and the hand), views.png to {}", path.display(), a.out.display());
+        }
+        return Ok(());
+    }
+    let jsonl = a.out.extension().is_some_and(|e| e == "jsonl");
+    let mut failed = 0;
+    let mut body = String::new();
+    if !jsonl {
+        std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    }
+    for (inp, r) in inputs.iter().zip(&results) {
+        match r {
+            Err(e) => {
+                eprintln!("predict: {}: {e}", inp.id);
+                failed += 1;
+            }
+            Ok((v, _)) if jsonl => {
+                let mut v = v.clone();
+                if let Some(o) = v.as_object_mut() {
+                    o.remove("vertices");
+                    o.insert("id".into(), serde_json::json!(inp.id));
+                }
+                body.push_str(&(serde_json::to_string(&v)? + "\n"));
+            }
+            Ok((v, _)) => write_atomic(&a.out.join(format!("{}.json", inp.id)), (serde_json::to_string(v)? + "\n").as_bytes())?,
+        }
+    }
+    if jsonl {
+        write_atomic(&a.out, body.as_bytes())?;
+    }
+    let n = inputs.len() - failed;
+    if a.report.json {
+        println!("{}", serde_json::json!({"out": a.out, "count": n, "failed": failed, "seconds": secs}));
+    } else if !a.report.quiet {
+        println!("predict: {n} of {} hands in {secs:.2} s ({:.3} ms per hand); wrote {}", inputs.len(), 1000.0 * secs / inputs.len().max(1) as f64, a.out.display());
+    }
+    if failed > 0 {
+        bail!("{failed} of {} inputs could not be predicted (listed above)", inputs.len());
+    }
+    Ok(())
+}
+
 /// `wildhand predict`.
 pub fn run(a: PredictArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
-    let p = open(&a.checkpoint, &a.model, &a.device)?;
+    let p = match &a.checkpoint {
+        Some(run) => open(run, &a.model, &a.device)?,
+        None => {
+            if a.model.model.is_some() {
+                bail!("the shipped network was trained on the built-in hand model; with --model give --checkpoint of a run trained on that model");
+            }
+            Predictor::shipped(&a.model.load()?).map_err(|e| anyhow!(e))?
+        }
+    };
+    if let (None, Some(k), None) = (&a.image, &a.keypoints, &a.set.dataset) {
+        return run_keypoints(&a, &p, k, t0);
+    }
     if let Some((name, _, samples)) = a.set.list()? {
         if a.image.is_some() {
             bail!("give --image or --dataset, not both");
@@ -212,6 +325,25 @@ pub fn run(a: PredictArgs) -> Result<()> {
         }
         (None, None) => CropWindow::whole(img.width(), img.height(), size),
     };
+    if p.keypoints_only() && !a.mean_hand {
+        let k = kp.as_ref().context("the 2D network needs keypoints: give --keypoints, or neither --box nor --whole so that the detector finds them")?;
+        let (mut v, mesh) = keypoint_record(&p, k).with_context(|| path.display().to_string())?;
+        std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+        if let Some(o) = v.as_object_mut() {
+            o.insert("crop".into(), serde_json::json!({"x0": w.x0, "y0": w.y0, "side": w.side, "mirrored": w.mirrored}));
+        }
+        write_atomic(&a.out.join("prediction.json"), (serde_json::to_string(&v)? + "\n").as_bytes())?;
+        mesh.write(&a.out.join("mesh.obj"))?;
+        mesh.write(&a.out.join("mesh.glb"))?;
+        if detected {
+            write_keypoints(&a.out.join("keypoints.json"), k)?;
+        }
+        // The record's camera is the mirrored frame's for a left hand: draw with the
+        // image-frame keypoints' own similarity instead, from joints2d and joints3d.
+        let j2: Vec<[f64; 2]> = serde_json::from_value(v["joints2d"].clone())?;
+        let (s, t) = image_camera(&j2, &mesh.keypoints);
+        return pictures(&a, &img, &mesh.vertices, &mesh.faces, &j2, s, t, path, t0);
+    }
     let pts = kp.as_ref().map(|k| (&k.points[..], &vis[..]));
     let q = predict_one(&p, &img, w, pts, a.mean_hand).with_context(|| path.display().to_string())?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
@@ -229,14 +361,18 @@ pub fn run(a: PredictArgs) -> Result<()> {
     mesh.write(&a.out.join("mesh.obj"))?;
     mesh.write(&a.out.join("mesh.glb"))?;
     if let (true, Some(k)) = (detected, &kp) {
-        let pts: Vec<[f64; 3]> = k.points.iter().zip(&k.confidence).map(|(p, c)| [p[0], p[1], *c]).collect();
-        write_atomic(&a.out.join("keypoints.json"), (serde_json::json!({"hand_pts": pts, "is_left": k.is_left as u8}).to_string() + "\n").as_bytes())?;
+        write_keypoints(&a.out.join("keypoints.json"), k)?;
     }
+    pictures(&a, &img, &q.vertices, &faces, &q.joints2d, q.s, q.t, path, t0)
+}
+
+/// Writes overlay.png and views.png of one photo's hand and prints the summary line.
+fn pictures(a: &PredictArgs, img: &image::RgbImage, verts: &[[f64; 3]], faces: &[[u32; 3]], j2: &[[f64; 2]], s: f64, t: [f64; 2], path: &Path, t0: std::time::Instant) -> Result<()> {
     let mut over = img.clone();
-    wildhand_render::overlay::mesh_over(&mut over, &q.vertices, &faces, q.s, q.t, 0.7);
-    wildhand_render::overlay::skeleton(&mut over, &q.joints2d, None, 2.0);
+    wildhand_render::overlay::mesh_over(&mut over, verts, faces, s, t, 0.7);
+    wildhand_render::overlay::skeleton(&mut over, j2, None, 2.0);
     wildhand_render::save_png(&over, &a.out.join("overlay.png"))?;
-    let views = wildhand_render::overlay::three_views(&img, &q.vertices, &faces, q.s, q.t);
+    let views = wildhand_render::overlay::three_views(img, verts, faces, s, t);
     wildhand_render::save_png(&views, &a.out.join("views.png"))?;
     let secs = t0.elapsed().as_secs_f64();
     if a.report.json {
@@ -245,4 +381,27 @@ pub fn run(a: PredictArgs) -> Result<()> {
         println!("predict: {} in {secs:.2} s; wrote prediction.json, mesh.obj, mesh.glb, overlay.png, views.png to {}", path.display(), a.out.display());
     }
     Ok(())
+}
+
+/// Writes keypoints as CMU hand_labels JSON.
+fn write_keypoints(path: &Path, k: &Keypoints2d) -> Result<()> {
+    let pts: Vec<[f64; 3]> = k.points.iter().zip(&k.confidence).map(|(p, c)| [p[0], p[1], *c]).collect();
+    write_atomic(path, (serde_json::json!({"hand_pts": pts, "is_left": k.is_left as u8}).to_string() + "\n").as_bytes())?;
+    Ok(())
+}
+
+/// The weak-perspective scale and translation that map `joints3d` (x, y) onto `joints2d`
+/// with no rotation, by least squares: the image-frame camera of a record whose own
+/// camera is the mirrored frame's.
+pub fn image_camera(joints2d: &[[f64; 2]], joints3d: &[[f64; 3]]) -> (f64, [f64; 2]) {
+    let n = joints2d.len().min(joints3d.len()).max(1) as f64;
+    let c2 = joints2d.iter().fold([0.0; 2], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
+    let c3 = joints3d.iter().fold([0.0; 2], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
+    let (mut num, mut den) = (0.0, 0.0);
+    for (p, q) in joints2d.iter().zip(joints3d) {
+        num += (p[0] - c2[0]) * (q[0] - c3[0]) + (p[1] - c2[1]) * (q[1] - c3[1]);
+        den += (q[0] - c3[0]).powi(2) + (q[1] - c3[1]).powi(2);
+    }
+    let s = num / den.max(1e-18);
+    (s, [c2[0] - s * c3[0], c2[1] - s * c3[1]])
 }

@@ -5,7 +5,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use wildhand_net::config::{DepthName, InputName, TrainConfig};
-use wildhand_net::data::TrainSet;
+use wildhand_net::data::{Source, TrainSet};
 use wildhand_net::run::{Limits, train};
 
 use crate::model_cmd::ModelArgs;
@@ -14,8 +14,9 @@ use crate::model_cmd::ModelArgs;
 #[derive(Args)]
 pub struct TrainArgs {
     /// A folder with labels.jsonl (`wildhand synth` or `wildhand crop` output); repeat to mix
-    /// several (samples are drawn from all of them).
-    #[arg(long, required = true)]
+    /// several (samples are drawn from all of them). Not with a configuration that streams
+    /// keypoints (`[stream]`).
+    #[arg(long)]
     data: Vec<PathBuf>,
     /// The run folder: config.json, log.jsonl, checkpoint.bin, summary.json.
     #[arg(long)]
@@ -33,11 +34,11 @@ pub struct TrainArgs {
     /// Stop after this many minutes.
     #[arg(long)]
     max_minutes: Option<f64>,
-    /// ResNet depth.
-    #[arg(long, value_parser = ["resnet18", "resnet34", "resnet50"])]
+    /// Encoder: a ResNet depth, or mlp (with --input keypoints).
+    #[arg(long, value_parser = ["resnet18", "resnet34", "resnet50", "mlp"])]
     depth: Option<String>,
-    /// Input: rgb, rgb+2d or 2d.
-    #[arg(long, value_parser = ["rgb", "rgb+2d", "2d"])]
+    /// Input: rgb, rgb+2d, 2d (heat maps) or keypoints.
+    #[arg(long, value_parser = ["rgb", "rgb+2d", "2d", "keypoints"])]
     input: Option<String>,
     /// Input side (pixels).
     #[arg(long)]
@@ -70,7 +71,15 @@ fn config(a: &TrainArgs) -> Result<TrainConfig> {
     let mut c = match &a.config {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
-            toml::from_str::<TrainConfig>(&text).map_err(|e| anyhow!("{}: {}", p.display(), e.to_string().trim().replace('\n', " ")))?
+            let mut c = toml::from_str::<TrainConfig>(&text).map_err(|e| anyhow!("{}: {}", p.display(), e.to_string().trim().replace('\n', " ")))?;
+            // A noise file named by the configuration is read into it, relative to the file.
+            if let Some(st) = c.stream.as_mut()
+                && let Some(f) = st.noise_file.clone()
+            {
+                let path = p.parent().unwrap_or(std::path::Path::new(".")).join(&f);
+                st.noise = wildhand_data::noise::KeypointNoise::read(&path).with_context(|| format!("{}: stream.noise_file", p.display()))?;
+            }
+            c
         }
         None => TrainConfig::default(),
     };
@@ -78,6 +87,7 @@ fn config(a: &TrainArgs) -> Result<TrainConfig> {
         c.net.depth = match d.as_str() {
             "resnet18" => DepthName::Resnet18,
             "resnet34" => DepthName::Resnet34,
+            "mlp" => DepthName::Mlp,
             _ => DepthName::Resnet50,
         };
     }
@@ -85,6 +95,7 @@ fn config(a: &TrainArgs) -> Result<TrainConfig> {
         c.net.input = match i.as_str() {
             "rgb" => InputName::Rgb,
             "rgb+2d" => InputName::RgbAnd2d,
+            "keypoints" => InputName::Keypoints,
             _ => InputName::Only2d,
         };
     }
@@ -112,8 +123,15 @@ fn config(a: &TrainArgs) -> Result<TrainConfig> {
 pub fn run(a: TrainArgs) -> Result<()> {
     let cfg = config(&a)?;
     let model = a.model.load()?;
-    let set = TrainSet::open(&a.data).map_err(|e| anyhow!(e))?;
-    let n = set.len();
+    let set = match (&cfg.stream, a.data.is_empty()) {
+        (Some(opt), true) => Source::Stream { model: Box::new(wildhand_model::HandModel::new(model.clone())?), options: opt.clone() },
+        (Some(_), false) => bail!("the configuration streams keypoints ([stream]); give no --data"),
+        (None, true) => {
+            bail!("give --data DIR (a labels.jsonl folder), or a --config with a [stream] table")
+        }
+        (None, false) => Source::Folders(TrainSet::open(&a.data).map_err(|e| anyhow!(e))?),
+    };
+    let n = set.describe();
     if a.resume && !a.out.join("checkpoint.bin").exists() {
         bail!("{}: no checkpoint.bin to resume from", a.out.display());
     }
@@ -137,7 +155,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&s)?);
     } else if !a.report.quiet {
         println!(
-            "train: steps {}..{} of {} on {n} samples in {:.1} min ({:.2} s/step), loss {:.3} -> {:.3}, stopped: {}; run in {}",
+            "train: steps {}..{} of {} on {n} in {:.1} min ({:.2} s/step), loss {:.3} -> {:.3}, stopped: {}; run in {}",
             s.start_step,
             s.steps,
             s.planned_steps,

@@ -9,7 +9,9 @@
 pub mod augment;
 pub mod crop;
 pub mod mat5;
+pub mod noise;
 pub mod readers;
+pub mod stream;
 
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -112,7 +114,9 @@ impl std::str::FromStr for DatasetName {
             "panoptic" => DatasetName::Panoptic,
             "freihand" => DatasetName::FreiHand,
             "synth" => DatasetName::Synth,
-            _ => return Err(Error::Invalid(format!("unknown data set {s:?}: use stb, dexter-object, egodexter, mpii-nzsl, panoptic, freihand or synth"))),
+            _ => {
+                return Err(Error::Invalid(format!("unknown data set {s:?}: use stb, dexter-object, egodexter, mpii-nzsl, panoptic, freihand or synth")));
+            }
         })
     }
 }

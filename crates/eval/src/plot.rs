@@ -26,7 +26,16 @@ const COLORS: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
-fn draw<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, title: &str, xlabel: &str, xr: (f64, f64), series: &[Series], text: bool) -> Result<(), String>
+/// What a chart shows: title, axis labels and ranges.
+struct Axes<'a> {
+    title: &'a str,
+    xlabel: &'a str,
+    ylabel: &'a str,
+    xr: (f64, f64),
+    yr: (f64, f64),
+}
+
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, ax: &Axes, series: &[Series], text: bool) -> Result<(), String>
 where
     DB::ErrorType: 'static,
 {
@@ -34,11 +43,12 @@ where
     let mut builder = ChartBuilder::on(&root);
     builder.margin(12);
     if text {
-        builder.caption(title, ("sans-serif", 22)).x_label_area_size(40).y_label_area_size(50);
+        builder.caption(ax.title, ("sans-serif", 22)).x_label_area_size(40).y_label_area_size(50);
     }
-    let mut chart = builder.build_cartesian_2d(xr.0..xr.1, 0.0f64..1.0f64).map_err(|e| e.to_string())?;
+    let xr = ax.xr;
+    let mut chart = builder.build_cartesian_2d(xr.0..xr.1, ax.yr.0..ax.yr.1).map_err(|e| e.to_string())?;
     if text {
-        chart.configure_mesh().x_desc(xlabel).y_desc("PCK").label_style(("sans-serif", 14)).draw().map_err(|e| e.to_string())?;
+        chart.configure_mesh().x_desc(ax.xlabel).y_desc(ax.ylabel).label_style(("sans-serif", 14)).draw().map_err(|e| e.to_string())?;
     } else {
         chart.configure_mesh().disable_x_mesh().disable_y_mesh().x_labels(0).y_labels(0).draw().map_err(|e| e.to_string())?;
     }
@@ -86,14 +96,23 @@ fn font() -> bool {
 /// Writes `stem.svg` and `stem.png`. Text needs a TrueType font (Debian's
 /// fonts-dejavu-core); without one both are drawn without text and the returned note says so.
 pub fn pck_plot(stem: &Path, title: &str, xlabel: &str, xr: (f64, f64), series: &[Series]) -> Result<Option<String>, String> {
+    plot(stem, &Axes { title, xlabel, ylabel: "PCK", xr, yr: (0.0, 1.0) }, series)
+}
+
+/// A line chart of any curves, as [`pck_plot`] writes it (`stem.svg` and `stem.png`).
+pub fn line_plot(stem: &Path, title: &str, xlabel: &str, ylabel: &str, xr: (f64, f64), yr: (f64, f64), series: &[Series]) -> Result<Option<String>, String> {
+    plot(stem, &Axes { title, xlabel, ylabel, xr, yr }, series)
+}
+
+fn plot(stem: &Path, ax: &Axes, series: &[Series]) -> Result<Option<String>, String> {
     let text_ok = font();
     let svg = stem.with_extension("svg");
     let mut text = String::new();
-    draw(SVGBackend::with_string(&mut text, (720, 540)).into_drawing_area(), title, xlabel, xr, series, text_ok)?;
+    draw(SVGBackend::with_string(&mut text, (720, 540)).into_drawing_area(), ax, series, text_ok)?;
     wildhand_model::mesh_io::write_atomic(&svg, text.as_bytes()).map_err(|e| e.to_string())?;
     let (w, h) = (720u32, 540u32);
     let mut buf = vec![255u8; (w * h * 3) as usize];
-    draw(BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area(), title, xlabel, xr, series, text_ok)?;
+    draw(BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area(), ax, series, text_ok)?;
     let img = image::RgbImage::from_raw(w, h, buf).ok_or("bitmap size")?;
     let mut png = vec![];
     img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png).map_err(|e| e.to_string())?;

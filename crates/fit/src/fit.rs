@@ -116,7 +116,9 @@ impl Problem for Objective<'_> {
             for d in 0..2 {
                 r[2 * i + d] = if w > 0.0 { w * (s * q[d] + x[3 + d] - self.obs.points[i][d]) } else { 0.0 };
             }
-            let Some(j) = jac.as_deref_mut() else { continue };
+            let Some(j) = jac.as_deref_mut() else {
+                continue;
+            };
             if w == 0.0 {
                 continue;
             }
@@ -309,6 +311,107 @@ impl<'m> Fitter<'m> {
         Ok(FitResult { betas, pose, camera, joints3d, joints2d, vertices: rot3(&out.vertices), objective: rep.cost, iterations: rep.iterations, hypothesis })
     }
 
+    /// Fits the model to `obs` from given starts (a camera, shape and pose each, as a
+    /// network predicts them: PCA coefficients of the model's components, hands_mean
+    /// added), each solved to convergence; the best wins (`hypothesis` is its index). Shape
+    /// and pose are converted to this fitter's pose space: PCA coefficients are cut or
+    /// padded with zeros, and for axis-angle the coefficients become `sum c_k component_k`.
+    pub fn fit_from(&self, obs: &Observation, starts: &[(Camera, Vec<f64>, Vec<f64>)]) -> Result<FitResult, FitError> {
+        let obj = self.objective(obs);
+        let visible = obj.sqrt_w.iter().filter(|&&w| w > 0.0).count();
+        if visible < 3 {
+            return Err(FitError::TooFewKeypoints(visible));
+        }
+        let mut best: Option<(usize, dogleg::Report)> = None;
+        for (k, (cam, betas, coeffs)) in starts.iter().enumerate() {
+            let x0 = self.start_vector(cam, betas, coeffs);
+            if x0.iter().any(|v| !v.is_finite()) {
+                continue;
+            }
+            let rep = dogleg::solve(&obj, &x0, &self.options.solver);
+            if best.as_ref().is_none_or(|(_, b)| rep.cost < b.cost) {
+                best = Some((k, rep));
+            }
+        }
+        let (hypothesis, rep) = best.ok_or_else(|| FitError::Options("no start with finite values".into()))?;
+        self.result(&rep, hypothesis).map_err(|e| FitError::Options(e.to_string()))
+    }
+
+    /// As [`Fitter::fit_from`], cheaper and leaning on the first start: every start gets
+    /// `probe_iterations` iterations, and a later one replaces the first only if its cost is
+    /// below `(1 - margin)` times the first's; the chosen one is then solved to convergence.
+    /// With a network's prediction first, `margin` says how much better another reading must
+    /// explain the keypoints before the network's own reading is given up.
+    pub fn fit_from_first(&self, obs: &Observation, starts: &[(Camera, Vec<f64>, Vec<f64>)], margin: f64) -> Result<FitResult, FitError> {
+        let obj = self.objective(obs);
+        let visible = obj.sqrt_w.iter().filter(|&&w| w > 0.0).count();
+        if visible < 3 {
+            return Err(FitError::TooFewKeypoints(visible));
+        }
+        let probe = dogleg::Options { max_iterations: self.options.probe_iterations, ..self.options.solver };
+        let mut probed: Vec<(usize, dogleg::Report)> = vec![];
+        for (k, (cam, betas, coeffs)) in starts.iter().enumerate() {
+            let x0 = self.start_vector(cam, betas, coeffs);
+            if x0.iter().all(|v| v.is_finite()) {
+                probed.push((k, dogleg::solve(&obj, &x0, &probe)));
+            }
+        }
+        let (first, rest) = probed.split_first().ok_or_else(|| FitError::Options("no start with finite values".into()))?;
+        let mut pick = first;
+        for p in rest {
+            if p.1.cost < (1.0 - margin) * first.1.cost && p.1.cost < pick.1.cost {
+                pick = p;
+            }
+        }
+        let rep = dogleg::solve(&obj, &pick.1.x, &self.options.solver);
+        let (k, rep) = (pick.0, dogleg::Report { iterations: rep.iterations + pick.1.iterations, ..rep });
+        self.result(&rep, k).map_err(|e| FitError::Options(e.to_string()))
+    }
+
+    /// The parameter vector of a start (see [`Fitter::fit_from`]).
+    fn start_vector(&self, cam: &Camera, betas: &[f64], coeffs: &[f64]) -> Vec<f64> {
+        let (nb, np) = (self.model.num_betas(), self.options.pose.space.len());
+        let mut x = vec![cam.rot[0], cam.rot[1], cam.rot[2], cam.t[0], cam.t[1], cam.s.max(1e-9).ln()];
+        x.extend((0..nb).map(|i| betas.get(i).copied().unwrap_or(0.0)));
+        match self.options.pose.space {
+            wildhand_model::PoseSpace::Pca(_) => x.extend((0..np).map(|i| coeffs.get(i).copied().unwrap_or(0.0))),
+            wildhand_model::PoseSpace::AxisAngle => {
+                let comps = &self.model.data().hands_components;
+                let mut aa = vec![0.0; np];
+                for (k, c) in coeffs.iter().enumerate().take(comps.len() / np.max(1)) {
+                    for (i, a) in aa.iter_mut().enumerate() {
+                        *a += c * comps[k * np + i];
+                    }
+                }
+                x.extend(aa);
+            }
+        }
+        x
+    }
+
+    /// The RMS distance of the fitted keypoints from the observed ones (weighted by
+    /// confidence), over the observation's tight box side: how well a fit explains the
+    /// keypoints, whatever the image's size.
+    pub fn residual_in_boxes(&self, obs: &Observation, fit: &FitResult) -> f64 {
+        let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+        let (mut sq, mut w) = (0.0, 0.0);
+        for i in 0..NUM_KEYPOINTS {
+            let c = obs.confidence[i];
+            let p = obs.points[i];
+            if c.is_nan() || c <= 0.0 || !p.iter().all(|v| v.is_finite()) {
+                continue;
+            }
+            for d in 0..2 {
+                lo[d] = lo[d].min(p[d]);
+                hi[d] = hi[d].max(p[d]);
+            }
+            sq += c * ((fit.joints2d[i][0] - p[0]).powi(2) + (fit.joints2d[i][1] - p[1]).powi(2));
+            w += c;
+        }
+        let side = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1e-9);
+        (sq / w.max(1e-12)).sqrt() / side
+    }
+
     /// The objective E at given parameters (for checks and comparisons).
     pub fn objective_at(&self, obs: &Observation, camera: &Camera, betas: &[f64], pose: &[f64]) -> f64 {
         let obj = self.objective(obs);
@@ -340,4 +443,30 @@ impl<'m> Fitter<'m> {
     pub fn num_params(&self) -> usize {
         CAM + self.model.num_betas() + self.options.pose.space.len()
     }
+}
+
+/// The other reading of a nearly flat hand under weak perspective: mirroring depth
+/// (z to -z) maps a plane's points onto the same plane turned about the line where it meets
+/// a plane parallel to the image, so the projection is the same. Given the camera rotation
+/// and the rotated 3D keypoints `R J`, returns the rotation `Q R` (axis-angle) with `Q` that
+/// turn: about the palm's in-image axis `a = n x z`, by the angle taking `b = n x a` to
+/// its depth mirror. The palm's normal `n` comes from the wrist and the index and little
+/// finger bases. `None` when the palm faces the camera squarely (no distinct reading).
+pub fn depth_flip(rot: &[f64; 3], joints3d: &[[f64; 3]]) -> Option<[f64; 3]> {
+    use wildhand_model::rotation::{cross, dot, log_map, mat_mul, norm, rodrigues, scale, sub};
+    if joints3d.len() < 18 {
+        return None;
+    }
+    let n = cross(&sub(&joints3d[5], &joints3d[0]), &sub(&joints3d[17], &joints3d[0]));
+    let n = scale(&n, 1.0 / norm(&n).max(1e-12));
+    let a = cross(&n, &[0.0, 0.0, 1.0]);
+    if norm(&a) < 1e-3 {
+        return None;
+    }
+    let a = scale(&a, 1.0 / norm(&a));
+    let b = cross(&n, &a);
+    let mb = [b[0], b[1], -b[2]];
+    let angle = dot(&cross(&b, &mb), &a).atan2(dot(&b, &mb));
+    let q = rodrigues(&scale(&a, angle));
+    Some(log_map(&mat_mul(&q, &rodrigues(rot))))
 }

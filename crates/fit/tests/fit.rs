@@ -187,3 +187,55 @@ fn real_photos_fit_within_a_few_pixels() {
         assert!(err < 6.0, "image_{i}: mean 2D error {err} px");
     }
 }
+
+#[test]
+fn the_depth_flip_projects_a_flat_hand_identically() {
+    use wildhand_model::rotation::{mat_vec, rodrigues};
+    // Points in a plane (the palm's: wrist, index base, little base and more), rotated.
+    let mut rng = SplitMix64::new(8);
+    for _ in 0..20 {
+        let rot = [rng.normal(), rng.normal(), rng.normal()];
+        let r = rodrigues(&rot);
+        let flat: Vec<[f64; 3]> = (0..21).map(|i| [0.01 * (i % 5) as f64 - 0.02, 0.015 * (i / 5) as f64, 0.0]).collect();
+        let mut pts = flat.clone();
+        pts[5] = [0.03, 0.08, 0.0];
+        pts[17] = [-0.03, 0.07, 0.0];
+        let rotated: Vec<[f64; 3]> = pts.iter().map(|p| mat_vec(&r, p)).collect();
+        let Some(flip) = wildhand_fit::depth_flip(&rot, &rotated) else {
+            continue;
+        };
+        let q = rodrigues(&flip);
+        let mut moved = 0.0f64;
+        for p in &pts {
+            let (a, b) = (mat_vec(&r, p), mat_vec(&q, p));
+            // Same image position; mirrored depth.
+            assert!((a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12, "{a:?} {b:?}");
+            assert!((a[2] + b[2]).abs() < 1e-12);
+            moved = moved.max((a[2] - b[2]).abs());
+        }
+        assert!(moved > 1e-4, "the flip should be another rotation");
+    }
+}
+
+#[test]
+fn a_fit_from_the_truth_stays_there_and_more_starts_never_do_worse() {
+    let m = model();
+    let f = Fitter::new(&m, FitOptions::default()).unwrap();
+    let mut rng = SplitMix64::new(21);
+    let c = case(&m, &PoseConfig::default(), &CaseOptions { noise_px: 0.0, drop: 0.0, ..Default::default() }, &mut rng);
+    let far = wildhand_fit::Camera { rot: [c.camera.rot[0] + 2.0, c.camera.rot[1], c.camera.rot[2]], ..c.camera };
+    let r = f.fit_from(&c.observation, &[(c.camera, c.betas.clone(), c.pose.clone())]).unwrap();
+    assert_eq!(r.hypothesis, 0);
+    // With a second, far start as well, the best of the two is kept: never worse.
+    let both = f.fit_from(&c.observation, &[(far, vec![0.0; 10], vec![0.0; 10]), (c.camera, c.betas.clone(), c.pose.clone())]).unwrap();
+    assert!(both.objective <= r.objective + 1e-12);
+    assert!(r.objective <= f.objective_at(&c.observation, &c.camera, &c.betas, &c.pose) + 1e-9);
+    let err = r.joints2d.iter().zip(&c.truth2d).map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()).fold(0.0f64, f64::max);
+    assert!(err < 0.5, "{err} px");
+    // The residual in tight boxes of an exact fit is near zero; of a wrong start, larger.
+    assert!(f.residual_in_boxes(&c.observation, &r) < 0.01);
+    // In axis-angle, PCA coefficients become the components' sum: the start's keypoints agree.
+    let aa = Fitter::new(&m, FitOptions { pose: PoseConfig { space: PoseSpace::AxisAngle, flat_hand_mean: false }, ..Default::default() }).unwrap();
+    let ra = aa.fit_from(&c.observation, &[(c.camera, c.betas.clone(), c.pose.clone())]).unwrap();
+    assert!(ra.joints2d.iter().zip(&c.truth2d).all(|(a, b)| (a[0] - b[0]).abs() < 1.0 && (a[1] - b[1]).abs() < 1.0));
+}

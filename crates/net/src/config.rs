@@ -1,21 +1,26 @@
 //! The training configuration: what `wildhand train --config FILE.toml` reads (every field
 //! has the paper's default) and what a run saves beside itself as `config.json`.
 
-use crate::encoder::{Depth, EncoderConfig, InputMode};
+use crate::encoder::{Depth, EncoderConfig, InputMode, RotationHead};
 use crate::loss::LossWeights;
 use serde::{Deserialize, Serialize};
 use wildhand_data::augment::AugmentOptions;
+use wildhand_data::stream::StreamOptions;
 
 /// The network.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NetConfig {
-    /// `resnet18`, `resnet34` or `resnet50`.
+    /// `resnet18`, `resnet34`, `resnet50`, or `mlp` (for `input = "keypoints"`).
     pub depth: DepthName,
-    /// `rgb`, `rgb+2d` or `2d`.
+    /// `rgb`, `rgb+2d`, `2d` (heat maps), or `keypoints` (the 2D input as coordinates).
     pub input: InputName,
-    /// Width of the first stage (64 in ResNets).
+    /// Width of the first stage (64 in ResNets); the hidden width of the MLP.
     pub width: usize,
+    /// Residual blocks of the MLP.
+    pub blocks: usize,
+    /// How R is output: `axis-angle` (the paper's) or `6d`.
+    pub rotation: RotationName,
     /// Pose PCA components predicted (10 in the paper, 6 in its release).
     pub pose_components: usize,
     /// Input side in pixels (320 in the paper, 256 in its release).
@@ -26,7 +31,7 @@ pub struct NetConfig {
 
 impl Default for NetConfig {
     fn default() -> Self {
-        NetConfig { depth: DepthName::Resnet50, input: InputName::Rgb, width: 64, pose_components: 10, size: 320, heatmap_sigma: 5.0 }
+        NetConfig { depth: DepthName::Resnet50, input: InputName::Rgb, width: 64, blocks: 4, rotation: RotationName::AxisAngle, pose_components: 10, size: 320, heatmap_sigma: 5.0 }
     }
 }
 
@@ -38,6 +43,17 @@ pub enum DepthName {
     Resnet18,
     Resnet34,
     Resnet50,
+    Mlp,
+}
+
+/// Rotation head names in files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[allow(missing_docs)]
+pub enum RotationName {
+    #[serde(rename = "axis-angle")]
+    AxisAngle,
+    #[serde(rename = "6d")]
+    SixD,
 }
 
 /// Input mode names in files.
@@ -50,6 +66,8 @@ pub enum InputName {
     RgbAnd2d,
     #[serde(rename = "2d")]
     Only2d,
+    #[serde(rename = "keypoints")]
+    Keypoints,
 }
 
 impl NetConfig {
@@ -59,14 +77,20 @@ impl NetConfig {
             DepthName::Resnet18 => Depth::R18,
             DepthName::Resnet34 => Depth::R34,
             DepthName::Resnet50 => Depth::R50,
+            DepthName::Mlp => Depth::Mlp(self.blocks),
         };
         let input = match self.input {
             InputName::Rgb => InputMode::Rgb,
             InputName::RgbAnd2d => InputMode::RgbAnd2d,
             InputName::Only2d => InputMode::Only2d,
+            InputName::Keypoints => InputMode::Keypoints,
+        };
+        let rotation = match self.rotation {
+            RotationName::AxisAngle => RotationHead::AxisAngle,
+            RotationName::SixD => RotationHead::SixD,
         };
         // A hand's keypoint box is about 0.17 m and the crop 2.2 boxes across.
-        EncoderConfig { depth, input, width: self.width, pose_components: self.pose_components, size: self.size, scale: self.size as f32 / 2.2 / 0.17 }
+        EncoderConfig { depth, input, width: self.width, pose_components: self.pose_components, size: self.size, scale: self.size as f32 / 2.2 / 0.17, rotation }
     }
 }
 
@@ -110,6 +134,10 @@ pub struct OptimConfig {
     pub batch: usize,
     /// Adam's learning rate (1e-4).
     pub lr: f64,
+    /// The learning rate at the last step, reached along a half cosine from `lr` (none: `lr`
+    /// throughout, the paper's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lr_end: Option<f64>,
     /// Weight decay (1e-5).
     pub weight_decay: f32,
     /// Steps of the pre-training stage (v and keypoints supervised; samples without v are
@@ -125,14 +153,27 @@ pub struct OptimConfig {
     pub loader_threads: usize,
 }
 
+impl OptimConfig {
+    /// The learning rate of `step` (0-based): `lr`, or the half cosine to `lr_end`.
+    pub fn lr_at(&self, step: u64) -> f64 {
+        match self.lr_end {
+            None => self.lr,
+            Some(end) => {
+                let f = step as f64 / (self.steps.max(2) - 1) as f64;
+                end + 0.5 * (self.lr - end) * (1.0 + (std::f64::consts::PI * f.min(1.0)).cos())
+            }
+        }
+    }
+}
+
 impl Default for OptimConfig {
     fn default() -> Self {
-        OptimConfig { batch: 16, lr: 1e-4, weight_decay: 1e-5, pretrain_steps: 10_000, steps: 50_000, seed: 0, checkpoint_every: 500, loader_threads: 0 }
+        OptimConfig { batch: 16, lr: 1e-4, lr_end: None, weight_decay: 1e-5, pretrain_steps: 10_000, steps: 50_000, seed: 0, checkpoint_every: 500, loader_threads: 0 }
     }
 }
 
 /// Everything a run needs.
-#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
     /// The network.
@@ -143,6 +184,9 @@ pub struct TrainConfig {
     pub optim: OptimConfig,
     /// The augmentation.
     pub augment: AugmentOptions,
+    /// Streaming keypoint samples instead of data folders (the 2D-input network's data).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stream: Option<StreamOptions>,
 }
 
 impl TrainConfig {
@@ -158,11 +202,29 @@ impl TrainConfig {
         if n.width < 1 {
             return Err("net.width must be at least 1".into());
         }
+        let mlp = n.depth == DepthName::Mlp;
+        if mlp != (n.input == InputName::Keypoints) {
+            return Err("net.depth = \"mlp\" goes with net.input = \"keypoints\" and only with it".into());
+        }
+        if mlp && !(1..=64).contains(&n.blocks) {
+            return Err(format!("net.blocks must be 1 to 64, not {}", n.blocks));
+        }
+        if let Some(s) = &self.stream {
+            s.validate()?;
+            if matches!(n.input, InputName::Rgb | InputName::RgbAnd2d) {
+                return Err("[stream] makes keypoints only: it needs net.input = \"keypoints\" or \"2d\"".into());
+            }
+        }
         if self.optim.batch < 1 {
             return Err("optim.batch must be at least 1".into());
         }
         if !(self.optim.lr > 0.0 && self.optim.lr.is_finite()) {
             return Err(format!("optim.lr must be positive, not {}", self.optim.lr));
+        }
+        if let Some(e) = self.optim.lr_end
+            && !(e > 0.0 && e.is_finite())
+        {
+            return Err(format!("optim.lr_end must be positive, not {e}"));
         }
         if self.optim.pretrain_steps > self.optim.steps {
             return Err(format!("optim.pretrain_steps ({}) is more than optim.steps ({})", self.optim.pretrain_steps, self.optim.steps));

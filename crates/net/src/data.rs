@@ -3,12 +3,15 @@
 //! where present), and batches built from them on several threads, one batch ahead of the
 //! trainer, augmented and resized to the network's input.
 //!
+//! Or, for the 2D-input network, keypoint samples streamed from the hand model
+//! ([`wildhand_data::stream`]): no images and no epochs.
+//!
 //! Each batch is a pure function of (seed, step): the sample order is a seeded permutation
-//! per epoch and each sample's augmentation draws from its own seed, so a resumed run sees
-//! exactly the batches it would have seen.
+//! per epoch and each sample's augmentation draws from its own seed (a streamed sample is
+//! drawn from its own seed), so a resumed run sees exactly the batches it would have seen.
 
 use crate::config::TrainConfig;
-use crate::encoder::{InputMode, heatmaps};
+use crate::encoder::{InputMode, heatmaps, keypoint_features};
 use crate::train::Batch;
 use burn::tensor::{Device, Tensor, TensorData};
 use rayon::prelude::*;
@@ -16,7 +19,32 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use wildhand_data::augment::{Affine, jitter};
+use wildhand_data::stream::StreamOptions;
+use wildhand_model::HandModel;
 use wildhand_model::rng::SplitMix64;
+
+/// Where a run's samples come from.
+pub enum Source {
+    /// Labelled folders (`labels.jsonl` with images).
+    Folders(TrainSet),
+    /// Keypoint samples streamed from the hand model.
+    Stream {
+        /// The model the samples pose.
+        model: Box<HandModel<f64>>,
+        /// How they are drawn.
+        options: StreamOptions,
+    },
+}
+
+impl Source {
+    /// A short description for logs and fingerprints: the folder sample count, or `stream`.
+    pub fn describe(&self) -> String {
+        match self {
+            Source::Folders(set) => format!("{} samples", set.len()),
+            Source::Stream { .. } => "streamed keypoints".into(),
+        }
+    }
+}
 
 /// The parameters v of a sample (synthetic sets have them).
 #[derive(Clone, Debug, PartialEq, serde::Deserialize)]
@@ -135,9 +163,11 @@ pub struct HostBatch {
     pub b: usize,
     /// Channels.
     pub c: usize,
-    /// Side.
+    /// Side of the crop (and of the masks).
     pub size: usize,
-    /// `[B, C, size, size]`.
+    /// Side of the input planes (the crop's, or 1 for keypoint features).
+    pub side: usize,
+    /// `[B, C, side, side]`.
     pub input: Vec<f32>,
     /// `[B, 21, 2]`.
     pub joints2d: Vec<f32>,
@@ -147,7 +177,7 @@ pub struct HostBatch {
     pub joints3d: Vec<f32>,
     /// `[B]`.
     pub has3d: Vec<f32>,
-    /// `[B, size, size]`.
+    /// `[B, size, size]`, or empty when no sample has a mask.
     pub masks: Vec<f32>,
     /// `[B]`.
     pub has_mask: Vec<f32>,
@@ -158,18 +188,40 @@ pub struct HostBatch {
 }
 
 impl HostBatch {
+    /// A batch of `b` samples with nothing in it yet.
+    pub fn empty(b: usize, enc: &crate::encoder::EncoderConfig, size: usize) -> HostBatch {
+        let v = Vec::new;
+        HostBatch {
+            b,
+            c: enc.input.channels(),
+            size,
+            side: enc.input.side(size),
+            input: v(),
+            joints2d: v(),
+            visible: v(),
+            joints3d: v(),
+            has3d: v(),
+            masks: v(),
+            has_mask: v(),
+            params: v(),
+            has_params: v(),
+        }
+    }
+
     /// As tensors on `device` (the host buffers move into them).
     pub fn into_device(self, device: &Device) -> Batch {
         let (b, s) = (self.b, self.size);
         let np = self.params.len() / b.max(1);
+        let side = self.side;
         let t1 = |v: Vec<f32>| Tensor::<1>::from_data(TensorData::new(v, [b]), device);
+        let masks = (!self.masks.is_empty()).then(|| Tensor::<3>::from_data(TensorData::new(self.masks, [b, s, s]), device));
         Batch {
-            input: Tensor::<4>::from_data(TensorData::new(self.input, [b, self.c, s, s]), device),
+            input: Tensor::<4>::from_data(TensorData::new(self.input, [b, self.c, side, side]), device),
             joints2d: Tensor::<3>::from_data(TensorData::new(self.joints2d, [b, 21, 2]), device),
             visible: Tensor::<2>::from_data(TensorData::new(self.visible, [b, 21]), device),
             joints3d: Tensor::<3>::from_data(TensorData::new(self.joints3d, [b, 21, 3]), device),
             has3d: t1(self.has3d),
-            masks: Tensor::<3>::from_data(TensorData::new(self.masks, [b, s, s]), device),
+            masks,
             has_mask: t1(self.has_mask),
             params: Tensor::<2>::from_data(TensorData::new(self.params, [b, np]), device),
             has_params: t1(self.has_params),
@@ -185,6 +237,10 @@ pub fn normalise(p: u8) -> f32 {
 /// The network input `[C, size, size]` of an RGB crop (already `size` square) and, for the
 /// 2D modes, its keypoints.
 pub fn input_planes(img: Option<&image::RgbImage>, joints2d: &[[f64; 2]], visible: &[bool], mode: InputMode, size: usize, sigma: f64) -> Vec<f32> {
+    if mode == InputMode::Keypoints {
+        let c: Vec<f64> = visible.iter().map(|&v| v as u8 as f64).collect();
+        return keypoint_features(joints2d, &c, size);
+    }
     let mut out = Vec::with_capacity(mode.channels() * size * size);
     if mode != InputMode::Only2d {
         match img {
@@ -268,8 +324,66 @@ pub fn indices(len: usize, batch: usize, seed: u64, step: u64) -> Vec<usize> {
     out
 }
 
-/// The batch of `step`: samples loaded and augmented in parallel.
-pub fn build_batch(set: &TrainSet, cfg: &TrainConfig, step: u64) -> Result<HostBatch, String> {
+/// The batch of `step` from either source.
+pub fn build_batch(source: &Source, cfg: &TrainConfig, step: u64) -> Result<HostBatch, String> {
+    match source {
+        Source::Folders(set) => folder_batch(set, cfg, step),
+        Source::Stream { model, options } => stream_batch(model, options, cfg, step),
+    }
+}
+
+/// The seed of streamed sample `index` of a run seeded `seed`.
+pub fn stream_seed(seed: u64, index: u64) -> u64 {
+    wildhand_render::synth::image_seed(seed ^ 0x57EA_4D00, index)
+}
+
+/// The network input of keypoints in crop pixels (heat maps or features, by mode).
+pub fn keypoint_input(points: &[[f64; 2]], confidence: &[f64], mode: InputMode, size: usize, sigma: f64) -> Vec<f32> {
+    match mode {
+        InputMode::Keypoints => keypoint_features(points, confidence, size),
+        _ => {
+            let vis: Vec<bool> = confidence.iter().map(|&c| c > 0.0).collect();
+            heatmaps(points, &vis, size, sigma)
+        }
+    }
+}
+
+/// A batch of streamed keypoint samples, drawn in parallel: every sample has its truth
+/// (2D, 3D, v), no masks.
+pub fn stream_batch(model: &HandModel<f64>, opt: &StreamOptions, cfg: &TrainConfig, step: u64) -> Result<HostBatch, String> {
+    let b = cfg.optim.batch;
+    let n = &cfg.net;
+    let enc = n.encoder();
+    let samples: Vec<wildhand_data::stream::StreamSample> = (0..b as u64)
+        .into_par_iter()
+        .map(|k| {
+            let base = stream_seed(cfg.optim.seed, step * b as u64 + k);
+            // A sample whose drops leave fewer than two keypoints is drawn again.
+            for attempt in 0..64u64 {
+                let seed = base.wrapping_add(attempt.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                if let Some(s) = wildhand_data::stream::sample(model, opt, n.pose_components, n.size as u32, seed).map_err(|e| e.to_string())? {
+                    return Ok(s);
+                }
+            }
+            Err("no usable keypoint sample in 64 draws (is stream.noise.drop_rate near 1?)".to_string())
+        })
+        .collect::<Result<_, _>>()?;
+    let mut hb = HostBatch::empty(b, &enc, n.size);
+    for s in samples {
+        hb.input.extend(keypoint_input(&s.observed, &s.confidence, enc.input, n.size, n.heatmap_sigma));
+        hb.joints2d.extend(s.joints2d.iter().flat_map(|p| [p[0] as f32, p[1] as f32]));
+        hb.visible.extend(std::iter::repeat_n(1.0, 21));
+        hb.joints3d.extend(s.joints3d.iter().flat_map(|p| p.map(|x| x as f32)));
+        hb.has3d.push(1.0);
+        hb.has_mask.push(0.0);
+        hb.params.extend(s.rot.iter().chain(&s.t).chain(std::iter::once(&s.s)).chain(&s.betas).chain(&s.pose).map(|&x| x as f32));
+        hb.has_params.push(1.0);
+    }
+    Ok(hb)
+}
+
+/// The batch of `step` of labelled folders: samples loaded and augmented in parallel.
+pub fn folder_batch(set: &TrainSet, cfg: &TrainConfig, step: u64) -> Result<HostBatch, String> {
     let b = cfg.optim.batch;
     let idx = indices(set.len(), b, cfg.optim.seed, step);
     let ones: Vec<One> =
@@ -277,20 +391,9 @@ pub fn build_batch(set: &TrainSet, cfg: &TrainConfig, step: u64) -> Result<HostB
     let n = &cfg.net;
     let ss = n.size * n.size;
     let np = 16 + n.pose_components;
-    let mut hb = HostBatch {
-        b,
-        c: n.encoder().input.channels(),
-        size: n.size,
-        input: vec![],
-        joints2d: vec![],
-        visible: vec![],
-        joints3d: vec![],
-        has3d: vec![],
-        masks: vec![],
-        has_mask: vec![],
-        params: vec![],
-        has_params: vec![],
-    };
+    let enc = n.encoder();
+    let mut hb = HostBatch::empty(b, &enc, n.size);
+    let any_mask = ones.iter().any(|o| o.mask.is_some());
     for o in ones {
         hb.input.extend(o.input);
         hb.joints2d.extend(o.joints2d);
@@ -298,7 +401,9 @@ pub fn build_batch(set: &TrainSet, cfg: &TrainConfig, step: u64) -> Result<HostB
         hb.has3d.push(o.joints3d.is_some() as u8 as f32);
         hb.joints3d.extend(o.joints3d.unwrap_or_else(|| vec![0.0; 63]));
         hb.has_mask.push(o.mask.is_some() as u8 as f32);
-        hb.masks.extend(o.mask.unwrap_or_else(|| vec![0.0; ss]));
+        if any_mask {
+            hb.masks.extend(o.mask.unwrap_or_else(|| vec![0.0; ss]));
+        }
         hb.has_params.push(o.params.is_some() as u8 as f32);
         hb.params.extend(o.params.unwrap_or_else(|| vec![0.0; np]));
     }
@@ -312,7 +417,7 @@ pub struct Loader {
 
 impl Loader {
     /// Starts at `step` and goes on until dropped.
-    pub fn start(set: Arc<TrainSet>, cfg: TrainConfig, step: u64) -> Loader {
+    pub fn start(set: Arc<Source>, cfg: TrainConfig, step: u64) -> Loader {
         let (tx, rx): (SyncSender<_>, _) = sync_channel(1);
         std::thread::spawn(move || {
             let pool = (cfg.optim.loader_threads > 0).then(|| rayon::ThreadPoolBuilder::new().num_threads(cfg.optim.loader_threads).build().ok()).flatten();

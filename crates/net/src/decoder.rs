@@ -112,6 +112,28 @@ impl Decoder {
         }
     }
 
+    /// The same model that poses only the five fingertip vertices: its `vertices` are the
+    /// tips, its joints and keypoints are exact, and it costs a fraction of the full mesh.
+    /// For training on keypoints, where no mask needs the surface.
+    pub fn keypoints_only(data: &ManoData, cfg: &PoseConfig, device: &Device) -> Self {
+        let mut d = Self::new(data, cfg, device);
+        let keep: Vec<i64> = data.tips.iter().map(|&t| t as i64).collect();
+        let keep3: Vec<i64> = keep.iter().flat_map(|&v| [3 * v, 3 * v + 1, 3 * v + 2]).collect();
+        let idx = |v: Vec<i64>| Tensor::<1, Int>::from_data(TensorData::new(v.clone(), [v.len()]), device);
+        d.template = d.template.select(1, idx(keep3.clone()));
+        d.shapedirs = d.shapedirs.select(1, idx(keep3.clone()));
+        d.posedirs = d.posedirs.select(1, idx(keep3));
+        d.weights = d.weights.select(0, idx(keep.clone()));
+        d.nv = keep.len();
+        d.tips = idx((0..keep.len() as i64).collect());
+        d
+    }
+
+    /// The number of vertices posed.
+    pub fn num_vertices(&self) -> usize {
+        self.nv
+    }
+
     /// The number of pose values per hand.
     pub fn pose_len(&self) -> usize {
         self.np

@@ -19,6 +19,7 @@ pub mod loss;
 pub mod predict;
 pub mod run;
 pub mod train;
+pub mod weights;
 
 pub use decoder::{Decoded, Decoder};
 pub use encoder::{Depth, Encoder, EncoderConfig, InputMode};

@@ -81,24 +81,24 @@ pub fn lmask(field: Tensor<3>, projected: Tensor<3>, has: Tensor<1>) -> Tensor<1
     (per * has.clone()).sum() / has.sum().clamp_min(1.0)
 }
 
-/// The pre-training loss on v `[B, 16 + P]` (rot, t, s, beta, theta) against the true v,
-/// over samples that have it (`has [B]`, 0/1); `size` is the crop side and `scale` the
-/// typical weak-perspective scale.
-pub fn lparams(pred: Tensor<2>, gt: Tensor<2>, has: Tensor<1>, size: f32, scale: f32) -> Tensor<1> {
-    let [b, n] = pred.dims();
-    let rp = crate::decoder::Decoder::rodrigues(pred.clone().narrow(1, 0, 3));
+/// The pre-training loss on v against the true v `[B, 16 + P]` (rot as axis-angle, t, s,
+/// beta, theta), over samples that have it (`has [B]`, 0/1): the predicted rotation comes
+/// as matrices `rot [B, 3, 3]` and the rest of v as `rest [B, 13 + P]` (t, s, beta, theta);
+/// `size` is the crop side and `scale` the typical weak-perspective scale.
+pub fn lparams(rot: Tensor<3>, rest: Tensor<2>, gt: Tensor<2>, has: Tensor<1>, size: f32, scale: f32) -> Tensor<1> {
+    let [b, n] = rest.dims();
     let rg = crate::decoder::Decoder::rodrigues(gt.clone().narrow(1, 0, 3));
-    let rot = (rp - rg).powf_scalar(2.0).reshape([b, 9]).sum_dim(1);
-    let d = pred.narrow(1, 3, n - 3) - gt.narrow(1, 3, n - 3);
-    let mut w = vec![1.0f32; n - 3];
+    let r = (rot - rg).powf_scalar(2.0).reshape([b, 9]).sum_dim(1);
+    let d = rest - gt.narrow(1, 3, n);
+    let mut w = vec![1.0f32; n];
     w[0] = 10.0 / size;
     w[1] = 10.0 / size;
     w[2] = 10.0 / scale;
     for x in w.iter_mut().skip(3).take(10) {
         *x = 1.0 / 0.03;
     }
-    let w = Tensor::<2>::from_data(burn::tensor::TensorData::new(w, [1, n - 3]), &d.device());
-    let rest = (d * w).powf_scalar(2.0).sum_dim(1);
-    let per = (rot + rest).reshape([b]);
+    let w = Tensor::<2>::from_data(burn::tensor::TensorData::new(w, [1, n]), &d.device());
+    let others = (d * w).powf_scalar(2.0).sum_dim(1);
+    let per = (r + others).reshape([b]);
     (per * has.clone()).sum() / has.sum().clamp_min(1.0)
 }

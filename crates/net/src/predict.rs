@@ -74,6 +74,12 @@ pub struct Prediction {
     pub vertices: Vec<[f64; 3]>,
 }
 
+/// A prediction in a crop, mapped into the frame the crop was cut from (an unmirrored
+/// window): `u = (u' + 0.5) / k + x0`, so `s / k` and `t` alike; 3D is unchanged.
+pub fn uncrop(p: Prediction, w: &wildhand_data::crop::CropWindow) -> Prediction {
+    Prediction { t: [(p.t[0] + 0.5) / w.k + w.x0, (p.t[1] + 0.5) / w.k + w.y0], s: p.s / w.k, joints2d: p.joints2d.iter().map(|q| w.unmap(*q)).collect(), ..p }
+}
+
 /// A trained encoder and the hand model it decodes into.
 pub struct Predictor {
     encoder: Encoder,
@@ -97,6 +103,70 @@ impl Predictor {
         Ok(Predictor { encoder, model, config, enc, device: device.clone() })
     }
 
+    /// The encoder of a weights file's bytes ([`crate::weights`]) on `device`.
+    pub fn from_weights(model: &ManoData, file: &crate::weights::WeightsFile, device: &Device) -> Result<Predictor, String> {
+        file.config.validate().map_err(|e| format!("{}: {e}", file.name))?;
+        let enc = file.config.net.encoder();
+        let encoder = load_weights(Encoder::seeded(&enc, device, file.config.optim.seed), file.record.clone(), Path::new(&file.name))?;
+        let hand = HandModel::<f64>::new(model.clone()).map_err(|e| e.to_string())?;
+        Ok(Predictor { encoder, model: hand, config: file.config.clone(), enc, device: device.clone() })
+    }
+
+    /// The network that ships with wildhand (the 2D-input network, weights checked against
+    /// their hash) on the CPU.
+    pub fn shipped(model: &ManoData) -> Result<Predictor, String> {
+        Predictor::from_weights(model, &crate::weights::shipped()?, &crate::device::inference())
+    }
+
+    /// Whether this network reads keypoints alone (no image pixels).
+    pub fn keypoints_only(&self) -> bool {
+        matches!(self.enc.input, crate::encoder::InputMode::Keypoints | crate::encoder::InputMode::Only2d)
+    }
+
+    /// Hands from 2D keypoints alone (a keypoint or heat-map network), one per entry of
+    /// `hands` (points in any image frame, confidences; 0 = missing), in that frame: each is
+    /// cropped at 2.2x its confident points' box as the network was trained, without a
+    /// mirror (mirror a left hand before and after), encoded in one batch, decoded and
+    /// mapped back. A hand with fewer than two confident points is an error of its own.
+    pub fn predict_keypoints(&self, hands: &[([[f64; 2]; 21], [f64; 21])]) -> Vec<Result<Prediction, String>> {
+        self.predict_keypoints_with(hands, false)
+    }
+
+    /// As [`Predictor::predict_keypoints`]; with `mean_hand` every hand is the mean hand
+    /// in its crop (the baseline the network starts from).
+    pub fn predict_keypoints_with(&self, hands: &[([[f64; 2]; 21], [f64; 21])], mean_hand: bool) -> Vec<Result<Prediction, String>> {
+        let size = self.enc.size;
+        let scale = self.config.stream.as_ref().map_or(2.2, |s| s.crop_scale);
+        let windows: Vec<Option<wildhand_data::crop::CropWindow>> = hands.iter().map(|(p, c)| wildhand_data::stream::crop_of(p, c, false, scale, size as u32)).collect();
+        let mut input = Vec::with_capacity(hands.len() * self.enc.input_len());
+        let mut rows = vec![];
+        for (k, ((p, c), w)) in hands.iter().zip(&windows).enumerate() {
+            if let Some(w) = w {
+                let pts: Vec<[f64; 2]> = p.iter().map(|q| w.map(*q)).collect();
+                input.extend(crate::data::keypoint_input(&pts, c, self.enc.input, size, self.config.net.heatmap_sigma));
+                rows.push(k);
+            }
+        }
+        let vs = if rows.is_empty() {
+            Ok(vec![])
+        } else if mean_hand {
+            Ok(vec![self.mean_hand(); rows.len()])
+        } else {
+            self.encode(&input, rows.len())
+        };
+        let mut out: Vec<Result<Prediction, String>> = (0..hands.len()).map(|_| Err("fewer than two keypoints with a positive confidence".to_string())).collect();
+        match vs {
+            Err(e) => rows.iter().for_each(|&k| out[k] = Err(e.clone())),
+            Ok(vs) => {
+                for (&k, v) in rows.iter().zip(vs) {
+                    let Some(w) = windows[k] else { continue };
+                    out[k] = self.decode(&v).map(|p| uncrop(p, &w));
+                }
+            }
+        }
+        out
+    }
+
     /// Opens a run folder (`config.json`, `checkpoint.bin`).
     pub fn open(run: &Path, model: &ManoData, device: &Device) -> Result<Predictor, String> {
         let cpath = run.join("config.json");
@@ -108,24 +178,26 @@ impl Predictor {
 
     /// v for inputs `[B, C, size, size]` (flattened), one row per sample.
     pub fn encode(&self, input: &[f32], b: usize) -> Result<Vec<Vec<f32>>, String> {
-        let (c, s) = (self.enc.input.channels(), self.enc.size);
-        if input.len() != b * c * s * s {
-            return Err(format!("the input holds {} values, expected {b} x {c} x {s} x {s}", input.len()));
+        let [c, h, w] = self.enc.input_shape();
+        if input.len() != b * c * h * w {
+            return Err(format!("the input holds {} values, expected {b} x {c} x {h} x {w}", input.len()));
         }
-        let x = Tensor::<4>::from_data(TensorData::new(input.to_vec(), [b, c, s, s]), &self.device);
+        let x = Tensor::<4>::from_data(TensorData::new(input.to_vec(), [b, c, h, w]), &self.device);
         let v = self.encoder.forward(x).into_data().try_to_vec::<f32>().map_err(|e| format!("{e:?}"))?;
         Ok(v.chunks(self.enc.outputs()).map(|r| r.to_vec()).collect())
     }
 
     /// The hand that v describes.
     pub fn decode(&self, v: &[f32]) -> Result<Prediction, String> {
-        let np = self.enc.pose_components;
-        if v.len() != 16 + np || v.iter().any(|x| !x.is_finite()) {
-            return Err(format!("v must hold {} finite values", 16 + np));
+        let l = self.enc.layout();
+        let np = l.pose;
+        if v.len() != l.len() || v.iter().any(|x| !x.is_finite()) {
+            return Err(format!("v must hold {} finite values", l.len()));
         }
         let v: Vec<f64> = v.iter().map(|&x| x as f64).collect();
-        let cam = WeakPerspective { rot: [v[0], v[1], v[2]], t: [v[3], v[4]], s: v[5] };
-        let (betas, pose) = (v[6..16].to_vec(), v[16..].to_vec());
+        let rot = wildhand_model::rotation::log_map(&l.rotation_cpu(&v));
+        let cam = WeakPerspective { rot, t: [v[l.t()], v[l.t() + 1]], s: v[l.s()] };
+        let (betas, pose) = (v[l.betas()..l.betas() + 10].to_vec(), v[l.pose_at()..].to_vec());
         let cfg = PoseConfig { space: PoseSpace::Pca(np), flat_hand_mean: false };
         let out = self.model.forward(&cfg, &Params { betas: &betas, pose: &pose, global_orient: &[0.0; 3] }).map_err(|e| e.to_string())?;
         let pts = |f: &[f64]| f.chunks(3).map(|p| cam.rotate(&[p[0], p[1], p[2]])).collect::<Vec<_>>();

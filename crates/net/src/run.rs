@@ -5,7 +5,7 @@
 //! (seed, step).
 
 use crate::config::TrainConfig;
-use crate::data::{Loader, TrainSet};
+use crate::data::{Loader, Source};
 use crate::train::{StepLosses, Trainer};
 use burn::tensor::Device;
 use std::io::Write;
@@ -58,14 +58,16 @@ pub struct LogLine {
 
 /// Keeps the log lines of steps before `step` (a resumed run rewrites what follows).
 fn trim_log(path: &Path, step: u64) -> Result<(), String> {
-    let Ok(text) = std::fs::read_to_string(path) else { return Ok(()) };
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(());
+    };
     let kept: String = text.lines().filter(|l| serde_json::from_str::<serde_json::Value>(l).ok().and_then(|v| v["step"].as_u64()).is_some_and(|s| s < step)).map(|l| format!("{l}\n")).collect();
     wildhand_model::mesh_io::write_atomic(path, kept.as_bytes()).map_err(|e| e.to_string())
 }
 
 /// Trains on `set` into `out`, resuming from `out/checkpoint.bin` when `resume` and it
 /// exists; `on_step` sees every step (for progress bars).
-pub fn train(model: &ManoData, set: TrainSet, cfg: &TrainConfig, out: &Path, resume: bool, limits: Limits, device: &Device, on_step: &mut dyn FnMut(&LogLine)) -> Result<Summary, String> {
+pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resume: bool, limits: Limits, device: &Device, on_step: &mut dyn FnMut(&LogLine)) -> Result<Summary, String> {
     cfg.validate()?;
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let ckpt = out.join("checkpoint.bin");
@@ -93,7 +95,7 @@ pub fn train(model: &ManoData, set: TrainSet, cfg: &TrainConfig, out: &Path, res
         trim_log(&log_path, start)?;
     }
     let mut log = std::fs::OpenOptions::new().create(true).append(true).open(&log_path).map_err(|e| format!("{}: {e}", log_path.display()))?;
-    let loader = Loader::start(Arc::new(set), *cfg, start);
+    let loader = Loader::start(Arc::new(set), cfg.clone(), start);
     let t0 = Instant::now();
     let mut totals: Vec<f32> = vec![];
     let mut step = start;
@@ -110,6 +112,7 @@ pub fn train(model: &ManoData, set: TrainSet, cfg: &TrainConfig, out: &Path, res
         let (s, hb) = loader.next()?;
         debug_assert_eq!(s, step);
         let pretrain = step < cfg.optim.pretrain_steps;
+        trainer.lr = cfg.optim.lr_at(step);
         let l: StepLosses = trainer.step_stage(&hb.into_device(device), pretrain);
         if !l.total.is_finite() {
             return Err(format!("the loss is not finite at step {step} ({l:?}); the last checkpoint is {}", ckpt.display()));
@@ -124,7 +127,9 @@ pub fn train(model: &ManoData, set: TrainSet, cfg: &TrainConfig, out: &Path, res
         on_step(&line);
     }
     trainer.save_checkpoint(&ckpt, step)?;
-    let mean = |v: &[f32]| if v.is_empty() { f32::NAN } else { v.iter().sum::<f32>() / v.len() as f32 };
+    let mean = |v: &[f32]| {
+        if v.is_empty() { f32::NAN } else { v.iter().sum::<f32>() / v.len() as f32 }
+    };
     let k = totals.len().min(20);
     let summary = Summary {
         start_step: start,

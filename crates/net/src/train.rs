@@ -4,7 +4,7 @@
 //! learning rate 1e-4 and weight decay 1e-5 by default.
 
 use crate::decoder::Decoder;
-use crate::encoder::{Encoder, EncoderConfig};
+use crate::encoder::{Encoder, EncoderConfig, InputMode, VLayout};
 use crate::loss::{LossWeights, l2d, l3d, lmask, lparams, lreg};
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, decay::WeightDecayConfig};
@@ -24,8 +24,8 @@ pub struct Batch {
     pub joints3d: Tensor<3>,
     /// Which samples have 3D labels `[B]` (0/1).
     pub has3d: Tensor<1>,
-    /// Soft masks `[B, H, W]`.
-    pub masks: Tensor<3>,
+    /// Soft masks `[B, H, W]`, when any sample has one.
+    pub masks: Option<Tensor<3>>,
     /// Which samples have masks `[B]` (0/1).
     pub has_mask: Tensor<1>,
     /// The true v `[B, 16 + P]` (rot, t, s, beta, theta), for pre-training.
@@ -64,7 +64,7 @@ pub struct Trainer {
     pub wparams: f32,
     /// Weight decay (fixed when the trainer is made; kept for checkpoints).
     weight_decay: f32,
-    pose: usize,
+    layout: VLayout,
     size: f32,
     scale: f32,
 }
@@ -82,17 +82,20 @@ fn scalar(t: Tensor<1>) -> f32 {
 impl Trainer {
     /// A trainer for `model` with the encoder `cfg` on `device` (an autodiff device); the
     /// encoder's initial weights come from `seed`.
+    /// An encoder on keypoints trains without masks, so its decoder poses only the
+    /// fingertip vertices.
     pub fn new(model: &ManoData, cfg: &EncoderConfig, device: &Device, seed: u64) -> Self {
         let pose = PoseConfig { space: PoseSpace::Pca(cfg.pose_components), flat_hand_mean: false };
+        let decoder = if cfg.input == InputMode::Keypoints { Decoder::keypoints_only(model, &pose, device) } else { Decoder::new(model, &pose, device) };
         Trainer {
             encoder: Some(Encoder::seeded(cfg, device, seed)),
-            decoder: Decoder::new(model, &pose, device),
+            decoder,
             optim: adam(1e-5),
             lr: 1e-4,
             weights: LossWeights::default(),
             wparams: 1.0,
             weight_decay: 1e-5,
-            pose: cfg.pose_components,
+            layout: cfg.layout(),
             size: cfg.size as f32,
             scale: cfg.scale,
         }
@@ -113,11 +116,12 @@ impl Trainer {
     /// projected vertices.
     fn decode(&self, v: Tensor<2>, vertices: bool) -> (Tensor<3>, Tensor<3>, Option<Tensor<3>>) {
         let [b, _] = v.dims();
-        let r = Decoder::rodrigues(v.clone().narrow(1, 0, 3)).swap_dims(1, 2);
-        let t = v.clone().narrow(1, 3, 2).reshape([b, 1, 2]);
-        let s = v.clone().narrow(1, 5, 1).reshape([b, 1, 1]);
+        let l = self.layout;
+        let r = l.rotation(v.clone()).swap_dims(1, 2);
+        let t = v.clone().narrow(1, l.t(), 2).reshape([b, 1, 2]);
+        let s = v.clone().narrow(1, l.s(), 1).reshape([b, 1, 1]);
         let zero = Tensor::<2>::zeros([b, 3], &v.device());
-        let out = self.decoder.forward(v.clone().narrow(1, 6, 10), v.narrow(1, 16, self.pose), zero);
+        let out = self.decoder.forward(v.clone().narrow(1, l.betas(), 10), v.narrow(1, l.pose_at(), l.pose), zero);
         let project = |p: Tensor<3>| -> Tensor<3> {
             let k = p.dims()[1];
             p.narrow(2, 0, 2) * s.clone() + t.clone().repeat_dim(1, k)
@@ -167,19 +171,23 @@ impl Trainer {
     pub fn step_stage(&mut self, batch: &Batch, pretrain: bool) -> StepLosses {
         let v = self.encoder().forward(batch.input.clone());
         let vp = pretrain.then(|| v.clone());
-        let betas = v.clone().narrow(1, 6, 10);
-        let pose = v.clone().narrow(1, 16, self.pose);
-        let (j2, j3, pv) = self.decode(v, true);
-        let pv = pv.expect("vertices were asked for");
+        let l = self.layout;
+        let betas = v.clone().narrow(1, l.betas(), 10);
+        let pose = v.clone().narrow(1, l.pose_at(), l.pose);
+        let (j2, j3, pv) = self.decode(v, batch.masks.is_some());
         let w = self.weights;
         let t2 = l2d(j2, batch.joints2d.clone(), batch.visible.clone());
         let t3 = l3d(j3, batch.joints3d.clone(), batch.has3d.clone());
-        let tm = lmask(batch.masks.clone(), pv, batch.has_mask.clone());
+        let tm = match (&batch.masks, pv) {
+            (Some(m), Some(pv)) => lmask(m.clone(), pv, batch.has_mask.clone()),
+            _ => Tensor::<1>::zeros([1], &batch.has_mask.device()),
+        };
         let tr = lreg(pose, betas, w.beta);
         let common = t2.clone().mul_scalar(w.w2d) + t3.clone().mul_scalar(w.w3d) + tm.clone().mul_scalar(w.wmask);
         let (total, lp) = match vp {
             Some(v) => {
-                let lp = lparams(v, batch.params.clone(), batch.has_params.clone(), self.size, self.scale);
+                let rest = v.clone().narrow(1, l.t(), l.len() - l.rot);
+                let lp = lparams(l.rotation(v), rest, batch.params.clone(), batch.has_params.clone(), self.size, self.scale);
                 (common + lp.clone().mul_scalar(self.wparams), scalar(lp))
             }
             None => (common + tr.clone().mul_scalar(w.wreg), 0.0),

@@ -115,3 +115,31 @@ fn weak_perspective_projection_matches_the_camera() {
         assert!((got[2 * k] - want[0]).abs() < 1e-3 && (got[2 * k + 1] - want[1]).abs() < 1e-3);
     }
 }
+
+#[test]
+fn the_tips_only_decoder_gives_the_same_keypoints() {
+    let data = data_with_correctives();
+    let device = Device::flex();
+    let cfg = PoseConfig::default();
+    let (full, tips) = (Decoder::new(&data, &cfg, &device), Decoder::keypoints_only(&data, &cfg, &device));
+    assert_eq!(tips.num_vertices(), 5);
+    let mut rng = SplitMix64::new(9);
+    let b = 4;
+    let betas: Vec<f64> = (0..b * 10).map(|_| rng.normal()).collect();
+    let pose: Vec<f64> = (0..b * 10).map(|_| rng.normal()).collect();
+    let orient: Vec<f64> = (0..b * 3).map(|_| rng.normal()).collect();
+    let run = |d: &Decoder| d.forward(t2(&betas, b, 10, &device), t2(&pose, b, 10, &device), t2(&orient, b, 3, &device));
+    let (a, c) = (run(&full), run(&tips));
+    let (ka, kc) = (values(a.keypoints), values(c.keypoints));
+    assert!(ka.iter().zip(&kc).all(|(x, y)| (x - y).abs() < 1e-6));
+    // And the tips-only "vertices" are the full mesh's tip vertices.
+    let (va, vc) = (values(a.vertices), values(c.vertices));
+    let nv = data.num_vertices();
+    for h in 0..b {
+        for (k, &t) in data.tips.iter().enumerate() {
+            for d in 0..3 {
+                assert!((va[(h * nv + t as usize) * 3 + d] - vc[(h * 5 + k) * 3 + d]).abs() < 1e-6);
+            }
+        }
+    }
+}

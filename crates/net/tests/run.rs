@@ -6,7 +6,7 @@ use burn::tensor::Device;
 use std::path::{Path, PathBuf};
 use wildhand_model::{HandModel, builtin};
 use wildhand_net::config::{DepthName, TrainConfig};
-use wildhand_net::data::{TrainSet, build_batch, indices};
+use wildhand_net::data::{Source, TrainSet, build_batch, indices};
 use wildhand_net::predict::Predictor;
 use wildhand_net::run::{Limits, train};
 use wildhand_render::synth::{Backgrounds, SynthOptions, write_dataset};
@@ -56,7 +56,7 @@ fn sample_order_covers_every_sample_each_epoch() {
 #[test]
 fn batches_are_seeded_and_labels_follow_the_augmentation() {
     let dir = dataset("batch", 6, 64);
-    let set = TrainSet::open(std::slice::from_ref(&dir)).unwrap();
+    let set = Source::Folders(TrainSet::open(std::slice::from_ref(&dir)).unwrap());
     let cfg = tiny();
     let a = build_batch(&set, &cfg, 2).unwrap();
     assert_eq!(a, build_batch(&set, &cfg, 2).unwrap(), "the same step must give the same bytes");
@@ -64,7 +64,7 @@ fn batches_are_seeded_and_labels_follow_the_augmentation() {
     // Every sample has v; decoding the augmented v with the CPU model must land on the
     // augmented 2D keypoints, and its R J on the augmented 3D keypoints.
     let data = builtin::builtin_right().clone();
-    let p = Predictor::new(&data, cfg, None, &Device::flex()).unwrap();
+    let p = Predictor::new(&data, cfg.clone(), None, &Device::flex()).unwrap();
     let np = 16 + cfg.net.pose_components;
     for k in 0..a.b {
         assert_eq!(a.has_params[k], 1.0);
@@ -102,7 +102,7 @@ fn a_resumed_run_logs_the_same_losses() {
     let data = builtin::builtin_right().clone();
     let device = Device::flex().autodiff();
     let cfg = tiny();
-    let set = || TrainSet::open(std::slice::from_ref(&dir)).unwrap();
+    let set = || Source::Folders(TrainSet::open(std::slice::from_ref(&dir)).unwrap());
     let (a, b) = (dir.join("run-a"), dir.join("run-b"));
     let sa = train(&data, set(), &cfg, &a, false, Limits::default(), &device, &mut |_| {}).unwrap();
     assert_eq!((sa.steps, sa.stopped.as_str()), (6, "done"));
@@ -124,8 +124,71 @@ fn a_resumed_run_logs_the_same_losses() {
     assert_eq!(v[0].len(), 26);
     assert!(p.decode(&v[0]).unwrap().joints2d.iter().flatten().all(|x| x.is_finite()));
     // Resuming with another network is refused by name.
-    let mut other = cfg;
+    let mut other = cfg.clone();
     other.net.width = 8;
     let e = train(&data, set(), &other, &b, true, Limits::default(), &device, &mut |_| {}).unwrap_err();
     assert!(e.contains("config.json"), "{e}");
+}
+
+fn tiny_stream() -> TrainConfig {
+    let mut c = TrainConfig::default();
+    c.net.depth = DepthName::Mlp;
+    c.net.input = wildhand_net::config::InputName::Keypoints;
+    c.net.rotation = wildhand_net::config::RotationName::SixD;
+    c.net.width = 32;
+    c.net.blocks = 2;
+    c.net.size = 64;
+    c.loss.w3d = 1e4;
+    c.loss.w2d = 0.1;
+    c.loss.wmask = 0.0;
+    c.loss.wreg = 0.0;
+    c.optim.batch = 32;
+    c.optim.steps = 60;
+    c.optim.pretrain_steps = 60;
+    c.optim.lr = 1e-3;
+    c.optim.lr_end = Some(1e-4);
+    c.optim.weight_decay = 0.0;
+    c.optim.checkpoint_every = 20;
+    c.optim.seed = 9;
+    c.stream = Some(wildhand_data::stream::StreamOptions::default());
+    c
+}
+
+#[test]
+fn a_streamed_keypoint_run_learns_resumes_exactly_and_its_batches_carry_the_truth() {
+    let data = builtin::builtin_right().clone();
+    let model = HandModel::<f64>::new(data.clone()).unwrap();
+    let cfg = tiny_stream();
+    let src = || Source::Stream { model: Box::new(model.clone()), options: cfg.stream.clone().unwrap() };
+    // A batch: v decodes onto its own 2D and 3D keypoints; no masks; the same step, the same bytes.
+    let b = build_batch(&src(), &cfg, 5).unwrap();
+    assert_eq!(b, build_batch(&src(), &cfg, 5).unwrap());
+    assert!(b.masks.is_empty() && b.input.len() == 32 * 63);
+    let mut axis = cfg.clone();
+    axis.net.rotation = wildhand_net::config::RotationName::AxisAngle;
+    let p = Predictor::new(&data, axis, None, &Device::flex()).unwrap();
+    for k in 0..4 {
+        let hand = p.decode(&b.params[k * 26..(k + 1) * 26]).unwrap();
+        for j in 0..21 {
+            for d in 0..2 {
+                assert!((hand.joints2d[j][d] - b.joints2d[(k * 21 + j) * 2 + d] as f64).abs() < 1e-3);
+            }
+        }
+    }
+    let dir = std::env::temp_dir().join(format!("wildhand-stream-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let (a, c) = (dir.join("a"), dir.join("c"));
+    let device = Device::flex().autodiff();
+    let sa = train(&data, src(), &cfg, &a, false, Limits::default(), &device, &mut |_| {}).unwrap();
+    assert!(sa.last_loss < 0.6 * sa.first_loss, "the loss should fall: {} -> {}", sa.first_loss, sa.last_loss);
+    train(&data, src(), &cfg, &c, false, Limits { max_steps: Some(25), max_minutes: None }, &device, &mut |_| {}).unwrap();
+    train(&data, src(), &cfg, &c, true, Limits::default(), &device, &mut |_| {}).unwrap();
+    assert_eq!(totals(&a.join("log.jsonl")), totals(&c.join("log.jsonl")), "a resumed streamed run is not exact");
+    // The exported weights predict exactly as the run.
+    let bytes = wildhand_net::weights::export(&a).unwrap();
+    let w = wildhand_net::weights::from_bytes(&bytes, "w", None).unwrap();
+    let (pa, pw) = (Predictor::open(&a, &data, &Device::flex()).unwrap(), Predictor::from_weights(&data, &w, &Device::flex()).unwrap());
+    let pts: [[f64; 2]; 21] = std::array::from_fn(|i| [10.0 * (i % 5) as f64, 12.0 * (i / 5) as f64]);
+    let (x, y) = (pa.predict_keypoints(&[(pts, [1.0; 21])]), pw.predict_keypoints(&[(pts, [1.0; 21])]));
+    assert_eq!(x[0].as_ref().unwrap().joints3d, y[0].as_ref().unwrap().joints3d);
 }

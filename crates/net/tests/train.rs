@@ -36,12 +36,13 @@ fn loss_falls_over_thirty_steps() {
         visible: Tensor::<2>::ones([b, 21], &device),
         joints3d: Tensor::<3>::from_data(t(j3, vec![b, 21, 3]), &device),
         has3d: Tensor::<1>::ones([b], &device),
-        masks: Tensor::<3>::from_data(t(masks, vec![b, size, size]), &device),
+        masks: Some(Tensor::<3>::from_data(t(masks, vec![b, size, size]), &device)),
         has_mask: Tensor::<1>::ones([b], &device),
         params: Tensor::<2>::zeros([b, 26], &device),
         has_params: Tensor::<1>::zeros([b], &device),
     };
-    let cfg = EncoderConfig { depth: Depth::R18, input: InputMode::Rgb, width: 4, pose_components: 10, size, scale: size as f32 / 2.2 / 0.17 };
+    let cfg =
+        EncoderConfig { depth: Depth::R18, input: InputMode::Rgb, width: 4, pose_components: 10, size, scale: size as f32 / 2.2 / 0.17, rotation: wildhand_net::encoder::RotationHead::AxisAngle };
     let mut trainer = Trainer::new(&data, &cfg, &device, 7);
     trainer.lr = 1e-3;
     let mut losses: Vec<f32> = (0..20).map(|_| trainer.step(&batch).total).collect();

@@ -7,6 +7,7 @@
 
 pub mod draw;
 pub mod overlay;
+pub mod photo;
 pub mod raster;
 pub mod scene;
 pub mod synth;

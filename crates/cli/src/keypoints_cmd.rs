@@ -1,0 +1,304 @@
+//! `wildhand synth-keypoints`, `wildhand net export` and `wildhand bench net2d`: the 2D
+//! network's held-out data, its weights file, and its accuracy and speed.
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::{Args, Subcommand};
+use rayon::prelude::*;
+use std::path::PathBuf;
+use std::time::Instant;
+use wildhand_data::stream::{HeldOutLine, StreamOptions, view_sample};
+use wildhand_model::mesh_io::write_atomic;
+
+use crate::model_cmd::ModelArgs;
+
+/// Where the noise of synthetic keypoints comes from.
+#[derive(Args, Clone, Debug)]
+pub struct NoiseArgs {
+    /// The detector's noise model (default: configs/detector_noise.json as shipped in the
+    /// repository, built into the binary).
+    #[arg(long)]
+    noise: Option<PathBuf>,
+    /// Multiplies every size in the noise model (0: exact keypoints).
+    #[arg(long, default_value_t = 1.0)]
+    noise_gain: f64,
+}
+
+/// The measured noise model that ships in `configs/`.
+pub static SHIPPED_NOISE: &str = include_str!("../../../configs/detector_noise.json");
+
+impl NoiseArgs {
+    /// The stream options these give.
+    pub fn options(&self) -> Result<StreamOptions> {
+        let noise = match &self.noise {
+            Some(p) => wildhand_data::noise::KeypointNoise::read(p)?,
+            None => serde_json::from_str(SHIPPED_NOISE).context("the built-in noise model")?,
+        };
+        let opt = StreamOptions { noise, noise_gain: self.noise_gain, ..Default::default() };
+        opt.validate().map_err(|e| anyhow!("--noise-gain: {e}"))?;
+        Ok(opt)
+    }
+}
+
+/// `wildhand synth-keypoints`.
+#[derive(Args)]
+pub struct SynthKeypointsArgs {
+    /// The folder: labels.jsonl (keypoints only, no images), readable as `--dataset synth`.
+    #[arg(long)]
+    out: PathBuf,
+    /// Hands.
+    #[arg(long, default_value_t = 1000)]
+    count: usize,
+    /// Seed (the shipped network trained on the stream of seed 1; use another).
+    #[arg(long, default_value_t = 1001)]
+    seed: u64,
+    #[command(flatten)]
+    noise: NoiseArgs,
+    #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
+    report: crate::Report,
+}
+
+/// `wildhand synth-keypoints`: held-out hands drawn as the 2D network's training stream
+/// draws them, with the detector's noise.
+pub fn synth_keypoints(a: SynthKeypointsArgs) -> Result<()> {
+    if a.count == 0 || a.count > 10_000_000 {
+        bail!("--count must be 1 to 10000000, not {}", a.count);
+    }
+    let opt = a.noise.options()?;
+    let model = wildhand_model::HandModel::<f64>::new(a.model.load()?)?;
+    let lines: Vec<String> = (0..a.count as u64)
+        .into_par_iter()
+        .map(|i| -> Result<String> {
+            let v = view_sample(&model, &opt, 10, wildhand_net::data::stream_seed(a.seed, i))?;
+            Ok(serde_json::to_string(&HeldOutLine::from(v))?)
+        })
+        .collect::<Result<_>>()?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    let path = a.out.join("labels.jsonl");
+    write_atomic(&path, (lines.join("\n") + "\n").as_bytes())?;
+    if a.report.json {
+        println!("{}", serde_json::json!({"out": path, "count": a.count}));
+    } else if !a.report.quiet {
+        println!("synth-keypoints: {} hands (seed {}, noise gain {}); wrote {}", a.count, a.seed, a.noise.noise_gain, path.display());
+    }
+    Ok(())
+}
+
+/// `wildhand net ...`.
+#[derive(Subcommand)]
+pub enum NetCommand {
+    /// Write a run's weights (no optimiser state) as a weights file, and print its SHA-256.
+    Export(ExportArgs),
+    /// Draw a run's loss curves (log.jsonl) as PNG and SVG.
+    Plot(PlotArgs),
+}
+
+/// `wildhand net plot`.
+#[derive(Args)]
+pub struct PlotArgs {
+    /// The run folder.
+    #[arg(long)]
+    run: PathBuf,
+    /// The plot's path without extension (writes .png and .svg).
+    #[arg(long)]
+    out: PathBuf,
+    /// Steps in the moving average (0: a 200th of the run).
+    #[arg(long, default_value_t = 0)]
+    window: usize,
+}
+
+/// `wildhand net plot`: the weighted loss terms of every step, smoothed, on a log scale.
+pub fn plot(a: PlotArgs) -> Result<()> {
+    let log = a.run.join("log.jsonl");
+    let text = std::fs::read_to_string(&log).with_context(|| format!("{}: cannot read", log.display()))?;
+    let cfg_path = a.run.join("config.json");
+    let cfg: wildhand_net::config::TrainConfig = serde_json::from_str(&std::fs::read_to_string(&cfg_path).with_context(|| format!("{}: cannot read", cfg_path.display()))?)
+        .with_context(|| format!("{}: not a run configuration", cfg_path.display()))?;
+    let (mut x, mut terms) = (vec![], vec![vec![]; 4]);
+    for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let v: serde_json::Value = serde_json::from_str(line).with_context(|| format!("{}: line {}: not valid JSON", log.display(), n + 1))?;
+        let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+        x.push(f("step"));
+        let l = &cfg.loss;
+        for (t, val) in terms.iter_mut().zip([f("total"), l.wparams as f64 * f("lparams"), l.w3d as f64 * f("l3d"), l.w2d as f64 * f("l2d")]) {
+            t.push(val);
+        }
+    }
+    if x.is_empty() {
+        bail!("{}: no steps logged", log.display());
+    }
+    let w = if a.window > 0 { a.window } else { (x.len() / 200).max(1) };
+    let smooth = |v: &[f64]| -> Vec<f64> {
+        let mut out = Vec::with_capacity(v.len());
+        let mut acc = 0.0;
+        for i in 0..v.len() {
+            acc += v[i];
+            if i >= w {
+                acc -= v[i - w];
+            }
+            out.push((acc / (i + 1).min(w) as f64).max(1e-12).log10());
+        }
+        out
+    };
+    let ys: Vec<Vec<f64>> = terms.iter().map(|t| smooth(t)).collect();
+    let (lo, hi) = ys.iter().flatten().filter(|v| v.is_finite()).fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    let names = ["total", "wparams Lparams", "w3d L3D", "w2d L2D"];
+    let series: Vec<wildhand_eval::plot::Series> = names.iter().zip(&ys).map(|(n, y)| wildhand_eval::plot::Series { name: n, x: &x, y }).collect();
+    let title = format!("training loss ({} steps, moving average of {w})", x.len());
+    let note = wildhand_eval::plot::line_plot(&a.out, &title, "step", "log10 loss", (0.0, x[x.len() - 1].max(1.0)), (lo.floor(), hi.ceil()), &series).map_err(|e| anyhow!(e))?;
+    if let Some(n) = note {
+        eprintln!("note: {n}");
+    }
+    println!("net plot: {} steps; wrote {} and .svg", x.len(), a.out.with_extension("png").display());
+    Ok(())
+}
+
+/// `wildhand net export`.
+#[derive(Args)]
+pub struct ExportArgs {
+    /// The run folder.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// The weights file.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// `wildhand net export`.
+pub fn export(a: ExportArgs) -> Result<()> {
+    let bytes = wildhand_net::weights::export(&a.checkpoint).map_err(|e| anyhow!(e))?;
+    wildhand_net::weights::from_bytes(&bytes, &a.out.display().to_string(), None).map_err(|e| anyhow!(e))?;
+    write_atomic(&a.out, &bytes)?;
+    println!("net export: {} ({:.1} MB), sha256 {}", a.out.display(), bytes.len() as f64 / 1e6, wildhand_net::weights::sha256_hex(&bytes));
+    Ok(())
+}
+
+/// `wildhand bench net2d`.
+#[derive(Args)]
+pub struct BenchNet2dArgs {
+    /// A run folder (default: the shipped network).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// Held-out hands.
+    #[arg(long, default_value_t = 1000)]
+    cases: usize,
+    /// Their seed.
+    #[arg(long, default_value_t = 1001)]
+    seed: u64,
+    #[command(flatten)]
+    noise: NoiseArgs,
+    #[command(flatten)]
+    model: ModelArgs,
+    /// Also annotated photos (image + keypoint JSON of the same name, e.g.
+    /// ../shared/reference/wild): the detector's error against the annotation, and the
+    /// network's reprojected keypoints' error, from the detector's keypoints.
+    #[arg(long)]
+    photos: Option<PathBuf>,
+    #[command(flatten)]
+    detector: crate::detect_cmd::ModelsArg,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The mean distance of two keypoint sets over the annotation's labelled points (pixels).
+fn mean_px(a: &[[f64; 2]], b: &wildhand_model::keypoint_file::Keypoints2d) -> f64 {
+    let pairs: Vec<f64> = a.iter().zip(&b.points).zip(&b.confidence).filter(|(_, c)| **c > 0.0).map(|((p, q), _)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt()).collect();
+    pairs.iter().sum::<f64>() / pairs.len().max(1) as f64
+}
+
+/// Per photo: the detector's error against the annotation and the network's, from the
+/// detector's hand nearest the annotation.
+fn photo_rows(p: &wildhand_net::predict::Predictor, dir: &std::path::Path, models: &crate::detect_cmd::ModelsArg) -> Result<Vec<serde_json::Value>> {
+    let det = models.open()?;
+    let mut rows = vec![];
+    for (path, ann) in wildhand_pipeline::noise::annotated_photos(dir)? {
+        let img = wildhand_render::load_rgb(&path)?;
+        let hands = det.detect_searching(&img, models.tiles).map_err(|e| anyhow!(e))?;
+        let Some(h) = hands.iter().min_by(|a, b| mean_px(&a.keypoints, &ann).total_cmp(&mean_px(&b.keypoints, &ann))) else {
+            rows.push(serde_json::json!({"photo": path, "found": false}));
+            continue;
+        };
+        let k = wildhand_model::keypoint_file::Keypoints2d { points: h.keypoints, confidence: [1.0; 21], is_left: h.is_left };
+        let (rec, _) = crate::predict_cmd::keypoint_record(p, &k)?;
+        let j2: Vec<[f64; 2]> = serde_json::from_value(rec["joints2d"].clone())?;
+        let (d, n) = (mean_px(&h.keypoints, &ann), mean_px(&j2, &ann));
+        rows.push(serde_json::json!({"photo": path, "found": true, "detector_px": d, "network_px": n, "ratio": n / d.max(1e-9)}));
+    }
+    Ok(rows)
+}
+
+/// `wildhand bench net2d`: the 2D network on held-out streamed hands: root-aligned 3D
+/// error, PA-MPJPE, and the time per hand (one at a time, then in one batch).
+pub fn bench_net2d(a: BenchNet2dArgs) -> Result<()> {
+    let data = a.model.load()?;
+    let model = wildhand_model::HandModel::<f64>::new(data.clone())?;
+    let p = match &a.checkpoint {
+        Some(run) => crate::predict_cmd::open(run, &a.model, "cpu")?,
+        None => wildhand_net::predict::Predictor::shipped(&data).map_err(|e| anyhow!(e))?,
+    };
+    if !p.keypoints_only() {
+        bail!("this network reads images; bench net2d is for the 2D-input networks");
+    }
+    let opt = a.noise.options()?;
+    let cases: Vec<wildhand_data::stream::ViewSample> = (0..a.cases as u64).map(|i| view_sample(&model, &opt, 10, wildhand_net::data::stream_seed(a.seed, i))).collect::<Result<_, _>>()?;
+    let inputs: Vec<([[f64; 2]; 21], [f64; 21])> = cases
+        .iter()
+        .map(|c| {
+            let pts = if c.is_left { c.observed.map(|q| [-q[0], q[1]]) } else { c.observed };
+            (pts, c.confidence)
+        })
+        .collect();
+    let t = Instant::now();
+    for x in inputs.iter().take(200) {
+        let _ = p.predict_keypoints(std::slice::from_ref(x));
+    }
+    let one = t.elapsed().as_secs_f64() / inputs.len().min(200) as f64;
+    let t = Instant::now();
+    let preds = p.predict_keypoints(&inputs);
+    let batched = t.elapsed().as_secs_f64() / inputs.len().max(1) as f64;
+    let pairs: Vec<wildhand_eval::Pair> = cases
+        .iter()
+        .zip(&preds)
+        .filter_map(|(c, r)| {
+            let q = r.as_ref().ok()?;
+            let j3: Vec<[f64; 3]> = q.joints3d.iter().map(|x| if c.is_left { [-x[0], x[1], x[2]] } else { *x }).collect();
+            Some(wildhand_eval::Pair { gt3d: Some(c.joints3d.to_vec()), pred3d: Some(j3), visible: vec![true; 21], ..Default::default() })
+        })
+        .collect();
+    let m = wildhand_eval::evaluate("synth-keypoints", "held-out", &pairs, &wildhand_eval::EvalOptions::default());
+    let (n, epe, pa) = (pairs.len(), m.epe3d_mm.unwrap_or(f64::NAN) / 1000.0, m.pa_mpjpe_mm.unwrap_or(f64::NAN) / 1000.0);
+    let nf = 1.0;
+    let photos = match &a.photos {
+        Some(d) => photo_rows(&p, d, &a.detector)?,
+        None => vec![],
+    };
+    let row = serde_json::json!({"cases": n, "epe3d_mm": 1000.0 * epe / nf, "pa_mpjpe_mm": 1000.0 * pa / nf, "ms_per_hand_single": 1000.0 * one, "ms_per_hand_batched": 1000.0 * batched, "noise_gain": a.noise.noise_gain, "photos": photos});
+    if a.json {
+        println!("{row}");
+    } else {
+        for r in &photos {
+            match r["found"].as_bool() {
+                Some(true) => println!(
+                    "  {}: detector {:.1} px, network from its keypoints {:.1} px ({:.2}x)",
+                    r["photo"].as_str().unwrap_or(""),
+                    r["detector_px"].as_f64().unwrap_or(f64::NAN),
+                    r["network_px"].as_f64().unwrap_or(f64::NAN),
+                    r["ratio"].as_f64().unwrap_or(f64::NAN)
+                ),
+                _ => println!("  {}: the detector finds no hand", r["photo"].as_str().unwrap_or("")),
+            }
+        }
+        println!(
+            "bench net2d: {n} held-out hands (seed {}, noise gain {}): 3D EPE {:.2} mm (root-aligned, 21 joints as eval counts them), PA-MPJPE {:.2} mm; {:.2} ms per hand alone, {:.3} ms per hand batched",
+            a.seed,
+            a.noise.noise_gain,
+            1000.0 * epe / nf,
+            1000.0 * pa / nf,
+            1000.0 * one,
+            1000.0 * batched
+        );
+    }
+    Ok(())
+}

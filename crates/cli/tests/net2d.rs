@@ -1,0 +1,120 @@
+//! The shipped 2D network as a user drives it: predict on keypoints alone (right and left),
+//! on a labels file that eval reads, held-out data that is the same for a seed, and fit2d
+//! started from the network; errors named.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn wildhand(args: &[&str]) -> (bool, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_wildhand")).args(args).output().unwrap();
+    (o.status.success(), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("wildhand-net2d-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn json(p: &std::path::Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
+}
+
+fn pts(v: &serde_json::Value) -> Vec<Vec<f64>> {
+    serde_json::from_value(v.clone()).unwrap()
+}
+
+/// A hand's keypoints from a held-out file line, as CMU hand_labels JSON.
+fn keypoints(d: &std::path::Path) -> serde_json::Value {
+    let heldout = d.join("held");
+    let (ok, _, err) = wildhand(&["synth-keypoints", "--out", heldout.to_str().unwrap(), "--count", "12", "--seed", "77", "--quiet"]);
+    assert!(ok, "{err}");
+    let line: serde_json::Value = serde_json::from_str(std::fs::read_to_string(heldout.join("labels.jsonl")).unwrap().lines().next().unwrap()).unwrap();
+    let hp: Vec<[f64; 3]> = pts(&line["joints2d"]).iter().map(|p| [p[0], p[1], 1.0]).collect();
+    serde_json::json!({"hand_pts": hp, "is_left": 0})
+}
+
+#[test]
+fn predict_on_keypoints_alone_keeps_the_camera_contract_for_both_sides() {
+    let d = tmp("sides");
+    let right = keypoints(&d);
+    let mut left = right.clone();
+    for p in left["hand_pts"].as_array_mut().unwrap() {
+        p[0] = serde_json::json!(-p[0].as_f64().unwrap());
+    }
+    left["is_left"] = serde_json::json!(1);
+    let (rf, lf) = (d.join("r.json"), d.join("l.json"));
+    std::fs::write(&rf, right.to_string()).unwrap();
+    std::fs::write(&lf, left.to_string()).unwrap();
+    let (ro, lo) = (d.join("r"), d.join("l"));
+    for (f, o) in [(&rf, &ro), (&lf, &lo)] {
+        let (ok, out, err) = wildhand(&["predict", "--keypoints", f.to_str().unwrap(), "--out", o.to_str().unwrap()]);
+        assert!(ok, "{err}");
+        assert!(out.starts_with("predict: "), "{out}");
+        for name in ["prediction.json", "mesh.obj", "mesh.glb", "overlay.png", "views.png"] {
+            assert!(o.join(name).exists(), "{name}");
+        }
+    }
+    let (r, l) = (json(&ro.join("prediction.json")), json(&lo.join("prediction.json")));
+    // Right: joints2d = s Pi(R J) + t with joints3d = R J, to 1e-6 px.
+    let (s, t): (f64, Vec<f64>) = (r["s"].as_f64().unwrap(), serde_json::from_value(r["t"].clone()).unwrap());
+    for (p2, p3) in pts(&r["joints2d"]).iter().zip(pts(&r["joints3d"])) {
+        assert!((s * p3[0] + t[0] - p2[0]).abs() < 1e-6 && (s * p3[1] + t[1] - p2[1]).abs() < 1e-6);
+    }
+    // Left: the mirror image of the right, to rounding.
+    assert_eq!(l["is_left"], true);
+    for (a, b) in pts(&l["joints2d"]).iter().zip(pts(&r["joints2d"])) {
+        assert!((a[0] + b[0]).abs() < 1e-6 && (a[1] - b[1]).abs() < 1e-6);
+    }
+    for (a, b) in pts(&l["joints3d"]).iter().zip(pts(&r["joints3d"])) {
+        assert!((a[0] + b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9 && (a[2] - b[2]).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn held_out_sets_are_seeded_and_every_predictor_writes_what_eval_reads() {
+    let d = tmp("eval");
+    let (a, b) = (d.join("a"), d.join("b"));
+    for o in [&a, &b] {
+        let (ok, _, err) = wildhand(&["synth-keypoints", "--out", o.to_str().unwrap(), "--count", "8", "--seed", "5", "--quiet"]);
+        assert!(ok, "{err}");
+    }
+    assert_eq!(std::fs::read(a.join("labels.jsonl")).unwrap(), std::fs::read(b.join("labels.jsonl")).unwrap());
+    let labels = a.join("labels.jsonl");
+    let preds = d.join("net.jsonl");
+    let (ok, _, err) = wildhand(&["predict", "--keypoints", labels.to_str().unwrap(), "--out", preds.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{err}");
+    let lines = std::fs::read_to_string(&preds).unwrap();
+    assert_eq!(lines.lines().count(), 8);
+    let fits = d.join("fits");
+    let (ok, _, err) = wildhand(&["fit2d", "--keypoints", labels.to_str().unwrap(), "--init", "net", "--out", fits.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{err}");
+    let f = json(&fits.join("000000.json"));
+    assert!(["net", "net-flip", "search-fallback"].contains(&f["start"].as_str().unwrap()), "{}", f["start"]);
+    for p in [&preds, &fits] {
+        let out = d.join(format!("m-{}", p.file_name().unwrap().to_string_lossy()));
+        let (ok, _, err) = wildhand(&["eval", "--dataset", "synth", "--root", a.to_str().unwrap(), "--predictions", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert!(ok, "{err}");
+        let m = json(&out.join("metrics.json"));
+        assert_eq!(m["count"], 8);
+        assert!(m["epe3d_mm"].as_f64().unwrap() < 200.0);
+    }
+}
+
+#[test]
+fn bad_inputs_are_named() {
+    let d = tmp("bad");
+    let missing = d.join("nope.json");
+    let (ok, _, err) = wildhand(&["predict", "--keypoints", missing.to_str().unwrap(), "--out", d.join("o").to_str().unwrap()]);
+    assert!(!ok && err.contains("nope.json") && err.lines().count() == 1, "{err}");
+    let (ok, _, err) = wildhand(&["fit2d", "--keypoints", missing.to_str().unwrap(), "--fallback-rms=-1", "--out", d.join("f.json").to_str().unwrap()]);
+    assert!(!ok && err.contains("--fallback-rms"), "{err}");
+    let (ok, _, err) = wildhand(&["predict", "--keypoints", missing.to_str().unwrap(), "--model", missing.to_str().unwrap(), "--out", d.join("o").to_str().unwrap()]);
+    assert!(!ok && err.contains("--checkpoint"), "{err}");
+    let noise = d.join("noise.json");
+    std::fs::write(&noise, "{\"shift\": 1}").unwrap();
+    let (ok, _, err) = wildhand(&["synth-keypoints", "--out", d.join("h").to_str().unwrap(), "--noise", noise.to_str().unwrap()]);
+    assert!(!ok && err.contains("noise.json"), "{err}");
+    assert!(!d.join("h").exists(), "nothing is written on a bad input");
+}

@@ -1,0 +1,250 @@
+//! Streaming keypoint samples for the 2D-input network: no images, no files, no epochs.
+//!
+//! A sample draws v = (R, t, s, beta, theta) as the synthetic set does (R uniform over
+//! SO(3), beta in `[-shape_range, shape_range]^10`, theta from one of two distributions:
+//! the paper's `U[-pose_range, pose_range]^10`, or natural poses from the model's own PCA
+//! prior, `N(0, 1)` per coefficient clipped at 3), poses the hand model, frames its
+//! keypoints in a 320-px view as the 2.2x crop frames a real hand, corrupts them with a
+//! [`KeypointNoise`] model of the detector, mirrors it into a left hand now and then, and
+//! then crops exactly as inference does: 2.2x the box of the *observed* keypoints, left
+//! hands mirrored back, resized to the network's side. Every number comes from the
+//! sample's seed alone.
+
+use crate::K;
+use crate::crop::{CropOptions, CropWindow};
+use crate::noise::KeypointNoise;
+use serde::{Deserialize, Serialize};
+use wildhand_model::camera::{frame_in_crop, uniform_rotation};
+use wildhand_model::rng::SplitMix64;
+use wildhand_model::rotation::{mat_vec, rodrigues};
+use wildhand_model::{HandModel, Params, PoseConfig, PoseSpace};
+
+/// The side of the view that a hand is first framed in (pixels).
+pub const VIEW: f64 = 320.0;
+
+/// How samples are drawn (the `[stream]` table of a training configuration).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StreamOptions {
+    /// Half-range of the uniform pose coefficients (the paper's 2).
+    pub pose_range: f64,
+    /// Share of samples with natural poses from the prior instead.
+    pub natural_share: f64,
+    /// Half-range of the uniform shape coefficients (the paper's 0.03).
+    pub shape_range: f64,
+    /// Share of samples made left hands (mirrored, then mirrored back by the crop).
+    pub left_share: f64,
+    /// The crop's scale over the observed keypoints' tight box (2.2).
+    pub crop_scale: f64,
+    /// Multiplies every size in the noise model (1 = as measured).
+    pub noise_gain: f64,
+    /// The detector's noise, as `wildhand bench detector-noise` measured it; a path given
+    /// in a TOML file as `noise_file` is read into here.
+    pub noise: KeypointNoise,
+    /// A noise file to read into `noise` (relative to the configuration file).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise_file: Option<String>,
+}
+
+impl Default for StreamOptions {
+    fn default() -> Self {
+        StreamOptions { pose_range: 2.0, natural_share: 0.5, shape_range: 0.03, left_share: 0.5, crop_scale: 2.2, noise_gain: 1.0, noise: KeypointNoise::default(), noise_file: None }
+    }
+}
+
+impl StreamOptions {
+    /// Checks every number.
+    pub fn validate(&self) -> Result<(), String> {
+        for (name, v, lo, hi) in [
+            ("pose_range", self.pose_range, 0.0, 10.0),
+            ("natural_share", self.natural_share, 0.0, 1.0),
+            ("shape_range", self.shape_range, 0.0, 10.0),
+            ("left_share", self.left_share, 0.0, 1.0),
+            ("crop_scale", self.crop_scale, 1.0, 10.0),
+            ("noise_gain", self.noise_gain, 0.0, 10.0),
+        ] {
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                return Err(format!("stream.{name} must be in [{lo}, {hi}], not {v}"));
+            }
+        }
+        self.noise.validate().map_err(|e| format!("stream.noise: {e}"))
+    }
+}
+
+/// One sample, in the crop of `size` pixels that the network sees.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StreamSample {
+    /// What the detector would report, crop pixels (the network's input).
+    pub observed: Vec<[f64; 2]>,
+    /// Their confidences (0 = dropped).
+    pub confidence: Vec<f64>,
+    /// The true keypoints `s Pi(R J) + t`, crop pixels.
+    pub joints2d: Vec<[f64; 2]>,
+    /// The true `R J`, metres.
+    pub joints3d: Vec<[f64; 3]>,
+    /// Camera rotation R (axis-angle).
+    pub rot: [f64; 3],
+    /// Translation, crop pixels.
+    pub t: [f64; 2],
+    /// Scale, crop pixels per metre.
+    pub s: f64,
+    /// Shape.
+    pub betas: Vec<f64>,
+    /// PCA pose coefficients.
+    pub pose: Vec<f64>,
+    /// Whether it was drawn as a left hand (the crop mirrored it back).
+    pub is_left: bool,
+    /// Whether the pose came from the natural prior.
+    pub natural: bool,
+}
+
+/// The same sample in the 320-px view before cropping (what a held-out file holds).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ViewSample {
+    /// Observed keypoints, view pixels (mirrored for a left hand).
+    pub observed: [[f64; 2]; K],
+    /// Confidences.
+    pub confidence: [f64; K],
+    /// True keypoints, view pixels (mirrored for a left hand).
+    pub joints2d: [[f64; 2]; K],
+    /// True `R J` of the right hand that was drawn, metres (x negated for a left hand).
+    pub joints3d: [[f64; 3]; K],
+    /// The right hand's camera in the unmirrored view.
+    pub rot: [f64; 3],
+    /// Its translation.
+    pub t: [f64; 2],
+    /// Its scale.
+    pub s: f64,
+    /// Shape.
+    pub betas: Vec<f64>,
+    /// Pose.
+    pub pose: Vec<f64>,
+    /// A left hand.
+    pub is_left: bool,
+    /// A natural pose.
+    pub natural: bool,
+}
+
+/// Draws the sample of `seed` in the 320-px view. `ncomps` pose coefficients are drawn.
+pub fn view_sample(model: &HandModel<f64>, opt: &StreamOptions, ncomps: usize, seed: u64) -> Result<ViewSample, wildhand_model::Error> {
+    let mut rng = SplitMix64::new(seed);
+    let nb = model.num_betas();
+    let betas: Vec<f64> = (0..nb).map(|_| rng.range(-opt.shape_range, opt.shape_range)).collect();
+    let natural = rng.uniform() < opt.natural_share;
+    let pose: Vec<f64> = (0..ncomps).map(|_| if natural { rng.normal().clamp(-3.0, 3.0) } else { rng.range(-opt.pose_range, opt.pose_range) }).collect();
+    let rot = uniform_rotation(&mut rng);
+    let cfg = PoseConfig { space: PoseSpace::Pca(ncomps), flat_hand_mean: false };
+    let kp = model.keypoints(&cfg, &Params { betas: &betas, pose: &pose, global_orient: &[0.0; 3] })?;
+    let rm = rodrigues(&rot);
+    let mut joints3d = [[0.0; 3]; K];
+    for i in 0..K {
+        joints3d[i] = mat_vec(&rm, &[kp[3 * i], kp[3 * i + 1], kp[3 * i + 2]]);
+    }
+    let (s, t) = frame_in_crop(&joints3d, VIEW, &mut rng);
+    let mut joints2d = [[0.0; 2]; K];
+    for i in 0..K {
+        joints2d[i] = [s * joints3d[i][0] + t[0], s * joints3d[i][1] + t[1]];
+    }
+    let noise = scaled(&opt.noise, opt.noise_gain);
+    let (mut observed, confidence) = noise.apply(&joints2d, &mut rng);
+    let is_left = rng.uniform() < opt.left_share;
+    if is_left {
+        let m = |p: &mut [f64; 2]| p[0] = VIEW - 1.0 - p[0];
+        observed.iter_mut().for_each(m);
+        joints2d.iter_mut().for_each(m);
+        joints3d.iter_mut().for_each(|p| p[0] = -p[0]);
+    }
+    Ok(ViewSample { observed, confidence, joints2d, joints3d, rot, t, s, betas, pose, is_left, natural })
+}
+
+/// The noise model with every size multiplied by `gain`.
+pub fn scaled(n: &KeypointNoise, gain: f64) -> KeypointNoise {
+    KeypointNoise { shift: n.shift * gain, scale: n.scale * gain, joint: n.joint.iter().map(|j| j * gain).collect(), outlier: n.outlier * gain, ..n.clone() }
+}
+
+/// The crop of `size` pixels that inference takes of observed keypoints: 2.2x their box,
+/// a left hand mirrored. `None` with fewer than two confident points.
+pub fn crop_of(observed: &[[f64; 2]], confidence: &[f64], is_left: bool, scale: f64, size: u32) -> Option<CropWindow> {
+    let vis: Vec<bool> = confidence.iter().map(|&c| c > 0.0).collect();
+    CropWindow::around_points(observed, &vis, is_left, &CropOptions { scale, size, mirror_left: true })
+}
+
+/// The sample of `seed`, cropped to `size` pixels as the network sees it; `None` in the
+/// rare case that fewer than two keypoints survive the drops (the caller draws again).
+pub fn sample(model: &HandModel<f64>, opt: &StreamOptions, ncomps: usize, size: u32, seed: u64) -> Result<Option<StreamSample>, wildhand_model::Error> {
+    let v = view_sample(model, opt, ncomps, seed)?;
+    let Some(w) = crop_of(&v.observed, &v.confidence, v.is_left, opt.crop_scale, size) else {
+        return Ok(None);
+    };
+    // The crop maps view pixels affinely; for a left hand it undoes the view's mirror, so
+    // the right hand's camera maps as u -> map(mirror(u)) with slope +k.
+    let mirror = |p: [f64; 2]| {
+        if v.is_left { [VIEW - 1.0 - p[0], p[1]] } else { p }
+    };
+    let t = w.map(mirror(v.t));
+    let joints3d: Vec<[f64; 3]> = v.joints3d.iter().map(|p| if v.is_left { [-p[0], p[1], p[2]] } else { *p }).collect();
+    Ok(Some(StreamSample {
+        observed: v.observed.iter().map(|p| w.map(*p)).collect(),
+        confidence: v.confidence.to_vec(),
+        joints2d: v.joints2d.iter().map(|p| w.map(*p)).collect(),
+        joints3d,
+        rot: v.rot,
+        t,
+        s: v.s * w.k,
+        betas: v.betas,
+        pose: v.pose,
+        is_left: v.is_left,
+        natural: v.natural,
+    }))
+}
+
+/// One line of a held-out keypoint file (`wildhand synth-keypoints`): a `labels.jsonl`
+/// line as the synth reader reads it, with no image. `joints2d` holds what the predictors
+/// see (the noisy keypoints); `truth2d` the noise-free ones; `joints3d` the truth, in the
+/// image's frame (x negated for a left hand, as a mirrored photo shows it).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HeldOutLine {
+    /// Empty: keypoints only.
+    pub image: String,
+    /// The observed keypoints (view pixels).
+    pub joints2d: Vec<[f64; 2]>,
+    /// Their confidences.
+    pub visible: Vec<f64>,
+    /// The true keypoints (view pixels).
+    pub truth2d: Vec<[f64; 2]>,
+    /// The true 3D keypoints (metres).
+    pub joints3d: Vec<[f64; 3]>,
+    /// The right hand's camera rotation (unmirrored view).
+    pub rot: [f64; 3],
+    /// Its translation.
+    pub t: [f64; 2],
+    /// Its scale.
+    pub s: f64,
+    /// Shape.
+    pub betas: Vec<f64>,
+    /// Pose.
+    pub pose: Vec<f64>,
+    /// A left hand.
+    pub is_left: bool,
+    /// A natural pose.
+    pub natural: bool,
+}
+
+impl From<ViewSample> for HeldOutLine {
+    fn from(v: ViewSample) -> Self {
+        HeldOutLine {
+            image: String::new(),
+            joints2d: v.observed.to_vec(),
+            visible: v.confidence.to_vec(),
+            truth2d: v.joints2d.to_vec(),
+            joints3d: v.joints3d.to_vec(),
+            rot: v.rot,
+            t: v.t,
+            s: v.s,
+            betas: v.betas,
+            pose: v.pose,
+            is_left: v.is_left,
+            natural: v.natural,
+        }
+    }
+}

@@ -1,0 +1,93 @@
+//! Network weights for inference, in a file that holds data only: the magic `WHNET001`,
+//! then the run's configuration as JSON and the encoder's record, each after its length
+//! (u64, little-endian). No optimiser state (a tenth of a checkpoint). The file that ships
+//! with wildhand (`crates/net/weights/net2d.whn`, the 2D-input network) is built into the
+//! binary and checked against its SHA-256 before it is read.
+
+use crate::config::TrainConfig;
+use sha2::{Digest, Sha256};
+use std::path::Path;
+
+/// The magic bytes.
+pub const MAGIC: &[u8; 8] = b"WHNET001";
+
+/// The shipped network's bytes.
+pub static SHIPPED: &[u8] = include_bytes!("../weights/net2d.whn");
+
+/// Their SHA-256.
+pub const SHIPPED_SHA256: &str = "399eb736d65ab1a7f88cacb065660488b2ce81ae6939a4164fcca95fb6ac167a";
+
+/// A weights file, read.
+#[derive(Clone, Debug)]
+pub struct WeightsFile {
+    /// Where it came from (for messages).
+    pub name: String,
+    /// The run's configuration.
+    pub config: TrainConfig,
+    /// The encoder's record bytes.
+    pub record: Vec<u8>,
+}
+
+/// The lowercase hex SHA-256 of bytes.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The file's bytes for a configuration and an encoder record.
+pub fn to_bytes(config: &TrainConfig, record: &[u8]) -> Result<Vec<u8>, String> {
+    let json = serde_json::to_vec(config).map_err(|e| e.to_string())?;
+    let mut out = MAGIC.to_vec();
+    for part in [&json[..], record] {
+        out.extend_from_slice(&(part.len() as u64).to_le_bytes());
+        out.extend_from_slice(part);
+    }
+    Ok(out)
+}
+
+/// Reads a weights file's bytes; `expected` is the SHA-256 they must have.
+pub fn from_bytes(bytes: &[u8], name: &str, expected: Option<&str>) -> Result<WeightsFile, String> {
+    if let Some(h) = expected {
+        let got = sha256_hex(bytes);
+        if got != h {
+            return Err(format!("{name}: SHA-256 {got} is not the expected {h}; the weights file is damaged or was replaced"));
+        }
+    }
+    let bad = |m: &str| format!("{name}: not a wildhand weights file ({m})");
+    if bytes.len() < 8 || &bytes[..8] != MAGIC {
+        return Err(bad("bad header"));
+    }
+    let mut o = 8usize;
+    let mut parts: Vec<&[u8]> = vec![];
+    for _ in 0..2 {
+        let n = bytes.get(o..o + 8).and_then(|s| s.try_into().ok()).map(u64::from_le_bytes).ok_or_else(|| bad("truncated"))?;
+        let end = usize::try_from(n).ok().and_then(|n| (o + 8).checked_add(n)).filter(|&e| e <= bytes.len()).ok_or_else(|| bad("truncated"))?;
+        parts.push(&bytes[o + 8..end]);
+        o = end;
+    }
+    if o != bytes.len() {
+        return Err(bad("bytes after the record"));
+    }
+    let config: TrainConfig = serde_json::from_slice(parts[0]).map_err(|e| bad(&format!("configuration: {e}")))?;
+    config.validate().map_err(|e| bad(&e))?;
+    Ok(WeightsFile { name: name.to_string(), config, record: parts[1].to_vec() })
+}
+
+/// Reads a weights file from disk (its hash unchecked: a user's own file).
+pub fn read(path: &Path) -> Result<WeightsFile, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    from_bytes(&bytes, &path.display().to_string(), None)
+}
+
+/// The shipped weights, hash checked.
+pub fn shipped() -> Result<WeightsFile, String> {
+    from_bytes(SHIPPED, "the built-in 2D network (crates/net/weights/net2d.whn)", Some(SHIPPED_SHA256))
+}
+
+/// The weights of a run folder's checkpoint with its configuration, as a weights file's bytes.
+pub fn export(run: &Path) -> Result<Vec<u8>, String> {
+    let cpath = run.join("config.json");
+    let text = std::fs::read_to_string(&cpath).map_err(|e| format!("{}: {e} (is {} a `wildhand train` run folder?)", cpath.display(), run.display()))?;
+    let config: TrainConfig = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", cpath.display()))?;
+    let parts = crate::predict::read_checkpoint(&run.join("checkpoint.bin"))?;
+    to_bytes(&config, &parts.weights)
+}

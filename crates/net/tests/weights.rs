@@ -1,0 +1,65 @@
+//! Weights files: a round trip keeps the configuration and the predictions, the hash
+//! guards the shipped file, damaged files are refused by name, and the shipped network
+//! reads keypoints and answers in their frame.
+
+use burn::module::Module;
+use wildhand_model::builtin;
+use wildhand_net::config::{DepthName, InputName, RotationName, TrainConfig};
+use wildhand_net::encoder::Encoder;
+use wildhand_net::predict::Predictor;
+use wildhand_net::weights::{self, from_bytes, sha256_hex, to_bytes};
+
+fn tiny() -> TrainConfig {
+    let mut c = TrainConfig::default();
+    c.net.depth = DepthName::Mlp;
+    c.net.input = InputName::Keypoints;
+    c.net.rotation = RotationName::SixD;
+    c.net.width = 8;
+    c.net.blocks = 1;
+    c.net.size = 64;
+    c.optim.seed = 3;
+    c
+}
+
+#[test]
+fn a_round_trip_keeps_everything_and_damage_is_refused() {
+    let cfg = tiny();
+    let device = wildhand_net::device::inference();
+    let enc = Encoder::seeded(&cfg.net.encoder(), &device, 77);
+    let record = enc.into_record().into_bytes().unwrap().to_vec();
+    let bytes = to_bytes(&cfg, &record).unwrap();
+    let w = from_bytes(&bytes, "w.whn", Some(&sha256_hex(&bytes))).unwrap();
+    assert_eq!(w.config, cfg);
+    assert_eq!(w.record, record);
+    let p = Predictor::from_weights(builtin::builtin_right(), &w, &device).unwrap();
+    let q = Predictor::from_weights(builtin::builtin_right(), &from_bytes(&bytes, "w.whn", None).unwrap(), &device).unwrap();
+    let pts: [[f64; 2]; 21] = std::array::from_fn(|i| [100.0 + 3.0 * i as f64, 50.0 + (i % 5) as f64 * 7.0]);
+    let a = p.predict_keypoints(&[(pts, [1.0; 21])]).pop().unwrap().unwrap();
+    let b = q.predict_keypoints(&[(pts, [1.0; 21])]).pop().unwrap().unwrap();
+    assert_eq!(a.joints2d, b.joints2d);
+    // The camera it reports draws its own keypoints, in the input's frame.
+    for (j2, j3) in a.joints2d.iter().zip(&a.joints3d) {
+        assert!((a.s * j3[0] + a.t[0] - j2[0]).abs() < 1e-6 && (a.s * j3[1] + a.t[1] - j2[1]).abs() < 1e-6);
+    }
+    // A wrong hash, a truncation, a bad header and trailing bytes are each named.
+    let e = from_bytes(&bytes, "w.whn", Some(&"0".repeat(64))).unwrap_err();
+    assert!(e.contains("w.whn") && e.contains("SHA-256"), "{e}");
+    assert!(from_bytes(&bytes[..bytes.len() - 3], "w.whn", None).unwrap_err().contains("truncated"));
+    assert!(from_bytes(b"NOTAFILE", "w.whn", None).unwrap_err().contains("header"));
+    let mut extra = bytes.clone();
+    extra.push(0);
+    assert!(from_bytes(&extra, "w.whn", None).is_err());
+    // Too few keypoints for a crop is that hand's own error.
+    let mut conf = [0.0; 21];
+    conf[0] = 1.0;
+    let r = p.predict_keypoints(&[(pts, conf), (pts, [1.0; 21])]);
+    assert!(r[0].is_err() && r[1].is_ok());
+}
+
+#[test]
+fn the_shipped_weights_match_their_hash_and_read_keypoints() {
+    assert_eq!(sha256_hex(weights::SHIPPED), weights::SHIPPED_SHA256, "crates/net/weights/net2d.whn changed without its hash in weights.rs");
+    assert!(weights::SHIPPED.len() < 30_000_000);
+    let p = Predictor::shipped(builtin::builtin_right()).unwrap();
+    assert!(p.keypoints_only());
+}

@@ -1,0 +1,38 @@
+//! # wildhand-pipeline
+//!
+//! What stands on several stages at once: the solver that turns 2D keypoints into a hand
+//! (the shipped 2D network, the fit, or the network then the fit; [`solve`]), and the
+//! measurement of the hand detector's keypoint noise on renders and photos ([`noise`]).
+#![deny(missing_docs)]
+
+pub mod noise;
+pub mod solve;
+
+/// Errors of the pipeline.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// From the hand model.
+    #[error(transparent)]
+    Model(#[from] wildhand_model::Error),
+    /// From the renderer.
+    #[error(transparent)]
+    Render(#[from] wildhand_render::Error),
+    /// From the data crate.
+    #[error(transparent)]
+    Data(#[from] wildhand_data::Error),
+    /// From the fit.
+    #[error(transparent)]
+    Fit(#[from] wildhand_fit::FitError),
+    /// From the detector.
+    #[error("detector: {0}")]
+    Detect(String),
+    /// From the network.
+    #[error("{0}")]
+    Net(String),
+    /// Bad input.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// This crate's result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -1,0 +1,139 @@
+//! The detector's keypoint noise, measured: photo-like renders with known keypoints
+//! ([`wildhand_render::photo`]) and annotated photos, each run through the detector; the
+//! detected hand nearest the truth is compared with it in units of the true keypoint box.
+//!
+//! The model that results takes its shape (per-joint sizes, shift, scale, outliers) from
+//! the renders, where there are many hands, and its magnitude from the photos, where the
+//! errors are real: every size is multiplied by the ratio of the photos' RMS error to the
+//! renders'. Renders of a clean model on a background are easier than photos; the photos
+//! (two in the reference set) are too few for a shape of their own.
+
+use crate::{Error, Result};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use wildhand_data::K;
+use wildhand_data::noise::{KeypointNoise, box_side, measure};
+use wildhand_detect::Detector;
+use wildhand_model::HandModel;
+use wildhand_model::keypoint_file::Keypoints2d;
+use wildhand_render::photo::{PhotoOptions, hand_photo};
+use wildhand_render::synth::Backgrounds;
+
+/// What one set of images gave.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SetReport {
+    /// Images tried.
+    pub images: usize,
+    /// Images where a hand was found near the truth (mean error under 0.3 box sides).
+    pub found: usize,
+    /// Root mean square error per axis over every joint of the found hands (box units).
+    pub rms: f64,
+    /// Mean keypoint distance (box units).
+    pub mean_distance: f64,
+    /// Mean keypoint distance (pixels).
+    pub mean_distance_px: f64,
+    /// The noise model these pairs alone give (`null` with none found).
+    pub model: Option<KeypointNoise>,
+}
+
+/// The whole measurement.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct NoiseReport {
+    /// The renders.
+    pub renders: SetReport,
+    /// The annotated photos.
+    pub photos: SetReport,
+    /// The photos' RMS over the renders' (1 without photos).
+    pub gain: f64,
+    /// The model to train with: the renders' model times the gain.
+    pub model: KeypointNoise,
+}
+
+/// The detected hand nearest `truth` (mean keypoint distance), if within 0.3 box sides.
+pub fn nearest(det: &Detector, img: &image::RgbImage, truth: &[[f64; 2]; K], tiles: usize) -> Result<Option<[[f64; 2]; K]>> {
+    let hands = det.detect_searching(img, tiles).map_err(Error::Detect)?;
+    let side = box_side(truth).max(1e-9);
+    let dist = |h: &[[f64; 2]; K]| h.iter().zip(truth).map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()).sum::<f64>() / K as f64;
+    Ok(hands.iter().map(|h| h.keypoints).min_by(|a, b| dist(a).total_cmp(&dist(b))).filter(|h| dist(h) < 0.3 * side))
+}
+
+fn report(images: usize, pairs: &[([[f64; 2]; K], [[f64; 2]; K])], drop_rate: f64) -> SetReport {
+    let (mut sq, mut d, mut dpx, mut n) = (0.0, 0.0, 0.0, 0usize);
+    for (t, h) in pairs {
+        let side = box_side(t).max(1e-9);
+        for i in 0..K {
+            let (ex, ey) = (h[i][0] - t[i][0], h[i][1] - t[i][1]);
+            sq += (ex * ex + ey * ey) / (side * side) / 2.0;
+            let e = (ex * ex + ey * ey).sqrt();
+            d += e / side;
+            dpx += e;
+            n += 1;
+        }
+    }
+    let nf = n.max(1) as f64;
+    SetReport { images, found: pairs.len(), rms: (sq / nf).sqrt(), mean_distance: d / nf, mean_distance_px: dpx / nf, model: measure(pairs, drop_rate) }
+}
+
+/// Reads the `image_N.jpg` + `image_N.json` pairs of a folder (any image with a keypoint
+/// JSON of the same stem).
+pub fn annotated_photos(dir: &Path) -> Result<Vec<(PathBuf, Keypoints2d)>> {
+    let mut out = vec![];
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::Invalid(format!("{}: {e}", dir.display())))?;
+    let mut files: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    files.sort();
+    for f in files {
+        let is_img = f.extension().and_then(|e| e.to_str()).is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png"));
+        let json = f.with_extension("json");
+        if is_img && json.exists() {
+            out.push((f, Keypoints2d::read(&json)?));
+        }
+    }
+    if out.is_empty() {
+        return Err(Error::Invalid(format!("{}: no photo with a keypoint JSON of the same name", dir.display())));
+    }
+    Ok(out)
+}
+
+/// Measures the detector on `count` renders (seeded) and on annotated photos; every
+/// joint of a photo annotation must be labelled for it to count. `drop_rate` goes into the
+/// model as it is (the detector itself never drops a keypoint).
+pub fn measure_detector(
+    det: &Detector,
+    model: &HandModel<f64>,
+    bg: &Backgrounds,
+    photo: &PhotoOptions,
+    count: usize,
+    seed: u64,
+    photos: &[(PathBuf, Keypoints2d)],
+    tiles: usize,
+    drop_rate: f64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<NoiseReport> {
+    let found: Vec<Option<([[f64; 2]; K], [[f64; 2]; K])>> = (0..count as u64)
+        .into_par_iter()
+        .map(|i| {
+            let p = hand_photo(model, bg, photo, wildhand_render::synth::image_seed(seed, i))?;
+            let r = nearest(det, &p.image, &p.joints2d, tiles)?.map(|h| (p.joints2d, h));
+            progress();
+            Ok(r)
+        })
+        .collect::<Result<_>>()?;
+    let pairs: Vec<_> = found.into_iter().flatten().collect();
+    let mut photo_pairs = vec![];
+    for (path, kp) in photos {
+        if kp.confidence.iter().any(|&c| c <= 0.0) {
+            continue;
+        }
+        let img = wildhand_render::load_rgb(path)?;
+        if let Some(h) = nearest(det, &img, &kp.points, tiles)? {
+            photo_pairs.push((kp.points, h));
+        }
+    }
+    let renders = report(count, &pairs, drop_rate);
+    let photos_r = report(photos.len(), &photo_pairs, drop_rate);
+    let base = renders.model.clone().ok_or_else(|| Error::Invalid(format!("the detector found none of the {count} renders")))?;
+    let gain = if photo_pairs.is_empty() || renders.rms <= 0.0 { 1.0 } else { photos_r.rms / renders.rms };
+    let model = wildhand_data::stream::scaled(&base, gain);
+    Ok(NoiseReport { renders, photos: photos_r, gain, model })
+}
