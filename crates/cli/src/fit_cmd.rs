@@ -30,8 +30,9 @@ pub enum InitArg {
 /// Settings of the fit shared by `fit2d` and `bench fit2d`.
 #[derive(Args, Clone, Debug)]
 pub struct FitArgs {
-    /// Where the fit starts: net (the default with the built-in hand model or --checkpoint)
-    /// or search (the default with --model, whose pose space the shipped network does not know).
+    /// Where the fit starts: net (the default with the built-in right hand or --checkpoint)
+    /// or search (the default with --model, whose pose space the shipped network does not
+    /// know, and with --side left).
     #[arg(long, value_enum)]
     init: Option<InitArg>,
     /// With --init net: the 2D-input network run to start from (default: the shipped one).
@@ -117,7 +118,8 @@ fn fit_json(r: &FitResult, is_left: bool, faces: &[[u32; 3]], seconds: f64) -> (
 impl FitArgs {
     /// The starting strategy and, for `net`, the network.
     pub fn init(&self, model: &ModelArgs, data: &wildhand_model::ManoData) -> Result<(Init, Option<Predictor>)> {
-        let init = self.init.unwrap_or(if model.model.is_none() || self.checkpoint.is_some() { InitArg::Net } else { InitArg::Search });
+        let builtin_right = model.model.is_none() && data.side == wildhand_model::Side::Right;
+        let init = self.init.unwrap_or(if builtin_right || self.checkpoint.is_some() { InitArg::Net } else { InitArg::Search });
         if !(self.fallback_rms > 0.0 && self.fallback_rms.is_finite()) {
             bail!("--fallback-rms must be a positive number, not {}", self.fallback_rms);
         }

@@ -112,6 +112,16 @@ fn bad_inputs_are_named() {
     assert!(!ok && err.contains("--fallback-rms"), "{err}");
     let (ok, _, err) = wildhand(&["predict", "--keypoints", missing.to_str().unwrap(), "--model", missing.to_str().unwrap(), "--out", d.join("o").to_str().unwrap()]);
     assert!(!ok && err.contains("--checkpoint"), "{err}");
+    // The shipped network decodes into the right hand: with the left model, predict says so
+    // and fit2d starts with the search.
+    let kp = d.join("kp.json");
+    std::fs::write(&kp, keypoints(&d).to_string()).unwrap();
+    let (ok, _, err) = wildhand(&["predict", "--keypoints", kp.to_str().unwrap(), "--side", "left", "--out", d.join("o").to_str().unwrap()]);
+    assert!(!ok && err.contains("right hand") && err.lines().count() == 1, "{err}");
+    let f = d.join("left.json");
+    let (ok, _, err) = wildhand(&["fit2d", "--keypoints", kp.to_str().unwrap(), "--side", "left", "--out", f.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert_eq!(json(&f)["start"], "search");
     let noise = d.join("noise.json");
     std::fs::write(&noise, "{\"shift\": 1}").unwrap();
     let (ok, _, err) = wildhand(&["synth-keypoints", "--out", d.join("h").to_str().unwrap(), "--noise", noise.to_str().unwrap()]);

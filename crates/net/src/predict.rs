@@ -115,6 +115,9 @@ impl Predictor {
     /// The network that ships with wildhand (the 2D-input network, weights checked against
     /// their hash) on the CPU.
     pub fn shipped(model: &ManoData) -> Result<Predictor, String> {
+        if model.side != wildhand_model::Side::Right {
+            return Err("the shipped network decodes into the right hand (a left hand is mirrored into it when its keypoints say is_left); use the right-hand model".into());
+        }
         Predictor::from_weights(model, &crate::weights::shipped()?, &crate::device::inference())
     }
 
