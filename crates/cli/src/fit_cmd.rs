@@ -157,7 +157,7 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
     let batch = a.keypoints.as_ref().is_some_and(|k| is_batch(k));
     // Right-hand observations, and the network's predictions for them in one batch.
     let t_net = Instant::now();
-    let obs: Vec<Option<Observation>> = inputs.iter().map(|i| i.keypoints.as_ref().ok().map(|k| if k.is_left { k.mirrored() } else { k.clone() })).collect();
+    let obs: Vec<Option<Observation>> = inputs.iter().map(|i| i.keypoints.as_ref().ok().map(Keypoints2d::as_right)).collect();
     let preds: Vec<Option<wildhand_net::predict::Prediction>> = match &net {
         Some(p) => {
             let ok: Vec<Observation> = obs.iter().flatten().cloned().collect();

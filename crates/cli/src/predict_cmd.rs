@@ -176,7 +176,7 @@ pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: CropArg, mean_ha
 /// (u to -u) in, and its 2D and 3D results, mesh and face winding mirrored back out.
 /// Returns the record, the mesh and the crop window in the (mirrored) frame.
 pub fn keypoint_record(p: &Predictor, k: &Keypoints2d) -> Result<(serde_json::Value, Mesh)> {
-    let obs = if k.is_left { k.mirrored() } else { k.clone() };
+    let obs = k.as_right();
     let q = p.predict_keypoints(&[(obs.points, obs.confidence)]).pop().context("no prediction")?.map_err(|e| anyhow!(e))?;
     Ok(record_of(&q, k.is_left, p.faces()))
 }
@@ -200,7 +200,7 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
     }
     let inputs = crate::batch::read_inputs(path)?;
     let ok: Vec<(usize, Keypoints2d)> = inputs.iter().enumerate().filter_map(|(i, inp)| inp.keypoints.as_ref().ok().map(|k| (i, k.clone()))).collect();
-    let hands: Vec<([[f64; 2]; 21], [f64; 21])> = ok.iter().map(|(_, k)| if k.is_left { k.mirrored() } else { k.clone() }).map(|k| (k.points, k.confidence)).collect();
+    let hands: Vec<([[f64; 2]; 21], [f64; 21])> = ok.iter().map(|(_, k)| k.as_right()).map(|k| (k.points, k.confidence)).collect();
     let mut preds = p.predict_keypoints_with(&hands, a.mean_hand).into_iter();
     let mut results: Vec<Result<(serde_json::Value, Mesh), String>> = inputs.iter().map(|i| Err(i.keypoints.as_ref().err().cloned().unwrap_or_default())).collect();
     for (i, k) in &ok {

@@ -29,6 +29,12 @@ impl Keypoints2d {
         m
     }
 
+    /// The keypoints as the right-hand model sees them: mirrored (see
+    /// [`Keypoints2d::mirrored`]) when they are a left hand's, as they are otherwise.
+    pub fn as_right(&self) -> Keypoints2d {
+        if self.is_left { self.mirrored() } else { self.clone() }
+    }
+
     /// The number of keypoints with a positive confidence.
     pub fn visible(&self) -> usize {
         self.confidence.iter().filter(|&&c| c > 0.0).count()
