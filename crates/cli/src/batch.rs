@@ -103,13 +103,3 @@ pub fn jsonl_keypoints(v: &serde_json::Value) -> std::result::Result<Keypoints2d
 pub fn is_batch(path: &Path) -> bool {
     path.is_dir() || path.extension().is_some_and(|e| e == "jsonl")
 }
-
-/// A right-hand result of a mirrored (u to -u) left hand, mirrored back into the input's
-/// frame: 2D and 3D points with x negated and the faces turned, or as they are for a right
-/// hand. Returns `(joints2d, joints3d, vertices, faces)`.
-pub fn mirrored_back(is_left: bool, j2: &[[f64; 2]], j3: &[[f64; 3]], verts: &[[f64; 3]], faces: &[[u32; 3]]) -> (Vec<[f64; 2]>, Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[u32; 3]>) {
-    let sx = if is_left { -1.0 } else { 1.0 };
-    let flip3 = |v: &[[f64; 3]]| v.iter().map(|p| [sx * p[0], p[1], p[2]]).collect::<Vec<_>>();
-    let faces = if is_left { faces.iter().map(|f| [f[0], f[2], f[1]]).collect() } else { faces.to_vec() };
-    (j2.iter().map(|p| [sx * p[0], p[1]]).collect(), flip3(j3), flip3(verts), faces)
-}

@@ -74,16 +74,39 @@ pub struct DetectArgs {
 /// `wildhand detector fetch`.
 pub fn fetch(a: FetchArgs) -> Result<()> {
     let dir = a.dir.unwrap_or_else(models::default_dir);
-    let tmp = std::env::temp_dir().join(format!("wildhand-fetch-{}", std::process::id()));
-    let wheel = match &a.wheel {
-        Some(w) => w.clone(),
-        None => models::download_wheel(&tmp).map_err(|e| anyhow!(e))?,
-    };
-    let files = models::extract_wheel(&wheel, &dir, Some(models::WHEEL_SHA256)).map_err(|e| anyhow!(e));
-    let _ = std::fs::remove_dir_all(&tmp);
-    let files = files?;
+    let files = fetch_into(&dir, a.wheel.as_deref())?;
     println!("detector fetch: {} files (MediaPipe Hands models, Apache-2.0, licence in LICENSE) in {}", files.len(), dir.display());
     Ok(())
+}
+
+/// Downloads the pinned wheel (unless `wheel` is given), checks its hash and extracts the
+/// models into `dir`.
+pub fn fetch_into(dir: &Path, wheel: Option<&Path>) -> Result<Vec<PathBuf>> {
+    let tmp = std::env::temp_dir().join(format!("wildhand-fetch-{}", std::process::id()));
+    let wheel = match wheel {
+        Some(w) => w.to_path_buf(),
+        None => models::download_wheel(&tmp).map_err(|e| anyhow!(e))?,
+    };
+    let files = models::extract_wheel(&wheel, dir, Some(models::WHEEL_SHA256)).map_err(|e| anyhow!(e));
+    let _ = std::fs::remove_dir_all(&tmp);
+    files
+}
+
+impl ModelsArg {
+    /// Opens the detector; when its models are missing from the default folder (no
+    /// --models given), fetches them first, with a spinner unless `quiet`.
+    pub fn open_or_fetch(&self, quiet: bool) -> Result<Detector> {
+        let dir = self.dir.clone().unwrap_or_else(models::default_dir);
+        if self.dir.is_none() && models::model_paths(&dir, self.lite).is_err() {
+            let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
+            bar.set_message(format!("fetching the hand detector's models (the mediapipe wheel, about 36 MB, once) into {}", dir.display()));
+            bar.enable_steady_tick(std::time::Duration::from_millis(120));
+            let r = fetch_into(&dir, None);
+            bar.finish_and_clear();
+            r.context("the hand detector's models are missing and could not be fetched")?;
+        }
+        self.open()
+    }
 }
 
 /// The CMU hand_labels-style JSON of the hands found: the first (most confident palm) at

@@ -6,11 +6,12 @@ use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wildhand_fit::synthetic::{CaseOptions, case, case_error};
-use wildhand_fit::{FitOptions, FitResult, Fitter, Observation};
+use wildhand_fit::{FitOptions, Fitter, Observation};
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::mesh_io::{Mesh, write_atomic};
 use wildhand_model::rng::SplitMix64;
 use wildhand_model::{HandModel, PoseConfig, PoseSpace};
+use wildhand_pipeline::hand::{FitInfo, HandRecord, Solved, ToImage};
 
 use crate::batch::{Input, is_batch, read_inputs};
 use crate::model_cmd::{ModelArgs, PoseSpaceArg};
@@ -100,19 +101,19 @@ pub struct Fit2dArgs {
     report: crate::Report,
 }
 
-/// A fit as the contract's JSON; left hands are fitted mirrored and mirrored back.
-fn fit_json(r: &FitResult, is_left: bool, faces: &[[u32; 3]], seconds: f64) -> (serde_json::Value, Mesh) {
-    let (j2, j3, verts, faces) = crate::batch::mirrored_back(is_left, &r.joints2d, &r.joints3d, &r.vertices, faces);
-    let v = serde_json::json!({
-        "betas": r.betas, "pose": r.pose, "rot": r.camera.rot, "t": r.camera.t, "s": r.camera.s,
-        "joints2d": j2, "joints3d": j3, "vertices": verts,
-        "objective": r.objective, "iterations": r.iterations,
-        "is_left": is_left,
-        "mirrored": is_left,
-        "hypothesis": r.hypothesis,
-        "seconds": seconds,
-    });
-    (v, Mesh { vertices: verts, faces, keypoints: j3 })
+/// A fit as the record of the hand in the input's frame (a left hand is fitted mirrored
+/// and mapped back by [`ToImage::as_right`]), and its mesh.
+fn fit_record(solved: wildhand_pipeline::solve::Solved, is_left: bool, axis_angle: bool, faces: &[[u32; 3]], seconds: f64) -> Result<(serde_json::Value, Mesh)> {
+    let r = &solved.fit;
+    let info = FitInfo { objective: r.objective, iterations: r.iterations, hypothesis: r.hypothesis, start: Some(solved.start.into()) };
+    let mut hand = Solved::from(solved.fit);
+    hand.axis_angle = axis_angle;
+    let mut rec = HandRecord::from_frame(hand, is_left, ToImage::as_right(is_left));
+    rec.fit = Some(info);
+    rec.seconds = Some(seconds);
+    rec.check_finite().map_err(|e| anyhow::anyhow!(e))?;
+    let mesh = rec.mesh(faces);
+    Ok((serde_json::to_value(&rec)?, mesh))
 }
 
 impl FitArgs {
@@ -172,9 +173,8 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
         let t = Instant::now();
         let o = obs[i].as_ref().context("unreadable keypoints")?;
         let solved = wildhand_pipeline::solve::fit(&fitter, o, init, preds[i].clone(), fallback, margin)?;
-        let (mut v, mesh) = fit_json(&solved.fit, k.is_left, model.faces(), t.elapsed().as_secs_f64() + if init == Init::Net { net_share } else { 0.0 });
-        v["start"] = serde_json::json!(solved.start);
-        Ok((v, mesh))
+        let axis_angle = matches!(fitter.options().pose.space, PoseSpace::AxisAngle);
+        fit_record(solved, k.is_left, axis_angle, model.faces(), t.elapsed().as_secs_f64() + if init == Init::Net { net_share } else { 0.0 })
     };
     if !batch {
         let k = inputs[0].keypoints.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;

@@ -9,6 +9,7 @@ mod keypoints_cmd;
 mod mask_cmd;
 mod model_cmd;
 mod predict_cmd;
+mod reconstruct_cmd;
 mod render_cmd;
 mod train_cmd;
 
@@ -25,6 +26,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The main job: every hand in a photo (or a folder of photos), each with its mesh, its
+    /// place in the camera's frame, and pictures (hands.json, hand_K.obj/.glb, overlay.png,
+    /// views.png).
+    Reconstruct(reconstruct_cmd::ReconstructArgs),
     /// Run the whole pipeline on built-in defaults: pose hands, render synthetic photos of
     /// them, mask them with GrabCut, fit them with the 2D fit, score everything, and draw.
     Demo(demo_cmd::DemoArgs),
@@ -103,6 +108,7 @@ pub struct Report {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Reconstruct(a) => reconstruct_cmd::run(a),
         Command::Demo(a) => demo_cmd::demo(a),
         Command::Model(c) => model_cmd::model(c),
         Command::Mesh(a) => model_cmd::mesh(a),

@@ -12,6 +12,7 @@ use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::mesh_io::{Mesh, write_atomic};
 use wildhand_net::data::input_planes;
 use wildhand_net::predict::{Prediction, Predictor};
+use wildhand_pipeline::hand::{HandRecord, Solved, ToImage};
 
 use crate::model_cmd::ModelArgs;
 
@@ -74,39 +75,14 @@ pub struct PredictArgs {
     report: crate::Report,
 }
 
-/// One prediction in the source image: 2D keypoints in its pixels, 3D in its camera frame
-/// (mirrored back for left hands), and the camera that draws the mesh over it.
-pub struct InImage {
-    /// The network's own output, in the crop.
-    pub crop: Prediction,
-    /// 21 keypoints, source pixels.
-    pub joints2d: Vec<[f64; 2]>,
-    /// 21 keypoints `R J`, metres.
-    pub joints3d: Vec<[f64; 3]>,
-    /// `R V`, metres.
-    pub vertices: Vec<[f64; 3]>,
-    /// The weak-perspective scale in source pixels.
-    pub s: f64,
-    /// The translation in source pixels.
-    pub t: [f64; 2],
-}
-
-fn to_image(p: Prediction, w: CropWindow) -> InImage {
-    let sx = if w.mirrored { -1.0 } else { 1.0 };
-    let flip = |v: &Vec<[f64; 3]>| v.iter().map(|q| [sx * q[0], q[1], q[2]]).collect::<Vec<_>>();
-    let tx = if w.mirrored { w.size as f64 - 1.0 - p.t[0] } else { p.t[0] };
-    InImage {
-        joints2d: p.joints2d.iter().map(|q| w.unmap(*q)).collect(),
-        joints3d: flip(&p.joints3d),
-        vertices: flip(&p.vertices),
-        s: p.s / w.k,
-        t: [(tx + 0.5) / w.k + w.x0, (p.t[1] + 0.5) / w.k + w.y0],
-        crop: p,
-    }
+/// A prediction in a crop as the record of the hand in the source image (the one map of
+/// [`ToImage::from_window`]: scale, offset and, for a left hand, the mirror).
+fn to_image(p: Prediction, w: CropWindow) -> HandRecord {
+    HandRecord::from_frame(Solved::from(p), w.mirrored, ToImage::from_window(&w))
 }
 
 /// Crops `img` with `w`, encodes it (heat maps from `points` for the 2D modes) and decodes.
-fn predict_one(p: &Predictor, img: &image::RgbImage, w: CropWindow, points: Option<(&[[f64; 2]], &[bool])>, mean_hand: bool) -> Result<InImage> {
+fn predict_one(p: &Predictor, img: &image::RgbImage, w: CropWindow, points: Option<(&[[f64; 2]], &[bool])>, mean_hand: bool) -> Result<HandRecord> {
     let v = if mean_hand { p.mean_hand() } else { encode_one(p, img, w, points)? };
     Ok(to_image(p.decode(&v).map_err(|e| anyhow!(e))?, w))
 }
@@ -137,7 +113,7 @@ pub fn open(run: &Path, model: &ModelArgs, device: &str) -> Result<Predictor> {
 }
 
 /// Predictions for every sample (crop per `crop`), in batches of 16, with a progress bar.
-pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: CropArg, mean_hand: bool, quiet: bool) -> Result<Vec<(String, InImage)>> {
+pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: CropArg, mean_hand: bool, quiet: bool) -> Result<Vec<(String, HandRecord)>> {
     let size = p.config.net.size as u32;
     let opt = CropOptions { scale: 2.2, size, mirror_left: true };
     let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(samples.len() as u64) };
@@ -173,24 +149,19 @@ pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: CropArg, mean_ha
 }
 
 /// A 2D network's hand for keypoints in an image's frame: a left hand is mirrored
-/// (u to -u) in, and its 2D and 3D results, mesh and face winding mirrored back out.
-/// Returns the record, the mesh and the crop window in the (mirrored) frame.
+/// (u to -u) in and its record mapped back out. Returns the record and its mesh.
 pub fn keypoint_record(p: &Predictor, k: &Keypoints2d) -> Result<(serde_json::Value, Mesh)> {
     let obs = k.as_right();
     let q = p.predict_keypoints(&[(obs.points, obs.confidence)]).pop().context("no prediction")?.map_err(|e| anyhow!(e))?;
-    Ok(record_of(&q, k.is_left, p.faces()))
+    record_of(q, k.is_left, p.faces())
 }
 
 /// A prediction in an observation's frame (mirrored for a left hand) as the record that
 /// predict writes, and its mesh.
-pub fn record_of(q: &Prediction, is_left: bool, faces: &[[u32; 3]]) -> (serde_json::Value, Mesh) {
-    let (j2, j3, verts, faces) = crate::batch::mirrored_back(is_left, &q.joints2d, &q.joints3d, &q.vertices, faces);
-    let v = serde_json::json!({
-        "betas": q.betas, "pose": q.pose, "rot": q.rot, "t": q.t, "s": q.s,
-        "joints2d": j2, "joints3d": j3, "vertices": verts,
-        "is_left": is_left, "mirrored": is_left, "units": "m",
-    });
-    (v, Mesh { vertices: verts, faces, keypoints: j3 })
+pub fn record_of(q: Prediction, is_left: bool, faces: &[[u32; 3]]) -> Result<(serde_json::Value, Mesh)> {
+    let r = HandRecord::from_frame(Solved::from(q), is_left, ToImage::as_right(is_left));
+    r.check_finite().map_err(|e| anyhow!(e))?;
+    Ok((serde_json::to_value(&r)?, r.mesh(faces)))
 }
 
 /// `wildhand predict --keypoints` with no image: the 2D network on keypoints alone.
@@ -204,7 +175,7 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
     let mut preds = p.predict_keypoints_with(&hands, a.mean_hand).into_iter();
     let mut results: Vec<Result<(serde_json::Value, Mesh), String>> = inputs.iter().map(|i| Err(i.keypoints.as_ref().err().cloned().unwrap_or_default())).collect();
     for (i, k) in &ok {
-        results[*i] = preds.next().unwrap_or_else(|| Err("no prediction".into())).map(|q| record_of(&q, k.is_left, p.faces()));
+        results[*i] = preds.next().unwrap_or_else(|| Err("no prediction".into())).and_then(|q| record_of(q, k.is_left, p.faces()).map_err(|e| format!("{e:#}")));
     }
     let secs = t0.elapsed().as_secs_f64();
     if !crate::batch::is_batch(path) {
@@ -216,8 +187,9 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
         // No photo: draw on a blank 320-px canvas framing the keypoints as the crop does.
         let k = ok.first().map(|(_, k)| k.clone()).context("no input")?;
         let w = wildhand_data::stream::crop_of(&k.points, &k.confidence, false, 2.2, 320).context("fewer than two confident keypoints")?;
-        let j2: Vec<[f64; 2]> = serde_json::from_value::<Vec<[f64; 2]>>(v["joints2d"].clone())?.iter().map(|q| w.map(*q)).collect();
-        let (s, t) = image_camera(&j2, &mesh.keypoints);
+        let rec: HandRecord = serde_json::from_value(v.clone())?;
+        // The record's camera in the blank canvas's pixels (w's own map, never mirrored).
+        let (s, t) = (rec.s * w.k, w.map(rec.t));
         let mut canvas = image::RgbImage::from_pixel(320, 320, image::Rgb([255, 255, 255]));
         let observed: Vec<[f64; 2]> = k.points.iter().map(|q| w.map(*q)).collect();
         wildhand_render::overlay::mesh_over(&mut canvas, &mesh.vertices, &mesh.faces, s, t, 0.7);
@@ -338,26 +310,19 @@ pub fn run(a: PredictArgs) -> Result<()> {
         if detected {
             write_keypoints(&a.out.join("keypoints.json"), k)?;
         }
-        // The record's camera is the mirrored frame's for a left hand: draw with the
-        // image-frame keypoints' own similarity instead, from joints2d and joints3d.
-        let j2: Vec<[f64; 2]> = serde_json::from_value(v["joints2d"].clone())?;
-        let (s, t) = image_camera(&j2, &mesh.keypoints);
-        return pictures(&a, &img, &mesh.vertices, &mesh.faces, &j2, s, t, path, t0);
+        let rec: HandRecord = serde_json::from_value(v)?;
+        return pictures(&a, &img, &mesh.vertices, &mesh.faces, &rec.joints2d, rec.s, rec.t, path, t0);
     }
     let pts = kp.as_ref().map(|k| (&k.points[..], &vis[..]));
     let q = predict_one(&p, &img, w, pts, a.mean_hand).with_context(|| path.display().to_string())?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
-    let faces: Vec<[u32; 3]> = if w.mirrored { p.faces().iter().map(|f| [f[0], f[2], f[1]]).collect() } else { p.faces().to_vec() };
-    let c = &q.crop;
-    let json = serde_json::json!({
-        "betas": c.betas, "pose": c.pose, "rot": c.rot, "t": q.t, "s": q.s,
-        "joints2d": q.joints2d, "joints3d": q.joints3d, "vertices": q.vertices,
-        "is_left": w.mirrored,
-        "crop": {"x0": w.x0, "y0": w.y0, "side": w.side, "size": w.size, "mirrored": w.mirrored, "t": c.t, "s": c.s},
-        "units": "m",
-    });
+    let faces = q.faces(p.faces());
+    let mut json = serde_json::to_value(&q)?;
+    if let Some(o) = json.as_object_mut() {
+        o.insert("crop".into(), serde_json::json!({"x0": w.x0, "y0": w.y0, "side": w.side, "size": w.size, "mirrored": w.mirrored}));
+    }
     write_atomic(&a.out.join("prediction.json"), (serde_json::to_string(&json)? + "\n").as_bytes())?;
-    let mesh = Mesh { vertices: q.vertices.clone(), faces: faces.clone(), keypoints: q.joints3d.clone() };
+    let mesh = q.mesh(p.faces());
     mesh.write(&a.out.join("mesh.obj"))?;
     mesh.write(&a.out.join("mesh.glb"))?;
     if let (true, Some(k)) = (detected, &kp) {
@@ -388,20 +353,4 @@ fn write_keypoints(path: &Path, k: &Keypoints2d) -> Result<()> {
     let pts: Vec<[f64; 3]> = k.points.iter().zip(&k.confidence).map(|(p, c)| [p[0], p[1], *c]).collect();
     write_atomic(path, (serde_json::json!({"hand_pts": pts, "is_left": k.is_left as u8}).to_string() + "\n").as_bytes())?;
     Ok(())
-}
-
-/// The weak-perspective scale and translation that map `joints3d` (x, y) onto `joints2d`
-/// with no rotation, by least squares: the image-frame camera of a record whose own
-/// camera is the mirrored frame's.
-pub fn image_camera(joints2d: &[[f64; 2]], joints3d: &[[f64; 3]]) -> (f64, [f64; 2]) {
-    let n = joints2d.len().min(joints3d.len()).max(1) as f64;
-    let c2 = joints2d.iter().fold([0.0; 2], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
-    let c3 = joints3d.iter().fold([0.0; 2], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
-    let (mut num, mut den) = (0.0, 0.0);
-    for (p, q) in joints2d.iter().zip(joints3d) {
-        num += (p[0] - c2[0]) * (q[0] - c3[0]) + (p[1] - c2[1]) * (q[1] - c3[1]);
-        den += (q[0] - c3[0]).powi(2) + (q[1] - c3[1]).powi(2);
-    }
-    let s = num / den.max(1e-18);
-    (s, [c2[0] - s * c3[0], c2[1] - s * c3[1]])
 }

@@ -81,7 +81,8 @@ pub fn render(a: RenderArgs) -> Result<()> {
             let verts = points3(&v, "vertices").with_context(|| format!("{}: no 'vertices' list of [x, y, z]", p.display()))?;
             if let Some(f) = v.get("faces").and_then(|f| serde_json::from_value::<Vec<[u32; 3]>>(f.clone()).ok()) {
                 faces = f;
-            } else if v.get("is_left").and_then(|x| x.as_bool()) == Some(true) {
+            } else if v.get("mirrored").or(v.get("is_left")).and_then(|x| x.as_bool()) == Some(true) {
+                // A hand solved mirrored (the record says so; older records said is_left).
                 faces.iter_mut().for_each(|f| f.swap(1, 2));
             }
             if verts.len() != model.num_vertices() && v.get("faces").is_none() {

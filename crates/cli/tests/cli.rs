@@ -16,24 +16,58 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
+fn have_models() -> bool {
+    let models = std::env::var_os("WILDHAND_MODELS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(std::env::var("HOME").unwrap_or_default()).join(".cache/wildhand/mediapipe-0.10.14"));
+    if !models.join("palm_detection_full.tflite").exists() {
+        assert!(std::env::var_os("WILDHAND_REQUIRE_MODELS").is_none(), "models required in {}", models.display());
+        eprintln!("skipped: no detector models in {}", models.display());
+        return false;
+    }
+    true
+}
+
 #[test]
-fn demo_writes_meshes_and_a_summary_and_is_deterministic() {
+fn demo_reconstructs_a_rendered_photo_and_is_deterministic() {
+    if !have_models() {
+        return;
+    }
     let d = tmp("demo");
     let (a, b) = (d.join("a"), d.join("b"));
     for out in [&a, &b] {
         let (ok, stdout, err) = wildhand(&["demo", "--out", out.to_str().unwrap(), "--count", "3", "--seed", "5"]);
         assert!(ok, "{err}");
-        assert!(stdout.starts_with("demo: posed 3 hands"), "{stdout}");
+        assert!(stdout.starts_with("demo: reconstructed the hand in a rendered photo"), "{stdout}");
+        assert!(stdout.contains("overlay.png") && stdout.contains("views.png"), "{stdout}");
     }
-    for f in ["meshes/hand_00.obj", "meshes/hand_02.glb", "summary.json", "synth/images/000001.png", "masks/000002.png", "fits/000000.json"] {
+    for f in [
+        "photo.png",
+        "hands.json",
+        "hand_1.obj",
+        "overlay.png",
+        "views.png",
+        "meshes/hand_00.obj",
+        "meshes/hand_02.glb",
+        "summary.json",
+        "synth/images/000001.png",
+        "masks/000002.png",
+        "fits/000000.json",
+    ] {
         assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f} differs between runs");
     }
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["hands"].as_array().unwrap().len(), 3);
+    // The reconstructed hand is the rendered one: within 30 mm root-aligned and 25 px.
+    assert!(s["photo"]["root_aligned_error_mm"].as_f64().unwrap() < 30.0, "{}", s["photo"]);
+    assert!(s["photo"]["error_px"].as_f64().unwrap() < 25.0, "{}", s["photo"]);
+    let h: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("hands.json")).unwrap()).unwrap();
+    assert_eq!(h["hands"].as_array().unwrap().len(), 1);
     let (ok, stdout, _) = wildhand(&["demo", "--out", a.to_str().unwrap(), "--count", "1", "--json"]);
     assert!(ok);
     let j: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(j["count"], 1);
+    // --json and summary.json name the same figures the same way.
+    assert_eq!(j["photo"]["root_aligned_error_mm"], serde_json::from_slice::<serde_json::Value>(&std::fs::read(a.join("summary.json")).unwrap()).unwrap()["photo"]["root_aligned_error_mm"]);
+    assert!(j["fit2d_mean_root_aligned_error_mm"].is_number());
 }
 
 #[test]

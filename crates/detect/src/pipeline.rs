@@ -143,6 +143,17 @@ pub fn letterbox(img: &RgbImage) -> Region {
     Region { cx: w / 2.0, cy: h / 2.0, w: side, h: side, rotation: 0.0 }
 }
 
+/// The tight box of a hand's keypoints, `[u0, v0, u1, v1]`.
+pub fn keypoint_box(h: &Hand) -> [f64; 4] {
+    h.keypoints.iter().fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])])
+}
+
+/// Whether two detections are one hand: their keypoint boxes overlap by more than half
+/// (intersection over union).
+pub fn same_hand(a: &Hand, b: &Hand) -> bool {
+    iou(&keypoint_box(a), &keypoint_box(b)) > 0.5
+}
+
 fn iou(a: &[f64; 4], b: &[f64; 4]) -> f64 {
     let iw = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
     let ih = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
@@ -356,7 +367,9 @@ impl Detector {
         let mut out = vec![];
         for p in self.palms_with(img, levels)? {
             let h = self.landmarks(img, &hand_region(&p), p.score)?;
-            if h.presence >= self.options.presence {
+            // Two palms of one hand (a palm and its finger tips, or two tiles) give the same
+            // keypoints: keep the more confident palm's.
+            if h.presence >= self.options.presence && !out.iter().any(|o: &Hand| same_hand(o, &h)) {
                 out.push(h);
                 if out.len() >= self.options.max_hands {
                     break;

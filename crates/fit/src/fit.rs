@@ -1,6 +1,7 @@
 //! The fit objective, initialisation and the multi-hypothesis search.
 
 use crate::dogleg::{self, Problem};
+use wildhand_model::camera::Pinhole;
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::keypoints::NUM_KEYPOINTS;
 use wildhand_model::rotation::{Mat3, mat_vec, rodrigues, rodrigues_with_derivatives};
@@ -60,6 +61,42 @@ pub struct FitResult {
     pub hypothesis: usize,
 }
 
+/// Where a pinhole fit starts (see [`Fitter::fit_pinhole`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PinholeStart {
+    /// The rotation R (axis-angle) into the camera's frame.
+    pub rot: [f64; 3],
+    /// The translation T (metres): camera-frame points are `R X + T`.
+    pub translation: [f64; 3],
+    /// Shape coefficients.
+    pub betas: Vec<f64>,
+    /// Pose values in the fitter's pose space.
+    pub pose: Vec<f64>,
+}
+
+/// The result of a fit under a pinhole camera.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PinholeFit {
+    /// The rotation R (axis-angle).
+    pub rot: [f64; 3],
+    /// The translation T (metres).
+    pub translation: [f64; 3],
+    /// Shape coefficients.
+    pub betas: Vec<f64>,
+    /// Pose values.
+    pub pose: Vec<f64>,
+    /// `R J + T`, metres, camera frame.
+    pub joints3d: Vec<[f64; 3]>,
+    /// Their pinhole images, pixels.
+    pub joints2d: Vec<[f64; 2]>,
+    /// `R V + T`, metres, camera frame.
+    pub vertices: Vec<[f64; 3]>,
+    /// The final objective.
+    pub objective: f64,
+    /// Dogleg iterations.
+    pub iterations: usize,
+}
+
 /// A fitter bound to a model.
 pub struct Fitter<'m> {
     model: &'m HandModel<f64>,
@@ -76,6 +113,8 @@ struct Objective<'a> {
     opt: &'a FitOptions,
     obs: &'a Observation,
     sqrt_w: [f64; NUM_KEYPOINTS],
+    /// Under a pinhole camera the camera block is rot (3), T (3) instead of rot, t, log s.
+    pinhole: Option<Pinhole>,
 }
 
 impl Problem for Objective<'_> {
@@ -113,6 +152,35 @@ impl Problem for Objective<'_> {
             let w = self.sqrt_w[i];
             let p = [kp[3 * i], kp[3 * i + 1], kp[3 * i + 2]];
             let q = mat_vec(&rm, &p);
+            if let Some(cam) = &self.pinhole {
+                // P = R p + T, u = f P_x / P_z + c_x, v likewise.
+                let pc = [q[0] + x[3], q[1] + x[4], q[2] + x[5]];
+                let z = if pc[2] > 1e-6 { pc[2] } else { f64::NAN };
+                let f = cam.focal / z;
+                for d in 0..2 {
+                    r[2 * i + d] = if w > 0.0 { w * (f * pc[d] + cam.principal[d] - self.obs.points[i][d]) } else { 0.0 };
+                }
+                let Some(j) = jac.as_deref_mut() else { continue };
+                if w == 0.0 {
+                    continue;
+                }
+                for d in 0..2 {
+                    // d u_d / d P = f / z (e_d - P_d / z e_z).
+                    let g = |v: [f64; 3]| w * f * (v[d] - pc[d] / z * v[2]);
+                    let row = &mut j[(2 * i + d) * n..(2 * i + d + 1) * n];
+                    for a in 0..3 {
+                        row[a] = g(mat_vec(&drm[a], &p));
+                        let mut e = [0.0; 3];
+                        e[a] = 1.0;
+                        row[3 + a] = g(e);
+                    }
+                    for c in 0..nb + np {
+                        let dx = [kj[(3 * i) * kcols + c], kj[(3 * i + 1) * kcols + c], kj[(3 * i + 2) * kcols + c]];
+                        row[CAM + c] = g(mat_vec(&rm, &dx));
+                    }
+                }
+                continue;
+            }
             for d in 0..2 {
                 r[2 * i + d] = if w > 0.0 { w * (s * q[d] + x[3 + d] - self.obs.points[i][d]) } else { 0.0 };
             }
@@ -213,7 +281,7 @@ impl<'m> Fitter<'m> {
             let ok = obs.points[i].iter().all(|v| v.is_finite());
             sqrt_w[i] = if ok && obs.confidence[i] > 0.0 { obs.confidence[i].sqrt() } else { 0.0 };
         }
-        Objective { model: self.model, opt: &self.options, obs, sqrt_w }
+        Objective { model: self.model, opt: &self.options, obs, sqrt_w, pinhole: None }
     }
 
     /// The starting point for a rotation: the mean hand, s and t matching the keypoints'
@@ -368,6 +436,48 @@ impl<'m> Fitter<'m> {
         self.result(&rep, k).map_err(|e| FitError::Options(e.to_string()))
     }
 
+    /// Refits the hand under a pinhole camera `cam` (image pixels): the same objective
+    /// with `s Pi(R J) + t` replaced by the pinhole image of `R J + T`, from `start`
+    /// (rotation, translation in metres, shape and pose in this fitter's pose space), with
+    /// the same priors. Used to place a hand that a weak-perspective solve found in the
+    /// camera's frame so that its pinhole image is where the weak camera drew it.
+    pub fn fit_pinhole(&self, obs: &Observation, cam: &Pinhole, start: &PinholeStart) -> Result<PinholeFit, FitError> {
+        let (nb, np) = (self.model.num_betas(), self.options.pose.space.len());
+        if start.betas.len() != nb || start.pose.len() != np {
+            return Err(FitError::Options(format!("the start has {} shape and {} pose values; the fit has {nb} and {np}", start.betas.len(), start.pose.len())));
+        }
+        if !(cam.focal.is_finite() && cam.focal > 0.0 && start.translation[2] > 0.0) {
+            return Err(FitError::Options("a pinhole fit needs a positive focal length and the hand in front of the camera".into()));
+        }
+        let mut obj = self.objective(obs);
+        obj.pinhole = Some(*cam);
+        let visible = obj.sqrt_w.iter().filter(|&&w| w > 0.0).count();
+        if visible < 3 {
+            return Err(FitError::TooFewKeypoints(visible));
+        }
+        let mut x0 = start.rot.to_vec();
+        x0.extend(start.translation);
+        x0.extend(&start.betas);
+        x0.extend(&start.pose);
+        let rep = dogleg::solve(&obj, &x0, &self.options.solver);
+        let x = &rep.x;
+        let (rot, translation) = ([x[0], x[1], x[2]], [x[3], x[4], x[5]]);
+        let (betas, pose) = (x[CAM..CAM + nb].to_vec(), x[CAM + nb..].to_vec());
+        let out = self.model.forward(&self.options.pose, &Params { betas: &betas, pose: &pose, global_orient: &[0.0; 3] }).map_err(|e| FitError::Options(e.to_string()))?;
+        let rm = rodrigues(&rot);
+        let place = |s: &[f64]| {
+            s.chunks_exact(3)
+                .map(|c| {
+                    let q = mat_vec(&rm, &[c[0], c[1], c[2]]);
+                    [q[0] + translation[0], q[1] + translation[1], q[2] + translation[2]]
+                })
+                .collect::<Vec<_>>()
+        };
+        let joints3d = place(&out.keypoints);
+        let joints2d = joints3d.iter().map(|p| cam.project(p).unwrap_or([f64::NAN; 2])).collect();
+        Ok(PinholeFit { rot, translation, betas, pose, joints2d, vertices: place(&out.vertices), joints3d, objective: rep.cost, iterations: rep.iterations })
+    }
+
     /// The parameter vector of a start (see [`Fitter::fit_from`]).
     fn start_vector(&self, cam: &Camera, betas: &[f64], coeffs: &[f64]) -> Vec<f64> {
         let (nb, np) = (self.model.num_betas(), self.options.pose.space.len());
@@ -428,6 +538,17 @@ impl<'m> Fitter<'m> {
     /// betas, pose]`, for cross-checks with other solvers.
     pub fn residuals(&self, obs: &Observation, x: &[f64], jac: Option<&mut [f64]>) -> Vec<f64> {
         let obj = self.objective(obs);
+        let (m, _) = obj.dims();
+        let mut r = vec![0.0; m];
+        obj.eval(x, &mut r, jac);
+        r
+    }
+
+    /// Residuals and Jacobian of the pinhole objective of [`Fitter::fit_pinhole`] at
+    /// `[rot, T, betas, pose]`, for checks.
+    pub fn pinhole_residuals(&self, obs: &Observation, cam: &Pinhole, x: &[f64], jac: Option<&mut [f64]>) -> Vec<f64> {
+        let mut obj = self.objective(obs);
+        obj.pinhole = Some(*cam);
         let (m, _) = obj.dims();
         let mut r = vec![0.0; m];
         obj.eval(x, &mut r, jac);

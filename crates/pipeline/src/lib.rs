@@ -1,11 +1,16 @@
 //! # wildhand-pipeline
 //!
-//! What stands on several stages at once: the solver that turns 2D keypoints into a hand
-//! (the shipped 2D network, the fit, or the network then the fit; [`solve`]), and the
-//! measurement of the hand detector's keypoint noise on renders and photos ([`noise`]).
+//! A photo to its hands, over every stage: detection of every hand, the solver that turns
+//! each hand's 2D keypoints into a hand (the shipped 2D network, the fit, or the network
+//! then the fit; [`solve`]), the one map of a solver's frame into the photo's and the one
+//! record of a hand in it ([`hand`]), the hand's place in the camera's frame, the scene
+//! and its pictures ([`reconstruct`]); and the measurement of the hand detector's keypoint
+//! noise on renders and photos ([`noise`]).
 #![deny(missing_docs)]
 
+pub mod hand;
 pub mod noise;
+pub mod reconstruct;
 pub mod solve;
 
 /// Errors of the pipeline.

@@ -64,14 +64,66 @@ pub fn save_png(img: &image::RgbImage, path: &std::path::Path) -> Result<()> {
     Ok(wildhand_model::mesh_io::write_atomic(path, &png_rgb(img))?)
 }
 
-/// Reads an image file (PNG or JPEG) as RGB.
+/// Reads an image file (PNG or JPEG) as RGB, turned upright by its EXIF orientation.
 pub fn load_rgb(path: &std::path::Path) -> Result<image::RgbImage> {
+    Ok(load_photo(path)?.image)
+}
+
+/// A photo as read: upright, and what its EXIF says of the lens.
+pub struct LoadedPhoto {
+    /// The pixels, turned by the EXIF orientation (as a viewer shows the photo).
+    pub image: image::RgbImage,
+    /// EXIF FocalLengthIn35mmFilm (millimetres), when present and positive.
+    pub focal_35mm: Option<f64>,
+}
+
+/// Reads a photo (PNG or JPEG): the pixels turned upright by the EXIF orientation, and the
+/// 35 mm equivalent focal length when the EXIF gives one.
+pub fn load_photo(path: &std::path::Path) -> Result<LoadedPhoto> {
+    use image::ImageDecoder;
     let r = image::ImageReader::open(path).map_err(|e| Error::file(path, e))?.with_guessed_format().map_err(|e| Error::file(path, e))?;
-    Ok(r.decode().map_err(|e| Error::file(path, format!("cannot decode the image: {e}")))?.to_rgb8())
+    let mut dec = r.into_decoder().map_err(|e| Error::file(path, format!("cannot decode the image: {e}")))?;
+    let exif = dec.exif_metadata().ok().flatten();
+    let orientation = exif.as_deref().and_then(image::metadata::Orientation::from_exif_chunk).unwrap_or(image::metadata::Orientation::NoTransforms);
+    let mut img = image::DynamicImage::from_decoder(dec).map_err(|e| Error::file(path, format!("cannot decode the image: {e}")))?;
+    img.apply_orientation(orientation);
+    Ok(LoadedPhoto { image: img.to_rgb8(), focal_35mm: exif.as_deref().and_then(exif_focal_35mm) })
+}
+
+/// EXIF FocalLengthIn35mmFilm (tag 0xA405, in the Exif IFD that IFD0's tag 0x8769 points
+/// to) from a raw EXIF chunk (a TIFF header, then IFDs), or `None` when absent or zero.
+pub fn exif_focal_35mm(chunk: &[u8]) -> Option<f64> {
+    let le = match chunk.get(..4)? {
+        [0x49, 0x49, 42, 0] => true,
+        [0x4d, 0x4d, 0, 42] => false,
+        _ => return None,
+    };
+    let u16_at = |o: usize| -> Option<u16> {
+        let b = chunk.get(o..o.checked_add(2)?)?;
+        Some(if le { u16::from_le_bytes([b[0], b[1]]) } else { u16::from_be_bytes([b[0], b[1]]) })
+    };
+    let u32_at = |o: usize| -> Option<u32> {
+        let b = chunk.get(o..o.checked_add(4)?)?;
+        Some(if le { u32::from_le_bytes([b[0], b[1], b[2], b[3]]) } else { u32::from_be_bytes([b[0], b[1], b[2], b[3]]) })
+    };
+    // An IFD entry: tag, type, count, value (or offset); SHORT values sit in the first 2 bytes.
+    let find = |ifd: usize, want: u16| -> Option<(u16, usize)> {
+        let n = u16_at(ifd)? as usize;
+        (0..n.min(512)).map(|i| ifd + 2 + 12 * i).find(|&e| u16_at(e) == Some(want)).and_then(|e| Some((u16_at(e + 2)?, e + 8)))
+    };
+    let ifd0 = u32_at(4)? as usize;
+    let (_, at) = find(ifd0, 0x8769)?;
+    let exif_ifd = u32_at(at)? as usize;
+    let (ty, at) = find(exif_ifd, 0xA405)?;
+    let v = match ty {
+        3 => u16_at(at)? as f64,
+        4 => u32_at(at)? as f64,
+        _ => return None,
+    };
+    (v > 0.0).then_some(v)
 }
 
 /// Reads an image file as greyscale.
 pub fn load_gray(path: &std::path::Path) -> Result<image::GrayImage> {
-    let r = image::ImageReader::open(path).map_err(|e| Error::file(path, e))?.with_guessed_format().map_err(|e| Error::file(path, e))?;
-    Ok(r.decode().map_err(|e| Error::file(path, format!("cannot decode the image: {e}")))?.to_luma8())
+    Ok(image::DynamicImage::ImageRgb8(load_rgb(path)?).to_luma8())
 }

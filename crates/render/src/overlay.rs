@@ -80,3 +80,134 @@ pub fn three_views(img: &RgbImage, vertices: &[[f64; 3]], faces: &[[u32; 3]], s:
     let size = img.height().max(64) as usize;
     panel(&[over, view(vertices, faces, std::f64::consts::PI, size), view(vertices, faces, std::f64::consts::FRAC_PI_2, size)])
 }
+
+/// One hand to draw over a photo: its mesh `R V` (metres), the weak-perspective `s` and
+/// `t` that place it in the photo's pixels, its keypoints there, and its label.
+pub struct Drawn<'a> {
+    /// `R V`, metres.
+    pub vertices: &'a [[f64; 3]],
+    /// The mesh's triangles.
+    pub faces: &'a [[u32; 3]],
+    /// Scale (pixels per metre).
+    pub s: f64,
+    /// Translation (pixels).
+    pub t: [f64; 2],
+    /// The 21 keypoints, pixels.
+    pub joints2d: &'a [[f64; 2]],
+    /// A short label, e.g. `1 right`.
+    pub label: String,
+}
+
+impl Drawn<'_> {
+    /// The tight box of the mesh's image, `[u0, v0, u1, v1]`.
+    pub fn image_box(&self) -> [f64; 4] {
+        self.vertices
+            .iter()
+            .map(|v| [self.s * v[0] + self.t[0], self.s * v[1] + self.t[1]])
+            .chain(self.joints2d.iter().copied())
+            .fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])])
+    }
+}
+
+/// The square window `[x0, y0, x1, y1)` (whole pixels) around the hands' images, grown on
+/// every side by `margin` times the larger of their extent's sides, moved inside the
+/// `w x h` image where it fits and cut to it where it does not.
+pub fn region_around(w: u32, h: u32, hands: &[Drawn], margin: f64) -> [u32; 4] {
+    let b = hands
+        .iter()
+        .map(Drawn::image_box)
+        .filter(|b| b.iter().all(|x| x.is_finite()))
+        .fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |a, b| [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])]);
+    if b[0] > b[2] || b[1] > b[3] {
+        return [0, 0, w, h];
+    }
+    let extent = (b[2] - b[0]).max(b[3] - b[1]).max(16.0);
+    let side = (extent * (1.0 + 2.0 * margin)).ceil();
+    // One axis: a span of `side` centred on the box, slid inside [0, n) where it fits.
+    let span = |lo: f64, hi: f64, n: u32| -> (u32, u32) {
+        let n = n as f64;
+        let mut a = ((lo + hi) / 2.0 - side / 2.0).floor();
+        a = a.min(n - side).max(0.0);
+        let e = (a + side).min(n);
+        (a as u32, e.max(a + 1.0) as u32)
+    };
+    let (x0, x1) = span(b[0], b[2], w);
+    let (y0, y1) = span(b[1], b[3], h);
+    if x1 <= x0 || y1 <= y0 || x1 > w || y1 > h { [0, 0, w, h] } else { [x0, y0, x1, y1] }
+}
+
+/// The part `r` of `img` scaled by `k`, with the transform that takes image points into it.
+fn zoom(img: &RgbImage, r: [u32; 4], k: f64) -> (RgbImage, impl Fn([f64; 2]) -> [f64; 2]) {
+    let crop = image::imageops::crop_imm(img, r[0], r[1], r[2] - r[0], r[3] - r[1]).to_image();
+    let (cw, ch) = (((r[2] - r[0]) as f64 * k).round().max(1.0) as u32, ((r[3] - r[1]) as f64 * k).round().max(1.0) as u32);
+    let out = image::imageops::resize(&crop, cw, ch, image::imageops::FilterType::Triangle);
+    let (kx, ky) = (cw as f64 / (r[2] - r[0]) as f64, ch as f64 / (r[3] - r[1]) as f64);
+    let (x0, y0) = (r[0] as f64, r[1] as f64);
+    // Pixel centres at whole numbers on both sides: u' = (u - x0 + 0.5) k - 0.5.
+    (out, move |p: [f64; 2]| [(p[0] - x0 + 0.5) * kx - 0.5, (p[1] - y0 + 0.5) * ky - 0.5])
+}
+
+/// A label on a dark band, top left at `(x, y)`.
+fn label(img: &mut RgbImage, x: i64, y: i64, text: &str, scale: u32) {
+    let (w, h) = (crate::draw::text_width(text, scale) + 4 * scale, 9 * scale);
+    for yy in y.max(0)..(y + h as i64).min(img.height() as i64) {
+        for xx in x.max(0)..(x + w as i64).min(img.width() as i64) {
+            let p = img.get_pixel_mut(xx as u32, yy as u32);
+            p.0 = p.0.map(|c| (c as f32 * 0.35) as u8);
+        }
+    }
+    crate::draw::text(img, x + 2 * scale as i64, y + scale as i64, text, scale, [255, 255, 255]);
+}
+
+/// The meshes over the photo, cropped to the hands with `margin` (a share of their extent)
+/// and scaled so the longer side is `size` pixels, each hand labelled at its top left.
+pub fn hands_overlay(img: &RgbImage, hands: &[Drawn], margin: f64, size: u32) -> RgbImage {
+    let r = region_around(img.width(), img.height(), hands, margin);
+    let k = size as f64 / (r[2] - r[0]).max(r[3] - r[1]) as f64;
+    let (mut out, to) = zoom(img, r, k);
+    let kx = out.width() as f64 / (r[2] - r[0]) as f64;
+    for h in hands {
+        mesh_over(&mut out, h.vertices, h.faces, h.s * kx, to(h.t), 0.7);
+    }
+    let scale = (size / 400).clamp(1, 4);
+    for h in hands.iter().filter(|h| !h.label.is_empty()) {
+        let b = h.image_box();
+        let p = to([b[0], b[1]]);
+        label(&mut out, p[0] as i64, (p[1] as i64 - 10 * scale as i64).max(0), &h.label, scale);
+    }
+    out
+}
+
+/// Each hand on a row of `size`-pixel panels: the photo around it with the mesh over it,
+/// then the mesh alone from the front (as the camera sees it), from behind and from the
+/// side, each panel labelled.
+pub fn hands_views(img: &RgbImage, hands: &[Drawn], size: u32) -> RgbImage {
+    let scale = (size / 200).clamp(1, 4);
+    let band = 12 * scale;
+    let mut rows = vec![];
+    for h in hands {
+        let bare = Drawn { label: String::new(), ..*h };
+        let over = hands_overlay(img, std::slice::from_ref(&bare), 0.25, size);
+        // Square panels: the photo's crop is cut short where the hand is near an edge.
+        let mut square = RgbImage::from_pixel(size, size, image::Rgb([245, 245, 245]));
+        image::imageops::replace(&mut square, &over, 0, 0);
+        let mut panels = vec![square];
+        for (angle, name) in [(0.0, "front"), (std::f64::consts::PI, "behind"), (std::f64::consts::FRAC_PI_2, "side")] {
+            let mut v = view(h.vertices, h.faces, angle, size as usize);
+            label(&mut v, 0, 0, name, scale);
+            panels.push(v);
+        }
+        let mut row = panel(&panels);
+        label(&mut row, 0, 0, &format!("hand {}", h.label), scale);
+        rows.push(row);
+    }
+    let w = rows.iter().map(|r| r.width()).max().unwrap_or(1);
+    let total: u32 = rows.iter().map(|r| r.height() + band / 2).sum();
+    let mut out = RgbImage::from_pixel(w.max(1), total.max(1), image::Rgb([255, 255, 255]));
+    let mut y = 0;
+    for r in rows {
+        image::imageops::replace(&mut out, &r, 0, y as i64);
+        y += r.height() + band / 2;
+    }
+    out
+}

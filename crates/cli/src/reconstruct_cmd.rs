@@ -1,0 +1,235 @@
+//! `wildhand reconstruct`: the main job. A photo (or a folder of them) to every hand in
+//! it, with its mesh, its place in the camera's frame and pictures; a thin driver over
+//! [`wildhand_pipeline::reconstruct`].
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use wildhand_fit::{FitOptions, Fitter};
+use wildhand_model::HandModel;
+use wildhand_model::mesh_io::write_atomic;
+use wildhand_net::predict::Predictor;
+use wildhand_pipeline::reconstruct::{Found, Pick, Scene, Solver, Stages, camera_for, pick, pictures, reconstruct};
+
+/// How each hand is solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum SolverArg {
+    /// The shipped 2D network alone (fastest).
+    Net,
+    /// The fit's multi-start search alone.
+    Fit,
+    /// The fit started from the network (most accurate).
+    NetFit,
+}
+
+/// `wildhand reconstruct`.
+#[derive(Args)]
+pub struct ReconstructArgs {
+    /// A photo (PNG or JPEG), or a folder of them.
+    pub input: PathBuf,
+    /// The output folder: hands.json, hand_K.obj, hand_K.glb, overlay.png, views.png (one
+    /// sub-folder per photo for a folder).
+    #[arg(long, default_value = "out/reconstruct")]
+    pub out: PathBuf,
+    /// At most this many hands per photo.
+    #[arg(long, default_value_t = 2)]
+    pub max_hands: usize,
+    /// Only the K-th hand found (from 1, most confident palm first).
+    #[arg(long, conflicts_with = "bbox")]
+    pub hand: Option<usize>,
+    /// Only the hand whose keypoints overlap this box most: "X0,Y0,X1,Y1" in pixels.
+    #[arg(long = "box", allow_hyphen_values = true)]
+    pub bbox: Option<String>,
+    /// How each hand is solved from its keypoints.
+    #[arg(long, value_enum, default_value = "net-fit")]
+    pub solver: SolverArg,
+    /// The camera's focal length in pixels (else the photo's EXIF 35 mm equivalent, else a
+    /// 53.13-degree field of view across the longer side: the focal length is that side).
+    #[arg(long, allow_hyphen_values = true)]
+    pub focal: Option<f64>,
+    /// The principal point "CX,CY" in pixels (default: the image's centre).
+    #[arg(long, allow_hyphen_values = true)]
+    pub principal: Option<String>,
+    /// The longer side of overlay.png (views.png panels are half this).
+    #[arg(long, default_value_t = 1024)]
+    pub size: u32,
+    #[command(flatten)]
+    pub detector: crate::detect_cmd::ModelsArg,
+    #[command(flatten)]
+    pub report: crate::Report,
+}
+
+/// Parses `"A,B,..."` into exactly `n` finite numbers, naming the flag when it cannot.
+pub fn numbers(flag: &str, s: &str, n: usize) -> Result<Vec<f64>> {
+    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().with_context(|| format!("{flag}: {s:?} is not {n} comma-separated numbers"))?;
+    if v.len() != n || !v.iter().all(|x| x.is_finite()) {
+        bail!("{flag}: {s:?} is not {n} comma-separated finite numbers");
+    }
+    Ok(v)
+}
+
+/// One photo's outputs, written into `dir`.
+pub struct Written {
+    /// The scene.
+    pub scene: Scene,
+    /// The files, relative to `dir`.
+    pub files: Vec<String>,
+}
+
+/// The checked settings of a run.
+struct Settings {
+    pick: Pick,
+    solver: Solver,
+    focal: Option<f64>,
+    principal: Option<[f64; 2]>,
+}
+
+fn settings(a: &ReconstructArgs) -> Result<Settings> {
+    if a.max_hands == 0 || a.max_hands > 16 {
+        bail!("--max-hands must be 1 to 16, not {}", a.max_hands);
+    }
+    if !(64..=8192).contains(&a.size) {
+        bail!("--size must be 64 to 8192 pixels, not {}", a.size);
+    }
+    let pick = match (a.hand, &a.bbox) {
+        (Some(0), _) => bail!("--hand counts from 1"),
+        (Some(k), _) => Pick::Hand(k),
+        (None, Some(b)) => {
+            let v = numbers("--box", b, 4)?;
+            if v[2] <= v[0] || v[3] <= v[1] {
+                bail!("--box: X1 must exceed X0 and Y1 exceed Y0 in {b:?}");
+            }
+            Pick::Box([v[0], v[1], v[2], v[3]])
+        }
+        (None, None) => Pick::All,
+    };
+    if let Some(f) = a.focal
+        && !(f.is_finite() && f > 0.0 && f < 1e6)
+    {
+        bail!("--focal must be a positive number of pixels below 1e6, not {f}");
+    }
+    let principal = a.principal.as_deref().map(|p| numbers("--principal", p, 2)).transpose()?.map(|v| [v[0], v[1]]);
+    let solver = match a.solver {
+        SolverArg::Net => Solver::Net,
+        SolverArg::Fit => Solver::Fit,
+        SolverArg::NetFit => Solver::NetFit,
+    };
+    Ok(Settings { pick, solver, focal: a.focal, principal })
+}
+
+/// Reconstructs one photo into `dir` (created), with the stages and detector given.
+fn one(path: &Path, dir: &Path, stages: &Stages<'_>, det: &wildhand_detect::Detector, tiles: usize, st: &Settings, size: u32) -> Result<Written> {
+    let photo = wildhand_render::load_photo(path)?;
+    let img = &photo.image;
+    let hands = det.detect_searching(img, tiles).map_err(|e| anyhow::anyhow!("{}: detector: {e}", path.display()))?;
+    if hands.is_empty() {
+        bail!("{}: the detector found no hand", path.display());
+    }
+    let found = pick(hands.iter().map(Found::from).collect(), st.pick)?;
+    let (cam, from) = camera_for(img.width(), img.height(), st.focal, st.principal, photo.focal_35mm);
+    let scene = reconstruct(stages, &found, st.solver, cam, from, path.display().to_string(), (img.width(), img.height()))?;
+    write_scene(img, &scene, stages.model.faces(), dir, size)
+}
+
+/// Writes a scene's files into `dir`: hands.json, hand_K.obj and hand_K.glb (camera
+/// frame), overlay.png and views.png.
+pub fn write_scene(img: &image::RgbImage, scene: &Scene, faces: &[[u32; 3]], dir: &Path, size: u32) -> Result<Written> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the folder", dir.display()))?;
+    let mut files = vec![];
+    for (k, h) in scene.hands.iter().enumerate() {
+        let mesh = h.camera_mesh(faces).unwrap_or_else(|| h.mesh(faces));
+        for ext in ["obj", "glb"] {
+            let name = format!("hand_{}.{ext}", k + 1);
+            mesh.write(&dir.join(&name))?;
+            files.push(name);
+        }
+    }
+    let (overlay, views) = pictures(img, scene, faces, size);
+    wildhand_render::save_png(&overlay, &dir.join("overlay.png"))?;
+    wildhand_render::save_png(&views, &dir.join("views.png"))?;
+    write_atomic(&dir.join("hands.json"), (serde_json::to_string_pretty(scene)? + "\n").as_bytes())?;
+    files.extend(["overlay.png".into(), "views.png".into(), "hands.json".into()]);
+    Ok(Written { scene: scene.clone(), files })
+}
+
+/// The stages for the built-in right hand: the fit, and the shipped network.
+pub fn stages(model: &HandModel<f64>, solver: Solver) -> Result<Stages<'_>> {
+    let net = match solver {
+        Solver::Fit => None,
+        _ => Some(Predictor::shipped(model.data()).map_err(|e| anyhow::anyhow!(e))?),
+    };
+    Ok(Stages {
+        model,
+        fitter: Fitter::new(model, FitOptions::default())?,
+        pinhole_fitter: wildhand_pipeline::reconstruct::pinhole_fitter(model)?,
+        net,
+        fallback_rms: wildhand_pipeline::solve::FALLBACK_RMS,
+        flip_margin: wildhand_pipeline::solve::FLIP_MARGIN,
+    })
+}
+
+fn is_photo(p: &Path) -> bool {
+    p.extension().and_then(|e| e.to_str()).is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg"))
+}
+
+/// `wildhand reconstruct`.
+pub fn run(a: ReconstructArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let st = settings(&a)?;
+    let photos: Vec<PathBuf> = if a.input.is_dir() {
+        let mut v: Vec<PathBuf> =
+            std::fs::read_dir(&a.input).with_context(|| format!("{}: cannot list the folder", a.input.display()))?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| is_photo(p)).collect();
+        v.sort();
+        if v.is_empty() {
+            bail!("{}: no .png, .jpg or .jpeg photos in the folder", a.input.display());
+        }
+        v
+    } else if a.input.is_file() {
+        vec![a.input.clone()]
+    } else {
+        bail!("{}: no such photo or folder", a.input.display());
+    };
+    let model = HandModel::<f64>::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right))?;
+    let stages = stages(&model, st.solver)?;
+    let mut det = a.detector.open()?;
+    det.options.max_hands = a.max_hands;
+    let folder = a.input.is_dir();
+    let results: Vec<Option<Written>>;
+    let mut failed = 0;
+    if folder {
+        (results, failed) = crate::batch::run(
+            "reconstruct",
+            &photos,
+            a.report.quiet || a.report.json,
+            |_, p| p.display().to_string(),
+            |_, p| one(p, &a.out.join(p.file_stem().unwrap_or_default()), &stages, &det, a.detector.tiles, &st, a.size),
+        )?;
+    } else {
+        results = vec![Some(one(&photos[0], &a.out, &stages, &det, a.detector.tiles, &st, a.size)?)];
+    }
+    let done: Vec<&Written> = results.iter().flatten().collect();
+    let hands: usize = done.iter().map(|w| w.scene.hands.len()).sum();
+    let secs = t0.elapsed().as_secs_f64();
+    if a.report.json {
+        let per: Vec<serde_json::Value> = done.iter().map(|w| serde_json::json!({"image": w.scene.image, "hands": w.scene.hands.len(), "files": w.files})).collect();
+        println!("{}", serde_json::json!({"out": a.out, "photos": photos.len(), "failed": failed, "hands": hands, "seconds": secs, "results": per}));
+    } else if !a.report.quiet {
+        if let (false, Some(w)) = (folder, done.first()) {
+            let sides: Vec<String> = w
+                .scene
+                .hands
+                .iter()
+                .enumerate()
+                .map(|(k, h)| format!("{} ({:.2} m away)", wildhand_pipeline::reconstruct::label(k, h), h.camera.as_ref().map_or(f64::NAN, |c| c.translation[2])))
+                .collect();
+            println!("reconstruct: {} hand(s) in {}: {}; {secs:.2} s; wrote {} in {}", w.scene.hands.len(), a.input.display(), sides.join(", "), w.files.join(", "), a.out.display());
+        } else {
+            println!("reconstruct: {hands} hand(s) in {} of {} photos in {secs:.1} s; one folder per photo in {}", done.len(), photos.len(), a.out.display());
+        }
+    }
+    if failed > 0 {
+        bail!("{failed} of {} photos could not be reconstructed (listed above)", photos.len());
+    }
+    Ok(())
+}

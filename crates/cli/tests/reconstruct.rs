@@ -1,0 +1,210 @@
+//! The main job as a user runs it: every hand in a reference photo, the annotated one
+//! among them and picked by --hand or --box, files that keep their contracts, the mesh
+//! drawn on the hand for both sides from fit2d and predict, and bad input named.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn wildhand(args: &[&str]) -> (bool, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_wildhand")).args(args).output().unwrap();
+    (o.status.success(), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("wildhand-rec-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
+}
+
+fn reference(name: &str) -> Option<PathBuf> {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/wild").join(name);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!("skipped: no {}", p.display());
+        None
+    }
+}
+
+fn have_models() -> bool {
+    let models = std::env::var_os("WILDHAND_MODELS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(std::env::var("HOME").unwrap_or_default()).join(".cache/wildhand/mediapipe-0.10.14"));
+    if !models.join("palm_detection_full.tflite").exists() {
+        assert!(std::env::var_os("WILDHAND_REQUIRE_MODELS").is_none(), "models required in {}", models.display());
+        eprintln!("skipped: no detector models in {}", models.display());
+        return false;
+    }
+    true
+}
+
+fn pts2(v: &serde_json::Value) -> Vec<[f64; 2]> {
+    serde_json::from_value(v.clone()).unwrap()
+}
+
+/// The annotated hand's keypoints in image_1.json.
+fn annotation(path: &Path) -> (Vec<[f64; 2]>, bool) {
+    let a = json(path);
+    let pts: Vec<Vec<f64>> = serde_json::from_value(a["hand_pts"].clone()).unwrap();
+    (pts.iter().map(|p| [p[0], p[1]]).collect(), a["is_left"].as_u64() == Some(1))
+}
+
+fn mean_distance(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt()).sum::<f64>() / a.len() as f64
+}
+
+fn pinhole(p: [f64; 3], c: &serde_json::Value) -> [f64; 2] {
+    let f = c["intrinsics"]["focal"].as_f64().unwrap();
+    let pp: [f64; 2] = serde_json::from_value(c["intrinsics"]["principal"].clone()).unwrap();
+    [f * p[0] / p[2] + pp[0], f * p[1] / p[2] + pp[1]]
+}
+
+#[test]
+fn image_1_gives_both_hands_and_the_annotated_one_is_picked() {
+    let (Some(photo), Some(ann)) = (reference("image_1.jpg"), reference("image_1.json")) else { return };
+    if !have_models() {
+        return;
+    }
+    let d = tmp("image1");
+    let out = d.join("all");
+    let (ok, stdout, err) = wildhand(&["reconstruct", photo.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(stdout.starts_with("reconstruct: 2 hand(s)"), "{stdout}");
+    for f in ["hands.json", "hand_1.obj", "hand_1.glb", "hand_2.obj", "hand_2.glb", "overlay.png", "views.png"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    let scene = json(&out.join("hands.json"));
+    assert_eq!((scene["width"].as_u64(), scene["height"].as_u64()), (Some(1920), Some(1080)));
+    let hands = scene["hands"].as_array().unwrap();
+    assert_eq!(hands.len(), 2);
+    assert_eq!(hands.iter().filter(|h| h["is_left"] == true).count(), 1, "one left and one right hand");
+    // The annotated right hand is one of them, within the detector's error on it (the
+    // detector's mean error on this photo is about 5 px; the fit adds its own).
+    let (truth, truth_left) = annotation(&ann);
+    assert!(!truth_left);
+    let errs: Vec<f64> = hands.iter().map(|h| mean_distance(&pts2(&h["joints2d"]), &truth)).collect();
+    let k = if errs[0] < errs[1] { 0 } else { 1 };
+    assert!(errs[k] < 12.0 && hands[k]["is_left"] == false, "errors {errs:?}");
+    for h in hands {
+        // The record's contract, and the camera frame reprojecting onto joints2d.
+        let (s, t): (f64, [f64; 2]) = (h["s"].as_f64().unwrap(), serde_json::from_value(h["t"].clone()).unwrap());
+        let j3: Vec<[f64; 3]> = serde_json::from_value(h["joints3d"].clone()).unwrap();
+        for (p2, p3) in pts2(&h["joints2d"]).iter().zip(&j3) {
+            assert!((s * p3[0] + t[0] - p2[0]).abs() < 1e-6 && (s * p3[1] + t[1] - p2[1]).abs() < 1e-6);
+        }
+        let c = &h["camera"];
+        let cam3: Vec<[f64; 3]> = serde_json::from_value(c["joints3d"].clone()).unwrap();
+        let reproj: Vec<[f64; 2]> = cam3.iter().map(|p| pinhole(*p, c)).collect();
+        assert!(mean_distance(&reproj, &pts2(&h["joints2d"])) < 2.0, "{}", c["reprojection_rms_px"]);
+        assert!(c["translation"][2].as_f64().unwrap() > 0.5, "in front of the camera");
+    }
+    assert_eq!(scene["relative"].as_array().unwrap().len(), 1);
+    // --hand K picks it, and so does a box around the annotation.
+    let one = d.join("one");
+    let (ok, _, err) = wildhand(&["reconstruct", photo.to_str().unwrap(), "--out", one.to_str().unwrap(), "--hand", &(k + 1).to_string(), "--quiet"]);
+    assert!(ok, "{err}");
+    let picked = json(&one.join("hands.json"));
+    assert_eq!(picked["hands"].as_array().unwrap().len(), 1);
+    assert!(mean_distance(&pts2(&picked["hands"][0]["joints2d"]), &truth) < 12.0);
+    assert!(!one.join("hand_2.obj").exists());
+    let (lo, hi) = truth.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])]));
+    let boxed = d.join("box");
+    let b = format!("{},{},{},{}", lo[0], lo[1], hi[0], hi[1]);
+    let (ok, _, err) = wildhand(&["reconstruct", photo.to_str().unwrap(), "--out", boxed.to_str().unwrap(), "--box", &b, "--solver", "net", "--json"]);
+    assert!(ok, "{err}");
+    assert!(mean_distance(&pts2(&json(&boxed.join("hands.json"))["hands"][0]["joints2d"]), &truth) < 15.0);
+    // A folder of photos: one sub-folder each.
+    let dir = d.join("photos");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(&photo, dir.join("a.jpg")).unwrap();
+    let many = d.join("many");
+    let (ok, stdout, err) = wildhand(&["reconstruct", dir.to_str().unwrap(), "--out", many.to_str().unwrap(), "--max-hands", "1"]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("1 hand(s) in 1 of 1 photos"), "{stdout}");
+    assert_eq!(json(&many.join("a/hands.json"))["hands"].as_array().unwrap().len(), 1);
+}
+
+/// The pixels `render` changed: their bounding box.
+fn changed_box(a: &image::RgbImage, b: &image::RgbImage) -> [f64; 4] {
+    let mut bx = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
+    for (x, y, p) in a.enumerate_pixels() {
+        if p.0.iter().zip(b.get_pixel(x, y).0).any(|(u, v)| (*u as i32 - v as i32).abs() > 30) {
+            bx = [bx[0].min(x as f64), bx[1].min(y as f64), bx[2].max(x as f64), bx[3].max(y as f64)];
+        }
+    }
+    bx
+}
+
+fn iou(a: [f64; 4], b: [f64; 4]) -> f64 {
+    let iw = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
+    let ih = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
+    let area = |r: [f64; 4]| (r[2] - r[0]).max(0.0) * (r[3] - r[1]).max(0.0);
+    iw * ih / (area(a) + area(b) - iw * ih)
+}
+
+#[test]
+fn fit2d_and_predict_records_draw_on_the_hand_for_both_sides() {
+    let (Some(photo), Some(ann)) = (reference("image_1.jpg"), reference("image_1.json")) else { return };
+    let d = tmp("sides");
+    let (truth, _) = annotation(&ann);
+    let (lo, hi) = truth.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])]));
+    let kbox = [lo[0], lo[1], hi[0], hi[1]];
+    let img = image::open(&photo).unwrap().to_rgb8();
+    for left in [false, true] {
+        // The same keypoints called a left hand: fitted mirrored, written in the image frame.
+        let mut a = json(&ann);
+        a["is_left"] = serde_json::json!(left as u8);
+        let kp = d.join(format!("k{left}.json"));
+        std::fs::write(&kp, a.to_string()).unwrap();
+        let fit = d.join(format!("fit{left}.json"));
+        let (ok, _, err) = wildhand(&["fit2d", "--keypoints", kp.to_str().unwrap(), "--out", fit.to_str().unwrap(), "--quiet"]);
+        assert!(ok, "{err}");
+        let pred = d.join(format!("pred{left}"));
+        let (ok, _, err) = wildhand(&["predict", "--keypoints", kp.to_str().unwrap(), "--out", pred.to_str().unwrap(), "--quiet"]);
+        assert!(ok, "{err}");
+        for rec in [fit.clone(), pred.join("prediction.json")] {
+            let v = json(&rec);
+            assert_eq!(v["is_left"], left);
+            assert!(mean_distance(&pts2(&v["joints2d"]), &truth) < 15.0, "{}: joints2d off the hand", rec.display());
+            let png = d.join(format!("r{left}-{}.png", rec.file_stem().unwrap().to_string_lossy()));
+            let (ok, _, err) = wildhand(&["render", "--input", rec.to_str().unwrap(), "--image", photo.to_str().unwrap(), "--out", png.to_str().unwrap()]);
+            assert!(ok, "{err}");
+            let drawn = image::open(&png).unwrap().to_rgb8();
+            let c = changed_box(&img, &drawn);
+            assert!(iou(c, kbox) > 0.4, "left={left} {}: drawn at {c:?}, the hand is at {kbox:?}", rec.display());
+        }
+    }
+}
+
+#[test]
+fn bad_input_is_named_before_any_work() {
+    let d = tmp("bad");
+    let out = d.join("o");
+    let photo = d.join("p.png");
+    image::RgbImage::from_pixel(64, 48, image::Rgb([90, 90, 90])).save(&photo).unwrap();
+    for (args, needle) in [
+        (vec!["--hand", "0"], "--hand"),
+        (vec!["--box", "1,2,3"], "--box"),
+        (vec!["--box", "5,5,1,1"], "--box"),
+        (vec!["--focal", "-3"], "--focal"),
+        (vec!["--principal", "nan,4"], "--principal"),
+        (vec!["--max-hands", "0"], "--max-hands"),
+    ] {
+        let mut a = vec!["reconstruct", photo.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        a.extend(args.iter().copied());
+        let (ok, _, err) = wildhand(&a);
+        assert!(!ok && err.contains(needle) && err.trim().lines().count() == 1, "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?} wrote {}", out.display());
+    }
+    let (ok, _, err) = wildhand(&["reconstruct", d.join("missing.jpg").to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!ok && err.contains("missing.jpg") && err.trim().lines().count() == 1, "{err}");
+    if have_models() {
+        // A photo with no hand says so, and writes nothing.
+        let (ok, _, err) = wildhand(&["reconstruct", photo.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert!(!ok && err.contains("no hand") && err.trim().lines().count() == 1, "{err}");
+        assert!(!out.exists());
+    }
+}

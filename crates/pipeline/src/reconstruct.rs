@@ -1,0 +1,227 @@
+//! A photo to its hands: every hand the detector finds (or the one asked for), each solved
+//! from its keypoints by the network, the fit, or the network then the fit, mapped into
+//! the photo's frame ([`crate::hand::HandRecord`]) and placed in the camera's frame; the
+//! scene's file ([`Scene`], `hands.json`) and its pictures.
+
+use crate::hand::{FitInfo, FocalFrom, HandRecord, Solved, ToImage, focal_length};
+use crate::solve::Init;
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use wildhand_fit::Fitter;
+use wildhand_model::HandModel;
+use wildhand_model::camera::Pinhole;
+use wildhand_model::keypoint_file::Keypoints2d;
+use wildhand_net::predict::Predictor;
+
+/// How each hand is solved from its keypoints.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Solver {
+    /// The shipped 2D-input network alone (0.4 ms a hand).
+    Net,
+    /// The fit's multi-start search alone.
+    Fit,
+    /// The fit started from the network (the most accurate; the default).
+    NetFit,
+}
+
+/// The stages a reconstruction runs: the model, the fit (for `fit` and `net-fit`) and the
+/// network (for `net` and `net-fit`).
+pub struct Stages<'m> {
+    /// The hand model everything decodes into.
+    pub model: &'m HandModel<f64>,
+    /// The fit.
+    pub fitter: Fitter<'m>,
+    /// The fit that places each hand in the camera's frame ([`pinhole_fitter`]).
+    pub pinhole_fitter: Fitter<'m>,
+    /// The 2D-input network.
+    pub net: Option<Predictor>,
+    /// The fit's fallback threshold (see [`crate::solve::FALLBACK_RMS`]).
+    pub fallback_rms: f64,
+    /// The fit's flip margin (see [`crate::solve::FLIP_MARGIN`]).
+    pub flip_margin: f64,
+}
+
+/// The fit that refits a hand under the pinhole camera to its own weak-perspective
+/// keypoints (see [`HandRecord::place_refit`]): the paper's objective with light priors
+/// (|theta|^2 weighted 1e-4, |beta|^2 weighted 1), since its targets are the model's own
+/// projection, not a detector's noisy keypoints; the pose space is the default fit's.
+pub fn pinhole_fitter(model: &HandModel<f64>) -> Result<Fitter<'_>> {
+    Ok(Fitter::new(model, wildhand_fit::FitOptions { pose_weight: 1e-4, shape_weight: 1.0, ..Default::default() })?)
+}
+
+/// A hand to solve: its keypoints in the photo and how sure the detector is of it.
+#[derive(Clone, Debug)]
+pub struct Found {
+    /// The 21 keypoints (photo pixels) and the side.
+    pub keypoints: Keypoints2d,
+    /// The detector's confidence (its hand presence score), if a detector found it.
+    pub confidence: Option<f64>,
+}
+
+impl From<&wildhand_detect::Hand> for Found {
+    fn from(h: &wildhand_detect::Hand) -> Found {
+        Found { keypoints: Keypoints2d { points: h.keypoints, confidence: [h.presence as f64; 21], is_left: h.is_left }, confidence: Some(h.presence as f64) }
+    }
+}
+
+/// Which of the found hands to keep.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Pick {
+    /// Every one.
+    All,
+    /// The k-th (1-based, in the detector's order: most confident palm first).
+    Hand(usize),
+    /// The one whose keypoint box overlaps this box (`[u0, v0, u1, v1]`) the most.
+    Box([f64; 4]),
+}
+
+/// Keeps the hands `pick` names; an error when it names none.
+pub fn pick(found: Vec<Found>, pick: Pick) -> Result<Vec<Found>> {
+    match pick {
+        Pick::All => Ok(found),
+        Pick::Hand(k) => {
+            let n = found.len();
+            found.into_iter().nth(k.wrapping_sub(1)).map(|f| vec![f]).ok_or_else(|| Error::Invalid(format!("--hand {k}: the photo has {n} hand(s) (numbered from 1)")))
+        }
+        Pick::Box(b) => {
+            let overlap = |f: &Found| {
+                let kb = keypoint_box(&f.keypoints);
+                let iw = (kb[2].min(b[2]) - kb[0].max(b[0])).max(0.0);
+                let ih = (kb[3].min(b[3]) - kb[1].max(b[1])).max(0.0);
+                iw * ih
+            };
+            let best = found.iter().enumerate().map(|(i, f)| (i, overlap(f))).filter(|(_, a)| *a > 0.0).max_by(|a, b| a.1.total_cmp(&b.1)).map(|(i, _)| i);
+            match best {
+                Some(i) => Ok(vec![found[i].clone()]),
+                None => Err(Error::Invalid(format!("--box {},{},{},{}: no detected hand overlaps it", b[0], b[1], b[2], b[3]))),
+            }
+        }
+    }
+}
+
+/// The tight box `[u0, v0, u1, v1]` of the confident keypoints.
+pub fn keypoint_box(k: &Keypoints2d) -> [f64; 4] {
+    k.points.iter().zip(&k.confidence).filter(|(_, c)| **c > 0.0).fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, (p, _)| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])])
+}
+
+impl Stages<'_> {
+    /// Solves one hand with `solver` and maps it into the photo's frame.
+    pub fn solve(&self, k: &Keypoints2d, solver: Solver) -> Result<HandRecord> {
+        let t0 = std::time::Instant::now();
+        if k.visible() < 2 {
+            return Err(Error::Invalid("fewer than two confident keypoints".into()));
+        }
+        let obs = k.as_right();
+        let pred = match (solver, &self.net) {
+            (Solver::Fit, _) => None,
+            (_, None) => return Err(Error::Invalid("the network is not loaded (solver net or net-fit)".into())),
+            (_, Some(net)) => Some(crate::solve::predict(net, std::slice::from_ref(&obs)).pop().ok_or_else(|| Error::Net("no prediction".into()))??),
+        };
+        let map = ToImage::as_right(k.is_left);
+        let mut rec = match (solver, pred) {
+            (Solver::Net, Some(p)) => HandRecord::from_frame(Solved::from(p), k.is_left, map),
+            (_, pred) => {
+                let init = if solver == Solver::Fit { Init::Search } else { Init::Net };
+                let s = crate::solve::fit(&self.fitter, &obs, init, pred, self.fallback_rms, self.flip_margin)?;
+                let info = FitInfo { objective: s.fit.objective, iterations: s.fit.iterations, hypothesis: s.fit.hypothesis, start: Some(s.start.into()) };
+                let mut solved = Solved::from(s.fit);
+                solved.axis_angle = matches!(self.fitter.options().pose.space, wildhand_model::PoseSpace::AxisAngle);
+                let mut r = HandRecord::from_frame(solved, k.is_left, map);
+                r.fit = Some(info);
+                r
+            }
+        };
+        rec.check_finite().map_err(Error::Invalid)?;
+        rec.seconds = Some(t0.elapsed().as_secs_f64());
+        Ok(rec)
+    }
+}
+
+/// Two hands' placement relative to each other in the camera's frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Relative {
+    /// The first hand (0-based index into `hands`).
+    pub from: usize,
+    /// The second.
+    pub to: usize,
+    /// The second's root keypoint (the wrist) minus the first's, metres, camera frame.
+    pub wrist_offset: [f64; 3],
+    /// Its length, metres.
+    pub distance: f64,
+}
+
+/// A photo's hands: `hands.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scene {
+    /// The photo.
+    pub image: String,
+    /// Its width (pixels, upright).
+    pub width: u32,
+    /// Its height.
+    pub height: u32,
+    /// The pinhole camera the hands are placed with.
+    pub camera: Pinhole,
+    /// Where its focal length came from.
+    pub focal_from: FocalFrom,
+    /// How the hands were solved.
+    pub solver: Solver,
+    /// The hands, in the detector's order (most confident palm first).
+    pub hands: Vec<HandRecord>,
+    /// Every pair of hands' relative placement.
+    pub relative: Vec<Relative>,
+}
+
+/// The camera of a `w x h` photo: `focal` (pixels) or the EXIF's or the default, the
+/// principal point `principal` or the image's centre.
+pub fn camera_for(w: u32, h: u32, focal: Option<f64>, principal: Option<[f64; 2]>, exif_35mm: Option<f64>) -> (Pinhole, FocalFrom) {
+    let (f, from) = focal_length(w, h, focal, exif_35mm);
+    let mut cam = Pinhole::centred(f, w, h);
+    if let Some(p) = principal {
+        cam.principal = p;
+    }
+    (cam, from)
+}
+
+/// Solves every found hand with `solver`, places each in `camera`'s frame, and relates
+/// every pair. A hand that cannot be solved is an error naming it.
+pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera: Pinhole, focal_from: FocalFrom, image: String, size: (u32, u32)) -> Result<Scene> {
+    use rayon::prelude::*;
+    let hands: Vec<HandRecord> = found
+        .par_iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let mut r = stages.solve(&f.keypoints, solver).map_err(|e| Error::Invalid(format!("hand {}: {e}", i + 1)))?;
+            r.confidence = f.confidence;
+            r.place_refit(&stages.pinhole_fitter, camera, focal_from);
+            Ok(r)
+        })
+        .collect::<Result<_>>()?;
+    let mut relative = vec![];
+    for a in 0..hands.len() {
+        for b in a + 1..hands.len() {
+            let (ca, cb) = (hands[a].camera.as_ref(), hands[b].camera.as_ref());
+            if let (Some(ca), Some(cb)) = (ca, cb) {
+                let d = [cb.joints3d[0][0] - ca.joints3d[0][0], cb.joints3d[0][1] - ca.joints3d[0][1], cb.joints3d[0][2] - ca.joints3d[0][2]];
+                relative.push(Relative { from: a, to: b, wrist_offset: d, distance: (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() });
+            }
+        }
+    }
+    Ok(Scene { image, width: size.0, height: size.1, camera, focal_from, solver, hands, relative })
+}
+
+/// A hand's label in the pictures: its number (from 1) and side.
+pub fn label(k: usize, r: &HandRecord) -> String {
+    format!("{} {}", k + 1, if r.is_left { "left" } else { "right" })
+}
+
+/// The scene's pictures: `overlay.png` (the meshes over the photo, cropped around the hands
+/// and scaled to `size` pixels on the longer side) and `views.png` (each hand over the photo,
+/// from the front, behind and the side, in `size / 2`-pixel panels).
+pub fn pictures(img: &image::RgbImage, scene: &Scene, model_faces: &[[u32; 3]], size: u32) -> (image::RgbImage, image::RgbImage) {
+    use wildhand_render::overlay::{Drawn, hands_overlay, hands_views};
+    let faces: Vec<Vec<[u32; 3]>> = scene.hands.iter().map(|h| h.faces(model_faces)).collect();
+    let drawn: Vec<Drawn> =
+        scene.hands.iter().zip(&faces).enumerate().map(|(k, (h, f))| Drawn { vertices: &h.vertices, faces: f, s: h.s, t: h.t, joints2d: &h.joints2d, label: label(k, h) }).collect();
+    (hands_overlay(img, &drawn, 0.3, size), hands_views(img, &drawn, (size / 2).max(64)))
+}
