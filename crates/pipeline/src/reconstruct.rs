@@ -193,6 +193,8 @@ pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera:
         .map(|(i, f)| {
             let mut r = stages.solve(&f.keypoints, solver).map_err(|e| Error::Invalid(format!("hand {}: {e}", i + 1)))?;
             r.confidence = f.confidence;
+            // The scene's file is the same bytes for the same photo: no timings in it.
+            r.seconds = None;
             r.place_refit(&stages.pinhole_fitter, camera, focal_from);
             Ok(r)
         })
