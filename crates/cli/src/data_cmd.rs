@@ -5,32 +5,12 @@ use clap::{Args, Subcommand, ValueEnum};
 use std::collections::HashMap;
 use std::path::PathBuf;
 use wildhand_data::crop::{CropOptions, CropWindow};
-use wildhand_data::{DatasetName, Root, Sample, Split};
+use wildhand_data::{DatasetName, Root, Sample};
 use wildhand_eval::plot::{Series, curve_csv, pck_plot};
 use wildhand_eval::{Align, EvalOptions, Pair, evaluate, read_reference};
 use wildhand_model::mesh_io::write_atomic;
 
-/// Which data set, where.
-#[derive(Args, Clone)]
-pub struct SetArgs {
-    /// stb, dexter-object, egodexter, mpii-nzsl, panoptic, freihand or synth.
-    #[arg(long)]
-    dataset: String,
-    /// The data set's folder.
-    #[arg(long)]
-    root: PathBuf,
-    /// train or test.
-    #[arg(long, default_value = "test")]
-    split: String,
-}
-
-impl SetArgs {
-    fn list(&self) -> Result<(DatasetName, Split, Vec<Sample>)> {
-        let name: DatasetName = self.dataset.parse()?;
-        let split: Split = self.split.parse()?;
-        Ok((name, split, wildhand_data::list(name, &self.root, split)?))
-    }
-}
+use crate::args::{ModelArgs, OptionalSet, SetArgs};
 
 /// `wildhand data ...`.
 #[derive(Subcommand)]
@@ -118,29 +98,6 @@ pub fn crop(a: CropArgs) -> Result<()> {
     Ok(())
 }
 
-/// A data set that a command may or may not be given.
-#[derive(Args)]
-pub struct OptionalSet {
-    /// The data set: stb, dexter-object, egodexter, mpii-nzsl, panoptic, freihand or synth.
-    #[arg(long)]
-    pub dataset: Option<String>,
-    /// The data set's folder.
-    #[arg(long)]
-    pub root: Option<PathBuf>,
-    /// train or test.
-    #[arg(long, default_value = "test")]
-    pub split: String,
-}
-
-impl OptionalSet {
-    /// The set's name, split and samples, if one was given.
-    pub fn list(&self) -> Result<Option<(DatasetName, Split, Vec<Sample>)>> {
-        let Some(ds) = &self.dataset else { return Ok(None) };
-        let root = self.root.as_ref().context("--dataset needs --root")?;
-        SetArgs { dataset: ds.clone(), root: root.clone(), split: self.split.clone() }.list().map(Some)
-    }
-}
-
 /// 3D alignment choices.
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum AlignArg {
@@ -173,7 +130,7 @@ pub struct EvalArgs {
     #[arg(long, value_enum, requires = "checkpoint")]
     crop: Option<crate::predict_cmd::CropArg>,
     #[command(flatten)]
-    model: crate::model_cmd::ModelArgs,
+    model: ModelArgs,
     /// The output folder: metrics.json, pck3d.csv, pck2d.csv, pck3d.svg/png.
     #[arg(long)]
     out: PathBuf,

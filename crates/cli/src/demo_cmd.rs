@@ -20,7 +20,8 @@ use wildhand_render::synth::{Backgrounds, Dataset, SynthOptions, write_dataset};
 use wildhand_seg::grabcut::is_foreground;
 use wildhand_seg::{GrabCutOptions, SeedMode, grabcut, seed_mask};
 
-use crate::model_cmd::{ModelArgs, dist};
+use crate::args::ModelArgs;
+use crate::model_cmd::dist;
 
 /// `wildhand demo`.
 #[derive(Args)]
@@ -38,11 +39,11 @@ pub struct DemoArgs {
     #[arg(long)]
     backgrounds: Option<PathBuf>,
     #[command(flatten)]
-    detector: crate::detect_cmd::ModelsArg,
+    detector: crate::args::ModelsArg,
     #[command(flatten)]
     model: ModelArgs,
     #[command(flatten)]
-    report: crate::Report,
+    report: crate::args::Report,
 }
 
 /// `wildhand demo`.

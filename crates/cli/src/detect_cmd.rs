@@ -1,5 +1,6 @@
 //! `wildhand detector fetch` and `wildhand detect`.
 
+use crate::args::{ModelArgs, ModelsArg};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand};
 use std::path::{Path, PathBuf};
@@ -26,29 +27,6 @@ pub struct FetchArgs {
     wheel: Option<PathBuf>,
 }
 
-/// Where the models are.
-#[derive(Args, Clone, Debug)]
-pub struct ModelsArg {
-    /// The detector's model folder (default: $WILDHAND_MODELS or ~/.cache/wildhand/mediapipe-0.10.14).
-    #[arg(long = "models")]
-    pub dir: Option<PathBuf>,
-    /// Use the lite landmark model.
-    #[arg(long)]
-    pub lite: bool,
-    /// When MediaPipe's single pass over the whole image finds no hand, search overlapping
-    /// tiles for small ones, up to this level (1: squares of the short side; 2: and of half
-    /// that; 0: never).
-    #[arg(long, default_value_t = 1)]
-    pub tiles: usize,
-}
-
-impl ModelsArg {
-    /// Opens the detector.
-    pub fn open(&self) -> Result<Detector> {
-        Detector::open(&self.dir.clone().unwrap_or_else(models::default_dir), self.lite).map_err(|e| anyhow!(e))
-    }
-}
-
 /// `wildhand detect`.
 #[derive(Args)]
 pub struct DetectArgs {
@@ -68,45 +46,15 @@ pub struct DetectArgs {
     #[command(flatten)]
     models: ModelsArg,
     #[command(flatten)]
-    report: crate::Report,
+    report: crate::args::Report,
 }
 
 /// `wildhand detector fetch`.
 pub fn fetch(a: FetchArgs) -> Result<()> {
     let dir = a.dir.unwrap_or_else(models::default_dir);
-    let files = fetch_into(&dir, a.wheel.as_deref())?;
+    let files = models::fetch(&dir, a.wheel.as_deref()).map_err(|e| anyhow!(e))?;
     println!("detector fetch: {} files (MediaPipe Hands models, Apache-2.0, licence in LICENSE) in {}", files.len(), dir.display());
     Ok(())
-}
-
-/// Downloads the pinned wheel (unless `wheel` is given), checks its hash and extracts the
-/// models into `dir`.
-pub fn fetch_into(dir: &Path, wheel: Option<&Path>) -> Result<Vec<PathBuf>> {
-    let tmp = std::env::temp_dir().join(format!("wildhand-fetch-{}", std::process::id()));
-    let wheel = match wheel {
-        Some(w) => w.to_path_buf(),
-        None => models::download_wheel(&tmp).map_err(|e| anyhow!(e))?,
-    };
-    let files = models::extract_wheel(&wheel, dir, Some(models::WHEEL_SHA256)).map_err(|e| anyhow!(e));
-    let _ = std::fs::remove_dir_all(&tmp);
-    files
-}
-
-impl ModelsArg {
-    /// Opens the detector; when its models are missing from the default folder (no
-    /// --models given), fetches them first, with a spinner unless `quiet`.
-    pub fn open_or_fetch(&self, quiet: bool) -> Result<Detector> {
-        let dir = self.dir.clone().unwrap_or_else(models::default_dir);
-        if self.dir.is_none() && models::model_paths(&dir, self.lite).is_err() {
-            let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
-            bar.set_message(format!("fetching the hand detector's models (the mediapipe wheel, about 36 MB, once) into {}", dir.display()));
-            bar.enable_steady_tick(std::time::Duration::from_millis(120));
-            let r = fetch_into(&dir, None);
-            bar.finish_and_clear();
-            r.context("the hand detector's models are missing and could not be fetched")?;
-        }
-        self.open()
-    }
 }
 
 /// The CMU hand_labels-style JSON of the hands found: the first (most confident palm) at
@@ -221,14 +169,6 @@ pub fn detect(a: DetectArgs) -> Result<()> {
     Ok(())
 }
 
-/// Detects the most confident hand of a photo, for commands given `--image` alone.
-pub fn keypoints_for(image: &Path, models: &ModelsArg) -> Result<wildhand_model::keypoint_file::Keypoints2d> {
-    let det = models.open()?;
-    let hands = detect_image(&det, image, models.tiles, None)?;
-    let h = hands.first().ok_or_else(|| anyhow!("{}: no hand found", image.display()))?;
-    wildhand_model::keypoint_file::Keypoints2d::from_json(&hands_json(std::slice::from_ref(h))).map_err(|e| anyhow!("{}: {e}", image.display()))
-}
-
 /// `wildhand bench detector-noise`.
 #[derive(Args)]
 pub struct BenchNoiseArgs {
@@ -256,9 +196,9 @@ pub struct BenchNoiseArgs {
     #[command(flatten)]
     detector: ModelsArg,
     #[command(flatten)]
-    model: crate::model_cmd::ModelArgs,
+    model: ModelArgs,
     #[command(flatten)]
-    report: crate::Report,
+    report: crate::args::Report,
 }
 
 /// `wildhand bench detector-noise`: the detector's keypoint errors on photo-like renders

@@ -13,8 +13,8 @@ use wildhand_model::rng::SplitMix64;
 use wildhand_model::{HandModel, PoseConfig, PoseSpace};
 use wildhand_pipeline::hand::{FitInfo, HandRecord, Solved, ToImage};
 
+use crate::args::{ModelArgs, PoseSpaceArg};
 use crate::batch::{Input, is_batch, read_inputs};
-use crate::model_cmd::{ModelArgs, PoseSpaceArg};
 use wildhand_net::predict::Predictor;
 use wildhand_pipeline::solve::Init;
 
@@ -85,7 +85,7 @@ pub struct Fit2dArgs {
     #[arg(long)]
     image: Option<PathBuf>,
     #[command(flatten)]
-    detector: crate::detect_cmd::ModelsArg,
+    detector: crate::args::ModelsArg,
     /// The fit's JSON (one input), or a folder (a folder or labels.jsonl in).
     #[arg(long)]
     out: PathBuf,
@@ -98,7 +98,7 @@ pub struct Fit2dArgs {
     #[command(flatten)]
     fit: FitArgs,
     #[command(flatten)]
-    report: crate::Report,
+    report: crate::args::Report,
 }
 
 /// A fit as the record of the hand in the input's frame (a left hand is fitted mirrored
@@ -152,7 +152,7 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
     let (init, net) = a.fit.init(&a.model, &data)?;
     let (inputs, source) = match (&a.keypoints, &a.image) {
         (Some(k), _) => (read_inputs(k)?, k.clone()),
-        (None, Some(img)) => (vec![Input { id: String::new(), keypoints: Ok(crate::detect_cmd::keypoints_for(img, &a.detector)?) }], img.clone()),
+        (None, Some(img)) => (vec![Input { id: String::new(), keypoints: Ok(a.detector.keypoints_for(img)?) }], img.clone()),
         (None, None) => bail!("give --keypoints or --image"),
     };
     let batch = a.keypoints.as_ref().is_some_and(|k| is_batch(k));

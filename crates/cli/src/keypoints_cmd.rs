@@ -9,7 +9,7 @@ use std::time::Instant;
 use wildhand_data::stream::{HeldOutLine, StreamOptions, view_sample};
 use wildhand_model::mesh_io::write_atomic;
 
-use crate::model_cmd::ModelArgs;
+use crate::args::ModelArgs;
 
 /// Where the noise of synthetic keypoints comes from.
 #[derive(Args, Clone, Debug)]
@@ -56,7 +56,7 @@ pub struct SynthKeypointsArgs {
     #[command(flatten)]
     model: ModelArgs,
     #[command(flatten)]
-    report: crate::Report,
+    report: crate::args::Report,
 }
 
 /// `wildhand synth-keypoints`: held-out hands drawn as the 2D network's training stream
@@ -196,7 +196,7 @@ pub struct BenchNet2dArgs {
     #[arg(long)]
     photos: Option<PathBuf>,
     #[command(flatten)]
-    detector: crate::detect_cmd::ModelsArg,
+    detector: crate::args::ModelsArg,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -210,7 +210,7 @@ fn mean_px(a: &[[f64; 2]], b: &wildhand_model::keypoint_file::Keypoints2d) -> f6
 
 /// Per photo: the detector's error against the annotation and the network's, from the
 /// detector's hand nearest the annotation.
-fn photo_rows(p: &wildhand_net::predict::Predictor, dir: &std::path::Path, models: &crate::detect_cmd::ModelsArg) -> Result<Vec<serde_json::Value>> {
+fn photo_rows(p: &wildhand_net::predict::Predictor, dir: &std::path::Path, models: &crate::args::ModelsArg) -> Result<Vec<serde_json::Value>> {
     let det = models.open()?;
     let mut rows = vec![];
     for (path, ann) in wildhand_pipeline::noise::annotated_photos(dir)? {

@@ -1,5 +1,6 @@
 //! `wildhand`: the command-line front end. Each subcommand is a thin layer over the crates.
 
+mod args;
 mod batch;
 mod data_cmd;
 mod demo_cmd;
@@ -13,7 +14,7 @@ mod reconstruct_cmd;
 mod render_cmd;
 mod train_cmd;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 /// wildhand: 3D hand shape and pose from one RGB image (Boukhayma, de Bem and Torr, CVPR 2019).
@@ -92,17 +93,6 @@ enum BenchCommand {
     /// The 2D-input network (shipped, or a run) on held-out streamed hands: 3D errors and
     /// the time per hand.
     Net2d(keypoints_cmd::BenchNet2dArgs),
-}
-
-/// How a long command reports: a progress bar and a summary line, nothing, or JSON.
-#[derive(Args, Clone, Copy, Debug)]
-pub struct Report {
-    /// No progress bar or summary line.
-    #[arg(long)]
-    pub quiet: bool,
-    /// Print the summary as JSON.
-    #[arg(long)]
-    pub json: bool,
 }
 
 fn main() -> ExitCode {

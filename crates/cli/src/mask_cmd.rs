@@ -29,7 +29,7 @@ pub struct MaskArgs {
     #[arg(long)]
     keypoints: Option<PathBuf>,
     #[command(flatten)]
-    detector: crate::detect_cmd::ModelsArg,
+    detector: crate::args::ModelsArg,
     /// A data set folder instead: CMU hand_labels (.json files beside their .jpg/.png), or a
     /// folder with a `labels.jsonl` (as `wildhand synth` writes).
     #[arg(long, conflicts_with_all = ["image", "keypoints"])]
@@ -51,7 +51,7 @@ pub struct MaskArgs {
     #[arg(long)]
     seeds: Option<PathBuf>,
     #[command(flatten)]
-    report: crate::Report,
+    report: crate::args::Report,
 }
 
 struct Job {
@@ -157,7 +157,7 @@ pub fn mask(a: MaskArgs) -> Result<()> {
     };
     let keypoints = match &a.keypoints {
         Some(kp) => Keypoints2d::read(kp).map_err(|e| e.to_string()),
-        None => Ok(crate::detect_cmd::keypoints_for(image, &a.detector)?),
+        None => Ok(a.detector.keypoints_for(image)?),
     };
     let job = Job { id: String::new(), image: image.clone(), keypoints };
     let area = run_one(&job, &a, &a.out, a.seeds.as_deref())?;

@@ -1,44 +1,11 @@
 //! `wildhand demo`, `wildhand model info|export` and `wildhand mesh`.
 
+use crate::args::{ModelArgs, PoseSpaceArg};
 use anyhow::{Result, bail};
-use clap::{Args, Subcommand, ValueEnum};
+use clap::{Args, Subcommand};
 use std::path::PathBuf;
 use wildhand_model::mesh_io::Mesh;
-use wildhand_model::{HandModel, ManoData, Params, PoseConfig, PoseSpace, Side, builtin, keypoints};
-
-/// Which hand to use when no model file is given.
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum SideArg {
-    /// The right hand (canonical).
-    Right,
-    /// The left hand (the right one mirrored).
-    Left,
-}
-
-/// Where the model comes from.
-#[derive(Args, Clone, Debug)]
-pub struct ModelArgs {
-    /// A model file: MANO_RIGHT.pkl / MANO_LEFT.pkl, or an .npz with MANO's keys. Without it,
-    /// the licence-free built-in hand.
-    #[arg(long)]
-    pub(crate) model: Option<PathBuf>,
-    /// The side of the built-in hand (ignored with --model).
-    #[arg(long, value_enum, default_value = "right")]
-    side: SideArg,
-}
-
-impl ModelArgs {
-    /// Loads the chosen model.
-    pub fn load(&self) -> Result<ManoData> {
-        match &self.model {
-            Some(p) => Ok(wildhand_model::load(p)?),
-            None => Ok(builtin::builtin(match self.side {
-                SideArg::Right => Side::Right,
-                SideArg::Left => Side::Left,
-            })),
-        }
-    }
-}
+use wildhand_model::{HandModel, Params, PoseConfig, PoseSpace, builtin, keypoints};
 
 /// `wildhand model ...`.
 #[derive(Subcommand)]
@@ -87,15 +54,6 @@ pub struct MeshArgs {
     /// The mesh file: .json, .obj, .ply or .glb.
     #[arg(long)]
     out: PathBuf,
-}
-
-/// Pose parametrisations.
-#[derive(Clone, Copy, Debug, ValueEnum, PartialEq)]
-pub enum PoseSpaceArg {
-    /// PCA coefficients.
-    Pca,
-    /// 45 axis-angle values.
-    AxisAngle,
 }
 
 /// Dispatches `wildhand model`.

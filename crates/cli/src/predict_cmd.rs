@@ -14,7 +14,7 @@ use wildhand_net::data::input_planes;
 use wildhand_net::predict::{Prediction, Predictor};
 use wildhand_pipeline::hand::{HandRecord, Solved, ToImage};
 
-use crate::model_cmd::ModelArgs;
+use crate::args::ModelArgs;
 
 /// How a data set's images are cropped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -50,7 +50,7 @@ pub struct PredictArgs {
     #[arg(long, conflicts_with_all = ["keypoints", "bbox"])]
     whole: bool,
     #[command(flatten)]
-    detector: crate::detect_cmd::ModelsArg,
+    detector: crate::args::ModelsArg,
     /// With --image: the output folder (prediction.json, mesh.obj, mesh.glb, overlay.png,
     /// views.png). With --dataset: the predictions file (one JSON object a line, as
     /// `wildhand eval --predictions` reads).
@@ -58,7 +58,7 @@ pub struct PredictArgs {
     out: PathBuf,
     /// A data set to predict on instead of --image.
     #[command(flatten)]
-    set: crate::data_cmd::OptionalSet,
+    set: crate::args::OptionalSet,
     /// The data set's crop: 2.2x the keypoint box, or the whole image (the default for synth).
     #[arg(long, value_enum)]
     crop: Option<CropArg>,
@@ -72,7 +72,7 @@ pub struct PredictArgs {
     #[command(flatten)]
     model: ModelArgs,
     #[command(flatten)]
-    report: crate::Report,
+    report: crate::args::Report,
 }
 
 /// A prediction in a crop as the record of the hand in the source image (the one map of
@@ -282,7 +282,7 @@ pub fn run(a: PredictArgs) -> Result<()> {
     let detected = a.keypoints.is_none() && a.bbox.is_none() && !a.whole;
     let kp = match &a.keypoints {
         Some(k) => Some(Keypoints2d::read(k)?),
-        None if detected => Some(crate::detect_cmd::keypoints_for(path, &a.detector)?),
+        None if detected => Some(a.detector.keypoints_for(path)?),
         None => None,
     };
     let vis: Vec<bool> = kp.as_ref().map(|k| k.confidence.iter().map(|&c| c > 0.0).collect()).unwrap_or_default();

@@ -55,9 +55,9 @@ pub struct ReconstructArgs {
     #[arg(long, default_value_t = 1024)]
     pub size: u32,
     #[command(flatten)]
-    pub detector: crate::detect_cmd::ModelsArg,
+    pub detector: crate::args::ModelsArg,
     #[command(flatten)]
-    pub report: crate::Report,
+    pub report: crate::args::Report,
 }
 
 /// Parses `"A,B,..."` into exactly `n` finite numbers, naming the flag when it cannot.

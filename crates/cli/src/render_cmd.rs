@@ -11,7 +11,7 @@ use wildhand_model::{HandModel, Params, PoseConfig, PoseSpace};
 use wildhand_render::overlay::{mesh_over, skeleton, three_views};
 use wildhand_render::synth::{Backgrounds, SynthOptions, write_dataset};
 
-use crate::model_cmd::{ModelArgs, PoseSpaceArg};
+use crate::args::{ModelArgs, PoseSpaceArg};
 
 /// `wildhand render`.
 #[derive(Args)]
@@ -179,7 +179,7 @@ pub struct SynthArgs {
     #[command(flatten)]
     model: ModelArgs,
     #[command(flatten)]
-    report: crate::Report,
+    report: crate::args::Report,
 }
 
 /// `wildhand synth`.

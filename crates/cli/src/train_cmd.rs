@@ -8,7 +8,7 @@ use wildhand_net::config::{DepthName, InputName, TrainConfig};
 use wildhand_net::data::{Source, TrainSet};
 use wildhand_net::run::{Limits, train};
 
-use crate::model_cmd::ModelArgs;
+use crate::args::ModelArgs;
 
 /// `wildhand train`.
 #[derive(Args)]
@@ -64,7 +64,7 @@ pub struct TrainArgs {
     #[command(flatten)]
     model: ModelArgs,
     #[command(flatten)]
-    report: crate::Report,
+    report: crate::args::Report,
 }
 
 fn config(a: &TrainArgs) -> Result<TrainConfig> {

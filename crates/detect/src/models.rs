@@ -98,3 +98,16 @@ pub fn model_paths(dir: &Path, lite: bool) -> Result<(PathBuf, PathBuf), String>
     }
     Ok((palm, lm))
 }
+
+/// Downloads the pinned wheel (unless `wheel` is given), checks its hash and extracts the
+/// models into `dir`; returns the files written.
+pub fn fetch(dir: &Path, wheel: Option<&Path>) -> Result<Vec<PathBuf>, String> {
+    let tmp = std::env::temp_dir().join(format!("wildhand-fetch-{}", std::process::id()));
+    let wheel = match wheel {
+        Some(w) => w.to_path_buf(),
+        None => download_wheel(&tmp)?,
+    };
+    let files = extract_wheel(&wheel, dir, Some(WHEEL_SHA256));
+    let _ = std::fs::remove_dir_all(&tmp);
+    files
+}

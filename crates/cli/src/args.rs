@@ -1,0 +1,158 @@
+//! The argument groups that several commands share, in one place: where the hand model
+//! comes from, where the detector's models are, which data set, how a command reports.
+//! Commands import these; no command imports another command's arguments.
+
+use anyhow::{Context, Result, anyhow};
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+use wildhand_data::{DatasetName, Sample, Split};
+use wildhand_detect::{Detector, models};
+use wildhand_model::{ManoData, Side, builtin};
+
+/// Which hand to use when no model file is given.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum SideArg {
+    /// The right hand (canonical).
+    Right,
+    /// The left hand (the right one mirrored).
+    Left,
+}
+
+/// Where the model comes from.
+#[derive(Args, Clone, Debug)]
+pub struct ModelArgs {
+    /// A model file: MANO_RIGHT.pkl / MANO_LEFT.pkl, or an .npz with MANO's keys. Without it,
+    /// the licence-free built-in hand.
+    #[arg(long)]
+    pub(crate) model: Option<PathBuf>,
+    /// The side of the built-in hand (ignored with --model).
+    #[arg(long, value_enum, default_value = "right")]
+    side: SideArg,
+}
+
+impl ModelArgs {
+    /// Loads the chosen model.
+    pub fn load(&self) -> Result<ManoData> {
+        match &self.model {
+            Some(p) => Ok(wildhand_model::load(p)?),
+            None => Ok(builtin::builtin(match self.side {
+                SideArg::Right => Side::Right,
+                SideArg::Left => Side::Left,
+            })),
+        }
+    }
+}
+
+/// Pose parametrisations.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq)]
+pub enum PoseSpaceArg {
+    /// PCA coefficients.
+    Pca,
+    /// 45 axis-angle values.
+    AxisAngle,
+}
+
+/// Where the models are.
+#[derive(Args, Clone, Debug)]
+pub struct ModelsArg {
+    /// The detector's model folder (default: $WILDHAND_MODELS or ~/.cache/wildhand/mediapipe-0.10.14).
+    #[arg(long = "models")]
+    pub dir: Option<PathBuf>,
+    /// Use the lite landmark model.
+    #[arg(long)]
+    pub lite: bool,
+    /// When MediaPipe's single pass over the whole image finds no hand, search overlapping
+    /// tiles for small ones, up to this level (1: squares of the short side; 2: and of half
+    /// that; 0: never).
+    #[arg(long, default_value_t = 1)]
+    pub tiles: usize,
+}
+
+impl ModelsArg {
+    /// Opens the detector.
+    pub fn open(&self) -> Result<Detector> {
+        Detector::open(&self.dir.clone().unwrap_or_else(models::default_dir), self.lite).map_err(|e| anyhow!(e))
+    }
+}
+
+impl ModelsArg {
+    /// The 21 keypoints of the most confident hand the detector finds in a photo.
+    pub fn keypoints_for(&self, image: &std::path::Path) -> Result<wildhand_model::keypoint_file::Keypoints2d> {
+        let det = self.open()?;
+        let img = wildhand_render::load_rgb(image)?;
+        let hands = det.detect_searching(&img, self.tiles).map_err(|e| anyhow!("{}: detector: {e}", image.display()))?;
+        let h = hands.first().ok_or_else(|| anyhow!("{}: no hand found", image.display()))?;
+        Ok(wildhand_pipeline::reconstruct::Found::from(h).keypoints)
+    }
+
+    /// Opens the detector; when its models are missing from the default folder (no
+    /// --models given), fetches them first, with a spinner unless `quiet`.
+    pub fn open_or_fetch(&self, quiet: bool) -> Result<Detector> {
+        let dir = self.dir.clone().unwrap_or_else(models::default_dir);
+        if self.dir.is_none() && models::model_paths(&dir, self.lite).is_err() {
+            let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new_spinner() };
+            bar.set_message(format!("fetching the hand detector's models (the mediapipe wheel, about 36 MB, once) into {}", dir.display()));
+            bar.enable_steady_tick(std::time::Duration::from_millis(120));
+            let r = models::fetch(&dir, None).map_err(|e| anyhow!(e));
+            bar.finish_and_clear();
+            r.context("the hand detector's models are missing and could not be fetched")?;
+        }
+        self.open()
+    }
+}
+
+/// Which data set, where.
+#[derive(Args, Clone)]
+pub struct SetArgs {
+    /// stb, dexter-object, egodexter, mpii-nzsl, panoptic, freihand or synth.
+    #[arg(long)]
+    pub dataset: String,
+    /// The data set's folder.
+    #[arg(long)]
+    pub root: PathBuf,
+    /// train or test.
+    #[arg(long, default_value = "test")]
+    pub split: String,
+}
+
+impl SetArgs {
+    pub fn list(&self) -> Result<(DatasetName, Split, Vec<Sample>)> {
+        let name: DatasetName = self.dataset.parse()?;
+        let split: Split = self.split.parse()?;
+        Ok((name, split, wildhand_data::list(name, &self.root, split)?))
+    }
+}
+
+/// A data set that a command may or may not be given.
+#[derive(Args)]
+pub struct OptionalSet {
+    /// The data set: stb, dexter-object, egodexter, mpii-nzsl, panoptic, freihand or synth.
+    #[arg(long)]
+    pub dataset: Option<String>,
+    /// The data set's folder.
+    #[arg(long)]
+    pub root: Option<PathBuf>,
+    /// train or test.
+    #[arg(long, default_value = "test")]
+    pub split: String,
+}
+
+impl OptionalSet {
+    /// The set's name, split and samples, if one was given.
+    pub fn list(&self) -> Result<Option<(DatasetName, Split, Vec<Sample>)>> {
+        let Some(ds) = &self.dataset else { return Ok(None) };
+        let root = self.root.as_ref().context("--dataset needs --root")?;
+        SetArgs { dataset: ds.clone(), root: root.clone(), split: self.split.clone() }.list().map(Some)
+    }
+}
+
+/// How a long command reports: a progress bar and a summary line, nothing, or JSON.
+#[derive(Args, Clone, Copy, Debug)]
+pub struct Report {
+    /// No progress bar or summary line.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
