@@ -14,13 +14,43 @@ pub mod tflite;
 
 pub use pipeline::{Detector, Hand, Options, Palm, Region};
 
+/// Errors of the detector.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A model file that is missing, unreadable or malformed, or a model that cannot run
+    /// (the message names the file or the operator).
+    #[error("{0}")]
+    Models(String),
+    /// The models could not be fetched.
+    #[error("cannot fetch the detector's models: {0}")]
+    Fetch(String),
+}
+
+impl From<String> for Error {
+    fn from(s: String) -> Error {
+        Error::Models(s)
+    }
+}
+
+impl From<&str> for Error {
+    fn from(s: &str) -> Error {
+        Error::Models(s.to_string())
+    }
+}
+
+/// This crate's result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
 impl Detector {
     /// Opens the models in `dir` (see [`models::default_dir`]); `lite` picks the lite
     /// landmark model.
-    pub fn open(dir: &std::path::Path, lite: bool) -> Result<Detector, String> {
+    pub fn open(dir: &std::path::Path, lite: bool) -> Result<Detector> {
         let (palm, lm) = models::model_paths(dir, lite)?;
         let read = |p: &std::path::Path| std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()));
         let (pb, lb) = (read(&palm)?, read(&lm)?);
-        Detector::from_bytes(&pb, &lb).map_err(|e| format!("{}: {e}", if e.starts_with("palm") { palm.display() } else { lm.display() }))
+        Detector::from_bytes(&pb, &lb).map_err(|e| {
+            let e = e.to_string();
+            Error::Models(format!("{}: {e}", if e.starts_with("palm") { palm.display() } else { lm.display() }))
+        })
     }
 }

@@ -29,7 +29,7 @@ pub fn default_dir() -> PathBuf {
 }
 
 /// The hex SHA-256 of a file.
-pub fn sha256(path: &Path) -> Result<String, String> {
+pub fn sha256(path: &Path) -> Result<String, crate::Error> {
     let mut f = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut h = Sha256::new();
     let mut buf = vec![0u8; 1 << 16];
@@ -45,11 +45,11 @@ pub fn sha256(path: &Path) -> Result<String, String> {
 
 /// Extracts [`FILES`] from a wheel into `dir` (each through a temporary file and a rename),
 /// after checking the wheel's hash when `expected` is given.
-pub fn extract_wheel(wheel: &Path, dir: &Path, expected: Option<&str>) -> Result<Vec<PathBuf>, String> {
+pub fn extract_wheel(wheel: &Path, dir: &Path, expected: Option<&str>) -> Result<Vec<PathBuf>, crate::Error> {
     if let Some(want) = expected {
         let got = sha256(wheel)?;
         if got != want {
-            return Err(format!("{}: SHA-256 {got}, expected {want} (a different or damaged download)", wheel.display()));
+            return Err(format!("{}: SHA-256 {got}, expected {want} (a different or damaged download)", wheel.display()).into());
         }
     }
     let f = std::fs::File::open(wheel).map_err(|e| format!("{}: {e}", wheel.display()))?;
@@ -69,7 +69,7 @@ pub fn extract_wheel(wheel: &Path, dir: &Path, expected: Option<&str>) -> Result
 
 /// Downloads the pinned wheel with pip (`python3 -m pip download`, from the package
 /// registry pip is configured for) into `tmp`; returns its path.
-pub fn download_wheel(tmp: &Path) -> Result<PathBuf, String> {
+pub fn download_wheel(tmp: &Path) -> Result<PathBuf, crate::Error> {
     std::fs::create_dir_all(tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
     let py = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
     let status = std::process::Command::new(&py)
@@ -78,22 +78,22 @@ pub fn download_wheel(tmp: &Path) -> Result<PathBuf, String> {
         .status()
         .map_err(|e| format!("cannot run {py} -m pip ({e}); download {WHEEL} yourself and pass it with --wheel"))?;
     if !status.success() {
-        return Err(format!("pip could not download mediapipe 0.10.14 ({status}); download {WHEEL} yourself and pass it with --wheel"));
+        return Err(crate::Error::Fetch(format!("pip could not download mediapipe 0.10.14 ({status}); download {WHEEL} yourself and pass it with --wheel")));
     }
     let path = tmp.join(WHEEL);
     if !path.exists() {
-        return Err(format!("pip finished but {} is missing", path.display()));
+        return Err(format!("pip finished but {} is missing", path.display()).into());
     }
     Ok(path)
 }
 
 /// The model files in `dir`, or a message that says how to fetch them.
-pub fn model_paths(dir: &Path, lite: bool) -> Result<(PathBuf, PathBuf), String> {
+pub fn model_paths(dir: &Path, lite: bool) -> Result<(PathBuf, PathBuf), crate::Error> {
     let palm = dir.join(FILES[0].1);
     let lm = dir.join(if lite { FILES[2].1 } else { FILES[1].1 });
     for p in [&palm, &lm] {
         if !p.exists() {
-            return Err(format!("{}: the hand detector's model is missing; run `wildhand detector fetch` (or set WILDHAND_MODELS to a folder that has it)", p.display()));
+            return Err(format!("{}: the hand detector's model is missing; run `wildhand detector fetch` (or set WILDHAND_MODELS to a folder that has it)", p.display()).into());
         }
     }
     Ok((palm, lm))
@@ -101,7 +101,7 @@ pub fn model_paths(dir: &Path, lite: bool) -> Result<(PathBuf, PathBuf), String>
 
 /// Downloads the pinned wheel (unless `wheel` is given), checks its hash and extracts the
 /// models into `dir`; returns the files written.
-pub fn fetch(dir: &Path, wheel: Option<&Path>) -> Result<Vec<PathBuf>, String> {
+pub fn fetch(dir: &Path, wheel: Option<&Path>) -> Result<Vec<PathBuf>, crate::Error> {
     let tmp = std::env::temp_dir().join(format!("wildhand-fetch-{}", std::process::id()));
     let wheel = match wheel {
         Some(w) => w.to_path_buf(),

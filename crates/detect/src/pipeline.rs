@@ -264,7 +264,7 @@ pub struct Detector {
 
 impl Detector {
     /// From the models' bytes.
-    pub fn from_bytes(palm: &[u8], landmark: &[u8]) -> Result<Detector, String> {
+    pub fn from_bytes(palm: &[u8], landmark: &[u8]) -> Result<Detector, crate::Error> {
         let palm = Graph::parse(palm).map_err(|e| format!("palm model: {e}"))?;
         let landmark = Graph::parse(landmark).map_err(|e| format!("landmark model: {e}"))?;
         let shape_ok = |g: &Graph, s: usize| g.inputs.len() == 1 && g.tensors[g.inputs[0]].shape == [1, s, s, 3];
@@ -278,7 +278,7 @@ impl Detector {
     }
 
     /// The palm model's raw outputs (regressors, scores) for an input.
-    pub fn run_palm(&self, input: &Value) -> Result<(Vec<f32>, Vec<f32>), String> {
+    pub fn run_palm(&self, input: &Value) -> Result<(Vec<f32>, Vec<f32>), crate::Error> {
         let out = run(&self.palm, std::slice::from_ref(input))?;
         let (mut reg, mut sc) = (None, None);
         for v in out {
@@ -293,7 +293,7 @@ impl Detector {
 
     /// The landmark model's raw outputs for an input: 63 landmark values (224 px crop
     /// coordinates), presence, handedness.
-    pub fn run_landmark(&self, input: &Value) -> Result<(Vec<f32>, f32, f32), String> {
+    pub fn run_landmark(&self, input: &Value) -> Result<(Vec<f32>, f32, f32), crate::Error> {
         let out = run(&self.landmark, std::slice::from_ref(input))?;
         let name = |n: &str| -> Result<Vec<f32>, String> {
             let i = self.landmark.output_named(n).ok_or_else(|| format!("landmark model: no output {n:?}"))?;
@@ -304,19 +304,19 @@ impl Detector {
         let presence = *name("Identity_1")?.first().ok_or("empty presence")?;
         let handed = *name("Identity_2")?.first().ok_or("empty handedness")?;
         if lm.len() != 63 {
-            return Err(format!("landmark model: {} landmark values, expected 63", lm.len()));
+            return Err(format!("landmark model: {} landmark values, expected 63", lm.len()).into());
         }
         Ok((lm, presence, handed))
     }
 
     /// Palms in image pixels (the whole image, then the tiles of `options.tile_levels`),
     /// merged across regions.
-    pub fn palms(&self, img: &RgbImage) -> Result<Vec<Palm>, String> {
+    pub fn palms(&self, img: &RgbImage) -> Result<Vec<Palm>, crate::Error> {
         self.palms_with(img, self.options.tile_levels)
     }
 
     /// Palms from the whole image and `levels` tile levels.
-    pub fn palms_with(&self, img: &RgbImage, levels: usize) -> Result<Vec<Palm>, String> {
+    pub fn palms_with(&self, img: &RgbImage, levels: usize) -> Result<Vec<Palm>, crate::Error> {
         let mut cands = vec![];
         for region in palm_regions(img.width(), img.height(), levels) {
             let (reg, sc) = self.run_palm(&warp(img, &region, 192))?;
@@ -332,7 +332,7 @@ impl Detector {
     }
 
     /// The hand in a region.
-    pub fn landmarks(&self, img: &RgbImage, region: &Region, palm_score: f32) -> Result<Hand, String> {
+    pub fn landmarks(&self, img: &RgbImage, region: &Region, palm_score: f32) -> Result<Hand, crate::Error> {
         let (lm, presence, handed) = self.run_landmark(&warp(img, region, 224))?;
         let mut keypoints = [[0.0; 2]; 21];
         let mut depth = [0.0; 21];
@@ -348,7 +348,7 @@ impl Detector {
 
     /// MediaPipe's single pass first; while it finds no hand, again with one more tile
     /// level, up to `max_levels`.
-    pub fn detect_searching(&self, img: &RgbImage, max_levels: usize) -> Result<Vec<Hand>, String> {
+    pub fn detect_searching(&self, img: &RgbImage, max_levels: usize) -> Result<Vec<Hand>, crate::Error> {
         for level in 0..=max_levels {
             let hands = self.detect_at(img, level)?;
             if !hands.is_empty() {
@@ -359,11 +359,11 @@ impl Detector {
     }
 
     /// Every hand in the image (up to `options.max_hands`), most confident palm first.
-    pub fn detect(&self, img: &RgbImage) -> Result<Vec<Hand>, String> {
+    pub fn detect(&self, img: &RgbImage) -> Result<Vec<Hand>, crate::Error> {
         self.detect_at(img, self.options.tile_levels)
     }
 
-    fn detect_at(&self, img: &RgbImage, levels: usize) -> Result<Vec<Hand>, String> {
+    fn detect_at(&self, img: &RgbImage, levels: usize) -> Result<Vec<Hand>, crate::Error> {
         let mut out = vec![];
         for p in self.palms_with(img, levels)? {
             let h = self.landmarks(img, &hand_region(&p), p.score)?;

@@ -151,7 +151,7 @@ fn small_operators_by_hand() {
     let g0 = graph(Op::ResizeBilinear { align_corners: false, half_pixel: true }, &[1, 0, 2, 1], vec![t("size", &[2], None)], &[1, 4, 4, 1]);
     let mut g0 = g0;
     g0.tensors[1].ints = Some(vec![4, 4]);
-    assert!(run(&g0, &[Value { data: vec![], shape: vec![1, 0, 2, 1] }]).unwrap_err().contains("empty axis"));
+    assert!(run(&g0, &[Value { data: vec![], shape: vec![1, 0, 2, 1] }]).unwrap_err().to_string().contains("empty axis"));
     let mut gp = graph(Op::Pad, &[], vec![t("p", &[0], None)], &[]);
     gp.tensors[1].ints = Some(vec![]);
     assert!(run(&gp, &[Value { data: vec![1.0], shape: vec![] }]).is_err());
@@ -162,8 +162,8 @@ fn small_operators_by_hand() {
 
 #[test]
 fn damaged_files_give_errors_not_panics() {
-    assert!(Graph::parse(b"").unwrap_err().contains("TFL3"));
-    assert!(Graph::parse(b"\x00\x00\x00\x00ABCD").unwrap_err().contains("TFL3"));
+    assert!(Graph::parse(b"").unwrap_err().to_string().contains("TFL3"));
+    assert!(Graph::parse(b"\x00\x00\x00\x00ABCD").unwrap_err().to_string().contains("TFL3"));
     // Garbage after a valid identifier: every prefix and many random buffers.
     let mut r = SplitMix64::new(9);
     for n in 8..300 {

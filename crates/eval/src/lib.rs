@@ -10,6 +10,28 @@
 
 pub mod plot;
 
+/// Errors of this crate.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A reference curve file that is not two or three columns of numbers.
+    #[error("line {line}: {message}")]
+    Curve {
+        /// The 1-based line.
+        line: usize,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A plot could not be drawn.
+    #[error("cannot draw the plot: {0}")]
+    Plot(String),
+    /// From the model crate (writing files).
+    #[error(transparent)]
+    Model(#[from] wildhand_model::Error),
+}
+
+/// This crate's result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
 use serde::Serialize;
 use wildhand_model::linalg::symmetric_eigen;
 
@@ -249,10 +271,11 @@ pub fn evaluate(dataset: &str, split: &str, pairs: &[Pair], opt: &EvalOptions) -
 /// A curve from the paper's reference files: one value per line (PCK at threshold
 /// `k * step`), or two or three columns (threshold, PCK[, PCK]: the last is used), separated
 /// by spaces or commas.
-pub fn read_reference(text: &str, step: f64) -> Result<(Vec<f64>, Vec<f64>), String> {
+pub fn read_reference(text: &str, step: f64) -> Result<(Vec<f64>, Vec<f64>)> {
     let (mut t, mut p) = (vec![], vec![]);
     for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        let v: Vec<f64> = line.split([' ', ',', '\t', ';']).filter(|s| !s.is_empty()).map(|s| s.parse::<f64>()).collect::<Result<_, _>>().map_err(|_| format!("line {}: not numbers", n + 1))?;
+        let v: Vec<f64> =
+            line.split([' ', ',', '\t', ';']).filter(|s| !s.is_empty()).map(|s| s.parse::<f64>()).collect::<Result<_, _>>().map_err(|_| Error::Curve { line: n + 1, message: "not numbers".into() })?;
         match v.len() {
             1 => {
                 t.push(t.len() as f64 * step);
@@ -262,7 +285,7 @@ pub fn read_reference(text: &str, step: f64) -> Result<(Vec<f64>, Vec<f64>), Str
                 t.push(v[0]);
                 p.push(v[v.len() - 1]);
             }
-            k => return Err(format!("line {}: {k} columns", n + 1)),
+            k => return Err(Error::Curve { line: n + 1, message: format!("{k} columns (one, two or three)") }),
         }
     }
     Ok((t, p))

@@ -95,28 +95,28 @@ fn font() -> bool {
 
 /// Writes `stem.svg` and `stem.png`. Text needs a TrueType font (Debian's
 /// fonts-dejavu-core); without one both are drawn without text and the returned note says so.
-pub fn pck_plot(stem: &Path, title: &str, xlabel: &str, xr: (f64, f64), series: &[Series]) -> Result<Option<String>, String> {
+pub fn pck_plot(stem: &Path, title: &str, xlabel: &str, xr: (f64, f64), series: &[Series]) -> crate::Result<Option<String>> {
     plot(stem, &Axes { title, xlabel, ylabel: "PCK", xr, yr: (0.0, 1.0) }, series)
 }
 
 /// A line chart of any curves, as [`pck_plot`] writes it (`stem.svg` and `stem.png`).
-pub fn line_plot(stem: &Path, title: &str, xlabel: &str, ylabel: &str, xr: (f64, f64), yr: (f64, f64), series: &[Series]) -> Result<Option<String>, String> {
+pub fn line_plot(stem: &Path, title: &str, xlabel: &str, ylabel: &str, xr: (f64, f64), yr: (f64, f64), series: &[Series]) -> crate::Result<Option<String>> {
     plot(stem, &Axes { title, xlabel, ylabel, xr, yr }, series)
 }
 
-fn plot(stem: &Path, ax: &Axes, series: &[Series]) -> Result<Option<String>, String> {
+fn plot(stem: &Path, ax: &Axes, series: &[Series]) -> crate::Result<Option<String>> {
     let text_ok = font();
     let svg = stem.with_extension("svg");
     let mut text = String::new();
-    draw(SVGBackend::with_string(&mut text, (720, 540)).into_drawing_area(), ax, series, text_ok)?;
-    wildhand_model::mesh_io::write_atomic(&svg, text.as_bytes()).map_err(|e| e.to_string())?;
+    draw(SVGBackend::with_string(&mut text, (720, 540)).into_drawing_area(), ax, series, text_ok).map_err(crate::Error::Plot)?;
+    wildhand_model::mesh_io::write_atomic(&svg, text.as_bytes())?;
     let (w, h) = (720u32, 540u32);
     let mut buf = vec![255u8; (w * h * 3) as usize];
-    draw(BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area(), ax, series, text_ok)?;
-    let img = image::RgbImage::from_raw(w, h, buf).ok_or("bitmap size")?;
+    draw(BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area(), ax, series, text_ok).map_err(crate::Error::Plot)?;
+    let img = image::RgbImage::from_raw(w, h, buf).ok_or_else(|| crate::Error::Plot("bitmap size".into()))?;
     let mut png = vec![];
-    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png).map_err(|e| e.to_string())?;
-    wildhand_model::mesh_io::write_atomic(&stem.with_extension("png"), &png).map_err(|e| e.to_string())?;
+    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png).map_err(|e| crate::Error::Plot(e.to_string()))?;
+    wildhand_model::mesh_io::write_atomic(&stem.with_extension("png"), &png)?;
     Ok((!text_ok).then(|| format!("no TrueType font found (looked for {}); the plots have no text: install fonts-dejavu-core", FONTS[0])))
 }
 

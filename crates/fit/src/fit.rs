@@ -256,6 +256,9 @@ pub enum FitError {
     /// Bad options.
     #[error("invalid fit options: {0}")]
     Options(String),
+    /// From the hand model (kept as the cause).
+    #[error(transparent)]
+    Model(#[from] wildhand_model::Error),
 }
 
 impl<'m> Fitter<'m> {
@@ -266,7 +269,7 @@ impl<'m> Fitter<'m> {
             return Err(FitError::Options("regularisation weights must be non-negative".into()));
         }
         let (nb, np) = (model.num_betas(), options.pose.space.len());
-        let mean = model.keypoints(&options.pose, &Params { betas: &vec![0.0; nb], pose: &vec![0.0; np], global_orient: &[0.0; 3] }).map_err(|e| FitError::Options(e.to_string()))?;
+        let mean = model.keypoints(&options.pose, &Params { betas: &vec![0.0; nb], pose: &vec![0.0; np], global_orient: &[0.0; 3] })?;
         Ok(Fitter { model, options, mean })
     }
 
@@ -362,7 +365,7 @@ impl<'m> Fitter<'m> {
             }
         }
         let (hypothesis, rep) = best.ok_or(FitError::TooFewKeypoints(0))?;
-        self.result(&rep, hypothesis).map_err(|e| FitError::Options(e.to_string()))
+        Ok(self.result(&rep, hypothesis)?)
     }
 
     fn result(&self, rep: &dogleg::Report, hypothesis: usize) -> Result<FitResult, wildhand_model::Error> {
@@ -402,7 +405,7 @@ impl<'m> Fitter<'m> {
             }
         }
         let (hypothesis, rep) = best.ok_or_else(|| FitError::Options("no start with finite values".into()))?;
-        self.result(&rep, hypothesis).map_err(|e| FitError::Options(e.to_string()))
+        Ok(self.result(&rep, hypothesis)?)
     }
 
     /// As [`Fitter::fit_from`], cheaper and leaning on the first start: every start gets
@@ -433,7 +436,7 @@ impl<'m> Fitter<'m> {
         }
         let rep = dogleg::solve(&obj, &pick.1.x, &self.options.solver);
         let (k, rep) = (pick.0, dogleg::Report { iterations: rep.iterations + pick.1.iterations, ..rep });
-        self.result(&rep, k).map_err(|e| FitError::Options(e.to_string()))
+        Ok(self.result(&rep, k)?)
     }
 
     /// Refits the hand under a pinhole camera `cam` (image pixels): the same objective
@@ -463,7 +466,7 @@ impl<'m> Fitter<'m> {
         let x = &rep.x;
         let (rot, translation) = ([x[0], x[1], x[2]], [x[3], x[4], x[5]]);
         let (betas, pose) = (x[CAM..CAM + nb].to_vec(), x[CAM + nb..].to_vec());
-        let out = self.model.forward(&self.options.pose, &Params { betas: &betas, pose: &pose, global_orient: &[0.0; 3] }).map_err(|e| FitError::Options(e.to_string()))?;
+        let out = self.model.forward(&self.options.pose, &Params { betas: &betas, pose: &pose, global_orient: &[0.0; 3] })?;
         let rm = rodrigues(&rot);
         let place = |s: &[f64]| {
             s.chunks_exact(3)

@@ -191,13 +191,13 @@ pub struct TrainConfig {
 
 impl TrainConfig {
     /// Checks the values that would otherwise fail deep inside a run.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), crate::Error> {
         let n = &self.net;
         if !(1..=45).contains(&n.pose_components) {
-            return Err(format!("net.pose_components must be 1 to 45, not {}", n.pose_components));
+            return Err(format!("net.pose_components must be 1 to 45, not {}", n.pose_components).into());
         }
         if n.size < 32 {
-            return Err(format!("net.size must be at least 32 pixels, not {}", n.size));
+            return Err(format!("net.size must be at least 32 pixels, not {}", n.size).into());
         }
         if n.width < 1 {
             return Err("net.width must be at least 1".into());
@@ -207,7 +207,7 @@ impl TrainConfig {
             return Err("net.depth = \"mlp\" goes with net.input = \"keypoints\" and only with it".into());
         }
         if mlp && !(1..=64).contains(&n.blocks) {
-            return Err(format!("net.blocks must be 1 to 64, not {}", n.blocks));
+            return Err(format!("net.blocks must be 1 to 64, not {}", n.blocks).into());
         }
         if let Some(s) = &self.stream {
             s.validate()?;
@@ -219,15 +219,15 @@ impl TrainConfig {
             return Err("optim.batch must be at least 1".into());
         }
         if !(self.optim.lr > 0.0 && self.optim.lr.is_finite()) {
-            return Err(format!("optim.lr must be positive, not {}", self.optim.lr));
+            return Err(format!("optim.lr must be positive, not {}", self.optim.lr).into());
         }
         if let Some(e) = self.optim.lr_end
             && !(e > 0.0 && e.is_finite())
         {
-            return Err(format!("optim.lr_end must be positive, not {e}"));
+            return Err(format!("optim.lr_end must be positive, not {e}").into());
         }
         if self.optim.pretrain_steps > self.optim.steps {
-            return Err(format!("optim.pretrain_steps ({}) is more than optim.steps ({})", self.optim.pretrain_steps, self.optim.steps));
+            return Err(format!("optim.pretrain_steps ({}) is more than optim.steps ({})", self.optim.pretrain_steps, self.optim.steps).into());
         }
         Ok(())
     }

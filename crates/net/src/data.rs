@@ -113,7 +113,7 @@ struct Line {
 
 impl TrainSet {
     /// Reads `DIR/labels.jsonl` for each folder; a bad line is named by file and line.
-    pub fn open(dirs: &[PathBuf]) -> Result<TrainSet, String> {
+    pub fn open(dirs: &[PathBuf]) -> Result<TrainSet, crate::Error> {
         let mut items = vec![];
         for dir in dirs {
             let path = dir.join("labels.jsonl");
@@ -126,11 +126,11 @@ impl TrainSet {
                 let l: Line = serde_json::from_str(line).map_err(|e| bad(e.to_string()))?;
                 let visible = l.visible.unwrap_or_else(|| vec![true; 21]);
                 if l.joints2d.len() != 21 || visible.len() != 21 || l.joints3d.as_ref().is_some_and(|j| j.len() != 21) {
-                    return Err(bad("keypoint lists must hold 21 points".into()));
+                    return Err(bad("keypoint lists must hold 21 points".into()).into());
                 }
                 let finite = l.joints2d.iter().zip(&visible).all(|(p, &v)| !v || p.iter().all(|x| x.is_finite())) && l.joints3d.iter().flatten().flatten().all(|x| x.is_finite());
                 if !finite {
-                    return Err(bad("a keypoint is not a finite number".into()));
+                    return Err(bad("a keypoint is not a finite number".into()).into());
                 }
                 let params = match (l.betas, l.pose, l.rot, l.t, l.s) {
                     (Some(betas), Some(pose), Some(rot), Some(t), Some(s)) => Some(Params { betas, pose, rot, t, s }),
@@ -140,7 +140,7 @@ impl TrainSet {
             }
         }
         if items.is_empty() {
-            return Err(format!("no samples in {}", dirs.iter().map(|d| d.join("labels.jsonl").display().to_string()).collect::<Vec<_>>().join(", ")));
+            return Err(format!("no samples in {}", dirs.iter().map(|d| d.join("labels.jsonl").display().to_string()).collect::<Vec<_>>().join(", ")).into());
         }
         Ok(TrainSet { items })
     }
@@ -325,7 +325,7 @@ pub fn indices(len: usize, batch: usize, seed: u64, step: u64) -> Vec<usize> {
 }
 
 /// The batch of `step` from either source.
-pub fn build_batch(source: &Source, cfg: &TrainConfig, step: u64) -> Result<HostBatch, String> {
+pub fn build_batch(source: &Source, cfg: &TrainConfig, step: u64) -> Result<HostBatch, crate::Error> {
     match source {
         Source::Folders(set) => folder_batch(set, cfg, step),
         Source::Stream { model, options } => stream_batch(model, options, cfg, step),
@@ -350,7 +350,7 @@ pub fn keypoint_input(points: &[[f64; 2]], confidence: &[f64], mode: InputMode, 
 
 /// A batch of streamed keypoint samples, drawn in parallel: every sample has its truth
 /// (2D, 3D, v), no masks.
-pub fn stream_batch(model: &HandModel<f64>, opt: &StreamOptions, cfg: &TrainConfig, step: u64) -> Result<HostBatch, String> {
+pub fn stream_batch(model: &HandModel<f64>, opt: &StreamOptions, cfg: &TrainConfig, step: u64) -> Result<HostBatch, crate::Error> {
     let b = cfg.optim.batch;
     let n = &cfg.net;
     let enc = n.encoder();
@@ -383,7 +383,7 @@ pub fn stream_batch(model: &HandModel<f64>, opt: &StreamOptions, cfg: &TrainConf
 }
 
 /// The batch of `step` of labelled folders: samples loaded and augmented in parallel.
-pub fn folder_batch(set: &TrainSet, cfg: &TrainConfig, step: u64) -> Result<HostBatch, String> {
+pub fn folder_batch(set: &TrainSet, cfg: &TrainConfig, step: u64) -> Result<HostBatch, crate::Error> {
     let b = cfg.optim.batch;
     let idx = indices(set.len(), b, cfg.optim.seed, step);
     let ones: Vec<One> =
@@ -427,7 +427,7 @@ impl Loader {
                     Some(p) => p.install(|| build_batch(&set, &cfg, s)),
                     None => build_batch(&set, &cfg, s),
                 };
-                if tx.send((s, b)).is_err() {
+                if tx.send((s, b.map_err(|e| e.to_string()))).is_err() {
                     break;
                 }
                 s += 1;
@@ -437,7 +437,7 @@ impl Loader {
     }
 
     /// The next batch and its step.
-    pub fn next(&self) -> Result<(u64, HostBatch), String> {
+    pub fn next(&self) -> Result<(u64, HostBatch), crate::Error> {
         let (s, b) = self.rx.recv().map_err(|_| "the data loader stopped".to_string())?;
         Ok((s, b?))
     }

@@ -22,6 +22,36 @@ pub mod train;
 pub mod weights;
 
 pub use decoder::{Decoded, Decoder};
+
+/// Errors of the network crate.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A run, checkpoint, weights file, configuration or input that cannot be used (the
+    /// message names the file or the setting).
+    #[error("{0}")]
+    Net(String),
+    /// From the hand model.
+    #[error(transparent)]
+    Model(#[from] wildhand_model::Error),
+    /// From the data crate.
+    #[error(transparent)]
+    Data(#[from] wildhand_data::Error),
+}
+
+impl From<String> for Error {
+    fn from(s: String) -> Error {
+        Error::Net(s)
+    }
+}
+
+impl From<&str> for Error {
+    fn from(s: &str) -> Error {
+        Error::Net(s.to_string())
+    }
+}
+
+/// This crate's result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
 pub use encoder::{Depth, Encoder, EncoderConfig, InputMode};
 
 /// The devices the network runs on.
@@ -45,7 +75,7 @@ pub mod device {
     }
 
     /// The inference device by name (see [`available`]); `cuda:N` picks a GPU.
-    pub fn by_name(name: &str) -> Result<Device, String> {
+    pub fn by_name(name: &str) -> Result<Device, crate::Error> {
         let (kind, index) = name.split_once(':').map(|(k, i)| (k, i.parse::<usize>().ok())).unwrap_or((name, None));
         let _ = index;
         match kind {
@@ -56,7 +86,9 @@ pub mod device {
             "wgpu" => Ok(Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
             #[cfg(feature = "vulkan")]
             "vulkan" => Ok(Device::vulkan(burn::tensor::DeviceKind::DefaultDevice)),
-            other => Err(format!("device {other:?} is not in this build (available: {}; GPU backends need `cargo build --release --features cuda` or `--features wgpu`)", available().join(", "))),
+            other => {
+                Err(format!("device {other:?} is not in this build (available: {}; GPU backends need `cargo build --release --features cuda` or `--features wgpu`)", available().join(", ")).into())
+            }
         }
     }
 

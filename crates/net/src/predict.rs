@@ -25,11 +25,11 @@ pub struct CheckpointParts {
 pub const CHECKPOINT_MAGIC: &[u8; 8] = b"WHCKPT01";
 
 /// Reads a checkpoint written by [`crate::train::Trainer::save_checkpoint`].
-pub fn read_checkpoint(path: &Path) -> Result<CheckpointParts, String> {
+pub fn read_checkpoint(path: &Path) -> Result<CheckpointParts, crate::Error> {
     let b = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let bad = |m: &str| format!("{}: not a wildhand checkpoint ({m})", path.display());
     if b.len() < 24 || &b[..8] != CHECKPOINT_MAGIC {
-        return Err(bad("bad header"));
+        return Err(bad("bad header").into());
     }
     let u64_at = |o: usize| -> Result<u64, String> { b.get(o..o + 8).and_then(|s| s.try_into().ok()).map(u64::from_le_bytes).ok_or_else(|| bad("truncated")) };
     let step = u64_at(8)?;
@@ -48,9 +48,9 @@ pub fn read_checkpoint(path: &Path) -> Result<CheckpointParts, String> {
 }
 
 /// Loads an encoder record into `enc`.
-pub fn load_weights(enc: Encoder, bytes: Vec<u8>, path: &Path) -> Result<Encoder, String> {
+pub fn load_weights(enc: Encoder, bytes: Vec<u8>, path: &Path) -> Result<Encoder, crate::Error> {
     let record = burn::store::ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes)).map_err(|e| format!("{}: {e:?}", path.display()))?;
-    enc.try_load_record(record).map_err(|e| format!("{}: the weights do not fit this encoder: {e:?}", path.display()))
+    Ok(enc.try_load_record(record).map_err(|e| format!("{}: the weights do not fit this encoder: {e:?}", path.display()))?)
 }
 
 /// One prediction, in crop pixels and metres.
@@ -92,7 +92,7 @@ pub struct Predictor {
 
 impl Predictor {
     /// The encoder of `checkpoint` (configured by `config`) on `device`, decoding with `model`.
-    pub fn new(model: &ManoData, config: TrainConfig, checkpoint: Option<&Path>, device: &Device) -> Result<Predictor, String> {
+    pub fn new(model: &ManoData, config: TrainConfig, checkpoint: Option<&Path>, device: &Device) -> Result<Predictor, crate::Error> {
         let enc = config.net.encoder();
         let mut encoder = Encoder::seeded(&enc, device, config.optim.seed);
         if let Some(path) = checkpoint {
@@ -104,7 +104,7 @@ impl Predictor {
     }
 
     /// The encoder of a weights file's bytes ([`crate::weights`]) on `device`.
-    pub fn from_weights(model: &ManoData, file: &crate::weights::WeightsFile, device: &Device) -> Result<Predictor, String> {
+    pub fn from_weights(model: &ManoData, file: &crate::weights::WeightsFile, device: &Device) -> Result<Predictor, crate::Error> {
         file.config.validate().map_err(|e| format!("{}: {e}", file.name))?;
         let enc = file.config.net.encoder();
         let encoder = load_weights(Encoder::seeded(&enc, device, file.config.optim.seed), file.record.clone(), Path::new(&file.name))?;
@@ -114,7 +114,7 @@ impl Predictor {
 
     /// The network that ships with wildhand (the 2D-input network, weights checked against
     /// their hash) on the CPU.
-    pub fn shipped(model: &ManoData) -> Result<Predictor, String> {
+    pub fn shipped(model: &ManoData) -> Result<Predictor, crate::Error> {
         if model.side != wildhand_model::Side::Right {
             return Err("the shipped network decodes into the right hand (a left hand is mirrored into it when its keypoints say is_left); use the right-hand model".into());
         }
@@ -131,13 +131,13 @@ impl Predictor {
     /// cropped at 2.2x its confident points' box as the network was trained, without a
     /// mirror (mirror a left hand before and after), encoded in one batch, decoded and
     /// mapped back. A hand with fewer than two confident points is an error of its own.
-    pub fn predict_keypoints(&self, hands: &[([[f64; 2]; 21], [f64; 21])]) -> Vec<Result<Prediction, String>> {
+    pub fn predict_keypoints(&self, hands: &[([[f64; 2]; 21], [f64; 21])]) -> Vec<Result<Prediction, crate::Error>> {
         self.predict_keypoints_with(hands, false)
     }
 
     /// As [`Predictor::predict_keypoints`]; with `mean_hand` every hand is the mean hand
     /// in its crop (the baseline the network starts from).
-    pub fn predict_keypoints_with(&self, hands: &[([[f64; 2]; 21], [f64; 21])], mean_hand: bool) -> Vec<Result<Prediction, String>> {
+    pub fn predict_keypoints_with(&self, hands: &[([[f64; 2]; 21], [f64; 21])], mean_hand: bool) -> Vec<Result<Prediction, crate::Error>> {
         let size = self.enc.size;
         let scale = self.config.stream.as_ref().map_or(2.2, |s| s.crop_scale);
         let windows: Vec<Option<wildhand_data::crop::CropWindow>> = hands.iter().map(|(p, c)| wildhand_data::stream::crop_of(p, c, false, scale, size as u32)).collect();
@@ -157,9 +157,12 @@ impl Predictor {
         } else {
             self.encode(&input, rows.len())
         };
-        let mut out: Vec<Result<Prediction, String>> = (0..hands.len()).map(|_| Err("fewer than two keypoints with a positive confidence".to_string())).collect();
+        let mut out: Vec<Result<Prediction, crate::Error>> = (0..hands.len()).map(|_| Err("fewer than two keypoints with a positive confidence".into())).collect();
         match vs {
-            Err(e) => rows.iter().for_each(|&k| out[k] = Err(e.clone())),
+            Err(e) => {
+                let e = e.to_string();
+                rows.iter().for_each(|&k| out[k] = Err(crate::Error::Net(e.clone())))
+            }
             Ok(vs) => {
                 for (&k, v) in rows.iter().zip(vs) {
                     let Some(w) = windows[k] else { continue };
@@ -171,7 +174,7 @@ impl Predictor {
     }
 
     /// Opens a run folder (`config.json`, `checkpoint.bin`).
-    pub fn open(run: &Path, model: &ManoData, device: &Device) -> Result<Predictor, String> {
+    pub fn open(run: &Path, model: &ManoData, device: &Device) -> Result<Predictor, crate::Error> {
         let cpath = run.join("config.json");
         let text = std::fs::read_to_string(&cpath).map_err(|e| format!("{}: {e} (is {} a `wildhand train` run folder?)", cpath.display(), run.display()))?;
         let config: TrainConfig = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", cpath.display()))?;
@@ -180,10 +183,10 @@ impl Predictor {
     }
 
     /// v for inputs `[B, C, size, size]` (flattened), one row per sample.
-    pub fn encode(&self, input: &[f32], b: usize) -> Result<Vec<Vec<f32>>, String> {
+    pub fn encode(&self, input: &[f32], b: usize) -> Result<Vec<Vec<f32>>, crate::Error> {
         let [c, h, w] = self.enc.input_shape();
         if input.len() != b * c * h * w {
-            return Err(format!("the input holds {} values, expected {b} x {c} x {h} x {w}", input.len()));
+            return Err(format!("the input holds {} values, expected {b} x {c} x {h} x {w}", input.len()).into());
         }
         let x = Tensor::<4>::from_data(TensorData::new(input.to_vec(), [b, c, h, w]), &self.device);
         let v = self.encoder.forward(x).into_data().try_to_vec::<f32>().map_err(|e| format!("{e:?}"))?;
@@ -191,11 +194,11 @@ impl Predictor {
     }
 
     /// The hand that v describes.
-    pub fn decode(&self, v: &[f32]) -> Result<Prediction, String> {
+    pub fn decode(&self, v: &[f32]) -> Result<Prediction, crate::Error> {
         let l = self.enc.layout();
         let np = l.pose;
         if v.len() != l.len() || v.iter().any(|x| !x.is_finite()) {
-            return Err(format!("v must hold {} finite values", l.len()));
+            return Err(format!("v must hold {} finite values", l.len()).into());
         }
         let v: Vec<f64> = v.iter().map(|&x| x as f64).collect();
         let rot = wildhand_model::rotation::log_map(&l.rotation_cpu(&v));

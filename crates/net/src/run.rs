@@ -67,7 +67,7 @@ fn trim_log(path: &Path, step: u64) -> Result<(), String> {
 
 /// Trains on `set` into `out`, resuming from `out/checkpoint.bin` when `resume` and it
 /// exists; `on_step` sees every step (for progress bars).
-pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resume: bool, limits: Limits, device: &Device, on_step: &mut dyn FnMut(&LogLine)) -> Result<Summary, String> {
+pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resume: bool, limits: Limits, device: &Device, on_step: &mut dyn FnMut(&LogLine)) -> Result<Summary, crate::Error> {
     cfg.validate()?;
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let ckpt = out.join("checkpoint.bin");
@@ -76,7 +76,7 @@ pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resum
         let text = std::fs::read_to_string(&cfg_path).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
         let saved: TrainConfig = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
         if saved.net != cfg.net || saved.optim.seed != cfg.optim.seed || saved.optim.batch != cfg.optim.batch {
-            return Err(format!("{}: the run was made with another network, seed or batch size; resume with its own configuration", cfg_path.display()));
+            return Err(format!("{}: the run was made with another network, seed or batch size; resume with its own configuration", cfg_path.display()).into());
         }
     }
     let json = serde_json::to_string_pretty(cfg).map_err(|e| e.to_string())? + "\n";
@@ -115,7 +115,7 @@ pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resum
         trainer.lr = cfg.optim.lr_at(step);
         let l: StepLosses = trainer.step_stage(&hb.into_device(device), pretrain);
         if !l.total.is_finite() {
-            return Err(format!("the loss is not finite at step {step} ({l:?}); the last checkpoint is {}", ckpt.display()));
+            return Err(format!("the loss is not finite at step {step} ({l:?}); the last checkpoint is {}", ckpt.display()).into());
         }
         let line = LogLine { step, stage: if pretrain { "pretrain" } else { "end-to-end" }, losses: l, seconds: t0.elapsed().as_secs_f64() };
         writeln!(log, "{}", serde_json::to_string(&line).map_err(|e| e.to_string())?).map_err(|e| format!("{}: {e}", log_path.display()))?;

@@ -134,7 +134,7 @@ impl Trainer {
 
     /// Writes the encoder's weights, the optimiser's state and the step count to `path`
     /// (through a temporary file and a rename).
-    pub fn save_checkpoint(&self, path: &std::path::Path, step: u64) -> Result<(), String> {
+    pub fn save_checkpoint(&self, path: &std::path::Path, step: u64) -> Result<(), crate::Error> {
         let model = self.encoder().clone().into_record().into_bytes().map_err(|e| format!("{}: {e:?}", path.display()))?;
         let optim = self.optim.to_record().into_bytes().map_err(|e| format!("{}: {e:?}", path.display()))?;
         let mut out = crate::predict::CHECKPOINT_MAGIC.to_vec();
@@ -144,12 +144,12 @@ impl Trainer {
             out.extend_from_slice(&(part.len() as u64).to_le_bytes());
             out.extend_from_slice(part);
         }
-        wildhand_model::mesh_io::write_atomic(path, &out).map_err(|e| e.to_string())
+        Ok(wildhand_model::mesh_io::write_atomic(path, &out)?)
     }
 
     /// Restores a checkpoint written by [`Trainer::save_checkpoint`] into this trainer (same
     /// encoder configuration); returns the step count.
-    pub fn load_checkpoint(&mut self, path: &std::path::Path) -> Result<u64, String> {
+    pub fn load_checkpoint(&mut self, path: &std::path::Path) -> Result<u64, crate::Error> {
         let parts = crate::predict::read_checkpoint(path)?;
         self.lr = parts.lr;
         let enc = self.encoder.take().ok_or_else(|| format!("{}: no encoder", path.display()))?;

@@ -34,7 +34,7 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 }
 
 /// The file's bytes for a configuration and an encoder record.
-pub fn to_bytes(config: &TrainConfig, record: &[u8]) -> Result<Vec<u8>, String> {
+pub fn to_bytes(config: &TrainConfig, record: &[u8]) -> Result<Vec<u8>, crate::Error> {
     let json = serde_json::to_vec(config).map_err(|e| e.to_string())?;
     let mut out = MAGIC.to_vec();
     for part in [&json[..], record] {
@@ -45,16 +45,16 @@ pub fn to_bytes(config: &TrainConfig, record: &[u8]) -> Result<Vec<u8>, String> 
 }
 
 /// Reads a weights file's bytes; `expected` is the SHA-256 they must have.
-pub fn from_bytes(bytes: &[u8], name: &str, expected: Option<&str>) -> Result<WeightsFile, String> {
+pub fn from_bytes(bytes: &[u8], name: &str, expected: Option<&str>) -> Result<WeightsFile, crate::Error> {
     if let Some(h) = expected {
         let got = sha256_hex(bytes);
         if got != h {
-            return Err(format!("{name}: SHA-256 {got} is not the expected {h}; the weights file is damaged or was replaced"));
+            return Err(format!("{name}: SHA-256 {got} is not the expected {h}; the weights file is damaged or was replaced").into());
         }
     }
     let bad = |m: &str| format!("{name}: not a wildhand weights file ({m})");
     if bytes.len() < 8 || &bytes[..8] != MAGIC {
-        return Err(bad("bad header"));
+        return Err(bad("bad header").into());
     }
     let mut o = 8usize;
     let mut parts: Vec<&[u8]> = vec![];
@@ -65,26 +65,26 @@ pub fn from_bytes(bytes: &[u8], name: &str, expected: Option<&str>) -> Result<We
         o = end;
     }
     if o != bytes.len() {
-        return Err(bad("bytes after the record"));
+        return Err(bad("bytes after the record").into());
     }
     let config: TrainConfig = serde_json::from_slice(parts[0]).map_err(|e| bad(&format!("configuration: {e}")))?;
-    config.validate().map_err(|e| bad(&e))?;
+    config.validate().map_err(|e| bad(&e.to_string()))?;
     Ok(WeightsFile { name: name.to_string(), config, record: parts[1].to_vec() })
 }
 
 /// Reads a weights file from disk (its hash unchecked: a user's own file).
-pub fn read(path: &Path) -> Result<WeightsFile, String> {
+pub fn read(path: &Path) -> Result<WeightsFile, crate::Error> {
     let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
     from_bytes(&bytes, &path.display().to_string(), None)
 }
 
 /// The shipped weights, hash checked.
-pub fn shipped() -> Result<WeightsFile, String> {
+pub fn shipped() -> Result<WeightsFile, crate::Error> {
     from_bytes(SHIPPED, "the built-in 2D network (crates/net/weights/net2d.whn)", Some(SHIPPED_SHA256))
 }
 
 /// The weights of a run folder's checkpoint with its configuration, as a weights file's bytes.
-pub fn export(run: &Path) -> Result<Vec<u8>, String> {
+pub fn export(run: &Path) -> Result<Vec<u8>, crate::Error> {
     let cpath = run.join("config.json");
     let text = std::fs::read_to_string(&cpath).map_err(|e| format!("{}: {e} (is {} a `wildhand train` run folder?)", cpath.display(), run.display()))?;
     let config: TrainConfig = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", cpath.display()))?;

@@ -92,7 +92,7 @@ fn batches_are_seeded_and_labels_follow_the_augmentation() {
     let bad = dir.join("bad");
     std::fs::create_dir_all(&bad).unwrap();
     std::fs::write(bad.join("labels.jsonl"), "{\"image\": \"x.png\", \"joints2d\": [[1, 2]]}\n").unwrap();
-    let e = TrainSet::open(std::slice::from_ref(&bad)).unwrap_err();
+    let e = TrainSet::open(std::slice::from_ref(&bad)).unwrap_err().to_string();
     assert!(e.contains("labels.jsonl: line 1") && e.contains("21"), "{e}");
 }
 
@@ -126,7 +126,7 @@ fn a_resumed_run_logs_the_same_losses() {
     // Resuming with another network is refused by name.
     let mut other = cfg.clone();
     other.net.width = 8;
-    let e = train(&data, set(), &other, &b, true, Limits::default(), &device, &mut |_| {}).unwrap_err();
+    let e = train(&data, set(), &other, &b, true, Limits::default(), &device, &mut |_| {}).unwrap_err().to_string();
     assert!(e.contains("config.json"), "{e}");
 }
 

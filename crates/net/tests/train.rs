@@ -61,7 +61,7 @@ fn loss_falls_over_thirty_steps() {
     twin.lr = 1e-3;
     assert_eq!(twin.step(&batch).total.to_bits(), losses[0].to_bits(), "the seed does not fix the initial weights");
     std::fs::write(dir.join("bad.bin"), b"WHCKPT01short").unwrap();
-    assert!(resumed.load_checkpoint(&dir.join("bad.bin")).unwrap_err().contains("bad.bin"));
+    assert!(resumed.load_checkpoint(&dir.join("bad.bin")).unwrap_err().to_string().contains("bad.bin"));
     assert!(losses.iter().all(|l| l.is_finite()), "{losses:?}");
     let first: f32 = losses[..5].iter().sum::<f32>() / 5.0;
     let last: f32 = losses[25..].iter().sum::<f32>() / 5.0;

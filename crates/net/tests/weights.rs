@@ -42,10 +42,10 @@ fn a_round_trip_keeps_everything_and_damage_is_refused() {
         assert!((a.s * j3[0] + a.t[0] - j2[0]).abs() < 1e-6 && (a.s * j3[1] + a.t[1] - j2[1]).abs() < 1e-6);
     }
     // A wrong hash, a truncation, a bad header and trailing bytes are each named.
-    let e = from_bytes(&bytes, "w.whn", Some(&"0".repeat(64))).unwrap_err();
+    let e = from_bytes(&bytes, "w.whn", Some(&"0".repeat(64))).unwrap_err().to_string();
     assert!(e.contains("w.whn") && e.contains("SHA-256"), "{e}");
-    assert!(from_bytes(&bytes[..bytes.len() - 3], "w.whn", None).unwrap_err().contains("truncated"));
-    assert!(from_bytes(b"NOTAFILE", "w.whn", None).unwrap_err().contains("header"));
+    assert!(from_bytes(&bytes[..bytes.len() - 3], "w.whn", None).unwrap_err().to_string().contains("truncated"));
+    assert!(from_bytes(b"NOTAFILE", "w.whn", None).unwrap_err().to_string().contains("header"));
     let mut extra = bytes.clone();
     extra.push(0);
     assert!(from_bytes(&extra, "w.whn", None).is_err());

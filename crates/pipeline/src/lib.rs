@@ -30,10 +30,10 @@ pub enum Error {
     Fit(#[from] wildhand_fit::FitError),
     /// From the detector.
     #[error("detector: {0}")]
-    Detect(String),
+    Detect(#[from] wildhand_detect::Error),
     /// From the network.
-    #[error("{0}")]
-    Net(String),
+    #[error(transparent)]
+    Net(#[from] wildhand_net::Error),
     /// Bad input.
     #[error("{0}")]
     Invalid(String),

@@ -52,7 +52,7 @@ pub struct NoiseReport {
 
 /// The detected hand nearest `truth` (mean keypoint distance), if within 0.3 box sides.
 pub fn nearest(det: &Detector, img: &image::RgbImage, truth: &[[f64; 2]; K], tiles: usize) -> Result<Option<[[f64; 2]; K]>> {
-    let hands = det.detect_searching(img, tiles).map_err(Error::Detect)?;
+    let hands = det.detect_searching(img, tiles)?;
     let side = box_side(truth).max(1e-9);
     let dist = |h: &[[f64; 2]; K]| h.iter().zip(truth).map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()).sum::<f64>() / K as f64;
     Ok(hands.iter().map(|h| h.keypoints).min_by(|a, b| dist(a).total_cmp(&dist(b))).filter(|h| dist(h) < 0.3 * side))

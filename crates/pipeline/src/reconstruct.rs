@@ -116,7 +116,7 @@ impl Stages<'_> {
         let pred = match (solver, &self.net) {
             (Solver::Fit, _) => None,
             (_, None) => return Err(Error::Invalid("the network is not loaded (solver net or net-fit)".into())),
-            (_, Some(net)) => Some(crate::solve::predict(net, std::slice::from_ref(&obs)).pop().ok_or_else(|| Error::Net("no prediction".into()))??),
+            (_, Some(net)) => Some(crate::solve::predict(net, std::slice::from_ref(&obs)).pop().ok_or_else(|| Error::Invalid("the network gave no prediction".into()))??),
         };
         let map = ToImage::as_right(k.is_left);
         let mut rec = match (solver, pred) {
