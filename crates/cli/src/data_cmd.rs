@@ -55,7 +55,7 @@ pub struct CropArgs {
     #[arg(long)]
     out: PathBuf,
     /// Box scale over the tight keypoint box (1.5 for the paper's STB experiment).
-    #[arg(long, default_value_t = 2.2)]
+    #[arg(long, default_value_t = wildhand_data::crop::CROP_SCALE)]
     scale: f64,
     /// Output side, pixels.
     #[arg(long, default_value_t = 320)]

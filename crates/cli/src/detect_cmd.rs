@@ -61,9 +61,12 @@ pub fn fetch(a: FetchArgs) -> Result<()> {
 /// the top level, every hand under "hands".
 pub fn hands_json(hands: &[Hand]) -> serde_json::Value {
     let one = |h: &Hand| {
-        let pts: Vec<[f64; 3]> = h.keypoints.iter().map(|p| [p[0], p[1], h.presence as f64]).collect();
-        serde_json::json!({"hand_pts": pts, "is_left": h.is_left as u8, "presence": h.presence, "palm_score": h.palm_score, "handedness": h.handedness,
-            "region": {"cx": h.region.cx, "cy": h.region.cy, "size": h.region.w, "rotation": h.region.rotation}})
+        let mut v = wildhand_pipeline::reconstruct::Found::from(h).keypoints.to_json();
+        v["presence"] = serde_json::json!(h.presence);
+        v["palm_score"] = serde_json::json!(h.palm_score);
+        v["handedness"] = serde_json::json!(h.handedness);
+        v["region"] = serde_json::json!({"cx": h.region.cx, "cy": h.region.cy, "size": h.region.w, "rotation": h.region.rotation});
+        v
     };
     let mut v = one(&hands[0]);
     v["hands"] = serde_json::Value::Array(hands.iter().map(one).collect());

@@ -115,7 +115,7 @@ pub fn open(run: &Path, model: &ModelArgs, device: &str) -> Result<Predictor> {
 /// Predictions for every sample (crop per `crop`), in batches of 16, with a progress bar.
 pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: CropArg, mean_hand: bool, quiet: bool) -> Result<Vec<(String, HandRecord)>> {
     let size = p.config.net.size as u32;
-    let opt = CropOptions { scale: 2.2, size, mirror_left: true };
+    let opt = CropOptions { size, ..CropOptions::default() };
     let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(samples.len() as u64) };
     bar.set_style(ProgressStyle::with_template("predict {bar:30} {pos}/{len}  {per_sec}  ETA {eta}").unwrap_or_else(|_| ProgressStyle::default_bar()));
     let mut out = Vec::with_capacity(samples.len());
@@ -186,7 +186,7 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
         mesh.write(&a.out.join("mesh.glb"))?;
         // No photo: draw on a blank 320-px canvas framing the keypoints as the crop does.
         let k = ok.first().map(|(_, k)| k.clone()).context("no input")?;
-        let w = wildhand_data::stream::crop_of(&k.points, &k.confidence, false, 2.2, 320).context("fewer than two confident keypoints")?;
+        let w = wildhand_data::stream::crop_of(&k.points, &k.confidence, false, wildhand_data::crop::CROP_SCALE, 320).context("fewer than two confident keypoints")?;
         let rec: HandRecord = serde_json::from_value(v.clone())?;
         // The record's camera in the blank canvas's pixels (w's own map, never mirrored).
         let (s, t) = (rec.s * w.k, w.map(rec.t));
@@ -278,7 +278,7 @@ pub fn run(a: PredictArgs) -> Result<()> {
     let path = a.image.as_ref().context("give --image (one photo) or --dataset and --root")?;
     let img = wildhand_render::load_rgb(path)?;
     let size = p.config.net.size as u32;
-    let opt = CropOptions { scale: 2.2, size, mirror_left: true };
+    let opt = CropOptions { size, ..CropOptions::default() };
     let detected = a.keypoints.is_none() && a.bbox.is_none() && !a.whole;
     let kp = match &a.keypoints {
         Some(k) => Some(Keypoints2d::read(k)?),
@@ -308,7 +308,7 @@ pub fn run(a: PredictArgs) -> Result<()> {
         mesh.write(&a.out.join("mesh.obj"))?;
         mesh.write(&a.out.join("mesh.glb"))?;
         if detected {
-            write_keypoints(&a.out.join("keypoints.json"), k)?;
+            k.write(&a.out.join("keypoints.json"))?;
         }
         let rec: HandRecord = serde_json::from_value(v)?;
         return pictures(&a, &img, &mesh.vertices, &mesh.faces, &rec.joints2d, rec.s, rec.t, path, t0);
@@ -326,7 +326,7 @@ pub fn run(a: PredictArgs) -> Result<()> {
     mesh.write(&a.out.join("mesh.obj"))?;
     mesh.write(&a.out.join("mesh.glb"))?;
     if let (true, Some(k)) = (detected, &kp) {
-        write_keypoints(&a.out.join("keypoints.json"), k)?;
+        k.write(&a.out.join("keypoints.json"))?;
     }
     pictures(&a, &img, &q.vertices, &faces, &q.joints2d, q.s, q.t, path, t0)
 }
@@ -345,12 +345,5 @@ fn pictures(a: &PredictArgs, img: &image::RgbImage, verts: &[[f64; 3]], faces: &
     } else if !a.report.quiet {
         println!("predict: {} in {secs:.2} s; wrote prediction.json, mesh.obj, mesh.glb, overlay.png, views.png to {}", path.display(), a.out.display());
     }
-    Ok(())
-}
-
-/// Writes keypoints as CMU hand_labels JSON.
-fn write_keypoints(path: &Path, k: &Keypoints2d) -> Result<()> {
-    let pts: Vec<[f64; 3]> = k.points.iter().zip(&k.confidence).map(|(p, c)| [p[0], p[1], *c]).collect();
-    write_atomic(path, (serde_json::json!({"hand_pts": pts, "is_left": k.is_left as u8}).to_string() + "\n").as_bytes())?;
     Ok(())
 }

@@ -8,6 +8,7 @@
 
 use crate::{K, Sample};
 use image::RgbImage;
+pub use wildhand_model::camera::CROP_SCALE;
 
 /// Crop settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -22,7 +23,7 @@ pub struct CropOptions {
 
 impl Default for CropOptions {
     fn default() -> Self {
-        CropOptions { scale: 2.2, size: 320, mirror_left: true }
+        CropOptions { scale: CROP_SCALE, size: 320, mirror_left: true }
     }
 }
 

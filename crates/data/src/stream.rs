@@ -48,7 +48,16 @@ pub struct StreamOptions {
 
 impl Default for StreamOptions {
     fn default() -> Self {
-        StreamOptions { pose_range: 2.0, natural_share: 0.5, shape_range: 0.03, left_share: 0.5, crop_scale: 2.2, noise_gain: 1.0, noise: KeypointNoise::default(), noise_file: None }
+        StreamOptions {
+            pose_range: 2.0,
+            natural_share: 0.5,
+            shape_range: 0.03,
+            left_share: 0.5,
+            crop_scale: wildhand_model::camera::CROP_SCALE,
+            noise_gain: 1.0,
+            noise: KeypointNoise::default(),
+            noise_file: None,
+        }
     }
 }
 

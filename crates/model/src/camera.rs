@@ -4,6 +4,14 @@
 use crate::rng::SplitMix64;
 use crate::rotation::{Mat3, mat_vec, rodrigues};
 
+/// The crop's side over the tight box of a hand's keypoints (the paper's protocol): every
+/// crop, crop default and framing of a hand in a crop uses this one value.
+pub const CROP_SCALE: f64 = 2.2;
+
+/// The side of a typical hand's tight keypoint box, metres: the scale a network's output
+/// starts from (a crop of `size` pixels frames `CROP_SCALE` such boxes).
+pub const TYPICAL_HAND_M: f64 = 0.17;
+
 /// A weak-perspective camera. R rotates the hand (posed with zero global_orient) about the
 /// origin; Pi keeps x and y; image u points right and v down, pixel centres at whole numbers.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -48,11 +56,11 @@ pub fn uniform_rotation(rng: &mut SplitMix64) -> [f64; 3] {
 
 /// Scale and translation that frame points already rotated by R (`rotated`, metres) in a
 /// `size`-pixel square crop as the paper's crop does: the keypoints' tight square box is
-/// `size / 2.2` across, times a factor in [0.85, 1.15], centred to within 10 pixels.
+/// `size / CROP_SCALE` across, times a factor in [0.85, 1.15], centred to within 10 pixels.
 pub fn frame_in_crop(rotated: &[[f64; 3]], size: f64, rng: &mut SplitMix64) -> (f64, [f64; 2]) {
     let (lo, hi) = rotated.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])]));
     let side = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1e-6);
-    let s = size / 2.2 / side * rng.range(0.85, 1.15);
+    let s = size / CROP_SCALE / side * rng.range(0.85, 1.15);
     let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
     let t = [size / 2.0 - s * centre[0] + rng.range(-10.0, 10.0), size / 2.0 - s * centre[1] + rng.range(-10.0, 10.0)];
     (s, t)

@@ -47,6 +47,18 @@ impl Keypoints2d {
         Self::from_json(&v).map_err(|m| Error::format(path, m))
     }
 
+    /// The CMU hand_labels JSON of these keypoints (`hand_pts` as `[u, v, confidence]`,
+    /// `is_left` as 0 or 1): what [`Keypoints2d::from_json`] reads back.
+    pub fn to_json(&self) -> serde_json::Value {
+        let pts: Vec<[f64; 3]> = self.points.iter().zip(&self.confidence).map(|(p, c)| [p[0], p[1], *c]).collect();
+        serde_json::json!({"hand_pts": pts, "is_left": self.is_left as u8})
+    }
+
+    /// Writes [`Keypoints2d::to_json`] to a file, atomically.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        crate::mesh_io::write_atomic(path, (self.to_json().to_string() + "\n").as_bytes())
+    }
+
     /// Reads either format from parsed JSON.
     pub fn from_json(v: &serde_json::Value) -> std::result::Result<Keypoints2d, String> {
         if let Some(pts) = v.get("hand_pts") {

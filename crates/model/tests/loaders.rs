@@ -279,3 +279,19 @@ fn wrong_shapes_and_missing_keys_name_the_key() {
     assert!(write(a, "tips.npz").contains("'fingertips'"));
     let _ = NUM_JOINTS;
 }
+
+#[test]
+fn keypoint_json_round_trips_through_its_file() {
+    use wildhand_model::keypoint_file::Keypoints2d;
+    let mut k = Keypoints2d { points: std::array::from_fn(|i| [10.5 + i as f64, -3.25 * i as f64]), confidence: std::array::from_fn(|i| (i % 3) as f64 / 2.0), is_left: true };
+    k.points[4] = [1e-7, 12345.678];
+    let path = std::env::temp_dir().join(format!("wildhand-kp-{}.json", std::process::id()));
+    k.write(&path).unwrap();
+    let back = Keypoints2d::read(&path).unwrap();
+    let _ = std::fs::remove_file(&path);
+    assert_eq!(back.is_left, k.is_left);
+    assert_eq!(back.confidence, k.confidence);
+    for (a, b) in back.points.iter().zip(&k.points) {
+        assert!((a[0] - b[0]).abs() <= 1e-12 * b[0].abs().max(1.0) && (a[1] - b[1]).abs() <= 1e-12 * b[1].abs().max(1.0));
+    }
+}

@@ -89,8 +89,15 @@ impl NetConfig {
             RotationName::AxisAngle => RotationHead::AxisAngle,
             RotationName::SixD => RotationHead::SixD,
         };
-        // A hand's keypoint box is about 0.17 m and the crop 2.2 boxes across.
-        EncoderConfig { depth, input, width: self.width, pose_components: self.pose_components, size: self.size, scale: self.size as f32 / 2.2 / 0.17, rotation }
+        EncoderConfig {
+            depth,
+            input,
+            width: self.width,
+            pose_components: self.pose_components,
+            size: self.size,
+            scale: self.size as f32 / wildhand_model::camera::CROP_SCALE as f32 / wildhand_model::camera::TYPICAL_HAND_M as f32,
+            rotation,
+        }
     }
 }
 

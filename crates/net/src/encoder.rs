@@ -160,8 +160,15 @@ pub struct EncoderConfig {
 impl EncoderConfig {
     /// The paper's settings: ResNet-50 on RGB, 10 pose components, 320 px crops.
     pub fn paper() -> Self {
-        // A hand's keypoint box is about 0.17 m; the crop is 2.2 boxes across.
-        EncoderConfig { depth: Depth::R50, input: InputMode::Rgb, width: 64, pose_components: 10, size: 320, scale: 320.0 / 2.2 / 0.17, rotation: RotationHead::AxisAngle }
+        EncoderConfig {
+            depth: Depth::R50,
+            input: InputMode::Rgb,
+            width: 64,
+            pose_components: 10,
+            size: 320,
+            scale: 320.0 / wildhand_model::camera::CROP_SCALE as f32 / wildhand_model::camera::TYPICAL_HAND_M as f32,
+            rotation: RotationHead::AxisAngle,
+        }
     }
     /// Where each part of v sits.
     pub fn layout(&self) -> VLayout {

@@ -1,57 +1,13 @@
 //! Inference: a trained run's encoder on a plain (non-autodiff) device, so batch norm uses
 //! its running statistics; v decoded with the CPU hand model in f64.
 
+use crate::checkpoint::{load_weights, read_checkpoint};
 use crate::config::TrainConfig;
 use crate::encoder::{Encoder, EncoderConfig};
-use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 use std::path::Path;
 use wildhand_model::camera::WeakPerspective;
 use wildhand_model::{HandModel, ManoData, Params, PoseConfig, PoseSpace};
-
-/// The parts of a checkpoint file.
-pub struct CheckpointParts {
-    /// Steps done.
-    pub step: u64,
-    /// The learning rate.
-    pub lr: f64,
-    /// The encoder's record.
-    pub weights: Vec<u8>,
-    /// The optimiser's record.
-    pub optim: Vec<u8>,
-}
-
-/// The magic bytes of a checkpoint.
-pub const CHECKPOINT_MAGIC: &[u8; 8] = b"WHCKPT01";
-
-/// Reads a checkpoint written by [`crate::train::Trainer::save_checkpoint`].
-pub fn read_checkpoint(path: &Path) -> Result<CheckpointParts, crate::Error> {
-    let b = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let bad = |m: &str| format!("{}: not a wildhand checkpoint ({m})", path.display());
-    if b.len() < 24 || &b[..8] != CHECKPOINT_MAGIC {
-        return Err(bad("bad header").into());
-    }
-    let u64_at = |o: usize| -> Result<u64, String> { b.get(o..o + 8).and_then(|s| s.try_into().ok()).map(u64::from_le_bytes).ok_or_else(|| bad("truncated")) };
-    let step = u64_at(8)?;
-    let lr = f64::from_bits(u64_at(16)?);
-    let mut o = 24usize;
-    let mut parts = vec![];
-    for _ in 0..2 {
-        let n = u64_at(o)? as usize;
-        let part = o.checked_add(8).and_then(|s| s.checked_add(n).map(|e| (s, e))).and_then(|(s, e)| b.get(s..e)).ok_or_else(|| bad("truncated"))?;
-        parts.push(part.to_vec());
-        o += 8 + n;
-    }
-    let optim = parts.pop().unwrap_or_default();
-    let weights = parts.pop().unwrap_or_default();
-    Ok(CheckpointParts { step, lr, weights, optim })
-}
-
-/// Loads an encoder record into `enc`.
-pub fn load_weights(enc: Encoder, bytes: Vec<u8>, path: &Path) -> Result<Encoder, crate::Error> {
-    let record = burn::store::ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes)).map_err(|e| format!("{}: {e:?}", path.display()))?;
-    Ok(enc.try_load_record(record).map_err(|e| format!("{}: the weights do not fit this encoder: {e:?}", path.display()))?)
-}
 
 /// One prediction, in crop pixels and metres.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -139,7 +95,7 @@ impl Predictor {
     /// in its crop (the baseline the network starts from).
     pub fn predict_keypoints_with(&self, hands: &[([[f64; 2]; 21], [f64; 21])], mean_hand: bool) -> Vec<Result<Prediction, crate::Error>> {
         let size = self.enc.size;
-        let scale = self.config.stream.as_ref().map_or(2.2, |s| s.crop_scale);
+        let scale = self.config.stream.as_ref().map_or(wildhand_model::camera::CROP_SCALE, |s| s.crop_scale);
         let windows: Vec<Option<wildhand_data::crop::CropWindow>> = hands.iter().map(|(p, c)| wildhand_data::stream::crop_of(p, c, false, scale, size as u32)).collect();
         let mut input = Vec::with_capacity(hands.len() * self.enc.input_len());
         let mut rows = vec![];

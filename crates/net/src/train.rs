@@ -137,7 +137,7 @@ impl Trainer {
     pub fn save_checkpoint(&self, path: &std::path::Path, step: u64) -> Result<(), crate::Error> {
         let model = self.encoder().clone().into_record().into_bytes().map_err(|e| format!("{}: {e:?}", path.display()))?;
         let optim = self.optim.to_record().into_bytes().map_err(|e| format!("{}: {e:?}", path.display()))?;
-        let mut out = crate::predict::CHECKPOINT_MAGIC.to_vec();
+        let mut out = crate::checkpoint::CHECKPOINT_MAGIC.to_vec();
         out.extend_from_slice(&step.to_le_bytes());
         out.extend_from_slice(&self.lr.to_le_bytes());
         for part in [&model[..], &optim[..]] {
@@ -150,10 +150,10 @@ impl Trainer {
     /// Restores a checkpoint written by [`Trainer::save_checkpoint`] into this trainer (same
     /// encoder configuration); returns the step count.
     pub fn load_checkpoint(&mut self, path: &std::path::Path) -> Result<u64, crate::Error> {
-        let parts = crate::predict::read_checkpoint(path)?;
+        let parts = crate::checkpoint::read_checkpoint(path)?;
         self.lr = parts.lr;
         let enc = self.encoder.take().ok_or_else(|| format!("{}: no encoder", path.display()))?;
-        self.encoder = Some(crate::predict::load_weights(enc, parts.weights, path)?);
+        self.encoder = Some(crate::checkpoint::load_weights(enc, parts.weights, path)?);
         let orec = burn::optim::OptimizerRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(parts.optim)).map_err(|e| format!("{}: {e:?}", path.display()))?;
         let fresh = adam(self.weight_decay);
         self.optim = std::mem::replace(&mut self.optim, fresh).load_record(orec);

@@ -88,6 +88,6 @@ pub fn export(run: &Path) -> Result<Vec<u8>, crate::Error> {
     let cpath = run.join("config.json");
     let text = std::fs::read_to_string(&cpath).map_err(|e| format!("{}: {e} (is {} a `wildhand train` run folder?)", cpath.display(), run.display()))?;
     let config: TrainConfig = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", cpath.display()))?;
-    let parts = crate::predict::read_checkpoint(&run.join("checkpoint.bin"))?;
+    let parts = crate::checkpoint::read_checkpoint(&run.join("checkpoint.bin"))?;
     to_bytes(&config, &parts.weights)
 }
