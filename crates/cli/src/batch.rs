@@ -68,35 +68,13 @@ pub fn read_inputs(path: &Path) -> Result<Vec<Input>> {
             .collect());
     }
     if path.extension().is_some_and(|e| e == "jsonl") {
-        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-        let mut out = vec![];
-        for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-            let parsed = serde_json::from_str::<serde_json::Value>(line)
-                .map_err(|e| format!("{}: line {}: {e}", path.display(), n + 1))
-                .and_then(|v| jsonl_keypoints(&v).map_err(|e| format!("{}: line {}: {e}", path.display(), n + 1)));
-            out.push(Input { id: format!("{:06}", n), keypoints: parsed });
-        }
-        return Ok(out);
+        let lines = wildhand_data::labels::read_lines(path)?;
+        return Ok(lines
+            .into_iter()
+            .map(|(n, l)| Input { id: format!("{n:06}"), keypoints: l.map_err(|e| e.to_string()).and_then(|l| l.keypoints().map_err(|e| format!("{}: line {}: {e}", path.display(), n + 1))) })
+            .collect());
     }
     Ok(vec![Input { id: String::new(), keypoints: Ok(Keypoints2d::read(path)?) }])
-}
-
-/// A `labels.jsonl` line: `joints2d` (21 x [u, v]), optional `visible` and `is_left`.
-pub fn jsonl_keypoints(v: &serde_json::Value) -> std::result::Result<Keypoints2d, String> {
-    let pts = v.get("joints2d").and_then(|p| p.as_array()).ok_or("no 'joints2d' list")?;
-    let vis = v.get("visible").and_then(|p| p.as_array());
-    let rows: Vec<serde_json::Value> = pts
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let c = vis.and_then(|v| v.get(i)).map_or(1.0, |c| c.as_f64().or(c.as_bool().map(|b| b as u8 as f64)).unwrap_or(0.0));
-            let mut row = p.as_array().cloned().unwrap_or_default();
-            row.truncate(2);
-            row.push(serde_json::json!(c));
-            serde_json::Value::Array(row)
-        })
-        .collect();
-    Keypoints2d::from_json(&serde_json::json!({"hand_pts": rows, "is_left": v.get("is_left").cloned().unwrap_or(serde_json::json!(0))}))
 }
 
 /// Whether a keypoint input path is a batch (a folder or a labels.jsonl).

@@ -11,6 +11,7 @@ use wildhand_eval::{Align, EvalOptions, Pair, evaluate, read_reference};
 use wildhand_model::mesh_io::write_atomic;
 
 use crate::args::{ModelArgs, OptionalSet, SetArgs};
+use wildhand_data::labels::LabelLine;
 
 /// `wildhand data ...`.
 #[derive(Subcommand)]
@@ -84,11 +85,20 @@ pub fn crop(a: CropArgs) -> Result<()> {
             let name = format!("images/{i:06}.png");
             wildhand_render::save_png(&w.apply(&img), &a.out.join(&name))?;
             let c = w.sample(s);
-            Ok(serde_json::json!({"image": name, "source": s.id, "joints2d": c.joints2d, "joints3d": c.joints3d, "visible": c.visible, "intrinsics": c.intrinsics, "is_left": false, "mirrored": w.mirrored}).to_string())
+            Ok(LabelLine {
+                image: name,
+                source: Some(s.id.clone()),
+                joints2d: c.joints2d,
+                joints3d: c.joints3d,
+                visible: Some(c.visible.iter().map(|&v| v as u8 as f64).collect()),
+                intrinsics: c.intrinsics,
+                mirrored: Some(w.mirrored),
+                ..Default::default()
+            })
         },
     )?;
-    let body: String = lines.iter().flatten().map(|l| format!("{l}\n")).collect();
-    write_atomic(&a.out.join("labels.jsonl"), body.as_bytes())?;
+    let kept: Vec<LabelLine> = lines.iter().flatten().cloned().collect();
+    wildhand_data::labels::write(&a.out.join("labels.jsonl"), &kept)?;
     if !a.quiet {
         println!("crop: {} of {} samples cropped to {} px into {}", lines.len() - failed, lines.len(), a.size, a.out.display());
     }

@@ -87,20 +87,16 @@ fn run_one(job: &Job, a: &MaskArgs, out: &Path, seeds: Option<&Path>) -> Result<
 fn dataset_jobs(dir: &Path) -> Result<Vec<Job>> {
     let labels = dir.join("labels.jsonl");
     if labels.exists() {
-        let text = std::fs::read_to_string(&labels).with_context(|| format!("{}: cannot read", labels.display()))?;
-        let mut jobs = vec![];
-        for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-            let v: serde_json::Value = serde_json::from_str(line).with_context(|| format!("{}: line {}", labels.display(), n + 1))?;
-            let image = v.get("image").and_then(|i| i.as_str()).with_context(|| format!("{}: line {}: no 'image'", labels.display(), n + 1))?;
-            let kp = v
-                .get("joints2d")
-                .and_then(|p| p.as_array())
-                .map(|pts| pts.iter().map(|p| serde_json::json!([p[0], p[1], 1.0])).collect::<Vec<_>>())
-                .ok_or_else(|| format!("{}: line {}: no 'joints2d'", labels.display(), n + 1))
-                .and_then(|pts| Keypoints2d::from_json(&serde_json::json!({"hand_pts": pts})));
-            jobs.push(Job { id: format!("{n:06}"), image: dir.join(image), keypoints: kp });
-        }
-        return Ok(jobs);
+        return Ok(wildhand_data::labels::read_lines(&labels)?
+            .into_iter()
+            .map(|(n, l)| {
+                let (image, keypoints) = match l {
+                    Ok(l) => (dir.join(&l.image), l.keypoints().map_err(|e| format!("{}: line {}: {e}", labels.display(), n + 1))),
+                    Err(e) => (dir.to_path_buf(), Err(e.to_string())),
+                };
+                Job { id: format!("{n:06}"), image, keypoints }
+            })
+            .collect());
     }
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("{}: cannot list the folder", dir.display()))?

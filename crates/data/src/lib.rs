@@ -8,6 +8,7 @@
 
 pub mod augment;
 pub mod crop;
+pub mod labels;
 pub mod mat5;
 pub mod noise;
 pub mod readers;
@@ -68,6 +69,9 @@ pub enum Error {
     /// A bad argument (an unknown data set name or split).
     #[error("{0}")]
     Invalid(String),
+    /// From the hand model (writing files).
+    #[error(transparent)]
+    Model(#[from] wildhand_model::Error),
 }
 
 impl Error {

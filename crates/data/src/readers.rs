@@ -337,40 +337,18 @@ pub fn freihand(root: &Path, split: Split) -> Result<Vec<Sample>> {
 /// A `wildhand synth` or `wildhand crop` folder: `ROOT/labels.jsonl`. Ids are line numbers.
 pub fn synth(root: &Path) -> Result<Vec<Sample>> {
     let path = root.join("labels.jsonl");
-    let text = read_text(&path)?;
-    text.lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(n, line)| {
-            let v: Value = serde_json::from_str(line).map_err(|e| Error::line(&path, n + 1, e))?;
-            let pts2 = |key: &str| -> Result<Option<Vec<[f64; 2]>>> {
-                match v.get(key) {
-                    None | Some(Value::Null) => Ok(None),
-                    Some(a) => serde_json::from_value::<Vec<[f64; 2]>>(a.clone()).map(Some).map_err(|e| Error::line(&path, n + 1, format!("'{key}': {e}"))),
-                }
-            };
-            let j2 = pts2("joints2d")?;
-            let j3 = match v.get("joints3d") {
-                None | Some(Value::Null) => None,
-                Some(a) => Some(serde_json::from_value::<Vec<[f64; 3]>>(a.clone()).map_err(|e| Error::line(&path, n + 1, format!("'joints3d': {e}")))?),
-            };
-            if j2.as_ref().is_some_and(|j| j.len() != K) || j3.as_ref().is_some_and(|j| j.len() != K) {
-                return Err(Error::line(&path, n + 1, "keypoint lists must hold 21 points"));
-            }
-            let visible = match v.get("visible").and_then(|x| x.as_array()) {
-                Some(a) if a.len() == K => a.iter().map(|x| x.as_bool().unwrap_or_else(|| x.as_f64().unwrap_or(0.0) > 0.0)).collect(),
-                _ => vec![true; K],
-            };
-            let image = v.get("image").and_then(|x| x.as_str()).ok_or_else(|| Error::line(&path, n + 1, "no 'image'"))?;
-            let intrinsics = v.get("intrinsics").and_then(|x| serde_json::from_value::<[f64; 4]>(x.clone()).ok());
+    crate::labels::read(&path)?
+        .into_iter()
+        .map(|(n, l)| {
+            // An empty image is a keypoints-only set (`wildhand synth-keypoints`).
             Ok(Sample {
                 id: format!("{n:06}"),
-                image: root.join(image),
-                joints2d: j2,
-                joints3d: j3,
-                visible,
-                intrinsics,
-                is_left: v.get("is_left").and_then(|x| x.as_bool()).unwrap_or(false),
+                image: root.join(&l.image),
+                visible: l.flags(),
+                joints2d: l.joints2d,
+                joints3d: l.joints3d,
+                intrinsics: l.intrinsics,
+                is_left: l.is_left,
                 root: Root::Wrist,
             })
         })

@@ -87,56 +87,20 @@ pub struct TrainSet {
     pub items: Vec<Item>,
 }
 
-#[derive(serde::Deserialize)]
-struct Line {
-    image: String,
-    #[serde(default)]
-    mask: Option<String>,
-    joints2d: Vec<[f64; 2]>,
-    #[serde(default)]
-    visible: Option<Vec<bool>>,
-    #[serde(default)]
-    joints3d: Option<Vec<[f64; 3]>>,
-    #[serde(default)]
-    betas: Option<Vec<f64>>,
-    #[serde(default)]
-    pose: Option<Vec<f64>>,
-    #[serde(default)]
-    rot: Option<[f64; 3]>,
-    #[serde(default)]
-    t: Option<[f64; 2]>,
-    #[serde(default)]
-    s: Option<f64>,
-    #[serde(default)]
-    is_left: bool,
-}
-
 impl TrainSet {
     /// Reads `DIR/labels.jsonl` for each folder; a bad line is named by file and line.
     pub fn open(dirs: &[PathBuf]) -> Result<TrainSet, crate::Error> {
         let mut items = vec![];
         for dir in dirs {
             let path = dir.join("labels.jsonl");
-            let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-            for (n, line) in text.lines().enumerate() {
-                if line.trim().is_empty() {
-                    continue;
-                }
-                let bad = |m: String| format!("{}: line {}: {m}", path.display(), n + 1);
-                let l: Line = serde_json::from_str(line).map_err(|e| bad(e.to_string()))?;
-                let visible = l.visible.unwrap_or_else(|| vec![true; 21]);
-                if l.joints2d.len() != 21 || visible.len() != 21 || l.joints3d.as_ref().is_some_and(|j| j.len() != 21) {
-                    return Err(bad("keypoint lists must hold 21 points".into()).into());
-                }
-                let finite = l.joints2d.iter().zip(&visible).all(|(p, &v)| !v || p.iter().all(|x| x.is_finite())) && l.joints3d.iter().flatten().flatten().all(|x| x.is_finite());
-                if !finite {
-                    return Err(bad("a keypoint is not a finite number".into()).into());
-                }
+            for (n, l) in wildhand_data::labels::read(&path)? {
+                let visible = l.flags();
+                let Some(joints2d) = l.joints2d else { return Err(wildhand_data::Error::line(&path, n + 1, "no 'joints2d'").into()) };
                 let params = match (l.betas, l.pose, l.rot, l.t, l.s) {
                     (Some(betas), Some(pose), Some(rot), Some(t), Some(s)) => Some(Params { betas, pose, rot, t, s }),
                     _ => None,
                 };
-                items.push(Item { image: dir.join(l.image), mask: l.mask.map(|m| dir.join(m)), joints2d: l.joints2d, visible, joints3d: l.joints3d, params, is_left: l.is_left });
+                items.push(Item { image: dir.join(l.image), mask: l.mask.map(|m| dir.join(m)), joints2d, visible, joints3d: l.joints3d, params, is_left: l.is_left });
             }
         }
         if items.is_empty() {

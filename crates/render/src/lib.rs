@@ -26,6 +26,9 @@ pub enum Error {
     /// Bad arguments.
     #[error("{0}")]
     Invalid(String),
+    /// From the data crate (label files).
+    #[error(transparent)]
+    Data(#[from] wildhand_data::Error),
     /// From the model crate.
     #[error(transparent)]
     Model(#[from] wildhand_model::Error),

@@ -43,7 +43,8 @@ impl Default for SynthOptions {
     }
 }
 
-/// One label line of `labels.jsonl`.
+/// What a synthetic sample's line of `labels.jsonl` ([`wildhand_data::labels::LabelLine`])
+/// holds: every field present.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Label {
     /// The image, relative to the data set folder.
@@ -68,6 +69,44 @@ pub struct Label {
     pub joints3d: Vec<[f64; 3]>,
     /// Always false: synthetic hands are right hands.
     pub is_left: bool,
+}
+
+impl Label {
+    /// The line of `labels.jsonl`.
+    pub fn to_line(&self) -> wildhand_data::labels::LabelLine {
+        wildhand_data::labels::LabelLine {
+            image: self.image.clone(),
+            mask: Some(self.mask.clone()),
+            visible_mask: self.visible_mask.clone(),
+            joints2d: Some(self.joints2d.clone()),
+            joints3d: Some(self.joints3d.clone()),
+            betas: Some(self.betas.clone()),
+            pose: Some(self.pose.clone()),
+            rot: Some(self.rot),
+            t: Some(self.t),
+            s: Some(self.s),
+            is_left: self.is_left,
+            ..Default::default()
+        }
+    }
+
+    /// A synthetic sample's label from its line, or the first field it lacks.
+    pub fn from_line(l: wildhand_data::labels::LabelLine) -> std::result::Result<Label, String> {
+        let need = |name: &str| format!("no '{name}' (not a synthetic data set's line)");
+        Ok(Label {
+            mask: l.mask.ok_or_else(|| need("mask"))?,
+            visible_mask: l.visible_mask,
+            betas: l.betas.ok_or_else(|| need("betas"))?,
+            pose: l.pose.ok_or_else(|| need("pose"))?,
+            rot: l.rot.ok_or_else(|| need("rot"))?,
+            t: l.t.ok_or_else(|| need("t"))?,
+            s: l.s.ok_or_else(|| need("s"))?,
+            joints2d: l.joints2d.ok_or_else(|| need("joints2d"))?,
+            joints3d: l.joints3d.ok_or_else(|| need("joints3d"))?,
+            is_left: l.is_left,
+            image: l.image,
+        })
+    }
 }
 
 /// Background sources.
@@ -367,7 +406,7 @@ pub fn write_dataset(model: &HandModel<f64>, bg: &Backgrounds, opt: &SynthOption
                     s.label.visible_mask = Some(format!("visible/{name}"));
                     write_atomic(&dir.join(format!("visible/{name}")), &png_gray(v))?;
                 }
-                serde_json::to_string(&s.label).map_err(|e| Error::Invalid(e.to_string()))
+                Ok(wildhand_data::labels::to_line(&s.label.to_line()))
             })
             .collect();
         for l in lines {
@@ -396,14 +435,14 @@ impl Dataset {
     /// Reads `dir/labels.jsonl`; a malformed line is an error naming the file and line.
     pub fn open(dir: &Path) -> Result<Dataset> {
         let path = dir.join("labels.jsonl");
-        let text = std::fs::read_to_string(&path).map_err(|e| Error::file(&path, e))?;
+        let lines = wildhand_data::labels::read(&path)?;
         let mut labels = vec![];
-        for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-            let l: Label = serde_json::from_str(line).map_err(|e| Error::file(&path, format!("line {}: {e}", n + 1)))?;
-            if l.joints2d.len() != 21 || l.joints3d.len() != 21 {
-                return Err(Error::file(&path, format!("line {}: {} 2D and {} 3D keypoints, expected 21", n + 1, l.joints2d.len(), l.joints3d.len())));
+        for (n, l) in lines {
+            let (has2, has3) = (l.joints2d.as_ref().map_or(0, Vec::len), l.joints3d.as_ref().map_or(0, Vec::len));
+            if has2 != 21 || has3 != 21 {
+                return Err(Error::file(&path, format!("line {}: {has2} 2D and {has3} 3D keypoints, expected 21", n + 1)));
             }
-            labels.push(l);
+            labels.push(Label::from_line(l).map_err(|e| Error::file(&path, format!("line {}: {e}", n + 1)))?);
         }
         Ok(Dataset { dir: dir.to_path_buf(), labels })
     }
