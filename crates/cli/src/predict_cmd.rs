@@ -4,15 +4,14 @@
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use wildhand_data::crop::{CropOptions, CropWindow};
 use wildhand_data::{DatasetName, Sample};
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::mesh_io::{Mesh, write_atomic};
-use wildhand_net::data::input_planes;
 use wildhand_net::predict::{Prediction, Predictor};
 use wildhand_pipeline::hand::{HandRecord, Solved, ToImage};
+use wildhand_pipeline::predict::Crop;
 
 use crate::args::ModelArgs;
 
@@ -75,37 +74,6 @@ pub struct PredictArgs {
     report: crate::args::Report,
 }
 
-/// A prediction in a crop as the record of the hand in the source image (the one map of
-/// [`ToImage::from_window`]: scale, offset and, for a left hand, the mirror).
-fn to_image(p: Prediction, w: CropWindow) -> HandRecord {
-    HandRecord::from_frame(Solved::from(p), w.mirrored, ToImage::from_window(&w))
-}
-
-/// Crops `img` with `w`, encodes it (heat maps from `points` for the 2D modes) and decodes.
-fn predict_one(p: &Predictor, img: &image::RgbImage, w: CropWindow, points: Option<(&[[f64; 2]], &[bool])>, mean_hand: bool) -> Result<HandRecord> {
-    let v = if mean_hand { p.mean_hand() } else { encode_one(p, img, w, points)? };
-    Ok(to_image(p.decode(&v).map_err(|e| anyhow!(e))?, w))
-}
-
-fn planes(p: &Predictor, img: &image::RgbImage, w: CropWindow, points: Option<(&[[f64; 2]], &[bool])>) -> Result<Vec<f32>> {
-    let n = &p.config.net;
-    let mode = n.encoder().input;
-    if mode != wildhand_net::InputMode::Rgb && points.is_none() {
-        bail!("this run's input mode ({:?}) needs 2D keypoints (--keypoints)", mode);
-    }
-    let crop = w.apply(img);
-    let (pts, vis): (Vec<[f64; 2]>, Vec<bool>) = match points {
-        Some((pts, vis)) => (pts.iter().map(|q| w.map(*q)).collect(), vis.to_vec()),
-        None => (vec![[0.0; 2]; 21], vec![false; 21]),
-    };
-    Ok(input_planes(Some(&crop), &pts, &vis, mode, n.size, n.heatmap_sigma))
-}
-
-fn encode_one(p: &Predictor, img: &image::RgbImage, w: CropWindow, points: Option<(&[[f64; 2]], &[bool])>) -> Result<Vec<f32>> {
-    let x = planes(p, img, w, points)?;
-    p.encode(&x, 1).map_err(|e| anyhow!(e))?.pop().context("no output")
-}
-
 /// Opens a run's predictor on a device (`cpu`, `cuda`, ...).
 pub fn open(run: &Path, model: &ModelArgs, device: &str) -> Result<Predictor> {
     let device = wildhand_net::device::by_name(device).map_err(|e| anyhow!(e))?;
@@ -114,36 +82,13 @@ pub fn open(run: &Path, model: &ModelArgs, device: &str) -> Result<Predictor> {
 
 /// Predictions for every sample (crop per `crop`), in batches of 16, with a progress bar.
 pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: CropArg, mean_hand: bool, quiet: bool) -> Result<Vec<(String, HandRecord)>> {
-    let size = p.config.net.size as u32;
-    let opt = CropOptions { size, ..CropOptions::default() };
     let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(samples.len() as u64) };
     bar.set_style(ProgressStyle::with_template("predict {bar:30} {pos}/{len}  {per_sec}  ETA {eta}").unwrap_or_else(|_| ProgressStyle::default_bar()));
-    let mut out = Vec::with_capacity(samples.len());
-    for chunk in samples.chunks(16) {
-        let prepared: Vec<(CropWindow, Vec<f32>)> = chunk
-            .par_iter()
-            .map(|s| -> Result<(CropWindow, Vec<f32>)> {
-                let img = wildhand_render::load_rgb(&s.image)?;
-                let w = match crop {
-                    CropArg::Whole => CropWindow::whole(img.width(), img.height(), size),
-                    CropArg::Keypoints => CropWindow::around(s, &opt).with_context(|| format!("{}: fewer than two labelled keypoints to crop around", s.id))?,
-                };
-                let pts = s.joints2d.as_deref().map(|j| (j, &s.visible[..]));
-                let x = if mean_hand { vec![] } else { planes(p, &img, w, pts)? };
-                Ok((w, x))
-            })
-            .collect::<Result<_>>()?;
-        let vs: Vec<Vec<f32>> = if mean_hand {
-            vec![p.mean_hand(); chunk.len()]
-        } else {
-            let flat: Vec<f32> = prepared.iter().flat_map(|(_, x)| x.iter().copied()).collect();
-            p.encode(&flat, chunk.len()).map_err(|e| anyhow!(e))?
-        };
-        for ((s, (w, _)), v) in chunk.iter().zip(prepared).zip(vs) {
-            out.push((s.id.clone(), to_image(p.decode(&v).map_err(|e| anyhow!("{}: {e}", s.id))?, w)));
-        }
-        bar.inc(chunk.len() as u64);
-    }
+    let crop = match crop {
+        CropArg::Keypoints => Crop::Keypoints,
+        CropArg::Whole => Crop::Whole,
+    };
+    let out = wildhand_pipeline::predict::predict_samples(p, samples, crop, mean_hand, &|n| bar.set_position(n as u64))?;
     bar.finish_and_clear();
     Ok(out)
 }
@@ -314,7 +259,7 @@ pub fn run(a: PredictArgs) -> Result<()> {
         return pictures(&a, &img, &mesh.vertices, &mesh.faces, &rec.joints2d, rec.s, rec.t, path, t0);
     }
     let pts = kp.as_ref().map(|k| (&k.points[..], &vis[..]));
-    let q = predict_one(&p, &img, w, pts, a.mean_hand).with_context(|| path.display().to_string())?;
+    let q = wildhand_pipeline::predict::predict_crop(&p, &img, w, pts, a.mean_hand).with_context(|| path.display().to_string())?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
     let faces = q.faces(p.faces());
     let mut json = serde_json::to_value(&q)?;

@@ -5,11 +5,13 @@
 //! then the fit; [`solve`]), the one map of a solver's frame into the photo's and the one
 //! record of a hand in it ([`hand`]), the hand's place in the camera's frame, the scene
 //! and its pictures ([`reconstruct`]); and the measurement of the hand detector's keypoint
-//! noise on renders and photos ([`noise`]).
+//! noise on renders and photos ([`noise`]); and the image networks on photos and data sets
+//! ([`predict`]).
 #![deny(missing_docs)]
 
 pub mod hand;
 pub mod noise;
+pub mod predict;
 pub mod reconstruct;
 pub mod solve;
 

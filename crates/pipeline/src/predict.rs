@@ -1,0 +1,80 @@
+//! An image network (RGB, RGB+2D or 2D heat maps) on photos: the crop per hand, the
+//! encoder's input planes, the prediction mapped back into the photo as a
+//! [`HandRecord`]; one photo, or every sample of a data set in batches.
+
+use crate::hand::{HandRecord, Solved, ToImage};
+use crate::{Error, Result};
+use rayon::prelude::*;
+use wildhand_data::Sample;
+use wildhand_data::crop::{CropOptions, CropWindow};
+use wildhand_net::data::input_planes;
+use wildhand_net::predict::Predictor;
+
+/// How a data set's images are cropped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Crop {
+    /// [`wildhand_data::crop::CROP_SCALE`] times the tight box of the labelled 2D keypoints
+    /// (the paper's protocol).
+    Keypoints,
+    /// The whole image (synthetic sets and `wildhand crop` folders are crops already).
+    Whole,
+}
+
+/// The encoder's input planes for the crop `w` of `img` (heat maps from `points`, in the
+/// photo's pixels, for the 2D modes).
+pub fn planes(p: &Predictor, img: &image::RgbImage, w: CropWindow, points: Option<(&[[f64; 2]], &[bool])>) -> Result<Vec<f32>> {
+    let n = &p.config.net;
+    let mode = n.encoder().input;
+    if mode != wildhand_net::InputMode::Rgb && points.is_none() {
+        return Err(Error::Invalid(format!("this run's input mode ({mode:?}) needs 2D keypoints (--keypoints)")));
+    }
+    let crop = w.apply(img);
+    let (pts, vis): (Vec<[f64; 2]>, Vec<bool>) = match points {
+        Some((pts, vis)) => (pts.iter().map(|q| w.map(*q)).collect(), vis.to_vec()),
+        None => (vec![[0.0; 2]; 21], vec![false; 21]),
+    };
+    Ok(input_planes(Some(&crop), &pts, &vis, mode, n.size, n.heatmap_sigma))
+}
+
+/// Crops `img` with `w`, encodes it and decodes, mapped back into the photo
+/// ([`ToImage::from_window`]: scale, offset and, for a left hand, the mirror). With
+/// `mean_hand`, the mean hand the network starts from instead.
+pub fn predict_crop(p: &Predictor, img: &image::RgbImage, w: CropWindow, points: Option<(&[[f64; 2]], &[bool])>, mean_hand: bool) -> Result<HandRecord> {
+    let v = if mean_hand { p.mean_hand() } else { p.encode(&planes(p, img, w, points)?, 1)?.pop().ok_or_else(|| Error::Invalid("the network gave no output".into()))? };
+    Ok(HandRecord::from_frame(Solved::from(p.decode(&v)?), w.mirrored, ToImage::from_window(&w)))
+}
+
+/// Predictions for every sample (cropped per `crop`), in batches of 16; `progress` is
+/// called with the number done after each batch.
+pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: Crop, mean_hand: bool, progress: &dyn Fn(usize)) -> Result<Vec<(String, HandRecord)>> {
+    let size = p.config.net.size as u32;
+    let opt = CropOptions { size, ..CropOptions::default() };
+    let mut out = Vec::with_capacity(samples.len());
+    for chunk in samples.chunks(16) {
+        let prepared: Vec<(CropWindow, Vec<f32>)> = chunk
+            .par_iter()
+            .map(|s| -> Result<(CropWindow, Vec<f32>)> {
+                let img = wildhand_render::load_rgb(&s.image)?;
+                let w = match crop {
+                    Crop::Whole => CropWindow::whole(img.width(), img.height(), size),
+                    Crop::Keypoints => CropWindow::around(s, &opt).ok_or_else(|| Error::Invalid(format!("{}: fewer than two labelled keypoints to crop around", s.id)))?,
+                };
+                let pts = s.joints2d.as_deref().map(|j| (j, &s.visible[..]));
+                let x = if mean_hand { vec![] } else { planes(p, &img, w, pts)? };
+                Ok((w, x))
+            })
+            .collect::<Result<_>>()?;
+        let vs: Vec<Vec<f32>> = if mean_hand {
+            vec![p.mean_hand(); chunk.len()]
+        } else {
+            let flat: Vec<f32> = prepared.iter().flat_map(|(_, x)| x.iter().copied()).collect();
+            p.encode(&flat, chunk.len())?
+        };
+        for ((s, (w, _)), v) in chunk.iter().zip(prepared).zip(vs) {
+            let q = p.decode(&v).map_err(|e| Error::Invalid(format!("{}: {e}", s.id)))?;
+            out.push((s.id.clone(), HandRecord::from_frame(Solved::from(q), w.mirrored, ToImage::from_window(&w))));
+        }
+        progress(out.len());
+    }
+    Ok(out)
+}
