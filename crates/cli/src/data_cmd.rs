@@ -3,7 +3,7 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use std::collections::HashMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use wildhand_data::crop::{CropOptions, CropWindow};
 use wildhand_data::{DatasetName, Root, Sample};
 use wildhand_eval::plot::{Series, curve_csv, pck_plot};
@@ -208,6 +208,36 @@ fn read_predictions(path: &PathBuf, samples: &[Sample]) -> Result<HashMap<String
     Ok(out)
 }
 
+/// The official FreiHAND scores of a `pred.json` ([xyz_list, verts_list], in sample
+/// order), or `None` when the file is not in that format (then only our own metrics run).
+fn freihand_scores(path: &Path, set: &OptionalSet, samples: &[Sample]) -> Result<Option<wildhand_eval::freihand::Scores>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    if !text.trim_start().starts_with("[[") {
+        return Ok(None);
+    }
+    let pred: wildhand_eval::freihand::PredFile = serde_json::from_str(&text).with_context(|| format!("{}: not FreiHAND's [xyz_list, verts_list]", path.display()))?;
+    let root = set.root.as_ref().context("--dataset needs --root")?;
+    let verts = wildhand_data::readers::freihand_verts(root, set.split.parse()?)?;
+    let n = samples.len().min(pred.0.len()).min(pred.1.len()).min(verts.len());
+    if n == 0 {
+        bail!("{}: no sample has both a prediction and a true mesh", path.display());
+    }
+    let mut rows = vec![];
+    for i in 0..n {
+        let xyz = samples[i].joints3d.as_deref().with_context(|| format!("sample {}: no 3D keypoints", samples[i].id))?;
+        if pred.0[i].len() != 21 || pred.0[i].iter().flatten().any(|x| !x.is_finite()) || pred.1[i].iter().flatten().any(|x| !x.is_finite()) {
+            bail!("{}: sample {i}: the prediction is not 21 finite keypoints and finite vertices", path.display());
+        }
+        rows.push((xyz, i));
+    }
+    if pred.0.len() != samples.len() || pred.1.len() != samples.len() {
+        eprintln!("eval: {} has {} keypoint and {} mesh predictions for {} samples; scoring the first {n}", path.display(), pred.0.len(), pred.1.len(), samples.len());
+    }
+    let samples: Vec<wildhand_eval::freihand::Sample> =
+        rows.iter().map(|(xyz, i)| wildhand_eval::freihand::Sample { xyz, verts: &verts[*i], xyz_pred: &pred.0[*i], verts_pred: &pred.1[*i] }).collect();
+    Ok(Some(wildhand_eval::freihand::score(&samples)))
+}
+
 fn reference_curves(dir: &PathBuf) -> Result<Vec<(String, Vec<f64>, Vec<f64>)>> {
     let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     // The fingertip sets' files step 2 mm (51 values over 0-100 mm).
@@ -255,6 +285,11 @@ pub fn eval(a: EvalArgs) -> Result<()> {
             AlignArg::Centroid => Align::Centroid,
             AlignArg::None => Align::None,
         };
+        // A FreiHAND prediction file is checked whole (and scored) before anything else.
+        let freihand = match (name, &a.predictions) {
+            (DatasetName::FreiHand, Some(p)) => freihand_scores(p, &a.set, &samples)?,
+            _ => None,
+        };
         let preds = match (&a.predictions, &a.checkpoint) {
             (Some(p), _) => read_predictions(p, &samples)?,
             (None, Some(run)) => {
@@ -291,6 +326,17 @@ pub fn eval(a: EvalArgs) -> Result<()> {
             write_atomic(&a.out.join("pck2d.csv"), curve_csv("px", &c.thresholds_px, &c.pck).as_bytes())?;
         }
         metrics_json = serde_json::to_value(&m)?;
+        // FreiHAND with its own prediction file: the official evaluator's scores too.
+        if let Some(scores) = freihand {
+            metrics_json["freihand"] = serde_json::to_value(&scores)?;
+            write_atomic(&a.out.join("freihand.json"), (serde_json::to_string_pretty(&scores)? + "\n").as_bytes())?;
+            if !a.json {
+                println!(
+                    "eval: FreiHAND (official definitions), {} samples: PA-MPJPE {:.2} mm, PA-MPVPE {:.2} mm, F@5 {:.3}, F@15 {:.3}, aligned AUC {:.3}",
+                    scores.count, scores.pa_mpjpe_mm, scores.pa_mpvpe_mm, scores.f_score_5mm, scores.f_score_15mm, scores.xyz_al_auc3d
+                );
+            }
+        }
         write_atomic(&a.out.join("metrics.json"), (serde_json::to_string_pretty(&m)? + "\n").as_bytes())?;
         title = format!("3D PCK, {ds} {}", a.set.split);
     }

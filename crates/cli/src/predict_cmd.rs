@@ -51,8 +51,8 @@ pub struct PredictArgs {
     #[command(flatten)]
     detector: crate::args::ModelsArg,
     /// With --image: the output folder (prediction.json, mesh.obj, mesh.glb, overlay.png,
-    /// views.png). With --dataset: the predictions file (one JSON object a line, as
-    /// `wildhand eval --predictions` reads).
+    /// views.png). With --dataset: the predictions file, one JSON object a line (.jsonl), or
+    /// FreiHAND's [xyz_list, verts_list] (.json), both as `wildhand eval --predictions` reads.
     #[arg(long)]
     out: PathBuf,
     /// A data set to predict on instead of --image.
@@ -210,8 +210,14 @@ pub fn run(a: PredictArgs) -> Result<()> {
         let ds = a.set.dataset.clone().unwrap_or_default();
         let crop = a.crop.unwrap_or(if name == DatasetName::Synth { CropArg::Whole } else { CropArg::Keypoints });
         let preds = predict_samples(&p, &samples, crop, a.mean_hand, a.report.quiet || a.report.json)?;
-        let body: String = preds.iter().map(|(id, q)| serde_json::json!({"id": id, "joints2d": q.joints2d, "joints3d": q.joints3d}).to_string() + "\n").collect();
-        write_atomic(&a.out, body.as_bytes())?;
+        if a.out.extension().is_some_and(|e| e == "json") {
+            // FreiHAND's own prediction file: [xyz_list, verts_list] in sample order.
+            let file = wildhand_eval::freihand::PredFile(preds.iter().map(|(_, q)| q.joints3d.clone()).collect(), preds.iter().map(|(_, q)| q.vertices.clone()).collect());
+            write_atomic(&a.out, serde_json::to_string(&file)?.as_bytes())?;
+        } else {
+            let body: String = preds.iter().map(|(id, q)| serde_json::json!({"id": id, "joints2d": q.joints2d, "joints3d": q.joints3d}).to_string() + "\n").collect();
+            write_atomic(&a.out, body.as_bytes())?;
+        }
         let secs = t0.elapsed().as_secs_f64();
         if a.report.json {
             println!("{}", serde_json::json!({"out": a.out, "count": preds.len(), "seconds": secs}));

@@ -408,3 +408,32 @@ fn detect_then_fit_mask_and_predict_from_a_photo() {
     assert!(ok, "{err}");
     assert!(mask.exists());
 }
+
+#[test]
+fn eval_scores_freihand_prediction_files_as_the_official_evaluator() {
+    // A two-sample FreiHAND layout written here; the prediction is the truth moved by a
+    // similarity, so the aligned errors vanish and the unaligned ones are the shift.
+    let d = tmp("freihand");
+    let xyz: Vec<Vec<[f64; 3]>> = (0..2).map(|s| (0..21).map(|i| [0.01 * i as f64, 0.003 * (i * i % 7) as f64 + s as f64 * 0.01, 0.5 + 0.002 * i as f64]).collect()).collect();
+    let verts: Vec<Vec<[f64; 3]>> =
+        (0..2).map(|s| (0..778).map(|i| [0.0001 * i as f64, 0.02 * ((i * 13 % 17) as f64 / 17.0) + s as f64 * 0.01, 0.5 + 0.01 * ((i * 7 % 11) as f64 / 11.0)]).collect()).collect();
+    let k = vec![[[500.0, 0.0, 112.0], [0.0, 500.0, 112.0], [0.0, 0.0, 1.0]]; 2];
+    std::fs::write(d.join("training_K.json"), serde_json::to_string(&k).unwrap()).unwrap();
+    std::fs::write(d.join("training_xyz.json"), serde_json::to_string(&xyz).unwrap()).unwrap();
+    std::fs::write(d.join("training_verts.json"), serde_json::to_string(&verts).unwrap()).unwrap();
+    let moved = |v: &Vec<Vec<[f64; 3]>>| v.iter().map(|m| m.iter().map(|p| [1.5 * p[0] + 0.1, 1.5 * p[1], 1.5 * p[2] - 0.2]).collect::<Vec<_>>()).collect::<Vec<_>>();
+    let pred = d.join("pred.json");
+    std::fs::write(&pred, serde_json::to_string(&(moved(&xyz), moved(&verts))).unwrap()).unwrap();
+    let out = d.join("out");
+    let (ok, stdout, err) = wildhand(&["eval", "--dataset", "freihand", "--root", d.to_str().unwrap(), "--split", "train", "--predictions", pred.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("FreiHAND (official definitions), 2 samples"), "{stdout}");
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("freihand.json")).unwrap()).unwrap();
+    assert!(s["pa_mpjpe_mm"].as_f64().unwrap() < 1e-4 && s["pa_mpvpe_mm"].as_f64().unwrap() < 1e-4, "{s}");
+    assert_eq!(s["f_score_5mm"], 1.0);
+    assert!(s["xyz_mean3d_cm"].as_f64().unwrap() > 1.0, "unaligned errors see the shift");
+    // A prediction file with a bad entry is named, on one line.
+    std::fs::write(&pred, "[[[[1,2,3]]], [[]]]").unwrap();
+    let (ok, _, err) = wildhand(&["eval", "--dataset", "freihand", "--root", d.to_str().unwrap(), "--split", "train", "--predictions", pred.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!ok && err.contains("pred.json") && err.trim().lines().count() == 1, "{err}");
+}

@@ -283,6 +283,21 @@ pub fn egodexter(root: &Path) -> Result<Vec<Sample>> {
     Ok(out)
 }
 
+/// FreiHAND's true meshes, `ROOT/training_verts.json` or `evaluation_verts.json`: per
+/// sample the 778 MANO vertices, metres, in the camera's frame.
+pub fn freihand_verts(root: &Path, split: Split) -> Result<Vec<Vec<[f64; 3]>>> {
+    let pre = match split {
+        Split::Train => "training",
+        Split::Test => "evaluation",
+    };
+    let path = root.join(format!("{pre}_verts.json"));
+    let v: Vec<Vec<[f64; 3]>> = serde_json::from_str(&read_text(&path)?).map_err(|e| Error::line(&path, e.line(), format!("not a list of [x, y, z] lists per sample: {e}")))?;
+    if let Some((i, _)) = v.iter().enumerate().find(|(_, m)| m.iter().flatten().any(|x| !x.is_finite())) {
+        return Err(Error::file(&path, format!("entry {i} has a coordinate that is not finite")));
+    }
+    Ok(v)
+}
+
 /// FreiHAND: `ROOT/training_K.json` (a 3x3 matrix per sample), `training_xyz.json` (21 x 3,
 /// metres, our order), images `training/rgb/<8 digits>.jpg`; the test split reads the
 /// `evaluation_` files and `evaluation/rgb/`. (`training_mano.json` holds MANO parameters,

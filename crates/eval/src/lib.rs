@@ -8,6 +8,7 @@
 //! found).
 #![deny(missing_docs)]
 
+pub mod freihand;
 pub mod plot;
 
 /// Errors of this crate.

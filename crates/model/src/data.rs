@@ -16,6 +16,15 @@ pub const MANO_PARENTS: [Option<usize>; NUM_JOINTS] = [None, Some(0), Some(1), S
 /// order thumb, index, middle, ring, little.
 pub const OFFICIAL_MANO_TIPS: [u32; 5] = [745, 317, 444, 556, 673];
 
+/// The fingertip vertices FreiHAND's ground truth takes from the MANO mesh (thumb, index,
+/// middle, ring, little), for predictions to be scored against its 21 keypoints, which
+/// are in our (OpenPose's) order.
+pub const FREIHAND_TIPS: [u32; 5] = [744, 320, 443, 554, 671];
+
+/// The fingertip vertices the paper's public release uses (thumb, index, middle, ring,
+/// little), kept beside FreiHAND's: the two differ by a vertex or more per finger.
+pub const RELEASE_TIPS: [u32; 5] = [745, 333, 444, 555, 672];
+
 /// Which hand a model is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]

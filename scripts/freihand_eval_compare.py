@@ -1,0 +1,135 @@
+#!/usr/bin/env python3
+"""Checks `wildhand eval --dataset freihand` against the official FreiHAND evaluator's
+definitions, re-implemented here in numpy (scipy's orthogonal_procrustes when scipy is
+installed, else its formula: R = U V^T of svd(A^T B), scale = sum of singular values;
+open3d's nearest-neighbour distances by brute force). Random fixtures in FreiHAND's layout,
+with similarity-transformed and noisy predictions, a reflected one, and a run whose meshes
+are not MANO's 778 vertices. Prints the largest difference per key; exits 1 above 1e-6.
+
+    python3 scripts/freihand_eval_compare.py [--wildhand target/release/wildhand] [--samples 30]
+"""
+import argparse, json, os, subprocess, sys, tempfile
+import numpy as np
+
+try:
+    from scipy.linalg import orthogonal_procrustes
+except ImportError:
+    def orthogonal_procrustes(a, b):
+        u, w, vt = np.linalg.svd(b.T.dot(a).T)
+        return u.dot(vt), w.sum()
+
+
+def align_w_scale(mtx1, mtx2, return_trafo=False):
+    t1 = mtx1.mean(0); t2 = mtx2.mean(0)
+    a = mtx1 - t1; b = mtx2 - t2
+    s1 = np.linalg.norm(a) + 1e-8; a = a / s1
+    s2 = np.linalg.norm(b) + 1e-8; b = b / s2
+    r, s = orthogonal_procrustes(a, b)
+    out = np.dot(b, r.T) * s * s1 + t1
+    return (r, s, s1, t1 - t2) if return_trafo else out
+
+
+def align_by_trafo(mtx, trafo):
+    t2 = mtx.mean(0)
+    r, s, s1, t1 = trafo
+    return np.dot(mtx - t2, r.T) * s * s1 + t1 + t2
+
+
+def fscore(gt, pr, th):
+    d = np.sqrt(((gt[:, None, :] - pr[None, :, :]) ** 2).sum(-1))
+    d1 = d.min(1)  # each true point to the prediction
+    d2 = d.min(0)  # each predicted point to the truth
+    recall = float((d2 < th).sum()) / len(d2)
+    precision = float((d1 < th).sum()) / len(d1)
+    return 2 * recall * precision / (recall + precision) if recall + precision > 0 else 0.0
+
+
+def measures(per_point, lo=0.0, hi=0.05, steps=100):
+    th = np.linspace(lo, hi, steps)
+    norm = np.trapezoid(np.ones_like(th), th) if hasattr(np, "trapezoid") else np.trapz(np.ones_like(th), th)
+    trapz = np.trapezoid if hasattr(np, "trapezoid") else np.trapz
+    means, aucs = [], []
+    for d in per_point:
+        d = np.array(d)
+        means.append(d.mean())
+        aucs.append(trapz(np.array([(d <= t).mean() for t in th]), th) / norm)
+    return np.mean(means), np.mean(aucs)
+
+
+def reference(xyz, verts, xyz_p, verts_p):
+    n = len(xyz)
+    k = [[] for _ in range(21)]; ka = [[] for _ in range(21)]
+    m = [[] for _ in range(778)]; ma = [[] for _ in range(778)]
+    f5, f15 = [], []
+    for i in range(n):
+        x, v, xp, vp = map(np.array, (xyz[i], verts[i], xyz_p[i], verts_p[i]))
+        for j, e in enumerate(np.linalg.norm(x - xp, axis=1)): k[j].append(e)
+        for j, e in enumerate(np.linalg.norm(v - vp[:len(v)], axis=1) if len(vp) >= len(v) else np.linalg.norm(v[:len(vp)] - vp, axis=1)): m[j].append(e)
+        xa = align_w_scale(x, xp)
+        va = align_w_scale(v, vp) if vp.shape[0] == 778 else align_by_trafo(vp, align_w_scale(x, xp, True))
+        for j, e in enumerate(np.linalg.norm(x - xa, axis=1)): ka[j].append(e)
+        nv = min(len(v), len(va))
+        for j, e in enumerate(np.linalg.norm(v[:nv] - va[:nv], axis=1)): ma[j].append(e)
+        f5.append(fscore(v, va, 0.005)); f15.append(fscore(v, va, 0.015))
+    m = [d for d in m if d]; ma = [d for d in ma if d]
+    (a, aa), (b, ba), (c, ca), (d, da) = measures(k), measures(ka), measures(m), measures(ma)
+    return {"xyz_mean3d_cm": a * 100, "xyz_auc3d": aa, "xyz_al_mean3d_cm": b * 100, "xyz_al_auc3d": ba,
+            "mesh_mean3d_cm": c * 100, "mesh_auc3d": ca, "mesh_al_mean3d_cm": d * 100, "mesh_al_auc3d": da,
+            "f_score_5mm": np.mean(f5), "f_score_15mm": np.mean(f15), "pa_mpjpe_mm": b * 1000, "pa_mpvpe_mm": d * 1000}
+
+
+def rotation(rng):
+    q = rng.normal(size=4); q /= np.linalg.norm(q)
+    w, x, y, z = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def run(wildhand, n, seed, nverts):
+    rng = np.random.default_rng(seed)
+    d = tempfile.mkdtemp(prefix="wildhand-freihand-")
+    xyz = [rng.uniform([-0.08, -0.08, 0.4], [0.08, 0.08, 0.6], size=(21, 3)) for _ in range(n)]
+    verts = [rng.uniform([-0.08, -0.08, 0.4], [0.08, 0.08, 0.6], size=(778, 3)) for _ in range(n)]
+    xyz_p, verts_p = [], []
+    for i in range(n):
+        r = rotation(rng)
+        if i % 5 == 0:
+            r[0] = -r[0]  # a reflection
+        s, t = rng.uniform(0.6, 1.4), rng.normal(scale=0.05, size=3)
+        xyz_p.append((xyz[i] @ r.T) * s + t + rng.normal(scale=0.004, size=(21, 3)))
+        v = (verts[i] @ r.T) * s + t + rng.normal(scale=0.004, size=(778, 3))
+        verts_p.append(v[:nverts])
+    K = [[[500.0, 0, 112], [0, 500.0, 112], [0, 0, 1]] for _ in range(n)]
+    for name, v in [("training_K.json", K), ("training_xyz.json", [x.tolist() for x in xyz]), ("training_verts.json", [x.tolist() for x in verts])]:
+        with open(os.path.join(d, name), "w") as f:
+            json.dump(v, f)
+    pred = os.path.join(d, "pred.json")
+    with open(pred, "w") as f:
+        json.dump([[x.tolist() for x in xyz_p], [x.tolist() for x in verts_p]], f)
+    out = os.path.join(d, "out")
+    subprocess.run([wildhand, "eval", "--dataset", "freihand", "--root", d, "--split", "train", "--predictions", pred, "--out", out, "--json"], check=True, stdout=subprocess.DEVNULL)
+    ours = json.load(open(os.path.join(out, "freihand.json")))
+    return ours, reference(xyz, verts, xyz_p, verts_p)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--wildhand", default="target/release/wildhand")
+    ap.add_argument("--samples", type=int, default=30)
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args()
+    worst = 0.0
+    for nverts in (778, 700):
+        ours, ref = run(a.wildhand, a.samples, a.seed + nverts, nverts)
+        print(f"meshes of {nverts} vertices, {a.samples} samples:")
+        for key, want in ref.items():
+            diff = abs(ours[key] - want)
+            worst = max(worst, diff)
+            print(f"  {key:20s} ours {ours[key]:.9f}  numpy {want:.9f}  |diff| {diff:.2e}")
+    print(f"largest difference {worst:.2e}" + (" (scipy)" if "scipy" in sys.modules else " (numpy's SVD for scipy's formula)"))
+    sys.exit(0 if worst <= 1e-6 else 1)
+
+
+if __name__ == "__main__":
+    main()
