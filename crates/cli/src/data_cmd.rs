@@ -264,18 +264,23 @@ fn reference_curves(dir: &PathBuf) -> Result<Vec<(String, Vec<f64>, Vec<f64>)>> 
 
 /// `wildhand eval`.
 pub fn eval(a: EvalArgs) -> Result<()> {
-    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
-    if a.range.len() != 2 || a.range[0] >= a.range[1] {
+    // Every argument and input checked before the output folder exists.
+    if a.range.len() != 2 || !a.range.iter().all(|x| x.is_finite()) || a.range[0] >= a.range[1] {
         bail!("--range takes two increasing numbers, e.g. 20,50");
     }
+    if let Some(m) = a.max_mm {
+        crate::checks::within("--max-mm", m, 1.0, 10_000.0)?;
+    }
+    let listed = a.set.list()?;
     let refs = match &a.reference {
         Some(d) => reference_curves(d)?,
         None => vec![],
     };
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
     let mut series_owned: Vec<(String, Vec<f64>, Vec<f64>)> = vec![];
     let mut metrics_json = serde_json::Value::Null;
     let (mut title, mut max_mm) = ("PCK".to_string(), a.max_mm.unwrap_or(50.0));
-    if let Some((name, _, samples)) = a.set.list()? {
+    if let Some((name, _, samples)) = listed {
         let ds = a.set.dataset.clone().unwrap_or_default();
         let ds = &ds;
         let tips_only = matches!(name, DatasetName::DexterObject | DatasetName::EgoDexter);

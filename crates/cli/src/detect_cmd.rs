@@ -130,8 +130,9 @@ fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
 /// `wildhand detect`.
 pub fn detect(a: DetectArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
+    let max_hands = crate::checks::count("--max-hands", a.max_hands, 1, 16)?;
     let mut det = a.models.open()?;
-    det.options.max_hands = a.max_hands.max(1);
+    det.options.max_hands = max_hands;
     if !a.image.is_dir() {
         let hands = detect_image(&det, &a.image, a.models.tiles, a.dump.as_deref())?;
         if hands.is_empty() {

@@ -65,6 +65,15 @@ pub struct FitArgs {
 }
 
 impl FitArgs {
+    /// Checks the numbers before any work.
+    fn check(&self) -> Result<()> {
+        crate::checks::count("--hypotheses", self.hypotheses, 1, 4096)?;
+        crate::checks::count("--ncomps", self.ncomps, 1, 45)?;
+        crate::checks::within("--shape-weight", self.shape_weight, 0.0, 1e12)?;
+        crate::checks::within("--pose-weight", self.pose_weight, 0.0, 1e12)?;
+        Ok(())
+    }
+
     fn options(&self) -> FitOptions {
         let space = match self.pose_space {
             PoseSpaceArg::Pca => PoseSpace::Pca(self.ncomps),
@@ -146,6 +155,10 @@ impl FitArgs {
 /// `wildhand fit2d`.
 pub fn fit2d(a: Fit2dArgs) -> Result<()> {
     let start = Instant::now();
+    a.fit.check()?;
+    if let (Some(m), false) = (&a.mesh, a.keypoints.as_ref().is_some_and(|k| is_batch(k))) {
+        Mesh::check_format(Path::new(m))?;
+    }
     let data = a.model.load()?;
     let model = HandModel::<f64>::new(data.clone())?;
     let fitter = Fitter::new(&model, a.fit.options())?;

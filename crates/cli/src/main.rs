@@ -2,6 +2,7 @@
 
 mod args;
 mod batch;
+mod checks;
 mod data_cmd;
 mod demo_cmd;
 mod detect_cmd;

@@ -134,6 +134,11 @@ fn padded(name: &str, values: &[f64], n: usize) -> Result<Vec<f64>> {
 
 /// `wildhand mesh`.
 pub fn mesh(a: MeshArgs) -> Result<()> {
+    // Shape coefficients are in the model's standard deviations; poses in radians.
+    crate::checks::values("--betas", &a.betas, 100.0)?;
+    crate::checks::values("--pose", &a.pose, 100.0)?;
+    crate::checks::values("--rot", &a.rot, 100.0)?;
+    wildhand_model::mesh_io::Mesh::check_format(&a.out)?;
     let data = a.model.load()?;
     let model = HandModel::<f64>::new(data)?;
     let space = match a.pose_space {

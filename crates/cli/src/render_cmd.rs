@@ -65,6 +65,11 @@ fn points3(v: &serde_json::Value, key: &str) -> Option<Vec<[f64; 3]>> {
 
 /// `wildhand render`.
 pub fn render(a: RenderArgs) -> Result<()> {
+    crate::checks::count("--size", a.size as usize, 16, 8192)?;
+    crate::checks::extension("--out", &a.out, "png")?;
+    crate::checks::values("--betas", &a.betas, 100.0)?;
+    crate::checks::values("--pose", &a.pose, 100.0)?;
+    crate::checks::values("--rot", &a.rot, 100.0)?;
     let model = HandModel::<f64>::new(a.model.load()?)?;
     let mut img = match &a.image {
         Some(p) => wildhand_render::load_rgb(p)?,

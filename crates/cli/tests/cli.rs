@@ -437,3 +437,37 @@ fn eval_scores_freihand_prediction_files_as_the_official_evaluator() {
     let (ok, _, err) = wildhand(&["eval", "--dataset", "freihand", "--root", d.to_str().unwrap(), "--split", "train", "--predictions", pred.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(!ok && err.contains("pred.json") && err.trim().lines().count() == 1, "{err}");
 }
+
+#[test]
+fn numbers_and_outputs_are_checked_before_any_work() {
+    let d = tmp("checks");
+    let kp = d.join("kp.json");
+    let pts: Vec<[f64; 3]> = (0..21).map(|i| [100.0 + 3.0 * i as f64, 120.0 + 2.0 * (i % 5) as f64, 1.0]).collect();
+    std::fs::write(&kp, serde_json::json!({"hand_pts": pts, "is_left": 0}).to_string()).unwrap();
+    let mut far = pts.clone();
+    far[3][0] = 1e300;
+    let bad = d.join("far.json");
+    std::fs::write(&bad, serde_json::json!({"hand_pts": far, "is_left": 0}).to_string()).unwrap();
+    let out = d.join("out");
+    let o = out.to_str().unwrap();
+    let (k, b) = (kp.to_str().unwrap(), bad.to_str().unwrap());
+    let png = format!("{o}.png");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["render", "--size", "0", "--out", &png], "--size"),
+        (vec!["render", "--out", "x.jpg"], "--out"),
+        (vec!["render", "--betas", "1e30", "--out", &png], "--betas"),
+        (vec!["mesh", "--betas", "1e30", "--out", "m.json"], "--betas"),
+        (vec!["mesh", "--out", "m.xyz"], "m.xyz"),
+        (vec!["fit2d", "--keypoints", k, "--out", o, "--hypotheses", "0", "--init", "search"], "--hypotheses"),
+        (vec!["fit2d", "--keypoints", k, "--out", o, "--pose-weight", "inf"], "--pose-weight"),
+        (vec!["fit2d", "--keypoints", k, "--out", o, "--mesh", "m.xyz"], "m.xyz"),
+        (vec!["fit2d", "--keypoints", b, "--out", o], "far.json"),
+        (vec!["eval", "--max-mm", "0", "--out", o], "--max-mm"),
+        (vec!["eval", "--dataset", "nope", "--root", ".", "--predictions", "p.jsonl", "--out", o], "nope"),
+    ];
+    for (args, needle) in cases {
+        let (ok, _, err) = wildhand(&args);
+        assert!(!ok && err.contains(needle) && err.trim().lines().count() == 1, "{args:?}: {err}");
+        assert!(!out.exists() && !std::path::Path::new(&png).exists(), "{args:?} left an output");
+    }
+}

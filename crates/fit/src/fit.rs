@@ -265,8 +265,8 @@ impl<'m> Fitter<'m> {
     /// A fitter for `model`.
     pub fn new(model: &'m HandModel<f64>, options: FitOptions) -> Result<Self, FitError> {
         options.pose.validate().map_err(|e| FitError::Options(e.to_string()))?;
-        if !(options.shape_weight >= 0.0 && options.pose_weight >= 0.0) {
-            return Err(FitError::Options("regularisation weights must be non-negative".into()));
+        if !(options.shape_weight >= 0.0 && options.pose_weight >= 0.0 && options.shape_weight.is_finite() && options.pose_weight.is_finite()) {
+            return Err(FitError::Options("regularisation weights must be finite and non-negative".into()));
         }
         let (nb, np) = (model.num_betas(), options.pose.space.len());
         let mean = model.keypoints(&options.pose, &Params { betas: &vec![0.0; nb], pose: &vec![0.0; np], global_orient: &[0.0; 3] })?;

@@ -6,6 +6,9 @@ use crate::error::{Error, Result};
 use crate::keypoints::NUM_KEYPOINTS;
 use std::path::Path;
 
+/// The largest keypoint coordinate a file may hold (pixels).
+pub const MAX_PIXELS: f64 = 1e6;
+
 /// 21 image keypoints in OpenPose order with a confidence each (0 = missing).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Keypoints2d {
@@ -104,6 +107,11 @@ impl Keypoints2d {
     fn set(&mut self, i: usize, u: f64, v: f64, c: f64) -> std::result::Result<(), String> {
         if !(u.is_finite() && v.is_finite() && c.is_finite()) {
             return Err(format!("keypoint {i} is not finite"));
+        }
+        // No photo is a million pixels across: such a coordinate is a broken file, and it
+        // would make every later stage's numbers meaningless.
+        if u.abs() > MAX_PIXELS || v.abs() > MAX_PIXELS {
+            return Err(format!("keypoint {i} is at ({u:?}, {v:?}), beyond {MAX_PIXELS:?} pixels"));
         }
         self.points[i] = [u, v];
         self.confidence[i] = c.clamp(0.0, 1.0);

@@ -170,6 +170,15 @@ impl Mesh {
         })
     }
 
+    /// Whether `path` names a format [`Mesh::write`] writes (.obj, .ply, .glb, .json): an
+    /// error naming the file otherwise, so a command can refuse it before any work.
+    pub fn check_format(path: &Path) -> Result<()> {
+        match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+            Some("obj" | "ply" | "glb" | "json") => Ok(()),
+            _ => Err(Error::InvalidInput(format!("{}: unknown mesh format; use .obj, .ply, .glb or .json", path.display()))),
+        }
+    }
+
     /// Writes the mesh in the format its extension names: `.obj`, `.ply`, `.glb` or `.json`.
     pub fn write(&self, path: &Path) -> Result<()> {
         self.validate()?;
