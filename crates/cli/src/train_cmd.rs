@@ -25,9 +25,13 @@ pub struct TrainArgs {
     /// paper's values by default). The flags below override it.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Go on from the run folder's checkpoint (exactly: weights, Adam state, step, data order).
+    /// Go on from the run folder's checkpoint (exactly: weights, Adam state, step, data order),
+    /// with the run's own config.json unless --config is given; the data must be the run's.
     #[arg(long)]
     resume: bool,
+    /// Start afresh into a run folder that already holds a checkpoint (it is replaced).
+    #[arg(long, conflicts_with = "resume")]
+    force: bool,
     /// Stop after this many steps in this invocation (a later --resume goes on).
     #[arg(long)]
     max_steps: Option<u64>,
@@ -68,7 +72,13 @@ pub struct TrainArgs {
 }
 
 fn config(a: &TrainArgs) -> Result<TrainConfig> {
+    let own = a.out.join("config.json");
     let mut c = match &a.config {
+        // A resume goes on with the run's own configuration.
+        None if a.resume && own.exists() => {
+            let text = std::fs::read_to_string(&own).with_context(|| format!("{}: cannot read", own.display()))?;
+            serde_json::from_str::<TrainConfig>(&text).map_err(|e| anyhow!("{}: not a run configuration: {e}", own.display()))?
+        }
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
             let mut c = toml::from_str::<TrainConfig>(&text).map_err(|e| anyhow!("{}: {}", p.display(), e.to_string().trim().replace('\n', " ")))?;
@@ -115,7 +125,12 @@ fn config(a: &TrainArgs) -> Result<TrainConfig> {
     if a.steps.is_some() && a.pretrain_steps.is_none() {
         c.optim.pretrain_steps = c.optim.pretrain_steps.min(c.optim.steps);
     }
-    c.validate().map_err(|e| anyhow!("{}: {e}", a.config.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "the configuration".into())))?;
+    let from = match &a.config {
+        Some(p) => format!("{} with the flags given", p.display()),
+        None if a.resume && own.exists() => format!("{} with the flags given", own.display()),
+        None => "the flags given".into(),
+    };
+    c.validate().map_err(|e| anyhow!("{from}: {e}"))?;
     Ok(c)
 }
 
@@ -135,6 +150,10 @@ pub fn run(a: TrainArgs) -> Result<()> {
     if a.resume && !a.out.join("checkpoint.bin").exists() {
         bail!("{}: no checkpoint.bin to resume from", a.out.display());
     }
+    if !a.resume && !a.force && a.out.join("checkpoint.bin").exists() {
+        bail!("{}: already holds a run (checkpoint.bin); give --resume to go on, or --force to start afresh", a.out.display());
+    }
+    wildhand_net::run::Limits { max_steps: a.max_steps, max_minutes: a.max_minutes }.validate().map_err(|e| anyhow!(e))?;
     let device = wildhand_net::device::by_name(&a.device).map_err(|e| anyhow!(e))?.autodiff();
     let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(cfg.optim.steps) };
     bar.set_style(ProgressStyle::with_template("train {bar:30} {pos}/{len} steps  {per_sec}  ETA {eta}  {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));

@@ -292,12 +292,35 @@ fn train_resume_predict_and_eval() {
     assert!(ok, "{err}");
     let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!((s["steps"].as_u64(), s["stopped"].as_str()), (Some(3), Some("max-steps")));
-    let (ok, stdout, err) = wildhand(&["train", "--data", data.to_str().unwrap(), "--out", r, "--config", c, "--resume", "--json"]);
+    // A fresh run into it is refused; so are limits that are not positive numbers, and a
+    // resume on other data (by fingerprint).
+    let (ok, _, err) = wildhand(&["train", "--data", data.to_str().unwrap(), "--out", r, "--config", c]);
+    assert!(!ok && err.contains("--resume") && err.contains("--force") && err.trim().lines().count() == 1, "{err}");
+    for (flag, v) in [("--max-minutes", "nan"), ("--max-steps", "0")] {
+        let (ok, _, err) = wildhand(&["train", "--data", data.to_str().unwrap(), "--out", r, "--resume", flag, v]);
+        assert!(!ok && err.contains(flag), "{flag} {v}: {err}");
+    }
+    let (ok, _, err) = wildhand(&["train", "--data", data.to_str().unwrap(), "--out", d.join("zero").to_str().unwrap(), "--config", c, "--steps", "0"]);
+    assert!(!ok && err.contains("steps") && err.contains("flags given"), "{err}");
+    let other = d.join("other");
+    let (ok, _, err) = wildhand(&["synth", "--out", other.to_str().unwrap(), "--count", "6", "--size", "56", "--seed", "4", "--quiet"]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = wildhand(&["train", "--data", other.to_str().unwrap(), "--out", r, "--resume"]);
+    assert!(!ok && err.contains("data.json") && err.contains("other data"), "{err}");
+    // The resume reads the run's own configuration: no --config needed.
+    let (ok, stdout, err) = wildhand(&["train", "--data", data.to_str().unwrap(), "--out", r, "--resume", "--json"]);
     assert!(ok, "{err}");
     let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!((s["start_step"].as_u64(), s["steps"].as_u64()), (Some(3), Some(4)));
     let log = std::fs::read_to_string(run.join("log.jsonl")).unwrap();
     assert_eq!(log.lines().count(), 4);
+    // --force starts afresh in a copy of the run.
+    let copy = d.join("copy");
+    std::fs::create_dir_all(&copy).unwrap();
+    std::fs::copy(run.join("checkpoint.bin"), copy.join("checkpoint.bin")).unwrap();
+    let (ok, stdout, err) = wildhand(&["train", "--data", data.to_str().unwrap(), "--out", copy.to_str().unwrap(), "--config", c, "--max-steps", "1", "--force", "--json"]);
+    assert!(ok, "{err}");
+    assert_eq!(serde_json::from_str::<serde_json::Value>(&stdout).unwrap()["start_step"].as_u64(), Some(0));
     let saved: serde_json::Value = serde_json::from_slice(&std::fs::read(run.join("config.json")).unwrap()).unwrap();
     assert_eq!(saved["net"]["size"], 48);
     assert_eq!(saved["loss"]["w3d"], 100.0);
@@ -470,4 +493,33 @@ fn numbers_and_outputs_are_checked_before_any_work() {
         assert!(!ok && err.contains(needle) && err.trim().lines().count() == 1, "{args:?}: {err}");
         assert!(!out.exists() && !std::path::Path::new(&png).exists(), "{args:?} left an output");
     }
+}
+
+#[test]
+fn a_stopped_and_resumed_run_predicts_byte_identically() {
+    // Batch norm's running statistics included: a run stopped at step 3 and resumed to 6
+    // gives the same prediction, to the byte, as one that ran 6 steps at once.
+    let d = tmp("exact");
+    let data = d.join("synth");
+    let (ok, _, err) = wildhand(&["synth", "--out", data.to_str().unwrap(), "--count", "8", "--size", "56", "--seed", "3", "--quiet"]);
+    assert!(ok, "{err}");
+    let cfg = d.join("tiny.toml");
+    std::fs::write(&cfg, "[net]\ndepth = \"resnet18\"\nwidth = 4\nsize = 48\n\n[optim]\nbatch = 4\nsteps = 6\npretrain_steps = 2\ncheckpoint_every = 2\nlr = 1e-3\n").unwrap();
+    let (a, b) = (d.join("a"), d.join("b"));
+    let (dd, c) = (data.to_str().unwrap(), cfg.to_str().unwrap());
+    for args in [vec!["--out", a.to_str().unwrap()], vec!["--out", b.to_str().unwrap(), "--max-steps", "3"], vec!["--out", b.to_str().unwrap(), "--resume"]] {
+        let mut full = vec!["train", "--data", dd, "--config", c, "--quiet"];
+        full.extend(args);
+        let (ok, _, err) = wildhand(&full);
+        assert!(ok, "{err}");
+    }
+    let img = data.join("images/000000.png");
+    let mut preds = vec![];
+    for r in [&a, &b] {
+        let out = d.join(format!("p-{}", r.file_name().unwrap().to_string_lossy()));
+        let (ok, _, err) = wildhand(&["predict", "--checkpoint", r.to_str().unwrap(), "--image", img.to_str().unwrap(), "--whole", "--out", out.to_str().unwrap(), "--quiet"]);
+        assert!(ok, "{err}");
+        preds.push(std::fs::read(out.join("prediction.json")).unwrap());
+    }
+    assert!(preds[0] == preds[1], "the resumed run predicts differently");
 }

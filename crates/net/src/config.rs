@@ -233,6 +233,9 @@ impl TrainConfig {
         {
             return Err(format!("optim.lr_end must be positive, not {e}").into());
         }
+        if self.optim.steps == 0 {
+            return Err("optim.steps must be at least 1".into());
+        }
         if self.optim.pretrain_steps > self.optim.steps {
             return Err(format!("optim.pretrain_steps ({}) is more than optim.steps ({})", self.optim.pretrain_steps, self.optim.steps).into());
         }

@@ -44,6 +44,35 @@ impl Source {
             Source::Stream { .. } => "streamed keypoints".into(),
         }
     }
+
+    /// A 64-bit FNV-1a fingerprint of what the source yields: every sample's files, labels
+    /// and side for folders; the stream's options for a stream. A resumed run must see the
+    /// same data.
+    pub fn fingerprint(&self) -> String {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |bytes: &[u8]| {
+            for b in bytes {
+                h ^= *b as u64;
+                h = h.wrapping_mul(0x0100_0000_01b3);
+            }
+        };
+        match self {
+            Source::Folders(set) => {
+                eat(&(set.items.len() as u64).to_le_bytes());
+                for it in &set.items {
+                    eat(it.image.to_string_lossy().as_bytes());
+                    eat(&[it.is_left as u8, it.mask.is_some() as u8, it.joints3d.is_some() as u8, it.params.is_some() as u8]);
+                    for p in &it.joints2d {
+                        eat(&p[0].to_le_bytes());
+                        eat(&p[1].to_le_bytes());
+                    }
+                    eat(&it.visible.iter().map(|&v| v as u8).collect::<Vec<_>>());
+                }
+            }
+            Source::Stream { options, .. } => eat(serde_json::to_string(options).unwrap_or_default().as_bytes()),
+        }
+        format!("{h:016x}")
+    }
 }
 
 /// The parameters v of a sample (synthetic sets have them).

@@ -23,6 +23,22 @@ pub struct Limits {
     pub max_minutes: Option<f64>,
 }
 
+impl Limits {
+    /// Positive limits only: a run stopped before its first step, or by a limit that is not
+    /// a number, is a mistake.
+    pub fn validate(&self) -> Result<(), crate::Error> {
+        if self.max_steps == Some(0) {
+            return Err("--max-steps must be at least 1".into());
+        }
+        if let Some(m) = self.max_minutes
+            && !(m.is_finite() && m > 0.0)
+        {
+            return Err(format!("--max-minutes must be a positive number of minutes, not {m:?}").into());
+        }
+        Ok(())
+    }
+}
+
 /// What a run did.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Summary {
@@ -69,9 +85,31 @@ fn trim_log(path: &Path, step: u64) -> Result<(), String> {
 /// exists; `on_step` sees every step (for progress bars).
 pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resume: bool, limits: Limits, device: &Device, on_step: &mut dyn FnMut(&LogLine)) -> Result<Summary, crate::Error> {
     cfg.validate()?;
+    limits.validate()?;
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let ckpt = out.join("checkpoint.bin");
     let cfg_path = out.join("config.json");
+    // The data a run was made on, so a resume on another set is refused by name.
+    let data_path = out.join("data.json");
+    let data = serde_json::json!({"source": set.describe(), "fingerprint": set.fingerprint()});
+    if resume
+        && ckpt.exists()
+        && let Ok(text) = std::fs::read_to_string(&data_path)
+    {
+        let saved: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", data_path.display()))?;
+        if saved["fingerprint"] != data["fingerprint"] {
+            return Err(format!(
+                "{}: the run was made on other data ({}, fingerprint {}) than given now ({}, fingerprint {}); resume with the run's own data",
+                data_path.display(),
+                saved["source"],
+                saved["fingerprint"],
+                data["source"],
+                data["fingerprint"]
+            )
+            .into());
+        }
+    }
+    wildhand_model::mesh_io::write_atomic(&data_path, (data.to_string() + "\n").as_bytes())?;
     if resume && ckpt.exists() {
         let text = std::fs::read_to_string(&cfg_path).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
         let saved: TrainConfig = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", cfg_path.display()))?;

@@ -135,6 +135,10 @@ impl Trainer {
     /// Writes the encoder's weights, the optimiser's state and the step count to `path`
     /// (through a temporary file and a rename).
     pub fn save_checkpoint(&self, path: &std::path::Path, step: u64) -> Result<(), crate::Error> {
+        // Batch norm's running statistics keep their latest update on the side until the
+        // next one (burn's RunningState); `valid()` folds it in, so the checkpoint holds the
+        // state as of this step and a resumed run predicts as an uninterrupted one.
+        let _ = self.encoder().valid();
         let model = self.encoder().clone().into_record().into_bytes().map_err(|e| format!("{}: {e:?}", path.display()))?;
         let optim = self.optim.to_record().into_bytes().map_err(|e| format!("{}: {e:?}", path.display()))?;
         let mut out = crate::checkpoint::CHECKPOINT_MAGIC.to_vec();
