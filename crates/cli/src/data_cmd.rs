@@ -98,12 +98,15 @@ pub fn crop(a: CropArgs) -> Result<()> {
         },
     )?;
     let kept: Vec<LabelLine> = lines.iter().flatten().cloned().collect();
-    wildhand_data::labels::write(&a.out.join("labels.jsonl"), &kept)?;
+    // The folder is a data set (labels.jsonl) only when every sample made it; otherwise the
+    // good ones are kept aside, under a name no reader takes for a whole set.
+    let labels = a.out.join(if failed == 0 { "labels.jsonl" } else { "labels.incomplete.jsonl" });
+    wildhand_data::labels::write(&labels, &kept)?;
     if !a.quiet {
         println!("crop: {} of {} samples cropped to {} px into {}", lines.len() - failed, lines.len(), a.size, a.out.display());
     }
     if failed > 0 {
-        bail!("{failed} samples could not be cropped (listed above)");
+        bail!("{failed} samples could not be cropped (listed above); the {} others are listed in {}, not labels.jsonl", lines.len() - failed, labels.display());
     }
     Ok(())
 }

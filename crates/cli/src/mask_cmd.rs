@@ -119,6 +119,7 @@ fn dataset_jobs(dir: &Path) -> Result<Vec<Job>> {
 /// `wildhand mask`.
 pub fn mask(a: MaskArgs) -> Result<()> {
     let start = Instant::now();
+    crate::checks::count("--iterations", a.iterations, 1, 100)?;
     if let Some(dir) = &a.dataset {
         let jobs = dataset_jobs(dir)?;
         std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;

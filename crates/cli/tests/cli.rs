@@ -523,3 +523,28 @@ fn a_stopped_and_resumed_run_predicts_byte_identically() {
     }
     assert!(preds[0] == preds[1], "the resumed run predicts differently");
 }
+
+#[test]
+fn folders_are_whole_or_not_data_sets() {
+    let d = tmp("whole");
+    let s = d.join("s");
+    // A re-run into an old synthetic folder leaves none of the old images.
+    for n in ["12", "3"] {
+        let (ok, _, err) = wildhand(&["synth", "--out", s.to_str().unwrap(), "--count", n, "--size", "32", "--quiet"]);
+        assert!(ok, "{err}");
+    }
+    assert_eq!(std::fs::read_dir(s.join("images")).unwrap().count(), 3);
+    assert_eq!(std::fs::read_dir(s.join("masks")).unwrap().count(), 3);
+    // A truncated JPEG is refused by name instead of decoding as grey.
+    let img = image::RgbImage::from_fn(64, 64, |x, y| image::Rgb([x as u8 * 4, y as u8 * 4, 100]));
+    let full = d.join("full.jpg");
+    img.save(&full).unwrap();
+    let bytes = std::fs::read(&full).unwrap();
+    let cut = d.join("cut.jpg");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let out = d.join("out.png");
+    let (ok, _, err) = wildhand(&["render", "--image", cut.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!ok && err.contains("cut.jpg") && err.contains("truncated"), "{err}");
+    let (ok, _, err) = wildhand(&["render", "--image", full.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(ok, "{err}");
+}

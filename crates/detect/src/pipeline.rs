@@ -217,6 +217,12 @@ pub fn weighted_nms(mut cands: Vec<Palm>, threshold: f64, max: usize) -> Vec<Pal
     out
 }
 
+/// The smallest tile the palm search looks at (pixels).
+pub const MIN_TILE: f64 = 64.0;
+
+/// The most tiles of one level the palm search looks at.
+pub const MAX_TILES: usize = 64;
+
 /// The square regions the palm detector looks at: the letterbox of the whole image, then
 /// for each tile level overlapping squares (half a side apart) covering the image.
 pub fn palm_regions(w: u32, h: u32, levels: usize) -> Vec<Region> {
@@ -224,6 +230,12 @@ pub fn palm_regions(w: u32, h: u32, levels: usize) -> Vec<Region> {
     let mut out = vec![Region { cx: wf / 2.0, cy: hf / 2.0, w: wf.max(hf), h: wf.max(hf), rotation: 0.0 }];
     for l in 1..=levels {
         let side = wf.min(hf) / (1u64 << (l - 1)) as f64;
+        // A tile smaller than a hand can be is not searched, nor a strip of more tiles than
+        // a photo has room for hands: a 60000 x 2 image would otherwise ask for 60000.
+        let count = ((wf / side).ceil() * (hf / side).ceil()) as usize;
+        if side < MIN_TILE || count > MAX_TILES {
+            break;
+        }
         let steps = |len: f64| -> usize { (((len - side) / (side / 2.0)).ceil().max(0.0)) as usize + 1 };
         let (nx, ny) = (steps(wf), steps(hf));
         for j in 0..ny {

@@ -85,6 +85,15 @@ pub struct LoadedPhoto {
 pub fn load_photo(path: &std::path::Path) -> Result<LoadedPhoto> {
     use image::ImageDecoder;
     let r = image::ImageReader::open(path).map_err(|e| Error::file(path, e))?.with_guessed_format().map_err(|e| Error::file(path, e))?;
+    // The JPEG decoder fills a cut-off file with grey rather than failing: a JPEG must end
+    // with its end-of-image marker (a little trailing padding allowed).
+    if r.format() == Some(image::ImageFormat::Jpeg) {
+        let bytes = std::fs::read(path).map_err(|e| Error::file(path, e))?;
+        let tail = &bytes[bytes.len().saturating_sub(4096)..];
+        if !tail.windows(2).any(|w| w == [0xFF, 0xD9]) {
+            return Err(Error::file(path, "the JPEG is truncated (no end-of-image marker)"));
+        }
+    }
     let mut dec = r.into_decoder().map_err(|e| Error::file(path, format!("cannot decode the image: {e}")))?;
     let exif = dec.exif_metadata().ok().flatten();
     let orientation = exif.as_deref().and_then(image::metadata::Orientation::from_exif_chunk).unwrap_or(image::metadata::Orientation::NoTransforms);

@@ -383,10 +383,24 @@ fn occlude(img: &mut RgbImage, mask: &GrayImage, kp: &[[f64; 2]], bg: &Backgroun
 /// in parallel, in chunks so memory stays bounded; `progress` is called with the number
 /// done after each chunk. The labels file appears only when every image is written.
 pub fn write_dataset(model: &HandModel<f64>, bg: &Backgrounds, opt: &SynthOptions, dir: &Path, count: usize, progress: &(dyn Fn(usize) + Sync)) -> Result<()> {
-    for sub in ["images", "masks", "visible"] {
-        std::fs::create_dir_all(dir.join(sub)).map_err(|e| Error::file(&dir.join(sub), e))?;
-    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, e))?;
     let labels_path = dir.join("labels.jsonl");
+    // Until this run's labels land, the folder is not a data set.
+    if labels_path.exists() {
+        std::fs::remove_file(&labels_path).map_err(|e| Error::file(&labels_path, e))?;
+    }
+    for sub in ["images", "masks", "visible"] {
+        let d = dir.join(sub);
+        std::fs::create_dir_all(&d).map_err(|e| Error::file(&d, e))?;
+        // A re-run into an old folder leaves none of the old run's images behind: every
+        // `NNNNNN.png` here is this run's.
+        for e in std::fs::read_dir(&d).map_err(|e| Error::file(&d, e))?.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.len() == 10 && name.ends_with(".png") && name[..6].bytes().all(|b| b.is_ascii_digit()) {
+                std::fs::remove_file(e.path()).map_err(|err| Error::file(&e.path(), err))?;
+            }
+        }
+    }
     let partial = dir.join(".labels.jsonl.partial");
     let mut labels = std::io::BufWriter::new(std::fs::File::create(&partial).map_err(|e| Error::file(&partial, e))?);
     const CHUNK: usize = 256;
