@@ -1,7 +1,7 @@
 //! Checks on the numbers and paths a user gives, made where they enter and before any
 //! work or output, each error naming its flag.
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use std::path::Path;
 
 /// A finite number within `[lo, hi]`.
@@ -34,4 +34,13 @@ pub fn extension(flag: &str, path: &Path, ext: &str) -> Result<()> {
         bail!("{flag}: {} must end in .{ext} (the file written is {})", path.display(), ext.to_ascii_uppercase());
     }
     Ok(())
+}
+
+/// Parses `"A,B,..."` into exactly `n` finite numbers, naming the flag when it cannot.
+pub fn numbers(flag: &str, s: &str, n: usize) -> Result<Vec<f64>> {
+    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().with_context(|| format!("{flag}: {s:?} is not {n} comma-separated numbers"))?;
+    if v.len() != n || !v.iter().all(|x| x.is_finite()) {
+        bail!("{flag}: {s:?} is not {n} comma-separated finite numbers");
+    }
+    Ok(v)
 }

@@ -176,6 +176,13 @@ fn parse_prediction(v: &serde_json::Value, at: &str) -> Result<Pred> {
     if j3.as_ref().is_some_and(|j| j.len() != 21) || j2.as_ref().is_some_and(|j| j.len() != 21) {
         bail!("{at}: keypoint lists must hold 21 points");
     }
+    // Metres and pixels of a real hand: a kilometre or a million pixels is a broken file.
+    if j3.iter().flatten().flatten().any(|x| !(x.is_finite() && x.abs() <= 1e3)) || j2.iter().flatten().flatten().any(|x| !(x.is_finite() && x.abs() <= 1e6)) {
+        bail!("{at}: a keypoint is not finite, or beyond 1 km (3D) or a million pixels (2D)");
+    }
+    if j3.is_none() && j2.is_none() {
+        bail!("{at}: neither 'joints3d' nor 'joints2d'");
+    }
     Ok(Pred { j3, j2 })
 }
 

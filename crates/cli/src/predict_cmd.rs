@@ -42,8 +42,8 @@ pub struct PredictArgs {
     #[arg(long, conflicts_with = "bbox")]
     keypoints: Option<PathBuf>,
     /// The hand's box instead, x0,y0,x1,y1 in pixels (cropped at 2.2x, like keypoints).
-    #[arg(long = "box", value_delimiter = ',', num_args = 4)]
-    bbox: Option<Vec<f64>>,
+    #[arg(long = "box", allow_hyphen_values = true)]
+    bbox: Option<String>,
     /// Take the whole image as the crop. Without --keypoints, --box or --whole, the hand
     /// detector finds the keypoints and the crop is 2.2x their box.
     #[arg(long, conflicts_with_all = ["keypoints", "bbox"])]
@@ -241,8 +241,12 @@ pub fn run(a: PredictArgs) -> Result<()> {
         (Some(k), _) => CropWindow::around_points(&k.points, &vis, k.is_left, &opt)
             .with_context(|| format!("{}: fewer than two keypoints with confidence above 0", a.keypoints.as_ref().unwrap_or(path).display()))?,
         (None, Some(b)) => {
-            if b.len() != 4 || !b.iter().all(|x| x.is_finite()) || b[2] <= b[0] || b[3] <= b[1] {
+            let b = crate::checks::numbers("--box", b, 4)?;
+            if b[2] <= b[0] || b[3] <= b[1] {
                 bail!("--box takes x0,y0,x1,y1 with x1 > x0 and y1 > y0");
+            }
+            if b[2] <= 0.0 || b[3] <= 0.0 || b[0] >= img.width() as f64 || b[1] >= img.height() as f64 {
+                bail!("--box {},{},{},{} lies outside the {}x{} image", b[0], b[1], b[2], b[3], img.width(), img.height());
             }
             CropWindow::around_points(&[[b[0], b[1]], [b[2], b[3]]], &[true, true], false, &opt).context("bad --box")?
         }

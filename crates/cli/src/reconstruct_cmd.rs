@@ -60,15 +60,6 @@ pub struct ReconstructArgs {
     pub report: crate::args::Report,
 }
 
-/// Parses `"A,B,..."` into exactly `n` finite numbers, naming the flag when it cannot.
-pub fn numbers(flag: &str, s: &str, n: usize) -> Result<Vec<f64>> {
-    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().with_context(|| format!("{flag}: {s:?} is not {n} comma-separated numbers"))?;
-    if v.len() != n || !v.iter().all(|x| x.is_finite()) {
-        bail!("{flag}: {s:?} is not {n} comma-separated finite numbers");
-    }
-    Ok(v)
-}
-
 /// One photo's outputs, written into `dir`.
 pub struct Written {
     /// The scene.
@@ -96,7 +87,7 @@ fn settings(a: &ReconstructArgs) -> Result<Settings> {
         (Some(0), _) => bail!("--hand counts from 1"),
         (Some(k), _) => Pick::Hand(k),
         (None, Some(b)) => {
-            let v = numbers("--box", b, 4)?;
+            let v = crate::checks::numbers("--box", b, 4)?;
             if v[2] <= v[0] || v[3] <= v[1] {
                 bail!("--box: X1 must exceed X0 and Y1 exceed Y0 in {b:?}");
             }
@@ -109,7 +100,7 @@ fn settings(a: &ReconstructArgs) -> Result<Settings> {
     {
         bail!("--focal must be a positive number of pixels below 1e6, not {f}");
     }
-    let principal = a.principal.as_deref().map(|p| numbers("--principal", p, 2)).transpose()?.map(|v| [v[0], v[1]]);
+    let principal = a.principal.as_deref().map(|p| crate::checks::numbers("--principal", p, 2)).transpose()?.map(|v| [v[0], v[1]]);
     let solver = match a.solver {
         SolverArg::Net => Solver::Net,
         SolverArg::Fit => Solver::Fit,

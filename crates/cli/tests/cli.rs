@@ -548,3 +548,35 @@ fn folders_are_whole_or_not_data_sets() {
     let (ok, _, err) = wildhand(&["render", "--image", full.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(ok, "{err}");
 }
+
+#[test]
+fn boxes_predictions_and_output_folders_as_users_give_them() {
+    let d = tmp("boxes");
+    let img = d.join("p.png");
+    image::RgbImage::from_pixel(200, 100, image::Rgb([90, 90, 90])).save(&img).unwrap();
+    let i = img.to_str().unwrap();
+    let o = d.join("o");
+    // --box as the README writes it, negatives included, reaches the network (which, the
+    // shipped 2D one, asks for keypoints); a box outside the image is named.
+    let (ok, _, err) = wildhand(&["predict", "--image", i, "--box", "-10,5,80,90", "--out", o.to_str().unwrap()]);
+    assert!(!ok && err.contains("needs keypoints"), "{err}");
+    let (ok, _, err) = wildhand(&["predict", "--image", i, "--box", "500,5,800,90", "--out", o.to_str().unwrap()]);
+    assert!(!ok && err.contains("outside the 200x100 image"), "{err}");
+    let (ok, _, err) = wildhand(&["predict", "--image", i, "--box", "1,2,3", "--out", o.to_str().unwrap()]);
+    assert!(!ok && err.contains("--box"), "{err}");
+    // An output in folders that do not exist yet gets them.
+    let deep = d.join("a/b/c/m.obj");
+    let (ok, _, err) = wildhand(&["mesh", "--out", deep.to_str().unwrap()]);
+    assert!(ok && deep.exists(), "{err}");
+    // A prediction at 1e308 m, or one with no keypoints, is named rather than scored as null.
+    let set = d.join("set");
+    let (ok, _, err) = wildhand(&["synth-keypoints", "--out", set.to_str().unwrap(), "--count", "2", "--seed", "1", "--quiet"]);
+    assert!(ok, "{err}");
+    let preds = d.join("preds.jsonl");
+    let j3: Vec<[f64; 3]> = (0..21).map(|k| [if k == 4 { 1e308 } else { 0.0 }, 0.0, 0.0]).collect();
+    for (line, needle) in [(serde_json::json!({"id": "000000", "joints3d": j3}), "not finite"), (serde_json::json!({"id": "000000"}), "neither")] {
+        std::fs::write(&preds, line.to_string() + "\n").unwrap();
+        let (ok, _, err) = wildhand(&["eval", "--dataset", "synth", "--root", set.to_str().unwrap(), "--predictions", preds.to_str().unwrap(), "--out", d.join("ev").to_str().unwrap()]);
+        assert!(!ok && err.contains(needle) && err.contains("preds.jsonl"), "{err}");
+    }
+}
