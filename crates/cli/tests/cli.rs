@@ -1,30 +1,10 @@
 //! The command line as a user runs it: outputs in the contract's format, one-line errors and
 //! a non-zero exit on bad input, and no half-written files.
 
+mod common;
+use common::*;
+
 use std::path::PathBuf;
-use std::process::Command;
-
-fn wildhand(args: &[&str]) -> (bool, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_wildhand")).args(args).output().unwrap();
-    (o.status.success(), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("wildhand-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn have_models() -> bool {
-    let models = std::env::var_os("WILDHAND_MODELS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(std::env::var("HOME").unwrap_or_default()).join(".cache/wildhand/mediapipe-0.10.14"));
-    if !models.join("palm_detection_full.tflite").exists() {
-        assert!(std::env::var_os("WILDHAND_REQUIRE_MODELS").is_none(), "models required in {}", models.display());
-        eprintln!("skipped: no detector models in {}", models.display());
-        return false;
-    }
-    true
-}
 
 #[test]
 fn demo_reconstructs_a_rendered_photo_and_is_deterministic() {
@@ -400,10 +380,7 @@ fn detector_errors_without_models_and_with_damaged_ones() {
 
 #[test]
 fn detect_then_fit_mask_and_predict_from_a_photo() {
-    let models = std::env::var_os("WILDHAND_MODELS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(std::env::var("HOME").unwrap_or_default()).join(".cache/wildhand/mediapipe-0.10.14"));
-    if !models.join("palm_detection_full.tflite").exists() {
-        assert!(std::env::var_os("WILDHAND_REQUIRE_MODELS").is_none(), "models required in {}", models.display());
-        eprintln!("skipped: no detector models in {}", models.display());
+    if !have_models() {
         return;
     }
     let d = tmp("detect");

@@ -2,24 +2,8 @@
 //! on a labels file that eval reads, held-out data that is the same for a seed, and fit2d
 //! started from the network; errors named.
 
-use std::path::PathBuf;
-use std::process::Command;
-
-fn wildhand(args: &[&str]) -> (bool, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_wildhand")).args(args).output().unwrap();
-    (o.status.success(), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("wildhand-net2d-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn json(p: &std::path::Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
-}
+mod common;
+use common::*;
 
 fn pts(v: &serde_json::Value) -> Vec<Vec<f64>> {
     serde_json::from_value(v.clone()).unwrap()

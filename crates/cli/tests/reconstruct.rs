@@ -2,24 +2,10 @@
 //! among them and picked by --hand or --box, files that keep their contracts, the mesh
 //! drawn on the hand for both sides from fit2d and predict, and bad input named.
 
+mod common;
+use common::*;
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn wildhand(args: &[&str]) -> (bool, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_wildhand")).args(args).output().unwrap();
-    (o.status.success(), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("wildhand-rec-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn json(p: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
-}
 
 fn reference(name: &str) -> Option<PathBuf> {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/wild").join(name);
@@ -29,16 +15,6 @@ fn reference(name: &str) -> Option<PathBuf> {
         eprintln!("skipped: no {}", p.display());
         None
     }
-}
-
-fn have_models() -> bool {
-    let models = std::env::var_os("WILDHAND_MODELS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(std::env::var("HOME").unwrap_or_default()).join(".cache/wildhand/mediapipe-0.10.14"));
-    if !models.join("palm_detection_full.tflite").exists() {
-        assert!(std::env::var_os("WILDHAND_REQUIRE_MODELS").is_none(), "models required in {}", models.display());
-        eprintln!("skipped: no detector models in {}", models.display());
-        return false;
-    }
-    true
 }
 
 fn pts2(v: &serde_json::Value) -> Vec<[f64; 2]> {

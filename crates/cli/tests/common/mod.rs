@@ -1,0 +1,37 @@
+//! What every command-line test file needs: running the binary, a fresh temporary folder,
+//! reading JSON, and whether the detector's models are here.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Runs `wildhand` with `args`: success, stdout, stderr.
+pub fn wildhand(args: &[&str]) -> (bool, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_wildhand")).args(args).output().unwrap();
+    (o.status.success(), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
+}
+
+/// A fresh folder for this test file and `name`.
+pub fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("wildhand-{}-{}-{name}", env!("CARGO_CRATE_NAME"), std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A JSON file, parsed.
+pub fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
+}
+
+/// Whether the detector's models are here; their absence fails under
+/// WILDHAND_REQUIRE_MODELS (as `.ci/run` sets it) and skips the test otherwise.
+pub fn have_models() -> bool {
+    let models = std::env::var_os("WILDHAND_MODELS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(std::env::var("HOME").unwrap_or_default()).join(".cache/wildhand/mediapipe-0.10.14"));
+    if !models.join("palm_detection_full.tflite").exists() {
+        assert!(std::env::var_os("WILDHAND_REQUIRE_MODELS").is_none(), "models required in {}", models.display());
+        eprintln!("skipped: no detector models in {}", models.display());
+        return false;
+    }
+    true
+}
