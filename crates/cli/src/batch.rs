@@ -50,15 +50,24 @@ pub struct Input {
     pub keypoints: Result<Keypoints2d, String>,
 }
 
+/// The files in `dir` whose extension is one of `exts` (any case), sorted by name.
+pub fn files_in(dir: &Path, exts: &[&str]) -> Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("{}: cannot list the folder", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().and_then(|e| e.to_str()).is_some_and(|e| exts.iter().any(|x| x.eq_ignore_ascii_case(e))))
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+/// The photo extensions every command reads.
+pub const PHOTOS: &[&str] = &["png", "jpg", "jpeg"];
+
 /// Keypoint inputs: a keypoint JSON file, a folder of them, or a labels.jsonl.
 pub fn read_inputs(path: &Path) -> Result<Vec<Input>> {
     if path.is_dir() {
-        let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-            .with_context(|| format!("{}: cannot list the folder", path.display()))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|e| e == "json"))
-            .collect();
-        files.sort();
+        let files = files_in(path, &["json"])?;
         if files.is_empty() {
             bail!("{}: no .json keypoint files in the folder", path.display());
         }

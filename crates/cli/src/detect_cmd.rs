@@ -115,12 +115,7 @@ pub fn detect_image(det: &Detector, path: &Path, tiles: usize, dump: Option<&Pat
 }
 
 fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("{}: cannot list the folder", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().and_then(|e| e.to_str()).is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg")))
-        .collect();
-    v.sort();
+    let v = crate::batch::files_in(dir, crate::batch::PHOTOS)?;
     if v.is_empty() {
         bail!("{}: no PNG or JPEG images in the folder", dir.display());
     }

@@ -98,12 +98,7 @@ fn dataset_jobs(dir: &Path) -> Result<Vec<Job>> {
             })
             .collect());
     }
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("{}: cannot list the folder", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "json"))
-        .collect();
-    files.sort();
+    let files = crate::batch::files_in(dir, &["json"])?;
     if files.is_empty() {
         bail!("{}: neither labels.jsonl nor .json keypoint files", dir.display());
     }

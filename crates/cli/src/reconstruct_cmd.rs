@@ -160,18 +160,12 @@ pub fn stages(model: &HandModel<f64>, solver: Solver) -> Result<Stages<'_>> {
     })
 }
 
-fn is_photo(p: &Path) -> bool {
-    p.extension().and_then(|e| e.to_str()).is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg"))
-}
-
 /// `wildhand reconstruct`.
 pub fn run(a: ReconstructArgs) -> Result<()> {
     let t0 = Instant::now();
     let st = settings(&a)?;
     let photos: Vec<PathBuf> = if a.input.is_dir() {
-        let mut v: Vec<PathBuf> =
-            std::fs::read_dir(&a.input).with_context(|| format!("{}: cannot list the folder", a.input.display()))?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| is_photo(p)).collect();
-        v.sort();
+        let v = crate::batch::files_in(&a.input, crate::batch::PHOTOS)?;
         if v.is_empty() {
             bail!("{}: no .png, .jpg or .jpeg photos in the folder", a.input.display());
         }

@@ -295,8 +295,8 @@ impl HandRecord {
                 })
                 .collect()
         };
-        let joints3d: Vec<[f64; 3]> = shift(&self.joints3d);
-        let (rms, max) = reprojection(&cam, &joints3d, &self.joints2d);
+        // The placement's own figures: its targets are these keypoints' weak images, joints2d.
+        let (rms, max) = (p.rms_px, p.max_px);
         self.camera = Some(CameraFrame {
             intrinsics: cam,
             focal_from,
@@ -306,7 +306,7 @@ impl HandRecord {
             betas: self.betas.clone(),
             pose: self.pose.clone(),
             vertices: shift(&self.vertices),
-            joints3d,
+            joints3d: shift(&self.joints3d),
             reprojection_rms_px: rms,
             reprojection_max_px: max,
         });
