@@ -15,6 +15,7 @@
 //! ([`keypoints`]).
 #![deny(missing_docs)]
 
+pub mod anatomy;
 pub mod builtin;
 pub mod camera;
 pub mod data;
