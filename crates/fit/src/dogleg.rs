@@ -135,12 +135,18 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
     // Row by row over the non-zero entries: regularisation rows hold one entry and rows of
     // missing observations none, so this costs the sum of squared row fill-ins.
     let mut nz: Vec<(usize, f64)> = Vec::with_capacity(n);
-    let mut normal = |jac: &[f64], r: &[f64], d: &mut [f64], g: &mut [f64], jtj: &mut [f64]| {
+    // The rows with any non-zero entry (inactive penalty rows have none).
+    let mut active: Vec<usize> = Vec::with_capacity(m);
+    let mut normal = |jac: &[f64], r: &[f64], d: &mut [f64], g: &mut [f64], jtj: &mut [f64], active: &mut Vec<usize>| {
         jtj.fill(0.0);
+        active.clear();
         let mut jtr = vec![0.0; n];
         for i in 0..m {
             nz.clear();
             nz.extend(jac[i * n..(i + 1) * n].iter().copied().enumerate().filter(|(_, v)| *v != 0.0));
+            if !nz.is_empty() {
+                active.push(i);
+            }
             for (ka, &(a, va)) in nz.iter().enumerate() {
                 jtr[a] += va * r[i];
                 for &(b, vb) in &nz[ka..] {
@@ -160,14 +166,15 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
             }
         }
     };
-    normal(&jac, &r, &mut d, &mut g, &mut jtj);
+    normal(&jac, &r, &mut d, &mut g, &mut jtj, &mut active);
     let inf = |v: &[f64]| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
     let mut iterations = 0;
     let mut stop = if inf(&g) <= opt.gradient_tol { Stop::Gradient } else { Stop::MaxIterations };
     while stop == Stop::MaxIterations && iterations < opt.max_iterations {
         iterations += 1;
         // Steepest descent: the minimiser of the linear model along -g.
-        for i in 0..m {
+        jg.fill(0.0);
+        for &i in &active {
             jg[i] = (0..n).map(|j| jac[i * n + j] * g[j] / d[j]).sum();
         }
         let gg: f64 = g.iter().map(|v| v * v).sum();
@@ -213,7 +220,7 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
         let new_cost: f64 = rn.iter().map(|v| v * v).sum();
         // Predicted decrease of the linear model: F - |r + J h|^2 = -2 g.h - |J h|^2.
         let mut jh2 = 0.0;
-        for i in 0..m {
+        for &i in &active {
             let v: f64 = (0..n).map(|j| jac[i * n + j] * h[j] / d[j]).sum();
             jh2 += v * v;
         }
@@ -226,7 +233,7 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
             p.eval(&x, &mut r, Some(&mut jac));
             evaluations += 1;
             cost = r.iter().map(|v| v * v).sum();
-            normal(&jac, &r, &mut d, &mut g, &mut jtj);
+            normal(&jac, &r, &mut d, &mut g, &mut jtj, &mut active);
             if inf(&g) <= opt.gradient_tol {
                 stop = Stop::Gradient;
             } else if newton && decrease <= opt.relative_tol * cost.max(1e-300) {

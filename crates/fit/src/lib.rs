@@ -16,4 +16,4 @@ pub mod dogleg;
 mod fit;
 pub mod synthetic;
 
-pub use fit::{Camera, FitError, FitOptions, FitResult, Fitter, Observation, PinholeFit, PinholeStart, depth_flip, rotation_hypotheses};
+pub use fit::{Camera, FitError, FitOptions, FitResult, Fitter, Observation, PLAUSIBLE, PROPORTION_BAND, PinholeFit, PinholeStart, PlausibleWeights, Units, depth_flip, rotation_hypotheses};

@@ -46,7 +46,7 @@ fn noise_free_keypoints_come_back_within_half_a_pixel() {
     // With the paper's priors (|theta|^2 up to 40 for these poses) the minimum of E trades a
     // fraction of a pixel for a smaller pose, so the truth is not quite the minimiser; with
     // light priors it is, and the fit must find it.
-    let f = Fitter::new(&m, FitOptions { hypotheses: 64, pose_weight: 1e-4, shape_weight: 1.0, ..Default::default() }).unwrap();
+    let f = Fitter::new(&m, FitOptions { hypotheses: 64, pose_weight: 1e-4, shape_weight: 1.0, ..FitOptions::paper() }).unwrap();
     let mut rng = SplitMix64::new(11);
     let opt = CaseOptions { noise_px: 0.0, drop: 0.0, ..Default::default() };
     let mut worst: f64 = 0.0;
@@ -220,7 +220,9 @@ fn the_depth_flip_projects_a_flat_hand_identically() {
 #[test]
 fn a_fit_from_the_truth_stays_there_and_more_starts_never_do_worse() {
     let m = model();
-    let f = Fitter::new(&m, FitOptions::default()).unwrap();
+    // The paper's objective: its minimum is at the truth up to a fraction of a pixel (the
+    // plausible one moves a hand the bench drew outside a joint range back inside).
+    let f = Fitter::new(&m, FitOptions::paper()).unwrap();
     let mut rng = SplitMix64::new(21);
     let c = case(&m, &PoseConfig::default(), &CaseOptions { noise_px: 0.0, drop: 0.0, ..Default::default() }, &mut rng);
     let far = wildhand_fit::Camera { rot: [c.camera.rot[0] + 2.0, c.camera.rot[1], c.camera.rot[2]], ..c.camera };
@@ -235,7 +237,7 @@ fn a_fit_from_the_truth_stays_there_and_more_starts_never_do_worse() {
     // The residual in tight boxes of an exact fit is near zero; of a wrong start, larger.
     assert!(f.residual_in_boxes(&c.observation, &r) < 0.01);
     // In axis-angle, PCA coefficients become the components' sum: the start's keypoints agree.
-    let aa = Fitter::new(&m, FitOptions { pose: PoseConfig { space: PoseSpace::AxisAngle, flat_hand_mean: false }, ..Default::default() }).unwrap();
+    let aa = Fitter::new(&m, FitOptions { pose: PoseConfig { space: PoseSpace::AxisAngle, flat_hand_mean: false }, ..FitOptions::paper() }).unwrap();
     let ra = aa.fit_from(&c.observation, &[(c.camera, c.betas.clone(), c.pose.clone())]).unwrap();
     assert!(ra.joints2d.iter().zip(&c.truth2d).all(|(a, b)| (a[0] - b[0]).abs() < 1.0 && (a[1] - b[1]).abs() < 1.0));
 }

@@ -47,7 +47,7 @@ fn a_hand_seen_through_a_pinhole_is_recovered_from_a_nearby_start() {
     // A hand 0.6 m in front of a wide camera, off the axis (strong perspective); its exact
     // pinhole keypoints; the fit from a start 5 cm and 0.2 rad off, light priors.
     let m = model();
-    let f = Fitter::new(&m, FitOptions { pose_weight: 1e-6, shape_weight: 1e-2, ..Default::default() }).unwrap();
+    let f = Fitter::new(&m, FitOptions { pose_weight: 1e-6, shape_weight: 1e-2, ..FitOptions::paper() }).unwrap();
     let cam = Pinhole { focal: 900.0, principal: [640.0, 360.0] };
     let mut rng = SplitMix64::new(9);
     let betas: Vec<f64> = (0..10).map(|_| rng.range(-0.02, 0.02)).collect();
