@@ -117,19 +117,22 @@ pub struct LossConfig {
     pub wparams: f32,
     /// Soft-mask fall-off (pixels at `size`).
     pub mask_sigma: f32,
+    /// The weight of Llimits, the decoded finger joints' squared excess (degrees) beyond
+    /// their anatomical ranges (0, the paper's loss, by default).
+    pub wlimits: f32,
 }
 
 impl Default for LossConfig {
     fn default() -> Self {
         let w = LossWeights::default();
-        LossConfig { w2d: w.w2d, w3d: w.w3d, wmask: w.wmask, wreg: w.wreg, beta: w.beta, wparams: 1.0, mask_sigma: 4.0 }
+        LossConfig { w2d: w.w2d, w3d: w.w3d, wmask: w.wmask, wreg: w.wreg, beta: w.beta, wparams: 1.0, mask_sigma: 4.0, wlimits: w.wlimits }
     }
 }
 
 impl LossConfig {
     /// The weights of the end-to-end stage.
     pub fn weights(&self) -> LossWeights {
-        LossWeights { w2d: self.w2d, w3d: self.w3d, wmask: self.wmask, wreg: self.wreg, beta: self.beta }
+        LossWeights { w2d: self.w2d, w3d: self.w3d, wmask: self.wmask, wreg: self.wreg, beta: self.beta, wlimits: self.wlimits }
     }
 }
 

@@ -7,11 +7,17 @@
 //! - Lmask: `1 - mean H(projected vertex)`, with the soft mask H sampled bilinearly,
 //!   averaged over the samples that have masks;
 //! - Lreg: `|theta|^2 + 1e4 |beta|^2`, averaged over the batch;
+//! - Llimits (off in the paper; `wlimits`): the squared excess (degrees) of each finger
+//!   joint's decoded flexion, abduction and twist beyond its anatomical range
+//!   ([`wildhand_model::anatomy`]), summed over joints and averaged over the batch;
 //! - Lparams (pre-training on synthetic data): squared distance of v to the true v, the
 //!   rotation compared as matrices (no wrap-around at pi), t in tenths of the crop side, s in
 //!   tenths of the typical scale, beta in units of 0.03 (the synthetic range), theta as is.
 
-use burn::tensor::{Int, Tensor};
+use burn::tensor::activation::relu;
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use wildhand_model::anatomy::{Anatomy, LIMITS};
+use wildhand_model::{HandModel, ManoData, PoseConfig};
 
 /// The loss weights (the paper's by default).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -26,11 +32,13 @@ pub struct LossWeights {
     pub wreg: f32,
     /// The shape weight inside Lreg.
     pub beta: f32,
+    /// Llimits (0, the paper's, by default).
+    pub wlimits: f32,
 }
 
 impl Default for LossWeights {
     fn default() -> Self {
-        LossWeights { w2d: 1.0, w3d: 100.0, wmask: 100.0, wreg: 10.0, beta: 1e4 }
+        LossWeights { w2d: 1.0, w3d: 100.0, wmask: 100.0, wreg: 10.0, beta: 1e4, wlimits: 0.0 }
     }
 }
 
@@ -101,4 +109,48 @@ pub fn lparams(rot: Tensor<3>, rest: Tensor<2>, gt: Tensor<2>, has: Tensor<1>, s
     let others = (d * w).powf_scalar(2.0).sum_dim(1);
     let per = (r + others).reshape([b]);
     (per * has.clone()).sum() / has.sum().clamp_min(1.0)
+}
+
+/// The finger joints' anatomical ranges as a loss on decoded poses: the joint angles are an
+/// affine map of the pose ([`Anatomy::angle_map`]), so the loss is exact and cheap.
+#[derive(Clone, Debug)]
+pub struct JointRanges {
+    /// `[np, 45]`: pose to angles (degrees).
+    map: Tensor<2>,
+    /// `[1, 45]` each: the angles at zero pose, and the ranges' ends (degrees).
+    offset: Tensor<2>,
+    lo: Tensor<2>,
+    hi: Tensor<2>,
+}
+
+impl JointRanges {
+    /// The ranges of `model`'s joints for poses in `pose`'s space.
+    pub fn new(model: &ManoData, pose: &PoseConfig, device: &Device) -> Result<JointRanges, wildhand_model::Error> {
+        let anatomy = Anatomy::new(&HandModel::<f64>::new(model.clone())?)?;
+        let (offset, matrix) = anatomy.angle_map(pose);
+        let np = pose.space.len();
+        let deg = 180.0 / std::f64::consts::PI;
+        let matrix = &matrix;
+        let map: Vec<f32> = (0..np).flat_map(|c| (0..45).map(move |k| (matrix[k * np + c] * deg) as f32)).collect();
+        let row = |v: Vec<f32>| Tensor::<2>::from_data(TensorData::new(v, [1, 45]), device);
+        let ranges: Vec<[f64; 2]> = LIMITS.iter().flat_map(|l| l.ranges()).collect();
+        Ok(JointRanges {
+            map: Tensor::<2>::from_data(TensorData::new(map, [np, 45]), device),
+            offset: row(offset.iter().map(|v| (v * deg) as f32).collect()),
+            lo: row(ranges.iter().map(|r| r[0] as f32).collect()),
+            hi: row(ranges.iter().map(|r| r[1] as f32).collect()),
+        })
+    }
+
+    /// The decoded angles `[B, 45]` (degrees) of poses `[B, np]`.
+    pub fn angles(&self, pose: Tensor<2>) -> Tensor<2> {
+        pose.matmul(self.map.clone()) + self.offset.clone()
+    }
+
+    /// Llimits of poses `[B, np]`.
+    pub fn loss(&self, pose: Tensor<2>) -> Tensor<1> {
+        let a = self.angles(pose);
+        let excess = relu(self.lo.clone() - a.clone()) + relu(a - self.hi.clone());
+        excess.powf_scalar(2.0).sum_dim(1).mean()
+    }
 }

@@ -47,6 +47,11 @@ pub struct Predictor {
 }
 
 impl Predictor {
+    /// The hand model it decodes with.
+    pub fn model(&self) -> &HandModel<f64> {
+        &self.model
+    }
+
     /// The encoder of `checkpoint` (configured by `config`) on `device`, decoding with `model`.
     pub fn new(model: &ManoData, config: TrainConfig, checkpoint: Option<&Path>, device: &Device) -> Result<Predictor, crate::Error> {
         let enc = config.net.encoder();

@@ -5,7 +5,7 @@
 
 use crate::decoder::Decoder;
 use crate::encoder::{Encoder, EncoderConfig, InputMode, VLayout};
-use crate::loss::{LossWeights, l2d, l3d, lmask, lparams, lreg};
+use crate::loss::{JointRanges, LossWeights, l2d, l3d, lmask, lparams, lreg};
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, decay::WeightDecayConfig};
 use burn::tensor::{Device, Tensor};
@@ -67,6 +67,8 @@ pub struct Trainer {
     layout: VLayout,
     size: f32,
     scale: f32,
+    /// The joint ranges of Llimits (absent only if the model's anatomy cannot be built).
+    ranges: Option<JointRanges>,
 }
 
 fn adam(weight_decay: f32) -> ModuleOptimizer {
@@ -98,6 +100,7 @@ impl Trainer {
             layout: cfg.layout(),
             size: cfg.size as f32,
             scale: cfg.scale,
+            ranges: JointRanges::new(model, &pose, device).ok(),
         }
     }
 
@@ -186,8 +189,16 @@ impl Trainer {
             (Some(m), Some(pv)) => lmask(m.clone(), pv, batch.has_mask.clone()),
             _ => Tensor::<1>::zeros([1], &batch.has_mask.device()),
         };
+        let limits = match (&self.ranges, w.wlimits > 0.0) {
+            (Some(r), true) => Some(r.loss(pose.clone()).mul_scalar(w.wlimits)),
+            _ => None,
+        };
         let tr = lreg(pose, betas, w.beta);
         let common = t2.clone().mul_scalar(w.w2d) + t3.clone().mul_scalar(w.w3d) + tm.clone().mul_scalar(w.wmask);
+        let common = match limits {
+            Some(l) => common + l,
+            None => common,
+        };
         let (total, lp) = match vp {
             Some(v) => {
                 let rest = v.clone().narrow(1, l.t(), l.len() - l.rot);

@@ -67,3 +67,39 @@ fn mask_loss_values_and_gradients() {
         assert!((g[c] as f64 - fd).abs() < 1e-3, "coordinate {c}: autodiff {} vs {fd}", g[c]);
     }
 }
+
+#[test]
+fn the_joint_range_loss_matches_the_anatomy_and_is_zero_inside() {
+    use wildhand_model::anatomy::{Anatomy, LIMITS};
+    use wildhand_model::{HandModel, PoseConfig, builtin};
+    let d = Device::flex();
+    let data = builtin::builtin_right().clone();
+    let cfg = PoseConfig::default();
+    let ranges = wildhand_net::loss::JointRanges::new(&data, &cfg, &d).unwrap();
+    let anatomy = Anatomy::new(&HandModel::<f64>::new(data).unwrap()).unwrap();
+    // The mean hand (zero coefficients) lies inside every range; the first component at -4
+    // bends the fingers backwards.
+    let poses = [vec![0.0f64; 10], {
+        let mut p = vec![0.0; 10];
+        p[0] = -4.0;
+        p[3] = 1.5;
+        p
+    }];
+    let flat: Vec<f32> = poses.iter().flatten().map(|&v| v as f32).collect();
+    let got = wildhand_net::loss::JointRanges::loss(&ranges, Tensor::<2>::from_data(TensorData::new(flat, [2, 10]), &d));
+    // By hand from the anatomy's angles, in f64.
+    let mut want = 0.0;
+    for p in &poses {
+        let a = anatomy.angles(&anatomy.axis_angle(&cfg, p));
+        for (k, r) in LIMITS.iter().flat_map(|l| l.ranges()).enumerate() {
+            let deg = a[k].to_degrees();
+            want += ((r[0] - deg).max(0.0) + (deg - r[1]).max(0.0)).powi(2);
+        }
+    }
+    want /= 2.0;
+    let zero = wildhand_net::loss::JointRanges::loss(&ranges, Tensor::<2>::from_data(TensorData::new(vec![0.0f32; 10], [1, 10]), &d));
+    assert_eq!(scalar(zero), 0.0);
+    assert!(want > 100.0, "the planted pose must be outside: {want}");
+    let got = scalar(got) as f64;
+    assert!((got - want).abs() < 1e-3 * want, "{got} against {want}");
+}
