@@ -156,3 +156,10 @@ pub struct Report {
     #[arg(long)]
     pub json: bool,
 }
+
+/// Prints a hand's plausibility warnings on stderr, each naming where the hand came from.
+pub fn warn_implausible(what: &str, rec: &wildhand_pipeline::hand::HandRecord) {
+    for w in rec.plausibility.iter().flat_map(|p| &p.warnings) {
+        eprintln!("warning: {what}: {w}");
+    }
+}

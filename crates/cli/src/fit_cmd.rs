@@ -53,33 +53,128 @@ pub struct FitArgs {
     /// How the pose is fitted: PCA coefficients or 45 axis-angle values.
     #[arg(long, value_enum, default_value = "pca")]
     pose_space: PoseSpaceArg,
-    /// PCA components fitted (1 to 45).
-    #[arg(long, default_value_t = 10)]
-    ncomps: usize,
-    /// Weight of |beta|^2.
-    #[arg(long, default_value_t = 1e4)]
-    shape_weight: f64,
-    /// Weight of |theta|^2.
-    #[arg(long, default_value_t = 1.0)]
-    pose_weight: f64,
+    /// PCA components fitted (1 to 45; default 45 for the plausible objective, searched in
+    /// the first 10 and then refined in all, and 10 for the paper's).
+    #[arg(long)]
+    ncomps: Option<usize>,
+    #[command(flatten)]
+    objective: ObjectiveArgs,
+}
+
+/// Which objective the fit minimises.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ObjectiveArg {
+    /// The paper's: squared pixel residuals, 1e4 |beta|^2 + |theta|^2, nothing else.
+    Paper,
+    /// Residuals in percent of the hand's keypoint box with a Geman-McClure loss, a
+    /// Mahalanobis shape prior, anatomical joint ranges, self-penetration and phalanx
+    /// proportions (`wildhand model anatomy` prints the ranges).
+    Plausible,
+}
+
+/// The objective and its weights (each defaults to the chosen objective's own value).
+#[derive(Args, Clone, Debug)]
+pub struct ObjectiveArgs {
+    /// The objective.
+    #[arg(long, value_enum, default_value = "plausible")]
+    objective: ObjectiveArg,
+    /// Weight of |beta|^2 (paper: 1e4).
+    #[arg(long)]
+    shape_weight: Option<f64>,
+    /// Weight of |theta|^2 (paper: 1).
+    #[arg(long)]
+    pose_weight: Option<f64>,
+    /// Geman-McClure scale of the 2D term, percent of the keypoint box (0: squared).
+    #[arg(long)]
+    robust: Option<f64>,
+    /// Weight of a joint angle's excess beyond its range, per degree^2.
+    #[arg(long)]
+    limit_weight: Option<f64>,
+    /// Weight of the capsules' overlap, per mm^2.
+    #[arg(long)]
+    penetration_weight: Option<f64>,
+    /// Weight of a phalanx ratio's excess beyond 15% of the template's, per percent^2.
+    #[arg(long)]
+    proportion_weight: Option<f64>,
+    /// PCA pose: the prior standard deviations a coefficient reaches freely (0: no bound).
+    #[arg(long)]
+    pose_bound: Option<f64>,
+    /// PCA pose: the weight of a coefficient's squared excess beyond --pose-bound.
+    #[arg(long)]
+    pose_bound_weight: Option<f64>,
+}
+
+impl ObjectiveArgs {
+    /// Checks the numbers before any work.
+    pub fn check(&self) -> Result<()> {
+        for (flag, v) in [
+            ("--shape-weight", self.shape_weight),
+            ("--pose-weight", self.pose_weight),
+            ("--robust", self.robust),
+            ("--limit-weight", self.limit_weight),
+            ("--penetration-weight", self.penetration_weight),
+            ("--proportion-weight", self.proportion_weight),
+            ("--pose-bound", self.pose_bound),
+            ("--pose-bound-weight", self.pose_bound_weight),
+        ] {
+            if let Some(v) = v {
+                crate::checks::within(flag, v, 0.0, 1e12)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The fit options these give, on top of `base`'s pose space and search settings.
+    pub fn apply(&self, base: FitOptions) -> FitOptions {
+        let o = match self.objective {
+            ObjectiveArg::Paper => FitOptions { hypotheses: base.hypotheses, ..FitOptions::paper() },
+            ObjectiveArg::Plausible => base,
+        };
+        FitOptions {
+            shape_weight: self.shape_weight.unwrap_or(o.shape_weight),
+            pose_weight: self.pose_weight.unwrap_or(o.pose_weight),
+            robust: match self.robust {
+                Some(0.0) => None,
+                Some(v) => Some(v),
+                None => o.robust,
+            },
+            limit_weight: self.limit_weight.unwrap_or(o.limit_weight),
+            penetration_weight: self.penetration_weight.unwrap_or(o.penetration_weight),
+            proportion_weight: self.proportion_weight.unwrap_or(o.proportion_weight),
+            pose_bound: match (self.pose_bound, o.pose_bound) {
+                (Some(0.0), _) => None,
+                (Some(b), ob) => Some((b, self.pose_bound_weight.or(ob.map(|o| o.1)).unwrap_or(wildhand_fit::PLAUSIBLE.pose_bound.map_or(100.0, |p| p.1)))),
+                (None, Some((b, w))) => Some((b, self.pose_bound_weight.unwrap_or(w))),
+                (None, None) => None,
+            },
+            ..o
+        }
+    }
 }
 
 impl FitArgs {
     /// Checks the numbers before any work.
     fn check(&self) -> Result<()> {
         crate::checks::count("--hypotheses", self.hypotheses, 1, 4096)?;
-        crate::checks::count("--ncomps", self.ncomps, 1, 45)?;
-        crate::checks::within("--shape-weight", self.shape_weight, 0.0, 1e12)?;
-        crate::checks::within("--pose-weight", self.pose_weight, 0.0, 1e12)?;
-        Ok(())
+        if let Some(n) = self.ncomps {
+            crate::checks::count("--ncomps", n, 1, 45)?;
+        }
+        self.objective.check()
     }
 
     fn options(&self) -> FitOptions {
-        let space = match self.pose_space {
-            PoseSpaceArg::Pca => PoseSpace::Pca(self.ncomps),
-            PoseSpaceArg::AxisAngle => PoseSpace::AxisAngle,
+        let o = self.objective.apply(FitOptions { hypotheses: self.hypotheses, ..Default::default() });
+        let space = match (self.pose_space, self.ncomps) {
+            (PoseSpaceArg::Pca, Some(n)) => PoseSpace::Pca(n),
+            (PoseSpaceArg::Pca, None) => o.pose.space,
+            (PoseSpaceArg::AxisAngle, _) => PoseSpace::AxisAngle,
         };
-        FitOptions { pose: PoseConfig { space, flat_hand_mean: false }, shape_weight: self.shape_weight, pose_weight: self.pose_weight, hypotheses: self.hypotheses, ..Default::default() }
+        // The search stays in the first ten components (or fewer, when fewer are fitted).
+        let search_pose = match (o.search_pose, space) {
+            (Some(sp), PoseSpace::Pca(n)) => Some(PoseConfig { space: PoseSpace::Pca(n.min(sp.space.len())), ..sp }),
+            (sp, _) => sp,
+        };
+        FitOptions { pose: PoseConfig { space, flat_hand_mean: false }, search_pose, ..o }
     }
 }
 
@@ -112,7 +207,7 @@ pub struct Fit2dArgs {
 
 /// A fit as the record of the hand in the input's frame (a left hand is fitted mirrored
 /// and mapped back by [`ToImage::as_right`]), and its mesh.
-fn fit_record(solved: wildhand_pipeline::solve::Solved, is_left: bool, axis_angle: bool, faces: &[[u32; 3]], seconds: f64) -> Result<(serde_json::Value, Mesh)> {
+fn fit_record(what: &str, solved: wildhand_pipeline::solve::Solved, is_left: bool, axis_angle: bool, faces: &[[u32; 3]], seconds: f64) -> Result<(serde_json::Value, Mesh)> {
     let r = &solved.fit;
     let info = FitInfo { objective: r.objective, iterations: r.iterations, hypothesis: r.hypothesis, start: Some(solved.start.into()) };
     let mut hand = Solved::from(solved.fit);
@@ -121,6 +216,7 @@ fn fit_record(solved: wildhand_pipeline::solve::Solved, is_left: bool, axis_angl
     rec.fit = Some(info);
     rec.seconds = Some(seconds);
     rec.check_finite().map_err(|e| anyhow::anyhow!(e))?;
+    crate::args::warn_implausible(what, &rec);
     let mesh = rec.mesh(faces);
     Ok((serde_json::to_value(&rec)?, mesh))
 }
@@ -187,7 +283,8 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
         let o = obs[i].as_ref().context("unreadable keypoints")?;
         let solved = wildhand_pipeline::solve::fit(&fitter, o, init, preds[i].clone(), fallback, margin)?;
         let axis_angle = matches!(fitter.options().pose.space, PoseSpace::AxisAngle);
-        fit_record(solved, k.is_left, axis_angle, model.faces(), t.elapsed().as_secs_f64() + if init == Init::Net { net_share } else { 0.0 })
+        let what = if inputs[i].id.is_empty() { source.display().to_string() } else { inputs[i].id.clone() };
+        fit_record(&what, solved, k.is_left, axis_angle, model.faces(), t.elapsed().as_secs_f64() + if init == Init::Net { net_share } else { 0.0 })
     };
     if !batch {
         let k = inputs[0].keypoints.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -259,11 +356,30 @@ pub struct BenchFit2dArgs {
     /// Also write the cases' keypoints and truth here (JSONL), for outside comparisons.
     #[arg(long)]
     cases_out: Option<PathBuf>,
+    /// Corrupt the keypoints with this detector noise model (for example
+    /// configs/detector_noise.json) instead of --noise and --drop.
+    #[arg(long)]
+    noise_model: Option<PathBuf>,
+    /// Which poses: paper (theta ~ U[-2,2]^10, as the paper pre-trains) or plausible (those
+    /// of them within every joint range and free of self-penetration, as real hands are).
+    #[arg(long, value_enum, default_value = "paper")]
+    poses: PosesArg,
     #[command(flatten)]
     model: ModelArgs,
+    #[command(flatten)]
+    objective: ObjectiveArgs,
     /// Print JSON lines instead of a table.
     #[arg(long)]
     json: bool,
+}
+
+/// Which synthetic poses `bench fit2d` draws.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PosesArg {
+    /// The paper's uniform PCA coefficients.
+    Paper,
+    /// Those of them that a real hand can take.
+    Plausible,
 }
 
 /// `wildhand bench fit2d`: accuracy and speed of the fit on synthetic keypoints.
@@ -271,8 +387,28 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
     let model = HandModel::<f64>::new(a.model.load()?)?;
     let cfg = PoseConfig::default();
     let opt = CaseOptions { noise_px: a.noise, drop: a.drop, ..Default::default() };
+    a.objective.check()?;
     let mut rng = SplitMix64::new(a.seed);
-    let cases: Vec<_> = (0..a.cases).map(|_| case(&model, &cfg, &opt, &mut rng)).collect();
+    let noise = a.noise_model.as_deref().map(wildhand_data::noise::KeypointNoise::read).transpose()?;
+    let anatomy = wildhand_model::anatomy::Anatomy::new(&model)?;
+    let mut cases = Vec::with_capacity(a.cases);
+    while cases.len() < a.cases {
+        let mut c = case(&model, &cfg, &opt, &mut rng);
+        if a.poses == PosesArg::Plausible {
+            let flat: Vec<f64> = c.truth3d.iter().flatten().copied().collect();
+            let p = anatomy.assess(&cfg, &c.betas, &c.pose, &flat, &Default::default());
+            if p.worst_joint.beyond > 0.0 || p.penetration_mm > 0.0 {
+                continue;
+            }
+        }
+        if let Some(n) = &noise {
+            let truth: [[f64; 2]; 21] = std::array::from_fn(|i| c.truth2d[i]);
+            let (points, confidence) = n.apply(&truth, &mut rng);
+            c.observation.points = points;
+            c.observation.confidence = confidence;
+        }
+        cases.push(c);
+    }
     if let Some(p) = &a.cases_out {
         let mut s = String::new();
         for c in &cases {
@@ -287,11 +423,16 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
         write_atomic(p, s.as_bytes())?;
     }
     if !a.json {
-        println!("{} synthetic cases: 320 px crops, noise {} px, {:.0}% of keypoints dropped, theta ~ U[-2,2]^10, beta ~ U[-0.03,0.03]^10, R uniform", a.cases, a.noise, a.drop * 100.0);
-        println!("{:>5} {:>10} {:>10} {:>10} {:>9} {:>12} {:>12}", "hyps", "2D px", "3D mm", "basin %", "obj<=true", "fits/s 1 core", "fits/s all");
+        let noise = match &a.noise_model {
+            Some(p) => format!("detector noise from {}", p.display()),
+            None => format!("noise {} px, {:.0}% of keypoints dropped", a.noise, a.drop * 100.0),
+        };
+        let poses = if a.poses == PosesArg::Plausible { " (only plausible hands)" } else { "" };
+        println!("{} synthetic cases: 320 px crops, {noise}, theta ~ U[-2,2]^10{poses}, beta ~ U[-0.03,0.03]^10, R uniform", a.cases);
+        println!("{:>5} {:>10} {:>10} {:>10} {:>9} {:>12} {:>12} {:>10} {:>8}", "hyps", "2D px", "3D mm", "basin %", "obj<=true", "fits/s 1 core", "fits/s all", "beyond %", "pen mm");
     }
     for &h in &a.hypotheses {
-        let fitter = Fitter::new(&model, FitOptions { hypotheses: h, ..Default::default() })?;
+        let fitter = Fitter::new(&model, a.objective.apply(FitOptions { hypotheses: h, ..Default::default() }))?;
         // Accuracy and speed on all cores, then speed on one core over a subset.
         let t = Instant::now();
         let fits: Vec<_> = cases.par_iter().map(|c| fitter.fit(&c.observation)).collect();
@@ -303,12 +444,15 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
         }
         let one = n1 as f64 / t.elapsed().as_secs_f64();
         let (mut px, mut mm, mut basin, mut below, mut n, mut obj) = (0.0, 0.0, 0, 0, 0, 0.0);
+        let (mut beyond, mut pen) = (0, 0.0);
         for (c, f) in cases.iter().zip(&fits) {
             let Ok(f) = f else { continue };
             let e = case_error(c, &f.joints2d, &f.joints3d, &f.camera.rot);
             px += e.px;
             obj += f.objective;
             mm += e.mm;
+            beyond += (f.plausibility.worst_joint.beyond > 5.0) as usize;
+            pen += f.plausibility.penetration_mm;
             basin += (e.rotation_deg < 30.0) as usize;
             below += (f.objective <= fitter.objective_at(&c.observation, &c.camera, &c.betas, &c.pose) * 1.001) as usize;
             n += 1;
@@ -318,11 +462,20 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
             "hypotheses": h, "cases": n, "mean_2d_px": px / nf, "mean_3d_mm": mm / nf,
             "right_basin": basin as f64 / nf, "objective_at_most_truth": below as f64 / nf,
             "fits_per_s_one_core": one, "fits_per_s_all_cores": all, "mean_objective": obj / nf,
+            "beyond_range_share": beyond as f64 / nf, "mean_penetration_mm": pen / nf,
         });
         if a.json {
             println!("{row}");
         } else {
-            println!("{h:>5} {:>10.2} {:>10.1} {:>10.1} {:>9.1} {one:>12.1} {all:>12.1}", px / nf, mm / nf, 100.0 * basin as f64 / nf, 100.0 * below as f64 / nf);
+            println!(
+                "{h:>5} {:>10.2} {:>10.2} {:>10.1} {:>9.1} {one:>12.1} {all:>12.1} {:>10.1} {:>8.2}",
+                px / nf,
+                mm / nf,
+                100.0 * basin as f64 / nf,
+                100.0 * below as f64 / nf,
+                100.0 * beyond as f64 / nf,
+                pen / nf
+            );
         }
     }
     Ok(())

@@ -18,6 +18,15 @@ pub enum ModelCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Print the anatomy the fit holds a hand to: each finger joint's range (degrees) and
+    /// rest axes, the capsules and the template's phalanx ratios.
+    Anatomy {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
     /// Write a model as .npz with MANO's keys and dtypes (readable by smplx and numpy).
     Export {
         #[command(flatten)]
@@ -60,6 +69,7 @@ pub struct MeshArgs {
 pub fn model(c: ModelCommand) -> Result<()> {
     match c {
         ModelCommand::Info { model, json } => info(&model, json),
+        ModelCommand::Anatomy { model, json } => anatomy(&model, json),
         ModelCommand::Export { model, out } => {
             let data = model.load()?;
             wildhand_model::save_npz(&data, &out)?;
@@ -67,6 +77,28 @@ pub fn model(c: ModelCommand) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// `wildhand model anatomy`.
+fn anatomy(args: &ModelArgs, json: bool) -> Result<()> {
+    use wildhand_model::anatomy::{AXES, Anatomy, LIMITS};
+    let model = HandModel::<f64>::new(args.load()?)?;
+    let a = Anatomy::new(&model)?;
+    if json {
+        let joints: Vec<_> = LIMITS.iter().zip(a.axes()).map(|(l, ax)| serde_json::json!({"limit": l, "axes": {"flexion": ax[0], "abduction": ax[1], "twist": ax[2]}})).collect();
+        println!("{}", serde_json::json!({"joints": joints, "capsules": a.capsules(), "pairs": a.pairs(), "template_ratios": a.template_ratios(), "proportion_band": wildhand_fit::PROPORTION_BAND}));
+        return Ok(());
+    }
+    println!("joint ranges, degrees (sources: wildhand_model::anatomy)");
+    println!("{:<12} {:>14} {:>14} {:>14}", "joint", AXES[0], AXES[1], AXES[2]);
+    for l in &LIMITS {
+        let r = l.ranges().map(|r| format!("{:.0}..{:.0}", r[0], r[1]));
+        println!("{:<12} {:>14} {:>14} {:>14}", l.anatomical, r[0], r[1], r[2]);
+    }
+    let caps = a.capsules();
+    println!("{} capsules (radius mm: {}), {} pairs checked for overlap", caps.len(), caps.iter().map(|c| format!("{:.1}", c.radius * 1000.0)).collect::<Vec<_>>().join(" "), a.pairs().len());
+    println!("template phalanx ratios (middle/proximal, distal/middle), thumb to little: {}", a.template_ratios().iter().map(|r| format!("{:.2}/{:.2}", r[0], r[1])).collect::<Vec<_>>().join(" "));
+    Ok(())
 }
 
 pub(crate) fn dist(a: &[f64], b: &[f64]) -> f64 {

@@ -98,15 +98,16 @@ pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: CropArg, mean_ha
 pub fn keypoint_record(p: &Predictor, k: &Keypoints2d) -> Result<(serde_json::Value, Mesh)> {
     let obs = k.as_right();
     let q = p.predict_keypoints(&[(obs.points, obs.confidence)]).pop().context("no prediction")?.map_err(|e| anyhow!(e))?;
-    record_of(q, k.is_left, p.faces())
+    record_of(q, k.is_left, p)
 }
 
 /// A prediction in an observation's frame (mirrored for a left hand) as the record that
 /// predict writes, and its mesh.
-pub fn record_of(q: Prediction, is_left: bool, faces: &[[u32; 3]]) -> Result<(serde_json::Value, Mesh)> {
-    let r = HandRecord::from_frame(Solved::from(q), is_left, ToImage::as_right(is_left));
+pub fn record_of(q: Prediction, is_left: bool, p: &Predictor) -> Result<(serde_json::Value, Mesh)> {
+    let r = HandRecord::from_frame(Solved::predicted(q, p), is_left, ToImage::as_right(is_left));
     r.check_finite().map_err(|e| anyhow!(e))?;
-    Ok((serde_json::to_value(&r)?, r.mesh(faces)))
+    crate::args::warn_implausible("prediction", &r);
+    Ok((serde_json::to_value(&r)?, r.mesh(p.faces())))
 }
 
 /// `wildhand predict --keypoints` with no image: the 2D network on keypoints alone.
@@ -120,7 +121,7 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
     let mut preds = p.predict_keypoints_with(&hands, a.mean_hand).into_iter();
     let mut results: Vec<Result<(serde_json::Value, Mesh), String>> = inputs.iter().map(|i| Err(i.keypoints.as_ref().err().cloned().unwrap_or_default())).collect();
     for (i, k) in &ok {
-        results[*i] = preds.next().unwrap_or_else(|| Err("no prediction".into())).map_err(|e| e.to_string()).and_then(|q| record_of(q, k.is_left, p.faces()).map_err(|e| format!("{e:#}")));
+        results[*i] = preds.next().unwrap_or_else(|| Err("no prediction".into())).map_err(|e| e.to_string()).and_then(|q| record_of(q, k.is_left, p).map_err(|e| format!("{e:#}")));
     }
     let secs = t0.elapsed().as_secs_f64();
     if !crate::batch::is_batch(path) {

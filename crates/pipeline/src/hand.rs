@@ -12,6 +12,8 @@
 use serde::{Deserialize, Serialize};
 use wildhand_data::crop::CropWindow;
 use wildhand_fit::{Fitter, PinholeStart};
+use wildhand_model::PoseConfig;
+use wildhand_model::anatomy::{Anatomy, Plausibility, Thresholds};
 use wildhand_model::camera::{Pinhole, WeakPerspective, place};
 use wildhand_model::data::mirror_axis_angle;
 use wildhand_model::keypoint_file::Keypoints2d;
@@ -77,11 +79,44 @@ pub struct Solved {
     /// Whether `pose` holds axis-angle values (mirrored like `rot`) rather than PCA
     /// coefficients (which carry over to the mirrored model as they are).
     pub axis_angle: bool,
+    /// How plausible the hand is (a fit always says; see [`Solved::assess`] for the rest).
+    pub plausibility: Option<Plausibility>,
+}
+
+impl Solved {
+    /// Fills in the plausibility report, where there is none yet, measured by `anatomy`
+    /// with the hand's pose in `cfg`'s space (nothing when the pose's length differs).
+    pub fn assess(&mut self, anatomy: &Anatomy, cfg: &PoseConfig) {
+        if self.plausibility.is_none() && self.pose.len() == cfg.space.len() {
+            let flat: Vec<f64> = self.joints3d.iter().flatten().copied().collect();
+            self.plausibility = Some(anatomy.assess(cfg, &self.betas, &self.pose, &flat, &Thresholds::default()));
+        }
+    }
+}
+
+impl Solved {
+    /// A network's prediction with its plausibility report (measured on `net`'s model).
+    pub fn predicted(p: wildhand_net::predict::Prediction, net: &wildhand_net::predict::Predictor) -> Solved {
+        let mut s = Solved::from(p);
+        if let Ok(a) = Anatomy::new(net.model()) {
+            s.assess(&a, &PoseConfig { space: wildhand_model::PoseSpace::Pca(s.pose.len()), flat_hand_mean: false });
+        }
+        s
+    }
 }
 
 impl From<wildhand_net::predict::Prediction> for Solved {
     fn from(p: wildhand_net::predict::Prediction) -> Solved {
-        Solved { betas: p.betas, pose: p.pose, camera: WeakPerspective { rot: p.rot, t: p.t, s: p.s }, joints2d: p.joints2d, joints3d: p.joints3d, vertices: p.vertices, axis_angle: false }
+        Solved {
+            betas: p.betas,
+            pose: p.pose,
+            camera: WeakPerspective { rot: p.rot, t: p.t, s: p.s },
+            joints2d: p.joints2d,
+            joints3d: p.joints3d,
+            vertices: p.vertices,
+            axis_angle: false,
+            plausibility: None,
+        }
     }
 }
 
@@ -95,6 +130,7 @@ impl From<wildhand_fit::FitResult> for Solved {
             joints3d: f.joints3d,
             vertices: f.vertices,
             axis_angle: false,
+            plausibility: Some(f.plausibility),
         }
     }
 }
@@ -227,6 +263,9 @@ pub struct HandRecord {
     /// Seconds the solve took.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seconds: Option<f64>,
+    /// How far the hand lies outside what a real hand does, with any warnings.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plausibility: Option<Plausibility>,
 }
 
 impl HandRecord {
@@ -257,6 +296,7 @@ impl HandRecord {
             camera: None,
             fit: None,
             seconds: None,
+            plausibility: h.plausibility,
         }
     }
 

@@ -41,7 +41,7 @@ pub fn planes(p: &Predictor, img: &image::RgbImage, w: CropWindow, points: Optio
 /// `mean_hand`, the mean hand the network starts from instead.
 pub fn predict_crop(p: &Predictor, img: &image::RgbImage, w: CropWindow, points: Option<(&[[f64; 2]], &[bool])>, mean_hand: bool) -> Result<HandRecord> {
     let v = if mean_hand { p.mean_hand() } else { p.encode(&planes(p, img, w, points)?, 1)?.pop().ok_or_else(|| Error::Invalid("the network gave no output".into()))? };
-    Ok(HandRecord::from_frame(Solved::from(p.decode(&v)?), w.mirrored, ToImage::from_window(&w)))
+    Ok(HandRecord::from_frame(Solved::predicted(p.decode(&v)?, p), w.mirrored, ToImage::from_window(&w)))
 }
 
 /// Predictions for every sample (cropped per `crop`), in batches of 16; `progress` is
@@ -72,7 +72,7 @@ pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: Crop, mean_hand:
         };
         for ((s, (w, _)), v) in chunk.iter().zip(prepared).zip(vs) {
             let q = p.decode(&v).map_err(|e| Error::Invalid(format!("{}: {e}", s.id)))?;
-            out.push((s.id.clone(), HandRecord::from_frame(Solved::from(q), w.mirrored, ToImage::from_window(&w))));
+            out.push((s.id.clone(), HandRecord::from_frame(Solved::predicted(q, p), w.mirrored, ToImage::from_window(&w))));
         }
         progress(out.len());
     }

@@ -120,7 +120,12 @@ impl Stages<'_> {
         };
         let map = ToImage::as_right(k.is_left);
         let mut rec = match (solver, pred) {
-            (Solver::Net, Some(p)) => HandRecord::from_frame(Solved::from(p), k.is_left, map),
+            (Solver::Net, Some(p)) => {
+                let mut solved = Solved::from(p);
+                let cfg = wildhand_model::PoseConfig { space: wildhand_model::PoseSpace::Pca(solved.pose.len()), flat_hand_mean: false };
+                solved.assess(self.fitter.anatomy(), &cfg);
+                HandRecord::from_frame(solved, k.is_left, map)
+            }
             (_, pred) => {
                 let init = if solver == Solver::Fit { Init::Search } else { Init::Net };
                 let s = crate::solve::fit(&self.fitter, &obs, init, pred, self.fallback_rms, self.flip_margin)?;

@@ -33,6 +33,7 @@ fn right_hand(model: &HandModel<f64>, rng: &mut SplitMix64) -> Solved {
         pose,
         camera,
         axis_angle: false,
+        plausibility: None,
     }
 }
 
@@ -160,7 +161,9 @@ fn reprojection(share: f64, refit: bool) -> (f64, f64) {
         // The camera frame is the same rigid body: R_cam X + T reproduces its keypoints.
         let rm = rodrigues(&c.rot);
         let side = HandModel::<f64>::new(builtin(if left { Side::Left } else { Side::Right })).unwrap();
-        let out = side.forward(&PoseConfig::default(), &Params { betas: &c.betas, pose: &c.pose, global_orient: &[0.0; 3] }).unwrap();
+        // The refit's pose is in its own PCA space (all 45 components by default).
+        let cfg = PoseConfig { space: wildhand_model::PoseSpace::Pca(c.pose.len()), flat_hand_mean: false };
+        let out = side.forward(&cfg, &Params { betas: &c.betas, pose: &c.pose, global_orient: &[0.0; 3] }).unwrap();
         for (x, p) in triples(&out.keypoints).iter().zip(&c.joints3d) {
             let q = mat_vec(&rm, x);
             assert!((0..3).all(|k| (q[k] + c.translation[k] - p[k]).abs() < 1e-9));
