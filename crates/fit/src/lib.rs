@@ -9,7 +9,14 @@
 //! stays positive), shape beta and pose theta (PCA coefficients or 45 axis-angle values),
 //! with Powell's dogleg ([`dogleg`]) on the model's analytic Jacobians. Several rotation
 //! hypotheses, spread evenly over SO(3), are refined a few iterations each and the best is
-//! carried to convergence ([`fit`]).
+//! carried to convergence ([`Fitter::fit`]).
+//!
+//! That is [`FitOptions::paper`]. The default, the plausible objective, measures the 2D
+//! residuals in percent of the keypoints' box under a Geman-McClure loss and adds
+//! anatomical joint ranges, self-penetration of the finger and palm capsules, phalanx
+//! proportions and a bound on the PCA coefficients ([`wildhand_model::anatomy`]); it
+//! searches in 10 PCA components and refines in all 45. Every result carries a
+//! plausibility report.
 #![deny(missing_docs)]
 
 pub mod dogleg;
