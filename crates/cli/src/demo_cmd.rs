@@ -131,7 +131,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         "count": a.count,
         "seed": a.seed,
         "vertices": model.num_vertices(),
-        "pose_space": "pca10, hands_mean added",
+        "pose_space": format!("{:?}, hands_mean added, fitted with the plausible objective", fitter.options().pose.space),
         "photo": main,
         "hands": hands,
         "synthetic": {"folder": "synth", "grabcut_mean_iou": iou, "fit2d_mean_error_px": px, "fit2d_mean_root_aligned_error_mm": mm},
