@@ -2,6 +2,7 @@
 //! active, a planted hyperextension pulled back inside its range, one planted outlier
 //! ignored, and the paper's objective reproduced by hand.
 
+mod common;
 use wildhand_fit::synthetic::{CaseOptions, case};
 use wildhand_fit::{FitOptions, Fitter};
 use wildhand_model::camera::Pinhole;
@@ -10,22 +11,6 @@ use wildhand_model::{HandModel, Params, PoseConfig, PoseSpace, builtin};
 
 fn model() -> HandModel<f64> {
     HandModel::new(builtin::builtin_right().clone()).unwrap()
-}
-
-fn fd_check(r: &[f64], jac: &[f64], n: usize, x: &[f64], eval: &dyn Fn(&[f64]) -> Vec<f64>) -> f64 {
-    let mut worst: f64 = 0.0;
-    for k in 0..n {
-        let h = 1e-6;
-        let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
-        xp[k] += h;
-        xm[k] -= h;
-        let (rp, rm) = (eval(&xp), eval(&xm));
-        for i in 0..r.len() {
-            let fd = (rp[i] - rm[i]) / (2.0 * h);
-            worst = worst.max((fd - jac[i * n + k]).abs() / (1.0 + fd.abs()));
-        }
-    }
-    worst
 }
 
 #[test]
@@ -63,7 +48,7 @@ fn every_term_s_jacobian_matches_finite_differences() {
         x[6] = 3.0;
         let mut jac = vec![0.0; f.residuals(&c.observation, &x, None).len() * n];
         let r = f.residuals(&c.observation, &x, Some(&mut jac));
-        let worst = fd_check(&r, &jac, n, &x, &|y| f.residuals(&c.observation, y, None));
+        let worst = common::worst_jacobian_error(&r, &jac, &x, &|y| f.residuals(&c.observation, y, None));
         assert!(worst < 1e-5, "{pose:?}: worst relative Jacobian error {worst}");
         // Each kind of penalty row is active: the PCA bound, the joint ranges, penetration
         // and proportions, in that order after the 2D rows and the plain priors.
@@ -83,7 +68,7 @@ fn every_term_s_jacobian_matches_finite_differences() {
         xp[3..6].copy_from_slice(&[0.01, -0.02, 0.6]);
         let mut jac = vec![0.0; f.pinhole_residuals(&c.observation, &cam, &xp, None).len() * n];
         let r = f.pinhole_residuals(&c.observation, &cam, &xp, Some(&mut jac));
-        let worst = fd_check(&r, &jac, n, &xp, &|y| f.pinhole_residuals(&c.observation, &cam, y, None));
+        let worst = common::worst_jacobian_error(&r, &jac, &xp, &|y| f.pinhole_residuals(&c.observation, &cam, y, None));
         assert!(worst < 1e-5, "{pose:?} pinhole: worst relative Jacobian error {worst}");
     }
 }

@@ -1,6 +1,7 @@
 //! The 2D fit: its Jacobian against finite differences, exact recovery from noise-free
 //! keypoints, and agreement with an independent solver (the levenberg-marquardt crate).
 
+mod common;
 use wildhand_fit::synthetic::{CaseOptions, case};
 use wildhand_fit::{FitOptions, Fitter, rotation_hypotheses};
 use wildhand_model::rng::SplitMix64;
@@ -24,18 +25,7 @@ fn objective_jacobian_matches_finite_differences() {
         }
         let mut jac = vec![0.0; f.residuals(&c.observation, &x, None).len() * n];
         let r = f.residuals(&c.observation, &x, Some(&mut jac));
-        let mut worst: f64 = 0.0;
-        for k in 0..n {
-            let h = 1e-6;
-            let (mut xp, mut xm) = (x.clone(), x.clone());
-            xp[k] += h;
-            xm[k] -= h;
-            let (rp, rm) = (f.residuals(&c.observation, &xp, None), f.residuals(&c.observation, &xm, None));
-            for i in 0..r.len() {
-                let fd = (rp[i] - rm[i]) / (2.0 * h);
-                worst = worst.max((fd - jac[i * n + k]).abs() / (1.0 + fd.abs()));
-            }
-        }
+        let worst = common::worst_jacobian_error(&r, &jac, &x, &|y| f.residuals(&c.observation, y, None));
         assert!(worst < 1e-5, "{pose:?}: worst relative Jacobian error {worst}");
     }
 }

@@ -1,6 +1,7 @@
 //! The fit under a pinhole camera: its Jacobian against finite differences, and a hand
 //! rendered through a pinhole camera recovered from its own keypoints.
 
+mod common;
 use wildhand_fit::synthetic::{CaseOptions, case};
 use wildhand_fit::{FitOptions, Fitter, PinholeStart};
 use wildhand_model::camera::Pinhole;
@@ -26,18 +27,7 @@ fn pinhole_jacobian_matches_finite_differences() {
         x.extend((6..n).map(|i| 0.05 * ((i * 7 % 5) as f64 - 2.0)));
         let mut jac = vec![0.0; f.pinhole_residuals(&c.observation, &cam, &x, None).len() * n];
         let r = f.pinhole_residuals(&c.observation, &cam, &x, Some(&mut jac));
-        let mut worst: f64 = 0.0;
-        for k in 0..n {
-            let h = 1e-6;
-            let (mut xp, mut xm) = (x.clone(), x.clone());
-            xp[k] += h;
-            xm[k] -= h;
-            let (rp, rm) = (f.pinhole_residuals(&c.observation, &cam, &xp, None), f.pinhole_residuals(&c.observation, &cam, &xm, None));
-            for i in 0..r.len() {
-                let fd = (rp[i] - rm[i]) / (2.0 * h);
-                worst = worst.max((fd - jac[i * n + k]).abs() / (1.0 + fd.abs()));
-            }
-        }
+        let worst = common::worst_jacobian_error(&r, &jac, &x, &|y| f.pinhole_residuals(&c.observation, &cam, y, None));
         assert!(worst < 1e-5, "{pose:?}: worst relative Jacobian error {worst}");
     }
 }
