@@ -141,12 +141,12 @@ impl ObjectiveArgs {
             limit_weight: self.limit_weight.unwrap_or(o.limit_weight),
             penetration_weight: self.penetration_weight.unwrap_or(o.penetration_weight),
             proportion_weight: self.proportion_weight.unwrap_or(o.proportion_weight),
-            pose_bound: match (self.pose_bound, o.pose_bound) {
-                (Some(0.0), _) => None,
-                (Some(b), ob) => Some((b, self.pose_bound_weight.or(ob.map(|o| o.1)).unwrap_or(wildhand_fit::PLAUSIBLE.pose_bound.map_or(100.0, |p| p.1)))),
-                (None, Some((b, w))) => Some((b, self.pose_bound_weight.unwrap_or(w))),
-                (None, None) => None,
-            },
+            // The bound from the flag or the objective (0: none); its weight likewise, else
+            // the plausible objective's.
+            pose_bound: self.pose_bound.or(o.pose_bound.map(|p| p.0)).filter(|&b| b > 0.0).map(|b| {
+                let weight = o.pose_bound.or(wildhand_fit::PLAUSIBLE.pose_bound).map_or(0.0, |p| p.1);
+                (b, self.pose_bound_weight.unwrap_or(weight))
+            }),
             ..o
         }
     }

@@ -92,8 +92,9 @@ impl Default for FitOptions {
     }
 }
 
-/// The plausible objective's weights (see `wildhand bench fit2d --tune` for how they were
-/// chosen: on held-out synthetic keypoints with detector-like noise).
+/// The plausible objective's weights, chosen on held-out synthetic keypoints
+/// (`wildhand bench fit2d --poses plausible`, with the detector's measured noise and with
+/// 2.5 px noise).
 pub struct PlausibleWeights {
     /// Shape.
     pub shape_weight: f64,
@@ -519,6 +520,12 @@ pub enum FitError {
 impl<'m> Fitter<'m> {
     /// A fitter for `model`.
     pub fn new(model: &'m HandModel<f64>, options: FitOptions) -> Result<Self, FitError> {
+        Fitter::with_anatomy(model, options, Anatomy::new(model)?)
+    }
+
+    /// As [`Fitter::new`], with the model's anatomy already built (the search fitter shares
+    /// its parent's).
+    fn with_anatomy(model: &'m HandModel<f64>, options: FitOptions, anatomy: Anatomy) -> Result<Self, FitError> {
         options.pose.validate().map_err(|e| FitError::Options(e.to_string()))?;
         if !(options.shape_weight >= 0.0 && options.pose_weight >= 0.0 && options.shape_weight.is_finite() && options.pose_weight.is_finite()) {
             return Err(FitError::Options("regularisation weights must be finite and non-negative".into()));
@@ -540,14 +547,13 @@ impl<'m> Fitter<'m> {
         }
         let (nb, np) = (model.num_betas(), options.pose.space.len());
         let mean = model.keypoints(&options.pose, &Params { betas: &vec![0.0; nb], pose: &vec![0.0; np], global_orient: &[0.0; 3] })?;
-        let anatomy = Anatomy::new(model)?;
         let angle_map = anatomy.angle_map(&options.pose);
         let search = match options.search_pose {
             Some(sp) if sp != options.pose => {
                 if !matches!(sp.space, wildhand_model::PoseSpace::Pca(_)) || sp.flat_hand_mean != options.pose.flat_hand_mean {
                     return Err(FitError::Options("the search pose space must be PCA, with the fit's mean pose".into()));
                 }
-                Some(Box::new(Fitter::new(model, FitOptions { pose: sp, search_pose: None, ..options.clone() })?))
+                Some(Box::new(Fitter::with_anatomy(model, FitOptions { pose: sp, search_pose: None, ..options.clone() }, anatomy.clone())?))
             }
             _ => None,
         };

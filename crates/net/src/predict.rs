@@ -40,6 +40,8 @@ pub fn uncrop(p: Prediction, w: &wildhand_data::crop::CropWindow) -> Prediction 
 pub struct Predictor {
     encoder: Encoder,
     model: HandModel<f64>,
+    /// The model's anatomy, for the plausibility of what it predicts.
+    anatomy: wildhand_model::anatomy::Anatomy,
     /// The run's configuration.
     pub config: TrainConfig,
     enc: EncoderConfig,
@@ -52,6 +54,18 @@ impl Predictor {
         &self.model
     }
 
+    /// The anatomy of that model (built once, with the predictor).
+    pub fn anatomy(&self) -> &wildhand_model::anatomy::Anatomy {
+        &self.anatomy
+    }
+
+    /// A predictor of `encoder`, decoding with `model`.
+    fn assemble(encoder: Encoder, model: &ManoData, config: TrainConfig, enc: EncoderConfig, device: &Device) -> Result<Predictor, crate::Error> {
+        let model = HandModel::<f64>::new(model.clone()).map_err(|e| e.to_string())?;
+        let anatomy = wildhand_model::anatomy::Anatomy::new(&model)?;
+        Ok(Predictor { encoder, model, anatomy, config, enc, device: device.clone() })
+    }
+
     /// The encoder of `checkpoint` (configured by `config`) on `device`, decoding with `model`.
     pub fn new(model: &ManoData, config: TrainConfig, checkpoint: Option<&Path>, device: &Device) -> Result<Predictor, crate::Error> {
         let enc = config.net.encoder();
@@ -60,8 +74,7 @@ impl Predictor {
             let parts = read_checkpoint(path)?;
             encoder = load_weights(encoder, parts.weights, path)?;
         }
-        let model = HandModel::<f64>::new(model.clone()).map_err(|e| e.to_string())?;
-        Ok(Predictor { encoder, model, config, enc, device: device.clone() })
+        Predictor::assemble(encoder, model, config, enc, device)
     }
 
     /// The encoder of a weights file's bytes ([`crate::weights`]) on `device`.
@@ -69,8 +82,7 @@ impl Predictor {
         file.config.validate().map_err(|e| format!("{}: {e}", file.name))?;
         let enc = file.config.net.encoder();
         let encoder = load_weights(Encoder::seeded(&enc, device, file.config.optim.seed), file.record.clone(), Path::new(&file.name))?;
-        let hand = HandModel::<f64>::new(model.clone()).map_err(|e| e.to_string())?;
-        Ok(Predictor { encoder, model: hand, config: file.config.clone(), enc, device: device.clone() })
+        Predictor::assemble(encoder, model, file.config.clone(), enc, device)
     }
 
     /// The network that ships with wildhand (the 2D-input network, weights checked against

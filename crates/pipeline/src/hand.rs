@@ -98,9 +98,7 @@ impl Solved {
     /// A network's prediction with its plausibility report (measured on `net`'s model).
     pub fn predicted(p: wildhand_net::predict::Prediction, net: &wildhand_net::predict::Predictor) -> Solved {
         let mut s = Solved::from(p);
-        if let Ok(a) = Anatomy::new(net.model()) {
-            s.assess(&a, &PoseConfig { space: wildhand_model::PoseSpace::Pca(s.pose.len()), flat_hand_mean: false });
-        }
+        s.assess(net.anatomy(), &PoseConfig { space: wildhand_model::PoseSpace::Pca(s.pose.len()), flat_hand_mean: false });
         s
     }
 }

@@ -119,14 +119,9 @@ impl Stages<'_> {
             (_, Some(net)) => Some(crate::solve::predict(net, std::slice::from_ref(&obs)).pop().ok_or_else(|| Error::Invalid("the network gave no prediction".into()))??),
         };
         let map = ToImage::as_right(k.is_left);
-        let mut rec = match (solver, pred) {
-            (Solver::Net, Some(p)) => {
-                let mut solved = Solved::from(p);
-                let cfg = wildhand_model::PoseConfig { space: wildhand_model::PoseSpace::Pca(solved.pose.len()), flat_hand_mean: false };
-                solved.assess(self.fitter.anatomy(), &cfg);
-                HandRecord::from_frame(solved, k.is_left, map)
-            }
-            (_, pred) => {
+        let mut rec = match (solver, pred, &self.net) {
+            (Solver::Net, Some(p), Some(net)) => HandRecord::from_frame(Solved::predicted(p, net), k.is_left, map),
+            (_, pred, _) => {
                 let init = if solver == Solver::Fit { Init::Search } else { Init::Net };
                 let s = crate::solve::fit(&self.fitter, &obs, init, pred, self.fallback_rms, self.flip_margin)?;
                 let info = FitInfo { objective: s.fit.objective, iterations: s.fit.iterations, hypothesis: s.fit.hypothesis, start: Some(s.start.into()) };
