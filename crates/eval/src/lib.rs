@@ -59,6 +59,18 @@ fn norm(a: [f64; 3]) -> f64 {
 /// alignment. With [`Align::Root`] the root itself counts, with error 0, as in the paper's
 /// curves.
 pub fn errors3d(pred: &[[f64; 3]], gt: &[[f64; 3]], visible: &[bool], align: Align) -> Vec<f64> {
+    let (idx, op, og) = origins(pred, gt, visible, align);
+    idx.iter().map(|&i| 1000.0 * norm(sub(sub(pred[i], op), sub(gt[i], og)))).collect()
+}
+
+/// `pred` and `gt` as [`errors3d`] compares them: each less its alignment origin (metres).
+pub fn aligned(pred: &[[f64; 3]], gt: &[[f64; 3]], visible: &[bool], align: Align) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    let (_, op, og) = origins(pred, gt, visible, align);
+    (pred.iter().map(|&p| sub(p, op)).collect(), gt.iter().map(|&g| sub(g, og)).collect())
+}
+
+/// The visible slots, and the points `align` takes from the prediction and the truth.
+fn origins(pred: &[[f64; 3]], gt: &[[f64; 3]], visible: &[bool], align: Align) -> (Vec<usize>, [f64; 3], [f64; 3]) {
     let idx: Vec<usize> = (0..gt.len().min(pred.len())).filter(|&i| visible.get(i).copied().unwrap_or(false)).collect();
     let (op, og) = match align {
         Align::Root => (pred[0], gt[0]),
@@ -69,7 +81,7 @@ pub fn errors3d(pred: &[[f64; 3]], gt: &[[f64; 3]], visible: &[bool], align: Ali
         }
         Align::None => ([0.0; 3], [0.0; 3]),
     };
-    idx.iter().map(|&i| 1000.0 * norm(sub(sub(pred[i], op), sub(gt[i], og)))).collect()
+    (idx, op, og)
 }
 
 /// `pred` after the similarity transform (scale, rotation, translation) that best fits it to
