@@ -162,6 +162,13 @@ pub struct EvalArgs {
     /// Print metrics.json.
     #[arg(long)]
     json: bool,
+    /// Also write index.html: the metrics, the PCK curves and the worst cases, each in 3D on
+    /// a click, in one self-contained page.
+    #[arg(long)]
+    html: bool,
+    /// How many of the worst cases index.html shows.
+    #[arg(long, default_value_t = 12, requires = "html")]
+    worst: usize,
 }
 
 struct Pred {
@@ -272,6 +279,55 @@ fn reference_curves(dir: &PathBuf) -> Result<Vec<(String, Vec<f64>, Vec<f64>)>> 
         .collect()
 }
 
+/// The `n` samples with the largest mean error (3D in mm where both sides have 3D, else
+/// 2D in px), worst first, as the report shows them: the image where it reads, and the 3D
+/// keypoints aligned as the metrics align them.
+fn worst_cases(samples: &[Sample], preds: &std::collections::HashMap<String, Pred>, align: Align, n: usize) -> Vec<wildhand_report::Case> {
+    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    let mut scored: Vec<(f64, &str, &Sample, &Pred)> = vec![];
+    for s in samples {
+        let Some(p) = preds.get(&s.id) else { continue };
+        let e3 = match (&s.joints3d, &p.j3) {
+            (Some(g), Some(q)) => mean(&wildhand_eval::errors3d(q, g, &s.visible, align)),
+            _ => None,
+        };
+        let e2 = match (&s.joints2d, &p.j2) {
+            (Some(g), Some(q)) => mean(&g.iter().zip(q).zip(&s.visible).filter(|(_, v)| **v).map(|((g, q), _)| ((g[0] - q[0]).powi(2) + (g[1] - q[1]).powi(2)).sqrt()).collect::<Vec<_>>()),
+            _ => None,
+        };
+        match (e3, e2) {
+            (Some(e), _) => scored.push((e, "mm", s, p)),
+            (None, Some(e)) => scored.push((e, "px", s, p)),
+            _ => {}
+        }
+    }
+    scored.sort_by(|a, b| b.0.total_cmp(&a.0));
+    scored
+        .into_iter()
+        .take(n)
+        .map(|(error, unit, s, p)| {
+            let (pred3d, gt3d) = match (&p.j3, &s.joints3d) {
+                (Some(q), Some(g)) => {
+                    let (q, g) = wildhand_eval::aligned(q, g, &s.visible, align);
+                    (Some(q), Some(g))
+                }
+                (q, g) => (q.clone(), g.clone()),
+            };
+            wildhand_report::Case {
+                id: s.id.clone(),
+                error,
+                unit: unit.into(),
+                image: wildhand_render::load_photo(&s.image).ok().map(|p| p.image),
+                gt2d: s.joints2d.clone(),
+                pred2d: p.j2.clone(),
+                visible: s.visible.clone(),
+                gt3d,
+                pred3d,
+            }
+        })
+        .collect()
+}
+
 /// `wildhand eval`.
 pub fn eval(a: EvalArgs) -> Result<()> {
     // Every argument and input checked before the output folder exists.
@@ -281,6 +337,9 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     if let Some(m) = a.max_mm {
         crate::checks::within("--max-mm", m, 1.0, 10_000.0)?;
     }
+    if a.worst > 1000 {
+        bail!("--worst must be at most 1000, not {}", a.worst);
+    }
     let listed = a.set.list()?;
     let refs = match &a.reference {
         Some(d) => reference_curves(d)?,
@@ -289,6 +348,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
     let mut series_owned: Vec<(String, Vec<f64>, Vec<f64>)> = vec![];
     let mut metrics_json = serde_json::Value::Null;
+    let mut cases = vec![];
     let (mut title, mut max_mm) = ("PCK".to_string(), a.max_mm.unwrap_or(50.0));
     if let Some((name, _, samples)) = listed {
         let ds = a.set.dataset.clone().unwrap_or_default();
@@ -331,6 +391,9 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         if missing > 0 {
             eprintln!("eval: {missing} of {} samples have no prediction and are left out", samples.len());
         }
+        if a.html {
+            cases = worst_cases(&samples, &preds, align, a.worst);
+        }
         let opt = EvalOptions { align, thresholds_mm: (0..=max_mm as usize).map(|x| x as f64).collect(), auc_range_mm: [a.range[0], a.range[1]], ..Default::default() };
         let m = evaluate(ds, &a.set.split, &pairs, &opt);
         if let Some(c) = &m.pck3d {
@@ -371,6 +434,12 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         if let Some(note) = pck_plot(&a.out.join("pck3d"), &title, "error threshold (mm)", (lo, max_mm), &series).map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))? {
             eprintln!("eval: {note}");
         }
+    }
+    if a.html {
+        let svg = std::fs::read_to_string(a.out.join("pck3d.svg")).ok();
+        let refs: Vec<(String, f64)> = aucs.iter().map(|r| (r["curve"].as_str().unwrap_or_default().to_string(), r["auc"].as_f64().unwrap_or(f64::NAN))).collect();
+        let page = wildhand_report::eval_page(&title, &metrics_json, &refs, svg.as_deref(), &cases)?;
+        write_atomic(&a.out.join("index.html"), page.as_bytes())?;
     }
     if a.json {
         println!("{}", serde_json::json!({"metrics": metrics_json, "reference_auc": aucs}));

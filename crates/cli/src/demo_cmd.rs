@@ -38,6 +38,9 @@ pub struct DemoArgs {
     /// Background photos for the synthetic images (procedural textures without).
     #[arg(long)]
     backgrounds: Option<PathBuf>,
+    /// Leave out index.html (the photo with its hand in 3D, to turn in a browser).
+    #[arg(long)]
+    no_html: bool,
     #[command(flatten)]
     detector: crate::args::ModelsArg,
     #[command(flatten)]
@@ -135,7 +138,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         "photo": main,
         "hands": hands,
         "synthetic": {"folder": "synth", "grabcut_mean_iou": iou, "fit2d_mean_error_px": px, "fit2d_mean_root_aligned_error_mm": mm},
-        "files": {"photo": "photo.png", "hands": "hands.json", "overlay": "overlay.png", "views": "views.png", "meshes": "meshes/", "images": "synth/images/", "exact masks": "synth/masks/", "grabcut masks": "masks/", "fits": "fits/", "fit_views": "fit_views_000000.png"},
+        "files": {"page": if a.no_html { None } else { Some("index.html") }, "photo": "photo.png", "hands": "hands.json", "overlay": "overlay.png", "views": "views.png", "meshes": "meshes/", "images": "synth/images/", "exact masks": "synth/masks/", "grabcut masks": "masks/", "fits": "fits/", "fit_views": "fit_views_000000.png"},
     });
     let summary_path = a.out.join("summary.json");
     write_atomic(&summary_path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
@@ -156,12 +159,22 @@ pub fn demo(a: DemoArgs) -> Result<()> {
             m["camera"]["distance_m"].as_f64().unwrap_or(f64::NAN),
             a.count
         );
-        println!(
-            "demo: open {} and {} (the hand over the photo, and from the front, behind and the side); all files in {}",
-            a.out.join("overlay.png").display(),
-            a.out.join("views.png").display(),
-            summary_path.display()
-        );
+        if a.no_html {
+            println!(
+                "demo: open {} and {} (the hand over the photo, and from the front, behind and the side); all files in {}",
+                a.out.join("overlay.png").display(),
+                a.out.join("views.png").display(),
+                summary_path.display()
+            );
+        } else {
+            println!(
+                "demo: open {} in a browser (the photo with the hand in 3D over it: drag it to turn it), or {} and {}; all files in {}",
+                a.out.join("index.html").display(),
+                a.out.join("overlay.png").display(),
+                a.out.join("views.png").display(),
+                summary_path.display()
+            );
+        }
     }
     Ok(())
 }
@@ -202,7 +215,7 @@ fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
     let (w, h) = (photo.image.width(), photo.image.height());
     let (cam, from) = camera_for(w, h, None, None, None);
     let scene = reconstruct(&stages, &[Found::from(&hand)], solver, cam, from, "photo.png".into(), (w, h))?;
-    crate::reconstruct_cmd::write_scene(&photo.image, &scene, model.faces(), &a.out, 1024)?;
+    crate::reconstruct_cmd::write_scene(&photo.image, &scene, model.faces(), &a.out, 1024, !a.no_html)?;
     let r = scene.hands.first().context("no hand reconstructed")?;
     let px = r.joints2d.iter().zip(&photo.joints2d).map(|(p, q)| dist(p, q)).sum::<f64>() / 21.0;
     let (ro, to) = (r.joints3d[0], photo.joints3d[0]);

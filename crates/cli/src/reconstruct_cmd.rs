@@ -54,6 +54,11 @@ pub struct ReconstructArgs {
     /// The longer side of overlay.png (views.png panels are half this).
     #[arg(long, default_value_t = 1024)]
     pub size: u32,
+    /// Also write index.html: one self-contained page with the photo and its hands in 3D
+    /// over it, to turn and zoom in a browser, and each hand's record (for a folder, one per
+    /// photo and an index.html linking them).
+    #[arg(long)]
+    pub html: bool,
     #[command(flatten)]
     pub detector: crate::args::ModelsArg,
     #[command(flatten)]
@@ -110,7 +115,7 @@ fn settings(a: &ReconstructArgs) -> Result<Settings> {
 }
 
 /// Reconstructs one photo into `dir` (created), with the stages and detector given.
-fn one(path: &Path, dir: &Path, stages: &Stages<'_>, det: &wildhand_detect::Detector, tiles: usize, st: &Settings, size: u32) -> Result<Written> {
+fn one(path: &Path, dir: &Path, stages: &Stages<'_>, det: &wildhand_detect::Detector, tiles: usize, st: &Settings, size: u32, html: bool) -> Result<Written> {
     let photo = wildhand_render::load_photo(path)?;
     let img = &photo.image;
     let hands = det.detect_searching(img, tiles).map_err(|e| anyhow::anyhow!("{}: detector: {e}", path.display()))?;
@@ -120,12 +125,14 @@ fn one(path: &Path, dir: &Path, stages: &Stages<'_>, det: &wildhand_detect::Dete
     let found = pick(hands.iter().map(Found::from).collect(), st.pick)?;
     let (cam, from) = camera_for(img.width(), img.height(), st.focal, st.principal, photo.focal_35mm);
     let scene = reconstruct(stages, &found, st.solver, cam, from, path.display().to_string(), (img.width(), img.height()))?;
-    write_scene(img, &scene, stages.model.faces(), dir, size)
+    write_scene(img, &scene, stages.model.faces(), dir, size, html)
 }
 
 /// Writes a scene's files into `dir`: hands.json, hand_K.obj and hand_K.glb (camera
-/// frame), overlay.png and views.png.
-pub fn write_scene(img: &image::RgbImage, scene: &Scene, faces: &[[u32; 3]], dir: &Path, size: u32) -> Result<Written> {
+/// frame), overlay.png and views.png, and with `html` index.html.
+pub fn write_scene(img: &image::RgbImage, scene: &Scene, faces: &[[u32; 3]], dir: &Path, size: u32, html: bool) -> Result<Written> {
+    // The page is made first: a scene it refuses leaves no file behind.
+    let page = html.then(|| wildhand_report::photo_page(scene, img, faces)).transpose().with_context(|| format!("{}: index.html", dir.display()))?;
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the folder", dir.display()))?;
     let mut files = vec![];
     for (k, h) in scene.hands.iter().enumerate() {
@@ -142,6 +149,10 @@ pub fn write_scene(img: &image::RgbImage, scene: &Scene, faces: &[[u32; 3]], dir
     wildhand_render::save_png(&views, &dir.join("views.png"))?;
     write_atomic(&dir.join("hands.json"), (serde_json::to_string_pretty(scene)? + "\n").as_bytes())?;
     files.extend(["overlay.png".into(), "views.png".into(), "hands.json".into()]);
+    if let Some(page) = page {
+        write_atomic(&dir.join("index.html"), page.as_bytes())?;
+        files.push("index.html".into());
+    }
     Ok(Written { scene: scene.clone(), files })
 }
 
@@ -189,10 +200,22 @@ pub fn run(a: ReconstructArgs) -> Result<()> {
             &photos,
             a.report.quiet || a.report.json,
             |_, p| p.display().to_string(),
-            |_, p| one(p, &a.out.join(p.file_stem().unwrap_or_default()), &stages, &det, a.detector.tiles, &st, a.size),
+            |_, p| one(p, &a.out.join(p.file_stem().unwrap_or_default()), &stages, &det, a.detector.tiles, &st, a.size, a.html),
         )?;
+        if a.html {
+            let entries: Vec<(String, String, Option<usize>)> = photos
+                .iter()
+                .zip(&results)
+                .map(|(p, w)| {
+                    let stem = p.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+                    (p.file_name().unwrap_or_default().to_string_lossy().into_owned(), format!("{stem}/index.html"), w.as_ref().map(|w| w.scene.hands.len()))
+                })
+                .collect();
+            let page = wildhand_report::index_page(&format!("wildhand: {}", a.input.display()), &entries);
+            write_atomic(&a.out.join("index.html"), page.as_bytes())?;
+        }
     } else {
-        results = vec![Some(one(&photos[0], &a.out, &stages, &det, a.detector.tiles, &st, a.size)?)];
+        results = vec![Some(one(&photos[0], &a.out, &stages, &det, a.detector.tiles, &st, a.size, a.html)?)];
     }
     let done: Vec<&Written> = results.iter().flatten().collect();
     let hands: usize = done.iter().map(|w| w.scene.hands.len()).sum();
