@@ -5,13 +5,13 @@ use clap::Args;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use wildhand_fit::settings::{Objective, Settings};
 use wildhand_fit::synthetic::{CaseOptions, case, case_error};
 use wildhand_fit::{FitOptions, Fitter, Observation};
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::mesh_io::{Mesh, write_atomic};
 use wildhand_model::rng::SplitMix64;
 use wildhand_model::{HandModel, PoseConfig, PoseSpace};
-use wildhand_pipeline::hand::{FitInfo, HandRecord, Solved, ToImage};
 
 use crate::args::{ModelArgs, PoseSpaceArg};
 use crate::batch::{Input, is_batch, read_inputs};
@@ -105,76 +105,32 @@ pub struct ObjectiveArgs {
 }
 
 impl ObjectiveArgs {
-    /// Checks the numbers before any work.
-    pub fn check(&self) -> Result<()> {
-        for (flag, v) in [
-            ("--shape-weight", self.shape_weight),
-            ("--pose-weight", self.pose_weight),
-            ("--robust", self.robust),
-            ("--limit-weight", self.limit_weight),
-            ("--penetration-weight", self.penetration_weight),
-            ("--proportion-weight", self.proportion_weight),
-            ("--pose-bound", self.pose_bound),
-            ("--pose-bound-weight", self.pose_bound_weight),
-        ] {
-            if let Some(v) = v {
-                crate::checks::within(flag, v, 0.0, 1e12)?;
-            }
-        }
-        Ok(())
-    }
-
-    /// The fit options these give, on top of `base`'s pose space and search settings.
-    pub fn apply(&self, base: FitOptions) -> FitOptions {
-        let o = match self.objective {
-            ObjectiveArg::Paper => FitOptions { hypotheses: base.hypotheses, ..FitOptions::paper() },
-            ObjectiveArg::Plausible => base,
-        };
-        FitOptions {
-            shape_weight: self.shape_weight.unwrap_or(o.shape_weight),
-            pose_weight: self.pose_weight.unwrap_or(o.pose_weight),
-            robust: match self.robust {
-                Some(0.0) => None,
-                Some(v) => Some(v),
-                None => o.robust,
+    /// The settings these flags give, with `hypotheses` rotation hypotheses.
+    pub fn settings(&self, hypotheses: usize) -> Settings {
+        Settings {
+            objective: match self.objective {
+                ObjectiveArg::Paper => Objective::Paper,
+                ObjectiveArg::Plausible => Objective::Plausible,
             },
-            limit_weight: self.limit_weight.unwrap_or(o.limit_weight),
-            penetration_weight: self.penetration_weight.unwrap_or(o.penetration_weight),
-            proportion_weight: self.proportion_weight.unwrap_or(o.proportion_weight),
-            // The bound from the flag or the objective (0: none); its weight likewise, else
-            // the plausible objective's.
-            pose_bound: self.pose_bound.or(o.pose_bound.map(|p| p.0)).filter(|&b| b > 0.0).map(|b| {
-                let weight = o.pose_bound.or(wildhand_fit::PLAUSIBLE.pose_bound).map_or(0.0, |p| p.1);
-                (b, self.pose_bound_weight.unwrap_or(weight))
-            }),
-            ..o
+            hypotheses,
+            shape_weight: self.shape_weight,
+            pose_weight: self.pose_weight,
+            robust: self.robust,
+            limit_weight: self.limit_weight,
+            penetration_weight: self.penetration_weight,
+            proportion_weight: self.proportion_weight,
+            pose_bound: self.pose_bound,
+            pose_bound_weight: self.pose_bound_weight,
+            ..Default::default()
         }
     }
 }
 
 impl FitArgs {
-    /// Checks the numbers before any work.
-    fn check(&self) -> Result<()> {
-        crate::checks::count("--hypotheses", self.hypotheses, 1, 4096)?;
-        if let Some(n) = self.ncomps {
-            crate::checks::count("--ncomps", n, 1, 45)?;
-        }
-        self.objective.check()
-    }
-
-    fn options(&self) -> FitOptions {
-        let o = self.objective.apply(FitOptions { hypotheses: self.hypotheses, ..Default::default() });
-        let space = match (self.pose_space, self.ncomps) {
-            (PoseSpaceArg::Pca, Some(n)) => PoseSpace::Pca(n),
-            (PoseSpaceArg::Pca, None) => o.pose.space,
-            (PoseSpaceArg::AxisAngle, _) => PoseSpace::AxisAngle,
-        };
-        // The search stays in the first ten components (or fewer, when fewer are fitted).
-        let search_pose = match (o.search_pose, space) {
-            (Some(sp), PoseSpace::Pca(n)) => Some(PoseConfig { space: PoseSpace::Pca(n.min(sp.space.len())), ..sp }),
-            (sp, _) => sp,
-        };
-        FitOptions { pose: PoseConfig { space, flat_hand_mean: false }, search_pose, ..o }
+    /// The checked fit options (the library's [`Settings`] of these flags).
+    fn options(&self) -> Result<FitOptions> {
+        let s = Settings { axis_angle: self.pose_space == PoseSpaceArg::AxisAngle, ncomps: self.ncomps, ..self.objective.settings(self.hypotheses) };
+        Ok(s.options()?)
     }
 }
 
@@ -208,12 +164,7 @@ pub struct Fit2dArgs {
 /// A fit as the record of the hand in the input's frame (a left hand is fitted mirrored
 /// and mapped back by [`ToImage::as_right`]), and its mesh.
 fn fit_record(what: &str, solved: wildhand_pipeline::solve::Solved, is_left: bool, axis_angle: bool, faces: &[[u32; 3]], seconds: f64) -> Result<(serde_json::Value, Mesh)> {
-    let r = &solved.fit;
-    let info = FitInfo { objective: r.objective, iterations: r.iterations, hypothesis: r.hypothesis, start: Some(solved.start.into()) };
-    let mut hand = Solved::from(solved.fit);
-    hand.axis_angle = axis_angle;
-    let mut rec = HandRecord::from_frame(hand, is_left, ToImage::as_right(is_left));
-    rec.fit = Some(info);
+    let mut rec = solved.record(is_left, axis_angle);
     rec.seconds = Some(seconds);
     rec.check_finite().map_err(|e| anyhow::anyhow!(e))?;
     crate::args::warn_implausible(what, &rec);
@@ -251,13 +202,13 @@ impl FitArgs {
 /// `wildhand fit2d`.
 pub fn fit2d(a: Fit2dArgs) -> Result<()> {
     let start = Instant::now();
-    a.fit.check()?;
+    let options = a.fit.options()?;
     if let (Some(m), false) = (&a.mesh, a.keypoints.as_ref().is_some_and(|k| is_batch(k))) {
         Mesh::check_format(Path::new(m))?;
     }
     let data = a.model.load()?;
     let model = HandModel::<f64>::new(data.clone())?;
-    let fitter = Fitter::new(&model, a.fit.options())?;
+    let fitter = Fitter::new(&model, options)?;
     let (init, net) = a.fit.init(&a.model, &data)?;
     let (inputs, source) = match (&a.keypoints, &a.image) {
         (Some(k), _) => (read_inputs(k)?, k.clone()),
@@ -387,7 +338,7 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
     let model = HandModel::<f64>::new(a.model.load()?)?;
     let cfg = PoseConfig::default();
     let opt = CaseOptions { noise_px: a.noise, drop: a.drop, ..Default::default() };
-    a.objective.check()?;
+    a.objective.settings(1).check()?;
     let mut rng = SplitMix64::new(a.seed);
     let noise = a.noise_model.as_deref().map(wildhand_data::noise::KeypointNoise::read).transpose()?;
     let anatomy = wildhand_model::anatomy::Anatomy::new(&model)?;
@@ -432,7 +383,7 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
         println!("{:>5} {:>10} {:>10} {:>10} {:>9} {:>12} {:>12} {:>10} {:>8}", "hyps", "2D px", "3D mm", "basin %", "obj<=true", "fits/s 1 core", "fits/s all", "beyond %", "pen mm");
     }
     for &h in &a.hypotheses {
-        let fitter = Fitter::new(&model, a.objective.apply(FitOptions { hypotheses: h, ..Default::default() }))?;
+        let fitter = Fitter::new(&model, a.objective.settings(h).options()?)?;
         // Accuracy and speed on all cores, then speed on one core over a subset.
         let t = Instant::now();
         let fits: Vec<_> = cases.par_iter().map(|c| fitter.fit(&c.observation)).collect();

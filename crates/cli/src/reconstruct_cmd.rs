@@ -10,7 +10,7 @@ use wildhand_fit::{FitOptions, Fitter};
 use wildhand_model::HandModel;
 use wildhand_model::mesh_io::write_atomic;
 use wildhand_net::predict::Predictor;
-use wildhand_pipeline::reconstruct::{Found, Pick, Scene, Solver, Stages, camera_for, pick, pictures, reconstruct};
+use wildhand_pipeline::reconstruct::{Pick, Scene, Solver, Stages, photo_scene, pictures};
 
 /// How each hand is solved.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -117,15 +117,8 @@ fn settings(a: &ReconstructArgs) -> Result<Settings> {
 /// Reconstructs one photo into `dir` (created), with the stages and detector given.
 fn one(path: &Path, dir: &Path, stages: &Stages<'_>, det: &wildhand_detect::Detector, tiles: usize, st: &Settings, size: u32, html: bool) -> Result<Written> {
     let photo = wildhand_render::load_photo(path)?;
-    let img = &photo.image;
-    let hands = det.detect_searching(img, tiles).map_err(|e| anyhow::anyhow!("{}: detector: {e}", path.display()))?;
-    if hands.is_empty() {
-        bail!("{}: the detector found no hand", path.display());
-    }
-    let found = pick(hands.iter().map(Found::from).collect(), st.pick)?;
-    let (cam, from) = camera_for(img.width(), img.height(), st.focal, st.principal, photo.focal_35mm);
-    let scene = reconstruct(stages, &found, st.solver, cam, from, path.display().to_string(), (img.width(), img.height()))?;
-    write_scene(img, &scene, stages.model.faces(), dir, size, html)
+    let scene = photo_scene(stages, det, &photo.image, tiles, st.pick, st.solver, st.focal, st.principal, photo.focal_35mm, path.display().to_string())?;
+    write_scene(&photo.image, &scene, stages.model.faces(), dir, size, html)
 }
 
 /// Writes a scene's files into `dir`: hands.json, hand_K.obj and hand_K.glb (camera

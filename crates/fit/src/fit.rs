@@ -512,6 +512,9 @@ pub enum FitError {
     /// Bad options.
     #[error("invalid fit options: {0}")]
     Options(String),
+    /// A setting out of range (see [`crate::settings::Settings::check`]), naming its flag.
+    #[error("{0}")]
+    Setting(String),
     /// From the hand model (kept as the cause).
     #[error(transparent)]
     Model(#[from] wildhand_model::Error),

@@ -21,6 +21,7 @@
 
 pub mod dogleg;
 mod fit;
+pub mod settings;
 pub mod synthetic;
 
 pub use fit::{Camera, FitError, FitOptions, FitResult, Fitter, Observation, PLAUSIBLE, PROPORTION_BAND, PinholeFit, PinholeStart, PlausibleWeights, Units, depth_flip, rotation_hypotheses};

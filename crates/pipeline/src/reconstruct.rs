@@ -3,7 +3,7 @@
 //! the photo's frame ([`crate::hand::HandRecord`]) and placed in the camera's frame; the
 //! scene's file ([`Scene`], `hands.json`) and its pictures.
 
-use crate::hand::{FitInfo, FocalFrom, HandRecord, Solved, ToImage, focal_length};
+use crate::hand::{FocalFrom, HandRecord, Solved, ToImage, focal_length};
 use crate::solve::Init;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -123,13 +123,8 @@ impl Stages<'_> {
             (Solver::Net, Some(p), Some(net)) => HandRecord::from_frame(Solved::predicted(p, net), k.is_left, map),
             (_, pred, _) => {
                 let init = if solver == Solver::Fit { Init::Search } else { Init::Net };
-                let s = crate::solve::fit(&self.fitter, &obs, init, pred, self.fallback_rms, self.flip_margin)?;
-                let info = FitInfo { objective: s.fit.objective, iterations: s.fit.iterations, hypothesis: s.fit.hypothesis, start: Some(s.start.into()) };
-                let mut solved = Solved::from(s.fit);
-                solved.axis_angle = matches!(self.fitter.options().pose.space, wildhand_model::PoseSpace::AxisAngle);
-                let mut r = HandRecord::from_frame(solved, k.is_left, map);
-                r.fit = Some(info);
-                r
+                let axis_angle = matches!(self.fitter.options().pose.space, wildhand_model::PoseSpace::AxisAngle);
+                crate::solve::fit(&self.fitter, &obs, init, pred, self.fallback_rms, self.flip_margin)?.record(k.is_left, axis_angle)
             }
         };
         rec.check_finite().map_err(Error::Invalid)?;
@@ -210,6 +205,32 @@ pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera:
         }
     }
     Ok(Scene { image, width: size.0, height: size.1, camera, focal_from, solver, hands, relative })
+}
+
+/// A photo's scene as `wildhand reconstruct` makes it: every hand `det` finds in `img`
+/// (searching `tiles` tiles when the whole frame finds none), those `which` keeps, solved
+/// by `solver` and placed by the camera of `focal`, `principal` and the photo's EXIF 35 mm
+/// focal length (see [`camera_for`]); `image` names the photo in errors and in the scene.
+#[allow(clippy::too_many_arguments)]
+pub fn photo_scene(
+    stages: &Stages<'_>,
+    det: &wildhand_detect::Detector,
+    img: &image::RgbImage,
+    tiles: usize,
+    which: Pick,
+    solver: Solver,
+    focal: Option<f64>,
+    principal: Option<[f64; 2]>,
+    exif_35mm: Option<f64>,
+    image: String,
+) -> Result<Scene> {
+    let hands = det.detect_searching(img, tiles).map_err(|e| Error::Invalid(format!("{image}: detector: {e}")))?;
+    if hands.is_empty() {
+        return Err(Error::Invalid(format!("{image}: the detector found no hand")));
+    }
+    let found = pick(hands.iter().map(Found::from).collect(), which)?;
+    let (cam, from) = camera_for(img.width(), img.height(), focal, principal, exif_35mm);
+    reconstruct(stages, &found, solver, cam, from, image, (img.width(), img.height()))
 }
 
 /// A hand's label in the pictures: its number (from 1) and side.

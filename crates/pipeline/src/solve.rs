@@ -5,8 +5,10 @@
 //! Everything here works on right hands in the observation's own pixels; a left hand is
 //! mirrored (u to -u) before and its results mirrored back after, by the caller.
 
+use crate::hand::{FitInfo, HandRecord, ToImage};
 use crate::{Error, Result};
 use wildhand_fit::{Camera, FitResult, Fitter, Observation, depth_flip};
+use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_net::predict::{Prediction, Predictor};
 
 /// How the fit starts.
@@ -57,6 +59,37 @@ pub fn starts(p: &Prediction) -> Vec<(Camera, Vec<f64>, Vec<f64>)> {
         out.push((Camera { rot, ..cam }, p.betas.clone(), p.pose.clone()));
     }
     out
+}
+
+impl Solved {
+    /// The fit as the record of the hand in the input's frame: a left hand, fitted as a
+    /// mirrored right one, is mapped back by [`ToImage::as_right`]; `axis_angle` says the
+    /// fitter's pose space is axis-angle.
+    pub fn record(self, is_left: bool, axis_angle: bool) -> HandRecord {
+        let info = FitInfo { objective: self.fit.objective, iterations: self.fit.iterations, hypothesis: self.fit.hypothesis, start: Some(self.start.into()) };
+        let mut hand = crate::hand::Solved::from(self.fit);
+        hand.axis_angle = axis_angle;
+        let mut rec = HandRecord::from_frame(hand, is_left, ToImage::as_right(is_left));
+        rec.fit = Some(info);
+        rec
+    }
+}
+
+/// One hand's 2D keypoints (any side, the image's pixels) fitted as `wildhand fit2d` fits
+/// them: from `net`'s prediction when given (else by the fit's search), with the fallback
+/// and flip margin given; the record in the image's frame, its time in `seconds`.
+pub fn fit_keypoints(fitter: &Fitter<'_>, net: Option<&Predictor>, k: &Keypoints2d, fallback_rms: f64, flip_margin: f64) -> Result<HandRecord> {
+    let t = std::time::Instant::now();
+    let obs = k.as_right();
+    let (init, pred) = match net {
+        Some(n) => (Init::Net, Some(predict(n, std::slice::from_ref(&obs)).pop().ok_or_else(|| Error::Invalid("the network gave no prediction".into()))??)),
+        None => (Init::Search, None),
+    };
+    let axis_angle = matches!(fitter.options().pose.space, wildhand_model::PoseSpace::AxisAngle);
+    let mut rec = fit(fitter, &obs, init, pred, fallback_rms, flip_margin)?.record(k.is_left, axis_angle);
+    rec.check_finite().map_err(Error::Invalid)?;
+    rec.seconds = Some(t.elapsed().as_secs_f64());
+    Ok(rec)
 }
 
 /// Fits `obs` (a right hand) from `init`; with [`Init::Net`] the network's prediction
