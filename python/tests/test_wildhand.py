@@ -1,0 +1,266 @@
+"""The Python package against facts from outside it: smplx's vertices (the committed
+fixture), the command line's own outputs for the same inputs (to 1e-9), finite
+differences, and bad input that must raise ValueError or OSError, never crash or run code.
+
+The command line is found at $WILDHAND_BIN, else target/release/wildhand, else
+target/debug/wildhand (`cargo build -p wildhand`); the reference photos at
+../shared/reference; the detector's models in ~/.cache/wildhand. A missing one skips its
+tests, unless WILDHAND_REQUIRE_ALL=1 (as .ci/run sets it).
+"""
+import json
+import os
+import pickle
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import wildhand
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+FIXTURE = os.path.join(ROOT, "crates", "model", "tests", "fixtures", "smplx_reference.npz")
+REFERENCE = os.path.join(os.path.dirname(ROOT), "shared", "reference", "wild")
+MODELS = os.path.join(os.path.expanduser("~"), ".cache", "wildhand", "mediapipe-0.10.14")
+
+
+def need(what, ok):
+    if not ok:
+        if os.environ.get("WILDHAND_REQUIRE_ALL"):
+            pytest.fail(f"required: {what}")
+        pytest.skip(f"no {what}")
+
+
+def cli():
+    for p in (os.environ.get("WILDHAND_BIN"), os.path.join(ROOT, "target", "release", "wildhand"), os.path.join(ROOT, "target", "debug", "wildhand")):
+        if p and os.path.exists(p):
+            return p
+    need("wildhand binary (cargo build -p wildhand)", False)
+
+
+def reference(name):
+    p = os.path.join(REFERENCE, name)
+    need(p, os.path.exists(p))
+    return p
+
+
+def close(a, b, tol, at=""):
+    """Two records (dicts, lists, arrays, numbers) equal to `tol`, key by key."""
+    if isinstance(b, dict):
+        assert isinstance(a, dict) and set(a) == set(b), f"{at}: keys {sorted(a)} != {sorted(b)}"
+        for k in b:
+            close(a[k], b[k], tol, f"{at}.{k}")
+    elif isinstance(b, (list, np.ndarray)) and not (isinstance(b, np.ndarray) and b.dtype.kind in "fiu"):
+        assert len(a) == len(b), at
+        for i, (x, y) in enumerate(zip(a, b)):
+            close(x, y, tol, f"{at}[{i}]")
+    elif isinstance(b, (float, int, np.ndarray)) and not isinstance(b, bool):
+        x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        assert x.shape == y.shape, f"{at}: {x.shape} != {y.shape}"
+        assert np.all(np.abs(x - y) <= tol), f"{at}: largest difference {np.max(np.abs(x - y))}"
+    else:
+        assert a == b, f"{at}: {a!r} != {b!r}"
+
+
+def test_forward_matches_smplx_to_a_micrometre():
+    f = np.load(FIXTURE)
+    k = 0
+    while f"case{k}_config" in f:
+        use_pca, ncomps, flat = f[f"case{k}_config"][:3]
+        m = wildhand.HandModel(num_pca_comps=int(ncomps) if use_pca == 1 else 10, use_pca=use_pca == 1, flat_hand_mean=flat == 1)
+        betas, pose, orient = f[f"case{k}_betas"], f[f"case{k}_pose"], f[f"case{k}_orient"]
+        b = orient.size // 3
+        out = m(betas=betas.reshape(b, -1), hand_pose=pose.reshape(b, -1), global_orient=orient.reshape(b, 3))
+        np.testing.assert_allclose(out.vertices.reshape(-1), f[f"case{k}_vertices"].reshape(-1), atol=1e-6, rtol=0)
+        np.testing.assert_allclose(out.mano_joints.reshape(-1), f[f"case{k}_joints"].reshape(-1), atol=1e-6, rtol=0)
+        k += 1
+    assert k > 0
+
+
+def test_forward_batches_translates_and_gives_the_rest_pose():
+    m = wildhand.HandModel(flat_hand_mean=True)
+    rest = m()
+    # The flat hand at rest is the template, whatever the batch.
+    many = m(betas=np.zeros((5, 10)))
+    assert many.vertices.shape == (5, m.num_vertices, 3) and many.joints.shape == (5, 21, 3)
+    np.testing.assert_array_equal(many.vertices[3], rest.vertices[0])
+    t = np.array([[0.1, -0.2, 0.3]])
+    np.testing.assert_allclose(m(transl=t).vertices[0], rest.vertices[0] + t[0], atol=1e-15)
+    # A pure global rotation rotates every vertex about the root joint.
+    r = np.array([0.0, 0.0, np.pi / 2])
+    turned = m(global_orient=r)
+    root = rest.mano_joints[0, 0]
+    rz = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(turned.vertices[0], (rest.vertices[0] - root) @ rz.T + root, atol=1e-12)
+    assert m.faces.shape[1] == 3 and m.faces.dtype == np.int64 and m.faces.max() == m.num_vertices - 1
+
+
+def test_jacobian_matches_finite_differences():
+    m = wildhand.HandModel()
+    rng = np.random.default_rng(3)
+    x = [rng.normal(size=10) * 0.02, rng.normal(size=10), rng.normal(size=3) * 0.5]
+    values, jac = m.jacobian(*x)
+    assert values.shape == (21, 3) and jac.shape == (63, 23)
+    np.testing.assert_allclose(values, m(*x).joints[0], atol=1e-12)
+    h = 1e-6
+    flat = np.concatenate(x)
+    for c in range(23):
+        up, down = flat.copy(), flat.copy()
+        up[c] += h
+        down[c] -= h
+        split = lambda v: (v[:10], v[10:20], v[20:])
+        fd = (m(*split(up)).joints[0] - m(*split(down)).joints[0]).reshape(-1) / (2 * h)
+        np.testing.assert_allclose(jac[:, c], fd, atol=1e-6, err_msg=f"column {c}")
+
+
+def test_bad_model_input_raises_value_error():
+    m = wildhand.HandModel()
+    with pytest.raises(ValueError, match=r"betas must have shape \(2, 10\)"):
+        m(betas=np.zeros((2, 9)), hand_pose=np.zeros((2, 10)))
+    with pytest.raises(ValueError, match="hand_pose must have shape"):
+        m(hand_pose=np.zeros((1, 45)))
+    with pytest.raises(ValueError, match="real numbers"):
+        m(betas=np.array(["a"] * 10))
+    with pytest.raises(ValueError, match="not finite"):
+        m(betas=np.full(10, np.nan))
+    with pytest.raises(ValueError, match="num_pca_comps"):
+        wildhand.HandModel(num_pca_comps=46)
+    with pytest.raises(ValueError, match="side"):
+        wildhand.HandModel(side="middle")
+    with pytest.raises(ValueError, match="one hand"):
+        m.jacobian(betas=np.zeros((2, 10)))
+
+
+class Boom:
+    """Unpickling this runs os.system: a malicious model file."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+def test_model_files_are_read_never_executed(tmp_path):
+    marker = tmp_path / "ran"
+    evil = tmp_path / "MANO_RIGHT.pkl"
+    evil.write_bytes(pickle.dumps({"v_template": Boom(str(marker))}, protocol=2))
+    with pytest.raises(ValueError) as e:
+        wildhand.load_model(evil)
+    assert str(evil) in str(e.value)
+    assert not marker.exists(), "the pickle's code ran"
+    with pytest.raises(OSError):
+        wildhand.load_model(tmp_path / "missing.pkl")
+    (tmp_path / "short.pkl").write_bytes(b"\x80\x02}q\x00(X")
+    with pytest.raises(ValueError, match="short.pkl"):
+        wildhand.load_model(tmp_path / "short.pkl")
+
+
+def crop_keypoints(name):
+    a = json.load(open(reference(name)))
+    pts = np.array(a["hand_pts"], dtype=float)
+    return pts[:, :2], bool(a.get("is_left", 0))
+
+
+@pytest.mark.parametrize("crop", ["crop_0.json", "crop_1.json"])
+@pytest.mark.parametrize("objective", ["plausible", "paper"])
+def test_fit2d_is_the_command_lines_fit(tmp_path, crop, objective):
+    pts, is_left = crop_keypoints(crop)
+    out = tmp_path / "fit.json"
+    subprocess.run([cli(), "fit2d", "--keypoints", reference(crop), "--out", str(out), "--objective", objective, "--quiet"], check=True, stderr=subprocess.DEVNULL)
+    want = wildhand._arrays(json.load(open(out)))
+    got = wildhand.fit2d(pts, is_left=is_left, objective=objective)
+    got.pop("seconds"), want.pop("seconds")
+    close(got, want, 1e-9)
+    # The record's contract: joints2d = s (R J)_xy + t.
+    np.testing.assert_allclose(got["joints2d"], got["s"] * got["joints3d"][:, :2] + got["t"], atol=1e-6)
+
+
+def test_fit2d_bad_input_names_it():
+    pts, _ = crop_keypoints("crop_0.json")
+    with pytest.raises(ValueError, match=r"keypoints must have shape \(21, 2\)"):
+        wildhand.fit2d(pts[:20])
+    bad = pts.copy()
+    bad[3, 0] = np.nan
+    with pytest.raises(ValueError, match="not finite"):
+        wildhand.fit2d(bad)
+    bad[3, 0] = 1e300
+    with pytest.raises(ValueError, match="at most 1e6"):
+        wildhand.fit2d(bad)
+    with pytest.raises(ValueError, match="--hypotheses must be from 1 to 4096"):
+        wildhand.fit2d(pts, hypotheses=0)
+    with pytest.raises(ValueError, match="--pose-weight"):
+        wildhand.fit2d(pts, pose_weight=float("inf"))
+    with pytest.raises(ValueError, match="--objective must be paper or plausible"):
+        wildhand.fit2d(pts, objective="best")
+    with pytest.raises(ValueError, match="confidence"):
+        wildhand.fit2d(pts, confidence=np.full(21, 2.0))
+
+
+def test_reconstruct_and_render_are_the_command_lines(tmp_path):
+    photo = reference("image_1.jpg")
+    need(f"detector models in {MODELS}", os.path.exists(os.path.join(MODELS, "palm_detection_full.tflite")))
+    out = tmp_path / "r"
+    subprocess.run([cli(), "reconstruct", photo, "--out", str(out), "--quiet"], check=True, stderr=subprocess.DEVNULL)
+    want = json.load(open(out / "hands.json"))
+    scene = wildhand.reconstruct(photo)
+    assert len(scene) == 2 and (scene.width, scene.height) == (1920, 1080)
+    close(json.loads(scene.json), want, 1e-9)
+    assert scene[0]["vertices"].shape[1] == 3 and isinstance(scene[0]["is_left"], bool)
+    # The same photo as an array (decoded by Pillow, whose JPEG decoder rounds a little
+    # differently): the same hands, within a pixel or two.
+    from_array = wildhand.reconstruct(np.asarray(read_jpeg(photo)))
+    assert [h["is_left"] for h in from_array] == [h["is_left"] for h in want["hands"]]
+    for h, w in zip(from_array, want["hands"]):
+        assert np.abs(h["joints2d"] - np.asarray(w["joints2d"])).mean() < 2.0
+    # The overlay is overlay.png's pixels.
+    overlay = wildhand.render(photo, scene)
+    png = read_png(out / "overlay.png")
+    assert overlay.shape == png.shape and overlay.dtype == np.uint8
+    assert np.array_equal(overlay, png)
+    np.testing.assert_array_equal(wildhand.render(photo, out / "hands.json"), overlay)
+    hands = wildhand.detect(photo)
+    assert len(hands) == 2 and hands[0]["keypoints"].shape == (21, 2)
+
+
+def read_png(path):
+    pil = pytest.importorskip("PIL.Image")
+    return np.asarray(pil.open(path).convert("RGB"))
+
+
+def read_jpeg(path):
+    pil = pytest.importorskip("PIL.Image")
+    return pil.open(path).convert("RGB")
+
+
+def test_bad_images_raise():
+    with pytest.raises(ValueError, match="uint8"):
+        wildhand.detect(np.zeros((10, 10, 3), dtype=np.float32))
+    with pytest.raises(ValueError, match="uint8"):
+        wildhand.reconstruct(np.zeros((10, 10), dtype=np.uint8))
+    with pytest.raises((OSError, ValueError), match="nope.jpg"):
+        wildhand.reconstruct("/nope.jpg")
+    with pytest.raises(ValueError, match="--focal"):
+        wildhand.reconstruct(np.zeros((8, 8, 3), dtype=np.uint8), focal=-1)
+
+
+def test_long_calls_release_the_gil():
+    pts, _ = crop_keypoints("crop_1.json")
+    wildhand.fit2d(pts, init="search", hypotheses=64)  # warm
+    ticks, done = [0], threading.Event()
+
+    def work():
+        wildhand.fit2d(pts, init="search", hypotheses=256)
+        done.set()
+
+    t = threading.Thread(target=work)
+    start = time.perf_counter()
+    t.start()
+    while not done.is_set():
+        ticks[0] += 1
+    t.join()
+    elapsed = time.perf_counter() - start
+    # Held, the GIL would let this loop run only at the interpreter's switch points
+    # (every 5 ms); released, it spins freely through the whole fit.
+    assert ticks[0] > 10000 * elapsed, f"{ticks[0]} ticks in {elapsed:.3f} s"
