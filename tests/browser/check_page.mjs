@@ -73,6 +73,19 @@ try {
   await page.waitForSelector('body[data-ready]', { timeout: 60000 });
   const ready = await page.evaluate(() => document.body.dataset.ready);
   if (ready !== '1') fail(`the page did not draw: ${await page.evaluate(() => window.wildhand.errors.join('; '))}`);
+  // Screenshots (PNG, base64) are decoded to RGBA pixels in the page: a canvas decodes PNG.
+  await page.evaluate(() => {
+    window.__decodePng = async (b64) => {
+      const img = new Image();
+      img.src = `data:image/png;base64,${b64}`;
+      await img.decode();
+      const c = document.createElement('canvas');
+      c.width = img.width; c.height = img.height;
+      const g = c.getContext('2d');
+      g.drawImage(img, 0, 0);
+      return { w: img.width, h: img.height, data: g.getImageData(0, 0, img.width, img.height).data };
+    };
+  });
   if (kind === 'eval') await evalChecks(page);
   else await photoChecks(page);
   result.console_errors = failures.filter((f) => f.startsWith('console') || f.startsWith('script')).length;
@@ -90,23 +103,13 @@ function redraw(page) {
   return page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
 }
 
-// Decodes PNG screenshots (base64) in the page and counts, for each pair, the pixels whose
-// colour differs by more than 48 (sum over channels).
+// Counts, for each pair of PNG screenshots (base64), the pixels whose colour differs by
+// more than 48 (sum over channels).
 function differing(page, pairs) {
   return page.evaluate(async (pairs) => {
-    const decode = async (b64) => {
-      const img = new Image();
-      img.src = `data:image/png;base64,${b64}`;
-      await img.decode();
-      const c = document.createElement('canvas');
-      c.width = img.width; c.height = img.height;
-      const g = c.getContext('2d');
-      g.drawImage(img, 0, 0);
-      return g.getImageData(0, 0, img.width, img.height).data;
-    };
     const out = [];
     for (const [a, b] of pairs) {
-      const [A, B] = [await decode(a), await decode(b)];
+      const [A, B] = [(await window.__decodePng(a)).data, (await window.__decodePng(b)).data];
       let n = 0;
       for (let i = 0; i < A.length; i += 4) if (Math.abs(A[i] - B[i]) + Math.abs(A[i + 1] - B[i + 1]) + Math.abs(A[i + 2] - B[i + 2]) > 48) n++;
       out.push(n);
@@ -182,20 +185,9 @@ async function photoChecks(page) {
     dragged = await shot();
   }
   const colours = await page.evaluate(() => JSON.parse(document.getElementById('wildhand-data').textContent).hands.map((h) => h.colour));
-  // The screenshots are decoded and compared in the page (a canvas decodes PNG).
+  // The screenshots compared in the page.
   const m = await page.evaluate(async ({ shots, boxes, colours, size }) => {
-    const decode = async (b64) => {
-      if (!b64) return null;
-      const img = new Image();
-      img.src = `data:image/png;base64,${b64}`;
-      await img.decode();
-      const c = document.createElement('canvas');
-      c.width = img.width; c.height = img.height;
-      const g = c.getContext('2d');
-      g.drawImage(img, 0, 0);
-      return { w: img.width, h: img.height, data: g.getImageData(0, 0, img.width, img.height).data };
-    };
-    const [A, B, C] = await Promise.all(shots.map(decode));
+    const [A, B, C] = await Promise.all(shots.map((b) => (b ? window.__decodePng(b) : null)));
     const kx = A.w / size[0], ky = A.h / size[1]; // screenshot pixels per photo pixel
     const changed = (P, Q, i) => Math.abs(P.data[i] - Q.data[i]) + Math.abs(P.data[i + 1] - Q.data[i + 1]) + Math.abs(P.data[i + 2] - Q.data[i + 2]) > 48;
     const hue = (r, g, b) => {
