@@ -328,6 +328,63 @@ fn worst_cases(samples: &[Sample], preds: &std::collections::HashMap<String, Pre
         .collect()
 }
 
+/// A JSON list of `n`-point lists of [x, y, z], naming the file on any other shape.
+fn point_lists(path: &Path) -> Result<Vec<Vec<[f64; 3]>>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let v: Vec<Vec<[f64; 3]>> = serde_json::from_str(&text).with_context(|| format!("{}: not a list of [x, y, z] lists", path.display()))?;
+    if v.iter().flatten().flatten().any(|x| !(x.is_finite() && x.abs() <= 1e3)) {
+        bail!("{}: a coordinate is not finite, or beyond 1 km", path.display());
+    }
+    Ok(v)
+}
+
+/// `wildhand eval --dataset ho3d`: HO3D's official scores of a `pred.json` against the
+/// root's `<split>_xyz.json` and `<split>_verts.json` (split `evaluation` unless given).
+fn ho3d_eval(a: &EvalArgs) -> Result<()> {
+    let root = a.set.root.as_ref().context("--dataset ho3d needs --root (the folder with evaluation_xyz.json and evaluation_verts.json)")?;
+    let pred_path = a.predictions.as_ref().context("--dataset ho3d needs --predictions pred.json ([xyz_list, verts_list], HO3D's order, OpenGL's frame)")?;
+    let split = if a.set.split == "test" { "evaluation" } else { a.set.split.as_str() };
+    let (xyz, verts) = (point_lists(&root.join(format!("{split}_xyz.json")))?, point_lists(&root.join(format!("{split}_verts.json")))?);
+    let text = std::fs::read_to_string(pred_path).with_context(|| format!("{}: cannot read", pred_path.display()))?;
+    let pred: wildhand_eval::freihand::PredFile = serde_json::from_str(&text).with_context(|| format!("{}: not [xyz_list, verts_list]", pred_path.display()))?;
+    // The official script's own checks: as many predictions of each kind as samples.
+    if xyz.len() != verts.len() || pred.0.len() != xyz.len() || pred.1.len() != xyz.len() {
+        bail!(
+            "{}: {} keypoint and {} mesh predictions for {} samples ({} meshes in the truth); HO3D's evaluator needs one of each per sample",
+            pred_path.display(),
+            pred.0.len(),
+            pred.1.len(),
+            xyz.len(),
+            verts.len()
+        );
+    }
+    for (i, ((x, xp), (v, vp))) in xyz.iter().zip(&pred.0).zip(verts.iter().zip(&pred.1)).enumerate() {
+        if x.len() != 21 || xp.len() != 21 || v.is_empty() || vp.is_empty() || xp.iter().chain(vp).flatten().any(|c| !c.is_finite()) {
+            bail!("{}: sample {i}: 21 finite keypoints and a non-empty finite mesh are needed on both sides", pred_path.display());
+        }
+    }
+    let samples: Vec<wildhand_eval::ho3d::Sample> = (0..xyz.len()).map(|i| wildhand_eval::ho3d::Sample { xyz: &xyz[i], verts: &verts[i], xyz_pred: &pred.0[i], verts_pred: &pred.1[i] }).collect();
+    let scores = wildhand_eval::ho3d::score(&samples);
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    write_atomic(&a.out.join("scores.txt"), scores.scores_txt().as_bytes())?;
+    write_atomic(&a.out.join("ho3d.json"), (serde_json::to_string_pretty(&scores)? + "\n").as_bytes())?;
+    if a.json {
+        println!("{}", serde_json::json!({"ho3d": scores}));
+    } else {
+        println!(
+            "eval: HO3D (official definitions), {} samples: PA-MPJPE {:.2} mm, PA-MPVPE {}, F@5 {:.3}, F@15 {:.3} (aligned); scale-translation aligned {:.2} cm; wrote scores.txt and ho3d.json in {}",
+            scores.count,
+            scores.pa_mpjpe_mm,
+            scores.pa_mpvpe_mm.map_or("not scored (the mesh is not the truth's size)".to_string(), |v| format!("{v:.2} mm")),
+            scores.f_al_score_5,
+            scores.f_al_score_15,
+            scores.xyz_scale_trans_al_mean3d,
+            a.out.display()
+        );
+    }
+    Ok(())
+}
+
 /// `wildhand eval`.
 pub fn eval(a: EvalArgs) -> Result<()> {
     // Every argument and input checked before the output folder exists.
@@ -339,6 +396,9 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     }
     if a.worst > 1000 {
         bail!("--worst must be at most 1000, not {}", a.worst);
+    }
+    if a.set.dataset.as_deref() == Some("ho3d") {
+        return ho3d_eval(&a);
     }
     let listed = a.set.list()?;
     let refs = match &a.reference {

@@ -6,6 +6,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use wildhand_eval::freihand::Benchmark;
 use wildhand_fit::{FitOptions, Fitter};
 use wildhand_model::HandModel;
 use wildhand_model::mesh_io::write_atomic;
@@ -26,8 +27,16 @@ pub enum SolverArg {
 /// `wildhand reconstruct`.
 #[derive(Args)]
 pub struct ReconstructArgs {
-    /// A photo (PNG or JPEG), or a folder of them.
+    /// A photo (PNG or JPEG), or a folder of them; with --dataset, the data set's folder.
     pub input: PathBuf,
+    /// The input is this benchmark's folder (freihand or ho3d): every sample's hand is
+    /// reconstructed with the sample's own intrinsics, and `--out` gets the `pred.json` the
+    /// benchmark's official evaluator takes (`wildhand eval` scores it).
+    #[arg(long)]
+    pub dataset: Option<String>,
+    /// With --dataset: train or test (FreiHAND's and HO3D's evaluation set).
+    #[arg(long, default_value = "test", requires = "dataset")]
+    pub split: String,
     /// The output folder: hands.json, hand_K.obj, hand_K.glb, overlay.png, views.png (one
     /// sub-folder per photo for a folder).
     #[arg(long, default_value = "out/reconstruct")]
@@ -165,10 +174,62 @@ pub fn stages(model: &HandModel<f64>, solver: Solver) -> Result<Stages<'_>> {
     })
 }
 
+/// `wildhand reconstruct --dataset freihand|ho3d`: every sample's hand, by the sample's
+/// intrinsics, into the benchmark's `pred.json` (one entry per sample, in the set's order; a
+/// sample whose hand is not found gets zeros, as the evaluator needs an entry for each).
+fn on_dataset(a: &ReconstructArgs, st: &Settings, name: &str, t0: Instant) -> Result<()> {
+    use wildhand_data::DatasetName;
+    let set: DatasetName = name.parse()?;
+    if !matches!(set, DatasetName::FreiHand | DatasetName::Ho3d) {
+        bail!("--dataset: reconstruct writes pred.json for freihand and ho3d, not {name}");
+    }
+    let samples = wildhand_data::list(set, &a.input, a.split.parse()?)?;
+    if samples.is_empty() {
+        bail!("{}: no samples in the {name} {} split", a.input.display(), a.split);
+    }
+    let model = HandModel::<f64>::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right))?;
+    let stages = stages(&model, st.solver)?;
+    let mut det = a.detector.open()?;
+    det.options.max_hands = 1;
+    let (results, failed) = crate::batch::run(
+        "reconstruct",
+        &samples,
+        a.report.quiet || a.report.json,
+        |_, s| s.id.clone(),
+        |_, s| {
+            let [fx, fy, cx, cy] = s.intrinsics.with_context(|| format!("{}: no intrinsics", s.id))?;
+            let img = wildhand_render::load_photo(&s.image)?.image;
+            let hands = det.detect_searching(&img, a.detector.tiles).map_err(|e| anyhow::anyhow!("{}: detector: {e}", s.image.display()))?;
+            let mut found = wildhand_pipeline::reconstruct::Found::from(hands.first().with_context(|| format!("{}: the detector found no hand", s.image.display()))?);
+            // The data set knows the hand's side; the detector's guess does not decide it.
+            found.keypoints.is_left = s.is_left;
+            let cam = wildhand_model::camera::Pinhole { focal: (fx + fy) / 2.0, principal: [cx, cy] };
+            let scene = wildhand_pipeline::reconstruct::reconstruct(&stages, &[found], st.solver, cam, wildhand_pipeline::hand::FocalFrom::Flag, s.id.clone(), (img.width(), img.height()))?;
+            let c = scene.hands.first().and_then(|h| h.camera.clone()).with_context(|| format!("{}: the hand could not be placed", s.id))?;
+            Ok((c.joints3d, c.vertices))
+        },
+    )?;
+    let bench = if set == DatasetName::Ho3d { Benchmark::Ho3d } else { Benchmark::FreiHand };
+    let pred = bench.pred_file(results, model.num_vertices());
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    let path = a.out.join("pred.json");
+    write_atomic(&path, serde_json::to_string(&pred)?.as_bytes())?;
+    let secs = t0.elapsed().as_secs_f64();
+    if a.report.json {
+        println!("{}", serde_json::json!({"out": path, "samples": samples.len(), "missing": failed, "seconds": secs}));
+    } else if !a.report.quiet {
+        println!("reconstruct: {} of {} {name} samples in {secs:.1} s ({failed} without a hand, written as zeros); wrote {}", samples.len() - failed, samples.len(), path.display());
+    }
+    Ok(())
+}
+
 /// `wildhand reconstruct`.
 pub fn run(a: ReconstructArgs) -> Result<()> {
     let t0 = Instant::now();
     let st = settings(&a)?;
+    if let Some(name) = &a.dataset {
+        return on_dataset(&a, &st, name, t0);
+    }
     let photos: Vec<PathBuf> = if a.input.is_dir() {
         let v = crate::batch::files_in(&a.input, crate::batch::PHOTOS)?;
         if v.is_empty() {

@@ -184,3 +184,106 @@ fn bad_input_is_named_before_any_work() {
         assert!(!out.exists());
     }
 }
+
+#[test]
+fn a_freihand_folder_gives_the_evaluators_pred_json() {
+    // FreiHAND's layout, written here: evaluation_K.json and evaluation/rgb/<8 digits>.jpg.
+    // Sample 0 is a reference crop (a right hand), sample 1 a grey image with no hand.
+    let (Some(crop), Some(ann)) = (reference("crop_0.png"), reference("crop_0.json")) else { return };
+    if !have_models() {
+        return;
+    }
+    let d = tmp("freihand");
+    let root = d.join("fh");
+    std::fs::create_dir_all(root.join("evaluation/rgb")).unwrap();
+    image::open(&crop).unwrap().to_rgb8().save(root.join("evaluation/rgb/00000000.jpg")).unwrap();
+    image::RgbImage::from_pixel(320, 320, image::Rgb([120, 120, 120])).save(root.join("evaluation/rgb/00000001.jpg")).unwrap();
+    let k = [[400.0, 0.0, 160.0], [0.0, 400.0, 160.0], [0.0, 0.0, 1.0]];
+    std::fs::write(root.join("evaluation_K.json"), serde_json::json!([k, k]).to_string()).unwrap();
+    let out = d.join("out");
+    let (ok, stdout, err) = wildhand(&["reconstruct", root.to_str().unwrap(), "--dataset", "freihand", "--out", out.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("1 of 2 freihand samples") && stdout.contains("1 without a hand"), "{stdout}");
+    let pred = json(&out.join("pred.json"));
+    let (xyz, verts) = (pred[0].as_array().unwrap(), pred[1].as_array().unwrap());
+    assert_eq!((xyz.len(), verts.len()), (2, 2), "one entry per sample");
+    // Sample 0: camera-frame keypoints that K projects onto the annotated hand.
+    let j: Vec<[f64; 3]> = serde_json::from_value(xyz[0].clone()).unwrap();
+    let proj: Vec<[f64; 2]> = j.iter().map(|p| [400.0 * p[0] / p[2] + 160.0, 400.0 * p[1] / p[2] + 160.0]).collect();
+    // Near the detector's keypoints (the fit's residual and the placement's), and as near
+    // the annotation as the detector is (29 px on this small hand, upscaled in the crop).
+    let kp = d.join("kp.json");
+    let (ok, _, err) = wildhand(&["detect", "--image", root.join("evaluation/rgb/00000000.jpg").to_str().unwrap(), "--out", kp.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let (detected, _) = annotation(&kp);
+    let (truth, _) = annotation(&ann);
+    assert!(mean_distance(&proj, &detected) < 8.0, "{}", mean_distance(&proj, &detected));
+    assert!(mean_distance(&proj, &truth) < mean_distance(&detected, &truth) + 8.0);
+    assert!(j.iter().all(|p| p[2] > 0.05), "in front of the camera (OpenCV's frame)");
+    // Sample 1: zeros, as the evaluator needs an entry for every sample.
+    assert!(xyz[1].as_array().unwrap().iter().flat_map(|p| p.as_array().unwrap()).all(|x| x.as_f64() == Some(0.0)));
+    // A data set reconstruct does not write pred.json for is named.
+    let (ok, _, err) = wildhand(&["reconstruct", root.to_str().unwrap(), "--dataset", "stb", "--out", out.to_str().unwrap()]);
+    assert!(!ok && err.contains("freihand and ho3d"), "{err}");
+}
+
+#[test]
+fn ho3d_scores_need_one_prediction_per_sample() {
+    let d = tmp("ho3d");
+    let pts = |n: usize, z: f64| (0..n).map(|i| [0.01 * i as f64, 0.0, z]).collect::<Vec<_>>();
+    std::fs::write(d.join("evaluation_xyz.json"), serde_json::json!([pts(21, -0.5), pts(21, -0.5)]).to_string()).unwrap();
+    std::fs::write(d.join("evaluation_verts.json"), serde_json::json!([pts(30, -0.5), pts(30, -0.5)]).to_string()).unwrap();
+    let pred = d.join("pred.json");
+    std::fs::write(&pred, serde_json::json!([[pts(21, -0.5)], [pts(30, -0.5)]]).to_string()).unwrap();
+    let out = d.join("out");
+    let args = ["eval", "--dataset", "ho3d", "--root", d.to_str().unwrap(), "--predictions", pred.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    let (ok, _, err) = wildhand(&args);
+    assert!(!ok && err.contains("pred.json") && err.contains("1 keypoint and 1 mesh predictions for 2 samples"), "{err}");
+    assert!(!out.exists(), "nothing written");
+    std::fs::write(&pred, serde_json::json!([[pts(21, -0.5), pts(21, -0.5)], [pts(30, -0.5), pts(30, -0.5)]]).to_string()).unwrap();
+    let (ok, stdout, err) = wildhand(&args);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("HO3D (official definitions), 2 samples"), "{stdout}");
+    let txt = std::fs::read_to_string(out.join("scores.txt")).unwrap();
+    assert!(txt.starts_with("xyz_mean3d: 0.000000\n") && txt.contains("f_score_15: 1.000000"), "{txt}");
+}
+
+#[test]
+fn predict_on_a_freihand_folder_writes_pred_json_in_the_camera_frame() {
+    // A FreiHAND training layout from the model itself: its keypoints 0.5 m in front of a
+    // camera K, one sample per pose; the shipped 2D network reads their projections.
+    let d = tmp("predict-freihand");
+    let mut xyz = vec![];
+    for (i, pose) in ["0,0,0,0,0,0,0,0,0,0", "1,-0.5,0.3,0,0,0,0,0,0,0"].iter().enumerate() {
+        let m = d.join(format!("m{i}.json"));
+        let (ok, _, err) = wildhand(&["mesh", "--pose", pose, "--rot", "3.0,0.2,0.1", "--out", m.to_str().unwrap()]);
+        assert!(ok, "{err}");
+        let j: Vec<[f64; 3]> = serde_json::from_value(json(&m)["joints"].clone()).unwrap();
+        xyz.push(j.iter().map(|p| [p[0] + 0.02, p[1] - 0.01, p[2] + 0.5]).collect::<Vec<_>>());
+    }
+    let k = [[600.0, 0.0, 112.0], [0.0, 600.0, 112.0], [0.0, 0.0, 1.0]];
+    std::fs::write(d.join("training_K.json"), serde_json::json!([k, k]).to_string()).unwrap();
+    std::fs::write(d.join("training_xyz.json"), serde_json::json!(xyz).to_string()).unwrap();
+    std::fs::create_dir_all(d.join("training/rgb")).unwrap();
+    for i in 0..2 {
+        image::RgbImage::from_pixel(224, 224, image::Rgb([90, 90, 90])).save(d.join(format!("training/rgb/{i:08}.jpg"))).unwrap();
+    }
+    let out = d.join("pred.json");
+    let (ok, _, err) = wildhand(&["predict", "--dataset", "freihand", "--root", d.to_str().unwrap(), "--split", "train", "--out", out.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{err}");
+    let pred = json(&out);
+    assert_eq!(pred[0].as_array().unwrap().len(), 2);
+    for (i, truth) in xyz.iter().enumerate() {
+        let j: Vec<[f64; 3]> = serde_json::from_value(pred[0][i].clone()).unwrap();
+        let proj = |v: &[[f64; 3]]| v.iter().map(|p| [600.0 * p[0] / p[2] + 112.0, 600.0 * p[1] / p[2] + 112.0]).collect::<Vec<_>>();
+        // Placed in the camera's frame: its projection is on the true keypoints' (the
+        // network's own error on clean keypoints is a few pixels), at about the true depth.
+        let e = mean_distance(&proj(&j), &proj(truth));
+        assert!(e < 8.0, "sample {i}: {e} px");
+        let (z, zt) = (j.iter().map(|p| p[2]).sum::<f64>() / 21.0, truth.iter().map(|p| p[2]).sum::<f64>() / 21.0);
+        assert!((z - zt).abs() < 0.1 * zt, "sample {i}: depth {z} against {zt}");
+    }
+    let bad = d.join("bad.json");
+    let (ok, _, err) = wildhand(&["predict", "--dataset", "synth", "--root", d.to_str().unwrap(), "--out", bad.to_str().unwrap()]);
+    assert!(!ok, "{err}");
+}

@@ -103,6 +103,8 @@ pub enum DatasetName {
     Panoptic,
     /// FreiHAND.
     FreiHand,
+    /// HO3D (v2 and v3).
+    Ho3d,
     /// A `wildhand synth` or `wildhand crop` folder.
     Synth,
 }
@@ -117,9 +119,10 @@ impl std::str::FromStr for DatasetName {
             "mpii-nzsl" => DatasetName::MpiiNzsl,
             "panoptic" => DatasetName::Panoptic,
             "freihand" => DatasetName::FreiHand,
+            "ho3d" => DatasetName::Ho3d,
             "synth" => DatasetName::Synth,
             _ => {
-                return Err(Error::Invalid(format!("unknown data set {s:?}: use stb, dexter-object, egodexter, mpii-nzsl, panoptic, freihand or synth")));
+                return Err(Error::Invalid(format!("unknown data set {s:?}: use stb, dexter-object, egodexter, mpii-nzsl, panoptic, freihand, ho3d or synth")));
             }
         })
     }
@@ -154,6 +157,7 @@ pub fn list(name: DatasetName, root: &Path, split: Split) -> Result<Vec<Sample>>
         DatasetName::DexterObject => readers::dexter_object(root),
         DatasetName::EgoDexter => readers::egodexter(root),
         DatasetName::FreiHand => readers::freihand(root, split),
+        DatasetName::Ho3d => readers::ho3d(root, split),
         DatasetName::Synth => readers::synth(root),
     }
 }

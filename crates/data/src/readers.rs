@@ -310,36 +310,44 @@ pub fn freihand(root: &Path, split: Split) -> Result<Vec<Sample>> {
     let kp = root.join(format!("{pre}_K.json"));
     let xp = root.join(format!("{pre}_xyz.json"));
     let ks = read_json(&kp)?;
-    let xs = read_json(&xp)?;
-    let (ks, xs) = (ks.as_array().ok_or_else(|| Error::file(&kp, "not a list"))?, xs.as_array().ok_or_else(|| Error::file(&xp, "not a list"))?);
-    if ks.len() != xs.len() {
+    let ks = ks.as_array().ok_or_else(|| Error::file(&kp, "not a list"))?;
+    // The evaluation set shipped its K (and scale) first and its keypoints later: without
+    // the keypoints file the samples have none (enough to predict for a submission).
+    let xs = if xp.exists() || split == Split::Train { Some(read_json(&xp)?) } else { None };
+    let xs = xs.as_ref().map(|x| x.as_array().ok_or_else(|| Error::file(&xp, "not a list"))).transpose()?;
+    if let Some(xs) = xs
+        && ks.len() != xs.len()
+    {
         return Err(Error::file(&xp, format!("{} entries, but {} has {}", xs.len(), kp.display(), ks.len())));
     }
     ks.iter()
-        .zip(xs)
         .enumerate()
-        .map(|(i, (k, x))| {
+        .map(|(i, k)| {
             let m: Vec<f64> = k.as_array().into_iter().flatten().flat_map(|r| r.as_array().into_iter().flatten().filter_map(num)).collect();
             if m.len() != 9 {
                 return Err(Error::file(&kp, format!("entry {i} is not a 3x3 matrix")));
             }
             let intr = [m[0], m[4], m[2], m[5]];
-            let j3: Vec<[f64; 3]> = x
-                .as_array()
-                .filter(|a| a.len() == K)
-                .ok_or_else(|| Error::file(&xp, format!("entry {i} is not 21 points")))?
-                .iter()
-                .map(|p| {
-                    let a: Vec<f64> = p.as_array().into_iter().flatten().filter_map(num).collect();
-                    (a.len() == 3).then(|| [a[0], a[1], a[2]]).ok_or_else(|| Error::file(&xp, format!("entry {i} has a point that is not [x, y, z]")))
+            let j3: Option<Vec<[f64; 3]>> = xs
+                .map(|xs| {
+                    xs[i]
+                        .as_array()
+                        .filter(|a| a.len() == K)
+                        .ok_or_else(|| Error::file(&xp, format!("entry {i} is not 21 points")))?
+                        .iter()
+                        .map(|p| {
+                            let a: Vec<f64> = p.as_array().into_iter().flatten().filter_map(num).collect();
+                            (a.len() == 3).then(|| [a[0], a[1], a[2]]).ok_or_else(|| Error::file(&xp, format!("entry {i} has a point that is not [x, y, z]")))
+                        })
+                        .collect::<Result<Vec<_>>>()
                 })
-                .collect::<Result<_>>()?;
-            let j2 = j3.iter().map(|p| [m[0] * p[0] / p[2] + m[1] * p[1] / p[2] + m[2], m[4] * p[1] / p[2] + m[5]]).collect();
+                .transpose()?;
+            let j2 = j3.as_ref().map(|j3| j3.iter().map(|p| [m[0] * p[0] / p[2] + m[1] * p[1] / p[2] + m[2], m[4] * p[1] / p[2] + m[5]]).collect());
             Ok(Sample {
                 id: format!("{i:08}"),
                 image: root.join(pre).join("rgb").join(format!("{i:08}.jpg")),
-                joints2d: Some(j2),
-                joints3d: Some(j3),
+                joints2d: j2,
+                joints3d: j3,
                 visible: vec![true; K],
                 intrinsics: Some(intr),
                 is_left: false,
@@ -368,4 +376,61 @@ pub fn synth(root: &Path) -> Result<Vec<Sample>> {
             })
         })
         .collect()
+}
+
+/// HO3D (v2 and v3): `ROOT/<set>.txt` lists the samples as `SEQ/FRAME` (set `train`, or
+/// `evaluation` for the test split); each has its image `ROOT/<set>/SEQ/rgb/FRAME.jpg` (v3;
+/// `.png` in v2) and its annotation `ROOT/<set>/SEQ/meta/FRAME.pkl`, a pickle (read by our
+/// parser, never executed) whose `camMat` is the 3x3 intrinsic matrix and whose
+/// `handJoints3D` holds the 21 keypoints in HO3D's order and OpenGL's frame (y up, z towards
+/// the viewer) where annotated (the evaluation set gives the root alone: no keypoints then).
+/// Keypoints come out in our order and OpenCV's frame; every hand is a right hand. Ids are
+/// `SEQ/FRAME`.
+pub fn ho3d(root: &Path, split: Split) -> Result<Vec<Sample>> {
+    use wildhand_model::io::pickle;
+    use wildhand_model::keypoints::HO3D_FROM_OPENPOSE;
+    let set = match split {
+        Split::Train => "train",
+        Split::Test => "evaluation",
+    };
+    let list = root.join(format!("{set}.txt"));
+    let text = read_text(&list)?;
+    let mut out = vec![];
+    for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let id = line.trim();
+        let Some((seq, frame)) = id.split_once('/').filter(|(s, f)| !s.is_empty() && !f.is_empty() && !f.contains('/') && !s.contains("..") && !f.contains("..")) else {
+            return Err(Error::line(&list, n + 1, format!("{id:?} is not SEQ/FRAME")));
+        };
+        let dir = root.join(set).join(seq);
+        let meta = dir.join("meta").join(format!("{frame}.pkl"));
+        let bytes = std::fs::read(&meta).map_err(|e| Error::file(&meta, e.to_string()))?;
+        let v = pickle::parse(&bytes).map_err(|e| Error::file(&meta, e))?;
+        let array = |key: &str| v.get(key).filter(|x| !matches!(x, pickle::Value::None)).map(|x| pickle::to_array(&x).map_err(|e| Error::file(&meta, format!("{key}: {e}")))).transpose();
+        let cam = array("camMat")?.ok_or_else(|| Error::file(&meta, "no camMat"))?;
+        if cam.data.len() != 9 || cam.data.iter().any(|x| !x.is_finite()) {
+            return Err(Error::file(&meta, format!("camMat is not a finite 3x3 matrix (shape {:?})", cam.shape)));
+        }
+        let m = &cam.data;
+        let joints3d = match array("handJoints3D")? {
+            Some(a) if a.data.len() == 3 * K => {
+                if a.data.iter().any(|x| !x.is_finite()) {
+                    return Err(Error::file(&meta, "handJoints3D has a value that is not finite"));
+                }
+                Some(
+                    (0..K)
+                        .map(|k| {
+                            let h = HO3D_FROM_OPENPOSE[k];
+                            [a.data[3 * h], -a.data[3 * h + 1], -a.data[3 * h + 2]]
+                        })
+                        .collect::<Vec<[f64; 3]>>(),
+                )
+            }
+            _ => None,
+        };
+        let joints2d = joints3d.as_ref().map(|j: &Vec<[f64; 3]>| j.iter().map(|p| [m[0] * p[0] / p[2] + m[1] * p[1] / p[2] + m[2], m[4] * p[1] / p[2] + m[5]]).collect());
+        let rgb = dir.join("rgb");
+        let image = ["jpg", "png"].iter().map(|e| rgb.join(format!("{frame}.{e}"))).find(|p| p.exists()).unwrap_or_else(|| rgb.join(format!("{frame}.jpg")));
+        out.push(Sample { id: id.to_string(), image, joints2d, joints3d, visible: vec![true; K], intrinsics: Some([m[0], m[4], m[2], m[5]]), is_left: false, root: Root::Wrist });
+    }
+    Ok(out)
 }

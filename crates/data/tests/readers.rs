@@ -174,6 +174,94 @@ fn freihand_projects_xyz_with_k() {
     write(&d.join("training_xyz.json"), "[]");
     assert!(list(DatasetName::FreiHand, &d, Split::Train).unwrap_err().to_string().contains("training_xyz.json"));
     let _ = readers::TIP_SLOTS;
+    // The evaluation set without its keypoints file (as first released): K alone.
+    write(&d.join("evaluation_K.json"), &serde_json::json!([k, k]).to_string());
+    let e = list(DatasetName::FreiHand, &d, Split::Test).unwrap();
+    assert_eq!(e.len(), 2);
+    assert!(e[1].joints3d.is_none() && e[1].joints2d.is_none());
+    assert_eq!(e[1].image, d.join("evaluation/rgb/00000001.jpg"));
+}
+
+/// A pickle as Python 3's `pickle.dump(dict, protocol=2)` writes one of float64 NumPy
+/// arrays (and None): numpy.core.multiarray._reconstruct with the array's state.
+fn numpy_dict_pickle(entries: &[(&str, Option<(&[usize], &[f64])>)]) -> Vec<u8> {
+    let mut o = vec![0x80, 2, b'}', b'('];
+    let short = |o: &mut Vec<u8>, b: &[u8]| {
+        o.push(b'X'); // BINUNICODE
+        o.extend_from_slice(&(b.len() as u32).to_le_bytes());
+        o.extend_from_slice(b);
+    };
+    for (key, value) in entries {
+        short(&mut o, key.as_bytes());
+        let Some((shape, data)) = value else {
+            o.push(b'N');
+            continue;
+        };
+        o.extend_from_slice(b"cnumpy.core.multiarray\n_reconstruct\ncnumpy\nndarray\n");
+        o.extend_from_slice(&[b'K', 0, 0x85]);
+        o.extend_from_slice(&[b'C', 1, b'b', 0x87, b'R', b'(', b'K', 1, b'(']);
+        for &n in shape.iter() {
+            o.extend_from_slice(&[b'K', n as u8]);
+        }
+        o.push(b't');
+        o.extend_from_slice(b"cnumpy\ndtype\n");
+        short(&mut o, b"f8");
+        o.extend_from_slice(&[0x89, 0x88, 0x87, b'R', b'(', b'K', 3]);
+        short(&mut o, b"<");
+        o.extend_from_slice(b"NNNJ");
+        o.extend_from_slice(&(-1i32).to_le_bytes());
+        o.push(b'J');
+        o.extend_from_slice(&(-1i32).to_le_bytes());
+        o.extend_from_slice(&[b'K', 0, b't', b'b', 0x89]);
+        let raw: Vec<u8> = data.iter().flat_map(|x| x.to_le_bytes()).collect();
+        o.push(b'B'); // BINBYTES (protocol 3; Python 3 reads it in any pickle)
+        o.extend_from_slice(&(raw.len() as u32).to_le_bytes());
+        o.extend_from_slice(&raw);
+        o.extend_from_slice(b"tb");
+    }
+    o.extend_from_slice(b"u.");
+    o
+}
+
+#[test]
+fn ho3d_reads_its_list_and_meta_pickles_into_our_order_and_frame() {
+    use wildhand_model::keypoints::HO3D_FROM_OPENPOSE;
+    let d = tmp("ho3d");
+    let cam = [600.0, 0.0, 320.0, 0.0, 610.0, 240.0, 0.0, 0.0, 1.0];
+    // HO3D keypoint h at (0.01 h, 0.002 h, -0.5) in OpenGL's frame.
+    let joints: Vec<f64> = (0..21).flat_map(|h| [0.01 * h as f64, 0.002 * h as f64, -0.5]).collect();
+    write(&d.join("train.txt"), "ABF10/0000\nABF10/0001\n");
+    std::fs::create_dir_all(d.join("train/ABF10/meta")).unwrap();
+    std::fs::write(d.join("train/ABF10/meta/0000.pkl"), numpy_dict_pickle(&[("camMat", Some((&[3, 3], &cam))), ("handJoints3D", Some((&[21, 3], &joints))), ("objName", None)])).unwrap();
+    // An unannotated frame (None), as HO3D has.
+    std::fs::write(d.join("train/ABF10/meta/0001.pkl"), numpy_dict_pickle(&[("camMat", Some((&[3, 3], &cam))), ("handJoints3D", None)])).unwrap();
+    let s = list(DatasetName::Ho3d, &d, Split::Train).unwrap();
+    assert_eq!((s.len(), s[0].id.as_str()), (2, "ABF10/0000"));
+    assert_eq!(s[0].intrinsics, Some([600.0, 610.0, 320.0, 240.0]));
+    assert_eq!(s[0].image, d.join("train/ABF10/rgb/0000.jpg"));
+    let j3 = s[0].joints3d.as_ref().unwrap();
+    for k in 0..21 {
+        let h = HO3D_FROM_OPENPOSE[k] as f64;
+        assert_eq!(j3[k], [0.01 * h, -0.002 * h, 0.5], "keypoint {k}: OpenCV's frame, our order");
+    }
+    // The thumb tip (ours 4) is HO3D's 16; projected by camMat.
+    let p = s[0].joints2d.as_ref().unwrap()[4];
+    assert!((p[0] - (600.0 * 0.16 / 0.5 + 320.0)).abs() < 1e-9 && (p[1] - (610.0 * -0.032 / 0.5 + 240.0)).abs() < 1e-9, "{p:?}");
+    assert!(s[1].joints3d.is_none() && s[1].intrinsics.is_some());
+    // The evaluation set's root-only joints give no keypoints; bad lines and files are named.
+    write(&d.join("evaluation.txt"), "SM1/0000\n");
+    std::fs::create_dir_all(d.join("evaluation/SM1/meta")).unwrap();
+    std::fs::write(d.join("evaluation/SM1/meta/0000.pkl"), numpy_dict_pickle(&[("camMat", Some((&[3, 3], &cam))), ("handJoints3D", Some((&[3], &[0.0, 0.0, -0.5])))])).unwrap();
+    assert!(list(DatasetName::Ho3d, &d, Split::Test).unwrap()[0].joints3d.is_none());
+    write(&d.join("evaluation.txt"), "SM1/0000\n../x\n");
+    let e = list(DatasetName::Ho3d, &d, Split::Test).unwrap_err().to_string();
+    assert!(e.contains("evaluation.txt") && e.contains("line 2"), "{e}");
+    write(&d.join("evaluation.txt"), "SM1/0001\n");
+    let e = list(DatasetName::Ho3d, &d, Split::Test).unwrap_err().to_string();
+    assert!(e.contains("0001.pkl"), "{e}");
+    std::fs::write(d.join("evaluation/SM1/meta/0001.pkl"), numpy_dict_pickle(&[("camMat", Some((&[2, 2], &[1.0, 0.0, 0.0, 1.0])))])).unwrap();
+    let e = list(DatasetName::Ho3d, &d, Split::Test).unwrap_err().to_string();
+    assert!(e.contains("0001.pkl") && e.contains("camMat"), "{e}");
 }
 
 #[test]

@@ -9,6 +9,7 @@
 #![deny(missing_docs)]
 
 pub mod freihand;
+pub mod ho3d;
 pub mod plot;
 
 /// Errors of this crate.

@@ -39,6 +39,22 @@ pub const OPENPOSE_FROM_MANO: [Source; NUM_KEYPOINTS] = {
     [J(0), J(13), J(14), J(15), T(Finger::Thumb), J(1), J(2), J(3), T(Finger::Index), J(4), J(5), J(6), T(Finger::Middle), J(10), J(11), J(12), T(Finger::Ring), J(7), J(8), J(9), T(Finger::Little)]
 };
 
+/// HO3D's keypoint order (v2 and v3, its annotations and its evaluator's `pred.json`):
+/// MANO's 16 joints in MANO order, then the fingertips thumb, index, middle, ring, little.
+/// `HO3D_FROM_OPENPOSE[k]` is where OpenPose keypoint `k` goes.
+pub const HO3D_FROM_OPENPOSE: [usize; NUM_KEYPOINTS] = {
+    let mut out = [0; NUM_KEYPOINTS];
+    let mut k = 0;
+    while k < NUM_KEYPOINTS {
+        out[k] = match OPENPOSE_FROM_MANO[k] {
+            Source::Joint(j) => j,
+            Source::Tip(f) => crate::data::NUM_JOINTS + f as usize,
+        };
+        k += 1;
+    }
+    out
+};
+
 /// The names of the 21 keypoints in OpenPose order.
 pub const KEYPOINT_NAMES: [&str; NUM_KEYPOINTS] = [
     "wrist",
