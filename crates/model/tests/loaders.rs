@@ -277,7 +277,37 @@ fn wrong_shapes_and_missing_keys_name_the_key() {
     let mut a = to_arrays(&m);
     a.retain(|(k, _)| *k != "fingertips");
     assert!(write(a, "tips.npz").contains("'fingertips'"));
+    // A parent that is no joint is named, not read as the root.
+    let mut a = to_arrays(&m);
+    let kt = a.iter_mut().find(|(k, _)| *k == "kintree_table").unwrap();
+    kt.1.data[5] = 99.0;
+    let e = write(a, "parent99.npz");
+    assert!(e.contains("joint 5 has parent 99") && !e.contains("None"), "{e}");
+    // 44 pose components: refused by name (no zero row stands in for the 45th).
+    let mut a = to_arrays(&m);
+    let hc = a.iter_mut().find(|(k, _)| *k == "hands_components").unwrap();
+    hc.1 = Array::new(vec![44, 45], hc.1.dtype, hc.1.data[..44 * 45].to_vec());
+    let e = write(a, "pca44.npz");
+    assert!(e.contains("'hands_components' has shape (44, 45), expected (45, 45)"), "{e}");
     let _ = NUM_JOINTS;
+}
+
+#[test]
+fn an_npz_with_extra_members_reads_only_the_models_keys() {
+    use wildhand_model::io::npy::{DType, MAX_TOTAL, read_npz_keys};
+    let m = builtin::builtin_right().clone();
+    // An extra member of 1 GiB + 8 bytes of zeros: it deflates to about 1 MB, and the model
+    // loads without inflating it.
+    let mut a = to_arrays(&m);
+    let n = (MAX_TOTAL / 8 + 1) as usize;
+    a.push(("padding", Array::new(vec![n], DType::F64, vec![0.0; n])));
+    let p = tmp("extra.npz");
+    wildhand_model::io::npy::write_npz(&p, &a).unwrap();
+    assert!(std::fs::metadata(&p).unwrap().len() < 8 << 20);
+    assert_eq!(load(&p).unwrap(), m);
+    // Asked for it, the reader refuses it by its limit instead of inflating it whole.
+    let e = read_npz_keys(std::fs::File::open(&p).unwrap(), &p, Some(&["padding"])).unwrap_err().to_string();
+    assert!(e.contains("padding") && e.contains(&MAX_TOTAL.to_string()), "{e}");
 }
 
 #[test]

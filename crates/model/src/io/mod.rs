@@ -27,7 +27,7 @@ pub fn load(path: &Path) -> Result<ManoData> {
 /// (a name with `LEFT` in it is a left hand) when the file does not say.
 pub fn load_bytes(bytes: &[u8], path: &Path) -> Result<ManoData> {
     let arrays = if bytes.starts_with(b"PK") {
-        npy::read_npz_from(std::io::Cursor::new(bytes), path)?
+        npy::read_npz_keys(std::io::Cursor::new(bytes), path, Some(&MODEL_KEYS))?
     } else if bytes.first() == Some(&0x80) || bytes.first().is_some_and(|c| b"(}]cN".contains(c)) {
         pickle_arrays(bytes, path)?
     } else {
@@ -55,6 +55,9 @@ fn pickle_arrays(bytes: &[u8], path: &Path) -> Result<BTreeMap<String, Array>> {
 }
 
 const REQUIRED: [&str; 9] = ["v_template", "f", "shapedirs", "posedirs", "J_regressor", "weights", "kintree_table", "hands_components", "hands_mean"];
+/// Every key a model file is read for: the required ones, the fingertips and the side; an
+/// archive's other members are never inflated.
+const MODEL_KEYS: [&str; 11] = ["v_template", "f", "shapedirs", "posedirs", "J_regressor", "weights", "kintree_table", "hands_components", "hands_mean", "fingertips", "is_left"];
 
 fn shape_str(s: &[usize]) -> String {
     match s.len() {
@@ -90,8 +93,10 @@ pub fn from_arrays(a: &BTreeMap<String, Array>, path: &Path) -> Result<ManoData>
     let kt = get("kintree_table")?;
     want("kintree_table", kt, &[Some(2), Some(NUM_JOINTS)])?;
     let hc = get("hands_components")?;
-    if hc.shape.len() != 2 || hc.shape[1] != NUM_POSE || hc.shape[0] == 0 || hc.shape[0] > NUM_POSE {
-        return Err(Error::format(path, format!("key 'hands_components' has shape {}, expected (45, 45)", shape_str(&hc.shape))));
+    // All 45 components: a file with fewer could not give `--ncomps 45` (a zero row would
+    // stand in for the missing ones).
+    if hc.shape != [NUM_POSE, NUM_POSE] {
+        return Err(Error::format(path, format!("key 'hands_components' has shape {}, expected (45, 45): MANO's 45 pose components", shape_str(&hc.shape))));
     }
     let hm = get("hands_mean")?;
     want("hands_mean", hm, &[Some(NUM_POSE)])?;
@@ -109,11 +114,14 @@ pub fn from_arrays(a: &BTreeMap<String, Array>, path: &Path) -> Result<ManoData>
         if j != c as f64 {
             return Err(Error::format(path, format!("key 'kintree_table': column {c} names joint {j}; joints must be in order")));
         }
-        parents[c] = if p < 0.0 || p >= NUM_JOINTS as f64 { None } else { Some(p as usize) };
+        // The root's parent is -1, or 2^32 - 1 where the table was stored unsigned.
+        parents[c] = match p {
+            -1.0 | 4294967295.0 => None,
+            p if p >= 0.0 && p < NUM_JOINTS as f64 && p.fract() == 0.0 => Some(p as usize),
+            p => return Err(Error::format(path, format!("key 'kintree_table': joint {c} has parent {p}, which is neither a joint (0 to {}) nor the root's -1", NUM_JOINTS - 1))),
+        };
     }
-    // Components: pad to 45 rows if a file holds fewer.
-    let mut comps = hc.data.clone();
-    comps.resize(NUM_POSE * NUM_POSE, 0.0);
+    let comps = hc.data.clone();
     let tips = match a.get("fingertips") {
         Some(t) if t.data.len() == 5 && t.data.iter().all(|&i| i >= 0.0 && (i as usize) < nv) => t.data.clone().map_to_tips(),
         Some(t) => return Err(Error::format(path, format!("key 'fingertips' must hold 5 vertex indices below {nv}, has shape {}", shape_str(&t.shape)))),

@@ -221,22 +221,40 @@ pub fn to_npy(a: &Array) -> Vec<u8> {
     out
 }
 
-/// The largest array member of an archive we inflate (guards against zip bombs).
-const MAX_MEMBER: u64 = 1 << 31;
+/// The most bytes (uncompressed) the members read from one `.npz` may hold together: a small
+/// archive can inflate to any size, and a header can lie about it.
+pub const MAX_TOTAL: u64 = 1 << 30;
 
 /// Reads every array of an `.npz` archive.
 pub fn read_npz_from<R: Read + Seek>(reader: R, path: &Path) -> Result<BTreeMap<String, Array>> {
+    read_npz_keys(reader, path, None)
+}
+
+/// The members of an `.npz` archive named in `wanted` (all of them for `None`), as
+/// [`read_npz_from`] reads them; the others are skipped without being decompressed. The
+/// members read may hold at most [`MAX_TOTAL`] bytes together, uncompressed.
+pub fn read_npz_keys<R: Read + Seek>(reader: R, path: &Path, wanted: Option<&[&str]>) -> Result<BTreeMap<String, Array>> {
     let mut zip = zip::ZipArchive::new(reader).map_err(|e| Error::format(path, format!("not a readable .npz (zip) archive: {e}")))?;
     let mut out = BTreeMap::new();
+    let mut read = 0u64;
+    let too_much = |key: &str| Error::format(path, format!("{key}: the members read come to more than {MAX_TOTAL} bytes uncompressed"));
     for i in 0..zip.len() {
         let mut f = zip.by_index(i).map_err(|e| Error::format(path, format!("corrupt .npz member {i}: {e}")))?;
         let name = f.name().map_err(|e| Error::format(path, format!("corrupt .npz member {i}: {e}")))?.to_string();
         let key = name.strip_suffix(".npy").unwrap_or(&name).to_string();
-        if f.size() > MAX_MEMBER {
-            return Err(Error::format(path, format!("{key}: member of {} bytes is too large", f.size())));
+        if wanted.is_some_and(|w| !w.contains(&key.as_str())) {
+            continue;
+        }
+        let budget = MAX_TOTAL - read;
+        if f.size() > budget {
+            return Err(too_much(&key));
         }
         let mut bytes = Vec::with_capacity(f.size() as usize);
-        (&mut f).take(MAX_MEMBER).read_to_end(&mut bytes).map_err(|e| Error::format(path, format!("{key}: {e}")))?;
+        (&mut f).take(budget + 1).read_to_end(&mut bytes).map_err(|e| Error::format(path, format!("{key}: {e}")))?;
+        if bytes.len() as u64 > budget {
+            return Err(too_much(&key));
+        }
+        read += bytes.len() as u64;
         let a = parse_npy(&bytes, &key).map_err(|m| Error::format(path, m))?;
         out.insert(key, a);
     }
