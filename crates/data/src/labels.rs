@@ -10,7 +10,7 @@
 use crate::{Error, K, Result};
 use serde::{Deserialize, Deserializer, Serialize};
 use std::path::Path;
-use wildhand_model::keypoint_file::Keypoints2d;
+use wildhand_model::keypoint_file::{Keypoints2d, MAX_PIXELS};
 
 /// One line of `labels.jsonl`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -97,6 +97,30 @@ impl LabelLine {
         let finite3 = l.joints3d.iter().flatten().flatten().all(|x| x.is_finite());
         if !finite2 || !finite3 || !vis.iter().all(|c| c.is_finite()) {
             return Err("a keypoint is not a finite number".into());
+        }
+        // Numbers of a real hand in a real image; anything else is a broken line.
+        let within = |key: &str, v: &[f64], limit: f64| match v.iter().find(|x| x.abs() > limit) {
+            Some(x) => Err(format!("'{key}' holds {x:?}, beyond {limit:?}")),
+            None => Ok(()),
+        };
+        let seen: Vec<f64> = l.joints2d.iter().flatten().zip(&vis).filter(|(_, c)| **c > 0.0).flat_map(|(p, _)| *p).collect();
+        within("joints2d", &seen, MAX_PIXELS)?;
+        within("joints3d", &l.joints3d.iter().flatten().flatten().copied().collect::<Vec<_>>(), 1e3)?;
+        if let Some(c) = vis.iter().find(|c| !(0.0..=1.0).contains(*c)) {
+            return Err(format!("'visible' holds {c:?}; confidences are from 0 to 1"));
+        }
+        for (key, v) in [("betas", l.betas.as_deref()), ("pose", l.pose.as_deref()), ("rot", l.rot.as_ref().map(|r| &r[..])), ("t", l.t.as_ref().map(|t| &t[..]))] {
+            within(key, v.unwrap_or_default(), 1e6)?;
+        }
+        if let Some(s) = l.s
+            && !(s > 0.0 && s <= 1e9)
+        {
+            return Err(format!("'s' must be a positive scale of at most 1e9 pixels per metre, not {s:?}"));
+        }
+        if let Some(k) = l.intrinsics
+            && !(k[0] > 0.0 && k[1] > 0.0 && k.iter().all(|x| x.abs() <= 1e7))
+        {
+            return Err(format!("'intrinsics' [fx, fy, cx, cy] must have positive focal lengths and values of at most 1e7, not {k:?}"));
         }
         Ok(l)
     }
