@@ -32,7 +32,9 @@ fn uvc_rows(v: &Value, path: &Path, key: &str) -> Result<(Vec<[f64; 2]>, Vec<boo
 }
 
 /// CMU hand_labels (MPII+NZSL): `ROOT/manual_train/` or `ROOT/manual_test/`, one `.json`
-/// (`hand_pts`: 21 x [u, v, visible], `is_left`) beside each `.jpg`. Ids are the file stems.
+/// (`hand_pts`: 21 x [u, v, visible], `is_left`) beside each image (`.jpg` as released, or
+/// `.png`, `.jpeg`); a JSON with no image beside it is an error naming it. Ids are the file
+/// stems.
 pub fn hand_labels(root: &Path, split: Split) -> Result<Vec<Sample>> {
     let dir = root.join(match split {
         Split::Train => "manual_train",
@@ -48,7 +50,7 @@ pub fn hand_labels(root: &Path, split: Split) -> Result<Vec<Sample>> {
             let is_left = v.get("is_left").and_then(|x| x.as_f64().or(x.as_bool().map(|b| b as u8 as f64))).unwrap_or(0.0) != 0.0;
             Ok(Sample {
                 id: f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
-                image: f.with_extension("jpg"),
+                image: ["jpg", "png", "jpeg"].iter().map(|e| f.with_extension(e)).find(|p| p.exists()).ok_or_else(|| Error::file(f, "no image beside it (.jpg, .png or .jpeg of the same name)"))?,
                 joints2d: Some(pts),
                 joints3d: None,
                 visible: vis,

@@ -23,12 +23,19 @@ fn cmu_hand_labels_and_panoptic() {
     let d = tmp("cmu");
     let pts: Vec<[f64; 3]> = (0..21).map(|i| [10.0 + i as f64, 20.0 + 2.0 * i as f64, if i == 7 { 0.0 } else { 1.0 }]).collect();
     write(&d.join("manual_test/000015941_01_l.json"), &serde_json::json!({"hand_pts": pts, "is_left": 1, "head_size": 40.0}).to_string());
+    // No image beside the annotation: named, not listed as a .jpg that is not there.
+    let e = list(DatasetName::MpiiNzsl, &d, Split::Test).unwrap_err().to_string();
+    assert!(e.contains("000015941_01_l.json") && e.contains("no image"), "{e}");
+    write(&d.join("manual_test/000015941_01_l.jpg"), "");
     let s = list(DatasetName::MpiiNzsl, &d, Split::Test).unwrap();
     assert_eq!(s.len(), 1);
     assert_eq!(s[0].id, "000015941_01_l");
     assert!(s[0].is_left && !s[0].visible[7] && s[0].visible[8]);
     assert_eq!(s[0].joints2d.as_ref().unwrap()[3], [13.0, 26.0]);
     assert_eq!(s[0].image, d.join("manual_test/000015941_01_l.jpg"));
+    write(&d.join("manual_test/000015941_02_r.json"), &serde_json::json!({"hand_pts": pts, "is_left": 0}).to_string());
+    write(&d.join("manual_test/000015941_02_r.png"), "");
+    assert_eq!(list(DatasetName::MpiiNzsl, &d, Split::Test).unwrap()[1].image, d.join("manual_test/000015941_02_r.png"));
     write(&d.join("hands_v143_14817.json"), &serde_json::json!({"root": [{"img_paths": "imgs/00000001.jpg", "joint_self": pts}]}).to_string());
     let p = list(DatasetName::Panoptic, &d, Split::Train).unwrap();
     assert_eq!(p[0].image, d.join("imgs/00000001.jpg"));

@@ -13,7 +13,9 @@ pub struct Series<'a> {
     pub y: &'a [f64],
 }
 
-const COLORS: [RGBColor; 10] = [
+/// The reference curves' colours: Tableau's ten, then six more, all distinct from each
+/// other and from the first series' black.
+const COLORS: [RGBColor; 16] = [
     RGBColor(214, 39, 40),
     RGBColor(31, 119, 180),
     RGBColor(44, 160, 44),
@@ -24,7 +26,23 @@ const COLORS: [RGBColor; 10] = [
     RGBColor(127, 127, 127),
     RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
+    RGBColor(0, 0, 128),
+    RGBColor(128, 128, 0),
+    RGBColor(0, 128, 128),
+    RGBColor(255, 215, 0),
+    RGBColor(128, 0, 64),
+    RGBColor(160, 220, 120),
 ];
+
+/// Series `k`'s colour and line width: the first series (ours) black and thicker, the
+/// others through [`COLORS`], so up to 17 curves share no colour.
+pub fn series_style(k: usize) -> ((u8, u8, u8), u32) {
+    if k == 0 {
+        return ((0, 0, 0), 3);
+    }
+    let c = COLORS[(k - 1) % COLORS.len()];
+    ((c.0, c.1, c.2), 2)
+}
 
 /// What a chart shows: title, axis labels and ranges.
 struct Axes<'a> {
@@ -53,13 +71,14 @@ where
         chart.configure_mesh().disable_x_mesh().disable_y_mesh().x_labels(0).y_labels(0).draw().map_err(|e| e.to_string())?;
     }
     for (k, s) in series.iter().enumerate() {
-        let c = COLORS[k % COLORS.len()];
+        let ((r, g, b), width) = series_style(k);
+        let c = RGBColor(r, g, b);
         let pts: Vec<(f64, f64)> = s.x.iter().zip(s.y).filter(|(x, _)| **x >= xr.0 && **x <= xr.1).map(|(&x, &y)| (x, y)).collect();
         chart
-            .draw_series(LineSeries::new(pts, ShapeStyle::from(&c).stroke_width(2)))
+            .draw_series(LineSeries::new(pts, ShapeStyle::from(&c).stroke_width(width)))
             .map_err(|e| e.to_string())?
             .label(s.name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], ShapeStyle::from(&c).stroke_width(2)));
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], ShapeStyle::from(&c).stroke_width(width)));
     }
     if text {
         chart

@@ -71,3 +71,15 @@ fn the_papers_stereo_curves_give_their_auc() {
         assert!(if m == "2dfit" { (0.6..0.9).contains(&a) } else { a > 0.97 && a <= 1.0 }, "{m}: {a}");
     }
 }
+
+#[test]
+fn plot_curves_share_no_colour_up_to_seventeen() {
+    // Stereo's reference folder holds 13 curves; with ours, 14 lines on one plot.
+    let styles: Vec<_> = (0..17).map(wildhand_eval::plot::series_style).collect();
+    for i in 0..17 {
+        for j in 0..i {
+            assert_ne!(styles[i].0, styles[j].0, "series {i} and {j}");
+        }
+    }
+    assert_eq!(styles[0], ((0, 0, 0), 3), "ours: black and thicker");
+}
