@@ -24,8 +24,7 @@ pub fn default_dir() -> PathBuf {
     if let Some(d) = std::env::var_os("WILDHAND_MODELS") {
         return PathBuf::from(d);
     }
-    let base = std::env::var_os("XDG_CACHE_HOME").map(PathBuf::from).or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache"))).unwrap_or_else(|| PathBuf::from(".cache"));
-    base.join("wildhand").join("mediapipe-0.10.14")
+    wildhand_model::cache_root().join("mediapipe-0.10.14")
 }
 
 /// The hex SHA-256 of a file.

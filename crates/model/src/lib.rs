@@ -36,6 +36,16 @@ pub use error::{Error, Result};
 pub use io::{load, save_npz};
 pub use jacobian::Jacobian;
 pub use model::{HandModel, Output, Params, PoseConfig, PoseSpace};
+
+/// The folder wildhand keeps what it makes or fetches between runs (the built-in hand, the
+/// detector's models): `$XDG_CACHE_HOME/wildhand`, else `~/.cache/wildhand`.
+pub fn cache_root() -> std::path::PathBuf {
+    let base = std::env::var_os("XDG_CACHE_HOME")
+        .map(std::path::PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| std::path::PathBuf::from(h).join(".cache")))
+        .unwrap_or_else(|| std::path::PathBuf::from(".cache"));
+    base.join("wildhand")
+}
 pub use real::Real;
 
 /// Loads a model: the built-in right hand when `path` is `None`, else the file.

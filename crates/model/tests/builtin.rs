@@ -262,3 +262,28 @@ fn the_palm_centre_is_inside_the_palm_half_way_along_it() {
     let want = wildhand_model::rotation::add(&wildhand_model::rotation::mat_vec(&wildhand_model::rotation::rodrigues(&r), &sub(&c, &j[0])), &j[0]);
     assert!(norm(&sub(&cr, &want)) < 1e-12);
 }
+
+#[test]
+fn the_disk_cache_gives_the_generated_hand_and_survives_a_damaged_file() {
+    use wildhand_model::builtin::{generate, load_or_generate};
+    let dir = std::env::temp_dir().join(format!("wildhand-builtin-cache-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let p = dir.join("sub/builtin.npz");
+    let fresh = generate();
+    // First use writes the file (its folder made); the next reads it back, equal to the last bit.
+    assert_eq!(load_or_generate(Some(&p)), fresh);
+    assert!(p.exists());
+    assert_eq!(load_or_generate(Some(&p)), fresh);
+    assert_eq!(wildhand_model::load(&p).unwrap(), fresh);
+    // A damaged file is regenerated and rewritten, never used.
+    std::fs::write(&p, b"PK\x03\x04 not a zip").unwrap();
+    assert_eq!(load_or_generate(Some(&p)), fresh);
+    assert_eq!(wildhand_model::load(&p).unwrap(), fresh);
+    // A valid model of the other side is not taken for the right hand.
+    wildhand_model::save_npz(&fresh.mirrored(), &p).unwrap();
+    assert_eq!(load_or_generate(Some(&p)), fresh);
+    // No cache at all, or one that cannot be written: generated all the same.
+    assert_eq!(load_or_generate(None), fresh);
+    assert_eq!(load_or_generate(Some(std::path::Path::new("/proc/wildhand/no/builtin.npz"))), fresh);
+    let _ = std::fs::remove_dir_all(&dir);
+}

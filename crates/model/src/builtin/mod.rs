@@ -23,10 +23,43 @@ pub const POSE_PRIOR_SEED: u64 = 0x5EED_4A4D;
 /// How many poses the prior is estimated from.
 pub const POSE_PRIOR_SAMPLES: usize = 20_000;
 
-/// The built-in right hand, generated once per process.
+/// The built-in right hand, made once per process: read from its disk cache
+/// ([`cache_file`]) in a few milliseconds, else generated (about 0.1 s) and cached.
 pub fn builtin_right() -> &'static ManoData {
     static MODEL: OnceLock<ManoData> = OnceLock::new();
-    MODEL.get_or_init(generate)
+    MODEL.get_or_init(|| load_or_generate(cache_file().as_deref()))
+}
+
+/// The file the built-in right hand is cached in between processes: `$WILDHAND_BUILTIN_CACHE`
+/// (`off`: no cache), else `<cache>/builtin-right-<key>.npz` in [`crate::cache_root`], where
+/// the key hashes this crate's sources at build time, so a changed generator never reads a
+/// file an older one wrote.
+pub fn cache_file() -> Option<std::path::PathBuf> {
+    match std::env::var_os("WILDHAND_BUILTIN_CACHE") {
+        Some(v) if v == "off" => None,
+        Some(v) => Some(v.into()),
+        None => Some(crate::cache_root().join(format!("builtin-right-{}-{}.npz", env!("CARGO_PKG_VERSION"), env!("WILDHAND_MODEL_SOURCE_KEY")))),
+    }
+}
+
+/// The built-in right hand from `cache` when that file holds a valid right hand, else
+/// generated and written there (atomically; a cache that cannot be written is skipped).
+pub fn load_or_generate(cache: Option<&std::path::Path>) -> ManoData {
+    if let Some(p) = cache
+        && let Ok(d) = crate::load(p)
+        && d.side == Side::Right
+        && d.validate().is_ok()
+    {
+        return d;
+    }
+    let d = generate();
+    if let Some(p) = cache {
+        if let Some(dir) = p.parent() {
+            let _ = std::fs::create_dir_all(dir);
+        }
+        let _ = crate::save_npz(&d, p);
+    }
+    d
 }
 
 /// The built-in hand of either side (the left is the mirror image of the right).
