@@ -71,12 +71,12 @@ def main():
     for dtype, name in [(torch.float32, "f32"), (torch.float64, "f64")]:
         for batch, reps in [(1, 200), (1024, 10)]:
             s = time_smplx(pkl, batch, dtype, reps)
-            w = criterion(f"forward_{name}_b{batch}")
+            w = criterion(f"forward_builtin_{name}_b{batch}")
             print(f"{name} batch {batch:<12}{s * 1e3:>10.3f}ms{w * 1e3:>10.3f}ms{s / w:>8.1f}x")
             if name == "f32":
                 # smplx multiplies dense correctives whatever they hold; this is wildhand on a
                 # model whose correctives are all non-zero, as the official MANO's are.
-                w = criterion(f"forward_f32_dense_b{batch}")
+                w = criterion(f"forward_builtin-dense_f32_b{batch}")
                 print(f"{'  dense correctives':<22}{s * 1e3:>10.3f}ms{w * 1e3:>10.3f}ms{s / w:>8.1f}x")
 
 

@@ -10,12 +10,18 @@ fn bench(c: &mut Criterion) {
     let det = match Detector::open(&models::default_dir(), false) {
         Ok(d) => d,
         Err(e) => {
-            eprintln!("detect bench skipped: {e}");
-            return;
+            eprintln!("detect bench: cannot run without the detector's models: {e} (`wildhand detector fetch`)");
+            std::process::exit(1);
         }
     };
     let photo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/wild/image_1.jpg");
-    let img = image::open(&photo).expect("reference photo").to_rgb8();
+    let img = match image::open(&photo) {
+        Ok(i) => i.to_rgb8(),
+        Err(e) => {
+            eprintln!("detect bench: needs the reference photo {} (the reference folder beside the repository): {e}", photo.display());
+            std::process::exit(1);
+        }
+    };
     let palm_in = warp(&img, &letterbox(&img), 192);
     let palms = det.palms(&img).expect("palms");
     let region = hand_region(palms.first().expect("a palm in image_1"));

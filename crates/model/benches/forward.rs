@@ -1,5 +1,8 @@
-//! Forward-function and Jacobian speed. `scripts/bench_smplx.py` times smplx on the same
-//! machine and prints the ratios against these figures.
+//! Forward-function and Jacobian speed, on the built-in hand (`forward_builtin_*`: its pose
+//! correctives are sparse, as it was built) and on the same hand with dense correctives
+//! filled in as the official MANO files have them (`forward_builtin-dense_*`: the case to
+//! compare with MANO's cost). `scripts/bench_smplx.py` times smplx on the same machine and
+//! prints the ratios against these figures.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -19,6 +22,8 @@ fn forward<T: Real>(c: &mut Criterion, name: &str, dense: bool) {
         let mut rng = SplitMix64::new(3);
         data.posedirs.iter_mut().for_each(|x| *x = 1e-3 * rng.normal());
     }
+    let nonzero = data.posedirs.iter().filter(|x| **x != 0.0).count();
+    eprintln!("forward_{name}: the built-in hand, {} vertices, {nonzero} of {} pose-corrective values non-zero", data.num_vertices(), data.posedirs.len());
     let model = HandModel::<T>::new(data).unwrap();
     let cfg = PoseConfig::default();
     for n in [1usize, 1024] {
@@ -35,9 +40,9 @@ fn forward<T: Real>(c: &mut Criterion, name: &str, dense: bool) {
 }
 
 fn benches(c: &mut Criterion) {
-    forward::<f32>(c, "f32", false);
-    forward::<f64>(c, "f64", false);
-    forward::<f32>(c, "f32_dense", true);
+    forward::<f32>(c, "builtin_f32", false);
+    forward::<f64>(c, "builtin_f64", false);
+    forward::<f32>(c, "builtin-dense_f32", true);
     let model = HandModel::<f64>::new(builtin::builtin_right().clone()).unwrap();
     let (b, p, o) = inputs::<f64>(1);
     let params = Params { betas: &b, pose: &p, global_orient: &o };

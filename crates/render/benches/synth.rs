@@ -11,7 +11,15 @@ use wildhand_render::{png_gray, png_rgb};
 fn benches(c: &mut Criterion) {
     let model = HandModel::<f64>::new(builtin::builtin_right().clone()).unwrap();
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/backgrounds");
-    let photos = if dir.exists() { Some(Backgrounds::from_dir(&dir).unwrap()) } else { None };
+    // The procedural backgrounds always run; the photo case needs the reference photos and
+    // says so when they are missing, rather than timing procedural ones under its name.
+    let photos = match Backgrounds::from_dir(&dir) {
+        Ok(b) => Some(b),
+        Err(e) => {
+            eprintln!("synth bench: the photos case is not run: {e} (the reference folder beside the repository holds them)");
+            None
+        }
+    };
     let opt = SynthOptions::default();
     let mut g = c.benchmark_group("synth");
     g.throughput(Throughput::Elements(64));

@@ -6,17 +6,15 @@ use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_seg::{GrabCutOptions, SeedMode, grabcut, seed_mask};
 
 fn benches(c: &mut Criterion) {
+    // The figure is the reference crop's or none: a stand-in image would time something else.
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/wild");
-    let (img, k) = if dir.exists() {
-        (image::open(dir.join("crop_0.png")).unwrap().to_rgb8(), Keypoints2d::read(&dir.join("crop_0.json")).unwrap())
-    } else {
-        // A stand-in: a noisy two-colour image with keypoints on a vertical line.
-        let img = image::RgbImage::from_fn(320, 320, |x, y| image::Rgb([(x % 256) as u8, (y % 256) as u8, ((x * y) % 256) as u8]));
-        let mut k = Keypoints2d { points: [[0.0; 2]; 21], confidence: [1.0; 21], is_left: false };
-        for (i, p) in k.points.iter_mut().enumerate() {
-            *p = [100.0 + 5.0 * i as f64, 200.0 - 5.0 * i as f64];
+    let (img, k) = match (image::open(dir.join("crop_0.png")), Keypoints2d::read(&dir.join("crop_0.json"))) {
+        (Ok(img), Ok(k)) => (img.to_rgb8(), k),
+        (img, k) => {
+            let why = img.err().map(|e| e.to_string()).or(k.err().map(|e| e.to_string())).unwrap_or_default();
+            eprintln!("grabcut bench: needs the reference crop {}/crop_0.png and .json (the reference folder beside the repository): {why}", dir.display());
+            std::process::exit(1);
         }
-        (img, k)
     };
     let seeds = seed_mask(320, 320, &k, SeedMode::Release, 70.0);
     c.bench_function("grabcut_320px_5iter", |b| {
