@@ -86,11 +86,14 @@ def rotation(rng):
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
-def run(wildhand, n, seed, nverts):
+def fixture(n, seed, nverts, z):
+    """n random samples with z in `z` (metres): true keypoints and 778-vertex meshes, and
+    predictions that are each a similarity transform of the truth (every fifth a reflection)
+    plus 4 mm of noise, the meshes cut to `nverts` vertices."""
     rng = np.random.default_rng(seed)
-    d = tempfile.mkdtemp(prefix="wildhand-freihand-")
-    xyz = [rng.uniform([-0.08, -0.08, 0.4], [0.08, 0.08, 0.6], size=(21, 3)) for _ in range(n)]
-    verts = [rng.uniform([-0.08, -0.08, 0.4], [0.08, 0.08, 0.6], size=(778, 3)) for _ in range(n)]
+    lo, hi = [-0.08, -0.08, z[0]], [0.08, 0.08, z[1]]
+    xyz = [rng.uniform(lo, hi, size=(21, 3)) for _ in range(n)]
+    verts = [rng.uniform(lo, hi, size=(778, 3)) for _ in range(n)]
     xyz_p, verts_p = [], []
     for i in range(n):
         r = rotation(rng)
@@ -98,22 +101,33 @@ def run(wildhand, n, seed, nverts):
             r[0] = -r[0]  # a reflection
         s, t = rng.uniform(0.6, 1.4), rng.normal(scale=0.05, size=3)
         xyz_p.append((xyz[i] @ r.T) * s + t + rng.normal(scale=0.004, size=(21, 3)))
-        v = (verts[i] @ r.T) * s + t + rng.normal(scale=0.004, size=(778, 3))
-        verts_p.append(v[:nverts])
+        verts_p.append(((verts[i] @ r.T) * s + t + rng.normal(scale=0.004, size=(778, 3)))[:nverts])
+    return xyz, verts, xyz_p, verts_p
+
+
+def write_json(d, name, v):
+    with open(os.path.join(d, name), "w") as f:
+        json.dump(v, f)
+    return os.path.join(d, name)
+
+
+def run(wildhand, n, seed, nverts):
+    d = tempfile.mkdtemp(prefix="wildhand-freihand-")
+    xyz, verts, xyz_p, verts_p = fixture(n, seed, nverts, (0.4, 0.6))
     K = [[[500.0, 0, 112], [0, 500.0, 112], [0, 0, 1]] for _ in range(n)]
-    for name, v in [("training_K.json", K), ("training_xyz.json", [x.tolist() for x in xyz]), ("training_verts.json", [x.tolist() for x in verts])]:
-        with open(os.path.join(d, name), "w") as f:
-            json.dump(v, f)
-    pred = os.path.join(d, "pred.json")
-    with open(pred, "w") as f:
-        json.dump([[x.tolist() for x in xyz_p], [x.tolist() for x in verts_p]], f)
+    write_json(d, "training_K.json", K)
+    write_json(d, "training_xyz.json", [x.tolist() for x in xyz])
+    write_json(d, "training_verts.json", [x.tolist() for x in verts])
+    pred = write_json(d, "pred.json", [[x.tolist() for x in xyz_p], [x.tolist() for x in verts_p]])
     out = os.path.join(d, "out")
     subprocess.run([wildhand, "eval", "--dataset", "freihand", "--root", d, "--split", "train", "--predictions", pred, "--out", out, "--json"], check=True, stdout=subprocess.DEVNULL)
     ours = json.load(open(os.path.join(out, "freihand.json")))
     return ours, reference(xyz, verts, xyz_p, verts_p)
 
 
-def main():
+def compare(run):
+    """Runs `run(wildhand, samples, seed, nverts)` for MANO-sized and 700-vertex meshes,
+    prints each key's difference and exits 1 above 1e-6."""
     ap = argparse.ArgumentParser()
     ap.add_argument("--wildhand", default="target/release/wildhand")
     ap.add_argument("--samples", type=int, default=30)
@@ -126,9 +140,13 @@ def main():
         for key, want in ref.items():
             diff = abs(ours[key] - want)
             worst = max(worst, diff)
-            print(f"  {key:20s} ours {ours[key]:.9f}  numpy {want:.9f}  |diff| {diff:.2e}")
+            print(f"  {key:26s} ours {ours[key]:.9f}  numpy {want:.9f}  |diff| {diff:.2e}")
     print(f"largest difference {worst:.2e}" + (" (scipy)" if "scipy" in sys.modules else " (numpy's SVD for scipy's formula)"))
     sys.exit(0 if worst <= 1e-6 else 1)
+
+
+def main():
+    compare(run)
 
 
 if __name__ == "__main__":

@@ -10,11 +10,11 @@ once with smaller ones. Prints the largest difference per key; exits 1 above 1e-
 
     python3 scripts/ho3d_eval_compare.py [--wildhand target/release/wildhand] [--samples 30]
 """
-import argparse, json, os, subprocess, sys, tempfile
+import json, os, subprocess, sys, tempfile
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from freihand_eval_compare import align_by_trafo, align_w_scale, fscore, measures, rotation  # noqa: E402
+from freihand_eval_compare import align_by_trafo, align_w_scale, compare, fixture, fscore, measures, write_json  # noqa: E402
 
 
 def align_sc_tr(mtx1, mtx2):
@@ -58,46 +58,19 @@ def reference(xyz, verts, xyz_p, verts_p):
 
 
 def run(wildhand, n, seed, nverts):
-    rng = np.random.default_rng(seed)
     d = tempfile.mkdtemp(prefix="wildhand-ho3d-")
     # OpenGL's frame: in front of the camera, z < 0.
-    xyz = [rng.uniform([-0.08, -0.08, -0.6], [0.08, 0.08, -0.4], size=(21, 3)) for _ in range(n)]
-    verts = [rng.uniform([-0.08, -0.08, -0.6], [0.08, 0.08, -0.4], size=(778, 3)) for _ in range(n)]
-    xyz_p, verts_p = [], []
-    for i in range(n):
-        r = rotation(rng)
-        if i % 5 == 0:
-            r[0] = -r[0]  # a reflection
-        s, t = rng.uniform(0.6, 1.4), rng.normal(scale=0.05, size=3)
-        xyz_p.append((xyz[i] @ r.T) * s + t + rng.normal(scale=0.004, size=(21, 3)))
-        verts_p.append(((verts[i] @ r.T) * s + t + rng.normal(scale=0.004, size=(778, 3)))[:nverts])
-    for name, v in (("evaluation_xyz.json", xyz), ("evaluation_verts.json", verts)):
-        with open(os.path.join(d, name), "w") as fh:
-            json.dump([x.tolist() for x in v], fh)
-    pred = os.path.join(d, "pred.json")
-    with open(pred, "w") as fh:
-        json.dump([[x.tolist() for x in xyz_p], [x.tolist() for x in verts_p]], fh)
+    xyz, verts, xyz_p, verts_p = fixture(n, seed, nverts, (-0.6, -0.4))
+    write_json(d, "evaluation_xyz.json", [x.tolist() for x in xyz])
+    write_json(d, "evaluation_verts.json", [x.tolist() for x in verts])
+    pred = write_json(d, "pred.json", [[x.tolist() for x in xyz_p], [x.tolist() for x in verts_p]])
     out = os.path.join(d, "out")
     subprocess.run([wildhand, "eval", "--dataset", "ho3d", "--root", d, "--predictions", pred, "--out", out, "--json"], check=True, stdout=subprocess.DEVNULL)
     return json.load(open(os.path.join(out, "ho3d.json"))), reference(xyz, verts, xyz_p, verts_p)
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--wildhand", default="target/release/wildhand")
-    ap.add_argument("--samples", type=int, default=30)
-    ap.add_argument("--seed", type=int, default=0)
-    a = ap.parse_args()
-    worst = 0.0
-    for nverts in (778, 700):
-        ours, ref = run(a.wildhand, a.samples, a.seed + nverts, nverts)
-        print(f"meshes of {nverts} vertices, {a.samples} samples:")
-        for key, want in ref.items():
-            diff = abs(ours[key] - want)
-            worst = max(worst, diff)
-            print(f"  {key:26s} ours {ours[key]:.9f}  numpy {want:.9f}  |diff| {diff:.2e}")
-    print(f"largest difference {worst:.2e}" + (" (scipy)" if "scipy" in sys.modules else " (numpy's SVD for scipy's formula)"))
-    sys.exit(0 if worst <= 1e-6 else 1)
+    compare(run)
 
 
 if __name__ == "__main__":

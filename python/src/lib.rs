@@ -272,11 +272,19 @@ fn fit2d(
         Some(other) => return Err(PyValueError::new_err(format!("init must be \"net\" or \"search\", not {other:?}"))),
     };
     py.detach(|| {
-        let data = load_data(model_path, side_name)?;
-        let model = HandModel::<f64>::new(data.clone()).map_err(model_err)?;
-        let fitter = Fitter::new(&model, options).map_err(value_err)?;
-        let net = if use_net { Some(Predictor::shipped(&data).map_err(value_err)?) } else { None };
-        let rec = wildhand_pipeline::solve::fit_keypoints(&fitter, net.as_ref(), &k, fallback_rms, flip_margin).map_err(pipeline_err)?;
+        let rec = if builtin_right {
+            // The built-in right hand and the shipped network, built once per process.
+            let s = shared()?.lock().map_err(|_| value_err("a previous call panicked"))?;
+            let fitter = Fitter::new(s.stages.model, options).map_err(value_err)?;
+            wildhand_pipeline::solve::fit_keypoints(&fitter, s.stages.net.as_ref().filter(|_| use_net), &k, fallback_rms, flip_margin)
+        } else {
+            let data = load_data(model_path, side_name)?;
+            let model = HandModel::<f64>::new(data.clone()).map_err(model_err)?;
+            let fitter = Fitter::new(&model, options).map_err(value_err)?;
+            let net = if use_net { Some(Predictor::shipped(&data).map_err(value_err)?) } else { None };
+            wildhand_pipeline::solve::fit_keypoints(&fitter, net.as_ref(), &k, fallback_rms, flip_margin)
+        }
+        .map_err(pipeline_err)?;
         serde_json::to_string(&rec).map_err(value_err)
     })
 }

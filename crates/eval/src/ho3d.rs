@@ -50,18 +50,9 @@ pub fn align_sc_tr(gt: &[P3], pred: &[P3]) -> Vec<P3> {
     pred.iter().map(|p| [p[0] * k - root[0] + gt[0][0], p[1] * k - root[1] + gt[0][1], p[2] * k - root[2] + gt[0][2]]).collect()
 }
 
-/// One sample: true keypoints and vertices, predicted keypoints and vertices, in the
+/// One sample, as FreiHAND's: true and predicted keypoints and vertices, here in the
 /// submission's order and frame (metres).
-pub struct Sample<'a> {
-    /// True keypoints.
-    pub xyz: &'a [P3],
-    /// True vertices.
-    pub verts: &'a [P3],
-    /// Predicted keypoints.
-    pub xyz_pred: &'a [P3],
-    /// Predicted vertices.
-    pub verts_pred: &'a [P3],
-}
+pub use crate::freihand::Sample;
 
 /// The official scores, under the names of its `scores.txt` (errors in cm), with the mm
 /// figures papers quote.
