@@ -14,6 +14,7 @@ mod predict_cmd;
 mod reconstruct_cmd;
 mod render_cmd;
 mod train_cmd;
+mod video_cmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -32,6 +33,14 @@ enum Command {
     /// place in the camera's frame, and pictures (hands.json, hand_K.obj/.glb, overlay.png,
     /// views.png).
     Reconstruct(reconstruct_cmd::ReconstructArgs),
+    /// Hands through a clip (or a folder of frames): tracked from frame to frame, smoothed
+    /// and fitted from the frame before (frames.jsonl, overlay.mp4, an animated hand_K.glb
+    /// per hand).
+    Video(video_cmd::VideoArgs),
+    /// Make a test clip with a known answer: an annotated photo seen through a window that
+    /// pans and zooms along a smooth path (the clip, and truth.jsonl with every frame's
+    /// keypoints).
+    Clip(video_cmd::ClipArgs),
     /// Run the whole pipeline on built-in defaults: pose hands, render synthetic photos of
     /// them, mask them with GrabCut, fit them with the 2D fit, score everything, and draw.
     Demo(demo_cmd::DemoArgs),
@@ -101,6 +110,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Reconstruct(a) => reconstruct_cmd::run(a),
         Command::Demo(a) => demo_cmd::demo(a),
+        Command::Video(a) => video_cmd::video(a),
+        Command::Clip(a) => video_cmd::clip(a),
         Command::Model(c) => model_cmd::model(c),
         Command::Mesh(a) => model_cmd::mesh(a),
         Command::Fit2d(a) => fit_cmd::fit2d(a),

@@ -764,6 +764,49 @@ impl<'m> Fitter<'m> {
         Ok(self.result(&rep, k)?)
     }
 
+    /// Fits `obs` from a previous solution in this fitter's own space (`camera`, `betas`,
+    /// and `pose` as this fitter's pose values, as a [`FitResult`] of it holds them), with
+    /// at most `iterations` dogleg iterations: a video frame's fit, warm-started from the
+    /// frame before it. No search and no refinement.
+    pub fn fit_warm(&self, obs: &Observation, camera: &Camera, betas: &[f64], pose: &[f64], iterations: usize) -> Result<FitResult, FitError> {
+        let obj = self.objective(obs);
+        let visible = obj.sqrt_w.iter().filter(|&&w| w > 0.0).count();
+        if visible < 3 {
+            return Err(FitError::TooFewKeypoints(visible));
+        }
+        let x0 = self.own_vector(camera, betas, pose)?;
+        let rep = dogleg::solve(&obj, &x0, &dogleg::Options { max_iterations: iterations, ..self.options.solver });
+        Ok(self.result(&rep, 0)?)
+    }
+
+    /// The hand at given parameters in this fitter's own space (see [`Fitter::fit_warm`]),
+    /// as a result whose objective is that of `obs` there and whose iterations are 0: a
+    /// smoothed solution's mesh and keypoints.
+    pub fn evaluate(&self, obs: &Observation, camera: &Camera, betas: &[f64], pose: &[f64]) -> Result<FitResult, FitError> {
+        let obj = self.objective(obs);
+        let x = self.own_vector(camera, betas, pose)?;
+        let (m, _) = obj.dims();
+        let mut r = vec![0.0; m];
+        obj.eval(&x, &mut r, None);
+        let cost = r.iter().map(|v| v * v).sum();
+        Ok(self.result(&dogleg::Report { x, cost, iterations: 0, evaluations: 1, stop: dogleg::Stop::MaxIterations }, 0)?)
+    }
+
+    /// `[rot, t, log s, betas, pose]` from values already in this fitter's space.
+    fn own_vector(&self, camera: &Camera, betas: &[f64], pose: &[f64]) -> Result<Vec<f64>, FitError> {
+        let (nb, np) = (self.model.num_betas(), self.options.pose.space.len());
+        if betas.len() != nb || pose.len() != np {
+            return Err(FitError::Options(format!("a start with {} shape and {} pose values; the fit has {nb} and {np}", betas.len(), pose.len())));
+        }
+        let mut x = vec![camera.rot[0], camera.rot[1], camera.rot[2], camera.t[0], camera.t[1], camera.s.max(1e-9).ln()];
+        x.extend(betas);
+        x.extend(pose);
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(FitError::Options("a start with values that are not finite".into()));
+        }
+        Ok(x)
+    }
+
     /// Refits the hand under a pinhole camera `cam` (image pixels): the same objective
     /// with `s Pi(R J) + t` replaced by the pinhole image of `R J + T`, from `start`
     /// (rotation, translation in metres, shape, and pose in this fitter's pose space or as

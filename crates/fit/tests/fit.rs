@@ -231,3 +231,41 @@ fn a_fit_from_the_truth_stays_there_and_more_starts_never_do_worse() {
     let ra = aa.fit_from(&c.observation, &[(c.camera, c.betas.clone(), c.pose.clone())]).unwrap();
     assert!(ra.joints2d.iter().zip(&c.truth2d).all(|(a, b)| (a[0] - b[0]).abs() < 1.0 && (a[1] - b[1]).abs() < 1.0));
 }
+
+#[test]
+fn a_warm_fit_returns_from_a_nearby_start_and_evaluate_reproduces_a_fit() {
+    let m = model();
+    let f = Fitter::new(&m, FitOptions::paper()).unwrap();
+    let mut rng = SplitMix64::new(33);
+    let c = case(&m, &PoseConfig::default(), &CaseOptions { noise_px: 0.0, drop: 0.0, ..Default::default() }, &mut rng);
+    // The hand at the truth's own parameters: its keypoints are the truth's, its objective
+    // the objective there.
+    let at = f.evaluate(&c.observation, &c.camera, &c.betas, &c.pose).unwrap();
+    let worst = at.joints2d.iter().zip(&c.truth2d).map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()).fold(0.0f64, f64::max);
+    assert!(worst < 1e-9, "{worst} px");
+    assert!((at.objective - f.objective_at(&c.observation, &c.camera, &c.betas, &c.pose)).abs() < 1e-9 * (1.0 + at.objective));
+    assert_eq!(at.iterations, 0);
+    // A start a frame's motion away (turned 0.05 rad, moved 3 px, pose nudged) comes back
+    // within a fraction of a pixel in a few iterations, below the start's objective.
+    let near = wildhand_fit::Camera { rot: [c.camera.rot[0] + 0.05, c.camera.rot[1], c.camera.rot[2] - 0.03], t: [c.camera.t[0] + 3.0, c.camera.t[1] - 2.0], s: c.camera.s * 1.03 };
+    let pose: Vec<f64> = c.pose.iter().map(|p| p + 0.05).collect();
+    let start = f.evaluate(&c.observation, &near, &c.betas, &pose).unwrap();
+    let w = f.fit_warm(&c.observation, &near, &c.betas, &pose, 8).unwrap();
+    assert!(w.iterations <= 8);
+    // It has converged: no higher than at the truth (the priors move the minimum off it) and
+    // than a hundred iterations reach; far below the start.
+    let full = f.fit_warm(&c.observation, &near, &c.betas, &pose, 100).unwrap();
+    assert!(w.objective <= at.objective && w.objective < 0.1 * start.objective, "{} against the truth's {} and the start's {}", w.objective, at.objective, start.objective);
+    assert!(w.objective <= full.objective * (1.0 + 1e-6), "{} against {}", w.objective, full.objective);
+    let err = w.joints2d.iter().zip(&c.truth2d).map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()).sum::<f64>() / 21.0;
+    assert!(err < 0.5, "{err} px");
+    // Its parameters evaluated again give the same hand.
+    let again = f.evaluate(&c.observation, &w.camera, &w.betas, &w.pose).unwrap();
+    assert!(again.vertices.iter().zip(&w.vertices).all(|(a, b)| (0..3).all(|k| (a[k] - b[k]).abs() < 1e-12)));
+    // Values of the wrong length or not finite are refused.
+    assert!(f.fit_warm(&c.observation, &near, &c.betas[..5], &pose, 8).is_err());
+    assert!(f.evaluate(&c.observation, &near, &c.betas, &pose[..3]).is_err());
+    let mut bad = pose.clone();
+    bad[0] = f64::NAN;
+    assert!(f.fit_warm(&c.observation, &near, &c.betas, &bad, 8).is_err());
+}

@@ -1,0 +1,284 @@
+//! `wildhand video` and `wildhand clip`: thin drivers over [`wildhand_video`].
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use std::path::PathBuf;
+use wildhand_model::HandModel;
+use wildhand_model::keypoint_file::Keypoints2d;
+use wildhand_pipeline::reconstruct::Solver;
+use wildhand_video::clip::{ClipPath, TruthFrame};
+use wildhand_video::filter::OneEuroSettings;
+use wildhand_video::run::{Mode, Settings};
+use wildhand_video::{Outputs, Summary};
+
+/// `wildhand video`.
+#[derive(Args)]
+pub struct VideoArgs {
+    /// The clip (any format ffmpeg reads: mp4, mov, webm, ...) or a folder of PNG/JPEG frames.
+    #[arg(long)]
+    pub input: PathBuf,
+    /// The output folder: frames.jsonl, overlay.mp4, hand_K.glb (summary.json with --json).
+    #[arg(long, default_value = "out/video")]
+    pub out: PathBuf,
+    /// Frames per second of a folder of frames (a clip's own rate otherwise).
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Treat every frame as a new photo (no tracking, smoothing or warm start): the baseline.
+    #[arg(long)]
+    pub per_frame: bool,
+    /// At most this many hands.
+    #[arg(long, default_value_t = 2)]
+    pub max_hands: usize,
+    /// While fewer than --max-hands hands are tracked, look for new ones every this many
+    /// frames (and at once when one is lost).
+    #[arg(long, default_value_t = 10)]
+    pub redetect_every: usize,
+    /// The 2D keypoints' One-Euro filter: its cutoff at rest (Hz; lower is smoother when
+    /// still).
+    #[arg(long, default_value_t = wildhand_video::run::KEYPOINT_FILTER.min_cutoff)]
+    pub min_cutoff: f64,
+    /// The 2D keypoints' One-Euro filter: how its cutoff rises with speed (per hand size a
+    /// second; higher lags less).
+    #[arg(long, default_value_t = wildhand_video::run::KEYPOINT_FILTER.beta)]
+    pub beta: f64,
+    /// The hand parameters' One-Euro filter: its cutoff at rest (Hz).
+    #[arg(long, default_value_t = wildhand_video::run::PARAM_FILTER.min_cutoff)]
+    pub param_min_cutoff: f64,
+    /// The hand parameters' One-Euro filter: how its cutoff rises with speed.
+    #[arg(long, default_value_t = wildhand_video::run::PARAM_FILTER.beta)]
+    pub param_beta: f64,
+    /// No smoothing (tracking and warm starts stay).
+    #[arg(long)]
+    pub no_smooth: bool,
+    /// The most dogleg iterations of a tracked frame's fit (warm-started from the frame before).
+    #[arg(long, default_value_t = 8)]
+    pub iterations: usize,
+    /// How a new hand (and, with --per-frame, every hand) is solved.
+    #[arg(long, value_enum, default_value = "net-fit")]
+    pub solver: crate::reconstruct_cmd::SolverArg,
+    /// The camera's focal length in pixels (default: a 53.13-degree field of view across the
+    /// longer side).
+    #[arg(long)]
+    pub focal: Option<f64>,
+    /// Score the answers against this truth (a clip's truth.jsonl from `wildhand clip`).
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// No overlay clip.
+    #[arg(long)]
+    pub no_overlay: bool,
+    /// No animated GLB.
+    #[arg(long)]
+    pub no_glb: bool,
+    /// The most keys an animated GLB holds (longer tracks are sampled evenly).
+    #[arg(long, default_value_t = 600)]
+    pub glb_max_keys: usize,
+    #[command(flatten)]
+    pub detector: crate::args::ModelsArg,
+    #[command(flatten)]
+    pub report: crate::args::Report,
+}
+
+/// `wildhand clip`.
+#[derive(Args)]
+pub struct ClipArgs {
+    /// The photo (PNG or JPEG).
+    #[arg(long)]
+    pub photo: PathBuf,
+    /// Its hands' keypoints (CMU hand_labels or OpenPose JSON); repeat for several hands.
+    #[arg(long, required = true)]
+    pub keypoints: Vec<PathBuf>,
+    /// The clip: .mp4 (through ffmpeg), or a folder for PNG frames.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The truth file (default: truth.jsonl beside the clip).
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// Frames.
+    #[arg(long, default_value_t = 90)]
+    pub frames: usize,
+    /// Frames per second.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// The clip's size, WxH.
+    #[arg(long, default_value = "640x480")]
+    pub size: String,
+    /// The window's base height over the hands' box side.
+    #[arg(long, default_value_t = 3.0)]
+    pub zoom: f64,
+    /// The window centre's swing "X,Y", as shares of the window's height.
+    #[arg(long, default_value = "0.2,0.12")]
+    pub pan: String,
+    /// The window's size swings by exp(+-this).
+    #[arg(long, default_value_t = 0.2)]
+    pub zoom_swing: f64,
+    /// The periods of the x swing, the y swing and the zoom, "PX,PY,PZ" seconds.
+    #[arg(long, default_value = "4,3,5")]
+    pub periods: String,
+    /// Seeds the three phases (the same seed, the same path); 0 gives phases 0, 1, 2.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub report: crate::args::Report,
+}
+
+fn settings(a: &VideoArgs) -> Settings {
+    let solver = match a.solver {
+        crate::reconstruct_cmd::SolverArg::Net => Solver::Net,
+        crate::reconstruct_cmd::SolverArg::Fit => Solver::Fit,
+        crate::reconstruct_cmd::SolverArg::NetFit => Solver::NetFit,
+    };
+    Settings {
+        mode: if a.per_frame { Mode::PerFrame } else { Mode::Track },
+        max_hands: a.max_hands,
+        redetect_every: a.redetect_every,
+        keypoints: OneEuroSettings { min_cutoff: a.min_cutoff, beta: a.beta, ..wildhand_video::run::KEYPOINT_FILTER },
+        params: OneEuroSettings { min_cutoff: a.param_min_cutoff, beta: a.param_beta, ..wildhand_video::run::PARAM_FILTER },
+        smooth: !a.no_smooth,
+        iterations: a.iterations,
+        solver,
+        focal: a.focal,
+        ..Settings::default()
+    }
+}
+
+/// `wildhand video`.
+pub fn video(a: VideoArgs) -> Result<()> {
+    let st = settings(&a);
+    st.check()?;
+    if let Some(f) = a.fps
+        && !(f.is_finite() && f > 0.0 && f <= 1000.0)
+    {
+        bail!("--fps must be a positive number up to 1000, not {f}");
+    }
+    let truth = a.truth.as_deref().map(wildhand_video::clip::read_truth).transpose()?;
+    let quiet = a.report.quiet || a.report.json;
+    let det = a.detector.open_or_fetch(quiet)?;
+    let frames = wildhand_video::io::Frames::open(&a.input, a.fps)?;
+    let info = frames.info;
+    if let (Some(t), Some(n)) = (&truth, info.frames)
+        && t.len() != n
+    {
+        bail!("{}: {} truth frames for a clip of {n}", a.truth.as_ref().map(|p| p.display().to_string()).unwrap_or_default(), t.len());
+    }
+    let model = HandModel::<f64>::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right))?;
+    let stages = crate::reconstruct_cmd::stages(&model, st.solver)?;
+    let bar = if quiet { indicatif::ProgressBar::hidden() } else { info.frames.map(|n| indicatif::ProgressBar::new(n as u64)).unwrap_or_else(indicatif::ProgressBar::new_spinner) };
+    bar.set_style(indicatif::ProgressStyle::with_template("video {bar:30} {pos}/{len} frames {per_sec} {eta}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    let outputs = Outputs { overlay: !a.no_overlay, glb: !a.no_glb, glb_max_keys: a.glb_max_keys };
+    let summary = wildhand_video::process(&stages, &det, frames, &st, &a.out, outputs, truth.as_deref(), &|n| bar.set_position(n as u64)).with_context(|| format!("{}", a.input.display()))?;
+    bar.finish_and_clear();
+    let json = serde_json::json!({"input": a.input, "out": a.out, "width": info.width, "height": info.height, "settings": st, "summary": summary});
+    if a.report.json {
+        wildhand_model::mesh_io::write_atomic(&a.out.join("summary.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
+        println!("{json}");
+    } else if !a.report.quiet {
+        print_scores(&summary);
+        println!("{}", summary_line(&summary, info.width, info.height, &a.out));
+    }
+    Ok(())
+}
+
+fn print_scores(s: &Summary) {
+    for h in s.scores.iter().flatten() {
+        println!(
+            "hand {}: matched {}/{} frames; keypoints {:.2} px error, acceleration {:.3} px/frame^2 (its error {:.3}); model {:.2} px, {:.3} ({:.3}); the truth's own acceleration {:.3}",
+            h.hand + 1,
+            h.matched,
+            h.frames,
+            h.keypoints.error_px,
+            h.keypoints.accel_px,
+            h.keypoints.accel_error_px,
+            h.model.error_px,
+            h.model.accel_px,
+            h.model.accel_error_px,
+            h.truth_accel_px
+        );
+    }
+}
+
+/// The one-line summary: frames, hands, speed and what bounds it, dropped frames, the files.
+fn summary_line(s: &Summary, w: u32, h: u32, out: &std::path::Path) -> String {
+    let ms = |x: f64| 1e3 * x / s.frames.max(1) as f64;
+    format!(
+        "video: {} frames ({w}x{h}), {} hand(s) tracked over {} hand-frames, {} frame(s) without a hand, {} dropped; {:.1} frames/s ({:.1} ms a frame: landmarks {:.1}, palm {:.1}, fit {:.1}, place {:.1}, waiting for the decoder {:.1}; overlay {:.1} on the writer's thread); {} in {}",
+        s.frames,
+        s.tracks,
+        s.hand_frames,
+        s.frames_without_hands,
+        s.dropped,
+        s.fps,
+        ms(s.seconds),
+        ms(s.timing.landmarks),
+        ms(s.timing.palm),
+        ms(s.timing.fit),
+        ms(s.timing.place),
+        ms(s.decode_wait),
+        ms(s.overlay_seconds),
+        s.files.join(", "),
+        out.display()
+    )
+}
+
+/// `wildhand clip`.
+pub fn clip(a: ClipArgs) -> Result<()> {
+    let size = crate::checks::numbers("--size", &a.size.replace('x', ","), 2)?;
+    let pan = crate::checks::numbers("--pan", &a.pan, 2)?;
+    let periods = crate::checks::numbers("--periods", &a.periods, 3)?;
+    if size.iter().any(|v| v.fract() != 0.0 || *v < 0.0) {
+        bail!("--size: whole pixels WxH, not {:?}", a.size);
+    }
+    let phases = if a.seed == 0 {
+        [0.0, 1.0, 2.0]
+    } else {
+        let mut r = wildhand_model::rng::SplitMix64::new(a.seed);
+        [0; 3].map(|_| r.range(0.0, 2.0 * std::f64::consts::PI))
+    };
+    let path = ClipPath {
+        frames: a.frames,
+        fps: a.fps,
+        width: size[0] as u32,
+        height: size[1] as u32,
+        zoom: a.zoom,
+        pan: [pan[0], pan[1]],
+        zoom_swing: a.zoom_swing,
+        periods: [periods[0], periods[1], periods[2]],
+        phases,
+    };
+    path.check()?;
+    let photo = wildhand_render::load_rgb(&a.photo)?;
+    let hands: Vec<Keypoints2d> = a.keypoints.iter().map(|p| Keypoints2d::read(p)).collect::<Result<_, _>>()?;
+    let truth_path = a.truth.clone().unwrap_or_else(|| a.out.with_file_name("truth.jsonl"));
+    let to_png = a.out.extension().is_none_or(|e| !e.eq_ignore_ascii_case("mp4"));
+    let mut sink = if to_png {
+        std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+        None
+    } else {
+        Some(wildhand_video::io::Sink::create(&a.out, path.width, path.height, path.fps)?)
+    };
+    let quiet = a.report.quiet || a.report.json;
+    let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(path.frames as u64) };
+    let mut lines = String::new();
+    for k in 0..path.frames {
+        let (img, truth): (_, TruthFrame) = wildhand_video::clip::frame(&photo, &hands, &path, k)?;
+        match sink.as_mut() {
+            Some(s) => s.push(&img)?,
+            None => img.save(a.out.join(format!("{k:06}.png"))).with_context(|| format!("{}: cannot write frame {k}", a.out.display()))?,
+        }
+        lines.push_str(&serde_json::to_string(&truth)?);
+        lines.push('\n');
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let written = match sink {
+        Some(s) => s.finish()?,
+        None => a.out.clone(),
+    };
+    wildhand_model::mesh_io::write_atomic(&truth_path, lines.as_bytes())?;
+    let json = serde_json::json!({"clip": written, "truth": truth_path, "path": path});
+    if a.report.json {
+        println!("{json}");
+    } else if !a.report.quiet {
+        println!("clip: {} frames of {}x{} at {} fps from {} to {}, truth in {}", path.frames, path.width, path.height, path.fps, a.photo.display(), written.display(), truth_path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,229 @@
+//! Video as a user runs it: a test clip made from a reference photo along a known path,
+//! tracked with less error and at least 3x less jitter than per-frame detection, its
+//! `frames.jsonl`, overlay clip and animated GLB (checked by Khronos' glTF validator when
+//! `tests/browser/node_modules` has it); the truth of a clip derived by hand from the path's
+//! formula; and bad input named.
+//!
+//! The clip tests need ffmpeg (`apt-get install ffmpeg`), the detector's models and
+//! `../shared/reference`; without them they are skipped, and under WILDHAND_REQUIRE_FFMPEG
+//! and WILDHAND_REQUIRE_ALL (as `.ci/run` sets them) they fail.
+
+mod common;
+use common::*;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// Skips (false), or fails under the environment variable `var`, for want of `what`.
+fn require(var: &str, what: &str) -> bool {
+    assert!(std::env::var_os(var).is_none(), "the video tests need {what} ({var} is set)");
+    eprintln!("skipped: no {what}");
+    false
+}
+
+fn have_ffmpeg() -> bool {
+    Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success()) || require("WILDHAND_REQUIRE_FFMPEG", "ffmpeg (apt-get install ffmpeg)")
+}
+
+fn reference(name: &str) -> Option<PathBuf> {
+    let p = repo().join("../shared/reference/wild").join(name);
+    if p.exists() { Some(p) } else { require("WILDHAND_REQUIRE_ALL", &p.display().to_string()).then_some(p) }
+}
+
+/// Runs the glTF validator on `files` when it is installed: `None` when it is not.
+fn validate_gltf(files: &[PathBuf]) -> Option<Vec<serde_json::Value>> {
+    let script = repo().join("tests/browser/validate_gltf.mjs");
+    if !repo().join("tests/browser/node_modules/gltf-validator").exists() {
+        assert!(std::env::var_os("WILDHAND_REQUIRE_BROWSER").is_none(), "gltf-validator is not installed (npm ci --prefix tests/browser)");
+        eprintln!("note: no gltf-validator; the GLB's spec checks in wildhand-model's tests still ran");
+        return None;
+    }
+    let o = Command::new("node").arg(script).args(files).output().unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    Some(out.lines().map(|l| serde_json::from_str(l).unwrap_or_else(|_| panic!("validator printed {l:?}"))).collect())
+}
+
+fn run_json(args: &[&str]) -> serde_json::Value {
+    let (ok, out, err) = wildhand(args);
+    assert!(ok, "wildhand {args:?}: {err}");
+    serde_json::from_str(out.trim()).unwrap_or_else(|_| panic!("not JSON: {out}"))
+}
+
+/// Makes a 30-frame 320x240 clip of `photo`, runs it tracked and per frame, and checks the
+/// judged figures and the files.
+fn tracked_beats_per_frame(name: &str) {
+    let (Some(photo), Some(ann)) = (reference(&format!("{name}.jpg")), reference(&format!("{name}.json"))) else { return };
+    if !have_ffmpeg() || !have_models() {
+        return;
+    }
+    let d = tmp(name);
+    let clip = d.join("clip.mp4");
+    let truth = d.join("truth.jsonl");
+    run_json(&["clip", "--photo", photo.to_str().unwrap(), "--keypoints", ann.to_str().unwrap(), "--out", clip.to_str().unwrap(), "--frames", "30", "--size", "320x240", "--json"]);
+    let s = |dir: &Path, extra: &[&str]| {
+        let mut a = vec!["video", "--input", clip.to_str().unwrap(), "--truth", truth.to_str().unwrap(), "--out", dir.to_str().unwrap(), "--json"];
+        a.extend(extra);
+        run_json(&a)
+    };
+    let tracked = s(&d.join("tracked"), &[]);
+    let base = s(&d.join("per-frame"), &["--per-frame", "--no-overlay", "--no-glb"]);
+    let score = |v: &serde_json::Value, set: &str, what: &str| v["summary"]["scores"][0][set][what].as_f64().unwrap();
+    for set in ["keypoints", "model"] {
+        let (et, eb) = (score(&tracked, set, "error_px"), score(&base, set, "error_px"));
+        let (at, ab) = (score(&tracked, set, "accel_px"), score(&base, set, "accel_px"));
+        eprintln!("{name} {set}: error {et:.2} px tracked, {eb:.2} per frame; acceleration {at:.3} against {ab:.3} px/frame^2");
+        assert!(et <= eb, "{name} {set}: tracked error {et} against per-frame {eb}");
+        assert!(at * 3.0 <= ab, "{name} {set}: tracked acceleration {at} is not 3x below per-frame {ab}");
+    }
+    assert_eq!(tracked["summary"]["scores"][0]["matched"], 30);
+    // frames.jsonl: a line a frame, one hand that keeps its track, each with hands.json's record.
+    let out = d.join("tracked");
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(out.join("frames.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 30);
+    for (k, l) in lines.iter().enumerate() {
+        assert_eq!(l["frame"], k);
+        let h = &l["hands"][0];
+        assert_eq!(h["track"], 1, "frame {k}");
+        assert_eq!(h["hand"]["vertices"].as_array().unwrap().len(), lines[0]["hands"][0]["hand"]["vertices"].as_array().unwrap().len());
+        assert_eq!(h["hand"]["joints2d"].as_array().unwrap().len(), 21);
+        assert!(h["hand"]["camera"]["translation"][2].as_f64().unwrap() > 0.0, "frame {k}: the hand is in front of the camera");
+        assert_eq!(h["source"], if k == 0 { "detect" } else { "track" });
+    }
+    // The overlay clip has every frame.
+    let probe = Command::new("ffprobe")
+        .args(["-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries", "stream=nb_read_frames,width,height", "-of", "json"])
+        .arg(out.join("overlay.mp4"))
+        .output()
+        .unwrap();
+    let p: serde_json::Value = serde_json::from_slice(&probe.stdout).unwrap();
+    assert_eq!(p["streams"][0]["nb_read_frames"], "30");
+    assert_eq!((p["streams"][0]["width"].as_u64(), p["streams"][0]["height"].as_u64()), (Some(320), Some(240)));
+    // The animated GLB: no errors in Khronos' validator, one animation.
+    if let Some(reports) = validate_gltf(&[out.join("hand_1.glb")]) {
+        assert_eq!(reports[0]["errors"], 0, "{}", reports[0]);
+        assert_eq!(reports[0]["animations"], 1);
+    }
+}
+
+#[test]
+fn a_clip_of_image_0_is_tracked_better_than_per_frame() {
+    tracked_beats_per_frame("image_0");
+}
+
+#[test]
+fn a_clip_of_image_1_is_tracked_better_than_per_frame() {
+    tracked_beats_per_frame("image_1");
+}
+
+#[test]
+fn a_clips_truth_is_the_annotation_carried_along_the_path() {
+    // A 200x100 photo with one annotated hand, written here; the clip as PNG frames.
+    let d = tmp("truth");
+    let photo = d.join("photo.png");
+    image::RgbImage::from_fn(200, 100, |x, y| image::Rgb([(x % 256) as u8, (y * 2) as u8, 90])).save(&photo).unwrap();
+    let pts: Vec<[f64; 3]> = (0..21).map(|i| [80.0 + 2.0 * i as f64, 30.0 + (i % 5) as f64 * 6.0, 1.0]).collect();
+    let ann = d.join("hand.json");
+    std::fs::write(&ann, serde_json::json!({"hand_pts": pts, "is_left": 0}).to_string()).unwrap();
+    let frames = d.join("frames");
+    let args = [
+        "clip",
+        "--photo",
+        photo.to_str().unwrap(),
+        "--keypoints",
+        ann.to_str().unwrap(),
+        "--out",
+        frames.to_str().unwrap(),
+        "--frames",
+        "5",
+        "--fps",
+        "10",
+        "--size",
+        "64x48",
+        "--zoom",
+        "2",
+        "--pan",
+        "0.3,0.1",
+        "--zoom-swing",
+        "0.25",
+        "--periods",
+        "2,3,4",
+        "--seed",
+        "9",
+        "--quiet",
+    ];
+    let (ok, _, err) = wildhand(&args);
+    assert!(ok, "{err}");
+    let truth_path = d.join("truth.jsonl");
+    let text = std::fs::read_to_string(&truth_path).unwrap();
+    let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 5);
+    // The hands' box: u from 80 to 120, v from 30 to 54: centre (100, 42), longer side 40.
+    let (c, side) = ([100.0, 42.0], 40.0);
+    let base = side * 2.0 / 48.0;
+    let phases: Vec<f64> = (0..5).map(|k| lines[k]["window"]["scale"].as_f64().unwrap()).collect();
+    for (k, l) in lines.iter().enumerate() {
+        let w = &l["window"];
+        let (cx, cy, s) = (w["centre"][0].as_f64().unwrap(), w["centre"][1].as_f64().unwrap(), w["scale"].as_f64().unwrap());
+        // The centre swings by at most pan * window height, the scale by exp(+-0.25).
+        assert!((cx - c[0]).abs() <= 0.3 * side * 2.0 + 1e-9 && (cy - c[1]).abs() <= 0.1 * side * 2.0 + 1e-9, "frame {k}");
+        assert!(s >= base * (-0.25f64).exp() - 1e-12 && s <= base * 0.25f64.exp() + 1e-12);
+        assert!((l["time"].as_f64().unwrap() - k as f64 / 10.0).abs() < 1e-12);
+        // Each true point is the photo point through the window: (p - centre) / scale + half the clip.
+        for (i, p) in pts.iter().enumerate() {
+            let q = &l["hands"][0]["points"][i];
+            assert!((q[0].as_f64().unwrap() - ((p[0] - cx) / s + 32.0)).abs() < 1e-9);
+            assert!((q[1].as_f64().unwrap() - ((p[1] - cy) / s + 24.0)).abs() < 1e-9);
+        }
+        // The frame shows the photo there: the pixel under a carried point has the photo's colour.
+        let img = image::open(frames.join(format!("{k:06}.png"))).unwrap().to_rgb8();
+        let q = [l["hands"][0]["points"][10][0].as_f64().unwrap(), l["hands"][0]["points"][10][1].as_f64().unwrap()];
+        let px = img.get_pixel(q[0] as u32, q[1] as u32).0;
+        let u = pts[10][0] + ((q[0].floor() + 0.5) - q[0]) * s;
+        assert!((px[0] as f64 - (u - 0.5)).abs() <= 2.0, "frame {k}: red {} for photo column {u}", px[0]);
+    }
+    assert!(phases.windows(2).any(|w| w[0] != w[1]), "the window moves");
+    // The same seed gives the same bytes; another seed another path.
+    let (ok, _, _) = wildhand(&args);
+    assert!(ok);
+    assert_eq!(std::fs::read_to_string(&truth_path).unwrap(), text);
+    let mut other = args.to_vec();
+    let k = other.iter().position(|a| *a == "9").unwrap();
+    other[k] = "10";
+    assert!(wildhand(&other).0);
+    assert_ne!(std::fs::read_to_string(&truth_path).unwrap(), text);
+}
+
+#[test]
+fn bad_input_is_named() {
+    let d = tmp("bad");
+    let missing = d.join("nope.mp4");
+    let (ok, _, err) = wildhand(&["video", "--input", missing.to_str().unwrap(), "--out", d.join("o").to_str().unwrap(), "--quiet"]);
+    assert!(!ok && err.contains("nope.mp4") && err.trim().lines().count() == 1, "{err}");
+    let (ok, _, err) = wildhand(&["video", "--input", d.to_str().unwrap(), "--min-cutoff", "0", "--quiet"]);
+    assert!(!ok && err.contains("min-cutoff"), "{err}");
+    let (ok, _, err) = wildhand(&["video", "--input", d.to_str().unwrap(), "--redetect-every", "0", "--quiet"]);
+    assert!(!ok && err.contains("--redetect-every"), "{err}");
+    // A truth file with a broken line names the file and the line.
+    let truth = d.join("truth.jsonl");
+    std::fs::write(&truth, "{\"frame\": 0}\n").unwrap();
+    let (ok, _, err) = wildhand(&["video", "--input", d.to_str().unwrap(), "--truth", truth.to_str().unwrap(), "--quiet"]);
+    assert!(!ok && err.contains("truth.jsonl:1"), "{err}");
+    // A clip that is not one, and a folder without frames.
+    let junk = d.join("junk.mp4");
+    std::fs::write(&junk, b"not a clip at all").unwrap();
+    if have_ffmpeg() && have_models() {
+        let (ok, _, err) = wildhand(&["video", "--input", junk.to_str().unwrap(), "--out", d.join("o").to_str().unwrap(), "--quiet"]);
+        assert!(!ok && err.contains("junk.mp4") && err.trim().lines().count() == 1, "{err}");
+        assert!(!d.join("o/frames.jsonl").exists(), "no half-written output");
+        let empty = d.join("empty");
+        std::fs::create_dir_all(&empty).unwrap();
+        let (ok, _, err) = wildhand(&["video", "--input", empty.to_str().unwrap(), "--out", d.join("o").to_str().unwrap(), "--quiet"]);
+        assert!(!ok && err.contains("no PNG or JPEG frames"), "{err}");
+    }
+    let (ok, _, err) = wildhand(&["clip", "--photo", d.join("none.png").to_str().unwrap(), "--keypoints", truth.to_str().unwrap(), "--out", d.join("c").to_str().unwrap(), "--frames", "0"]);
+    assert!(!ok && err.contains("--frames"), "{err}");
+}
