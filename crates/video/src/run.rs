@@ -234,8 +234,11 @@ impl<'a> Tracker<'a> {
         let t = Instant::now();
         let mut seen: Vec<(usize, Hand, &'static str)> = vec![];
         let mut lost = false;
-        for (i, tr) in self.tracks.iter().enumerate() {
-            let h = self.det.landmarks(img, &tr.region, 1.0)?;
+        // The landmark model on every tracked region at once (the convolutions split their
+        // rows over the threads too; two hands on two cores gain from both).
+        use rayon::prelude::*;
+        let found: Vec<Hand> = self.tracks.par_iter().map(|tr| self.det.landmarks(img, &tr.region, 1.0)).collect::<Result<_, _>>()?;
+        for (i, h) in found.into_iter().enumerate() {
             if (h.presence as f64) < self.settings.presence {
                 lost = true;
                 continue;
