@@ -97,10 +97,30 @@ pub struct Summary {
     pub scores: Option<Vec<metrics::HandScores>>,
 }
 
+/// A track's meshes as they come, kept to at most twice the keys the GLB holds: when full,
+/// every other key is dropped and only every `stride`-th frame is kept from then on, so a
+/// long clip's memory stays bounded.
 struct TrackKeys {
     times: Vec<f64>,
     keys: Vec<Vec<[f64; 3]>>,
     faces: Vec<[u32; 3]>,
+    seen: usize,
+    stride: usize,
+}
+
+impl TrackKeys {
+    fn push(&mut self, time: f64, key: Vec<[f64; 3]>, max: usize) {
+        if self.seen.is_multiple_of(self.stride) {
+            self.times.push(time);
+            self.keys.push(key);
+            if self.keys.len() >= 2 * max.max(2) {
+                self.times = std::mem::take(&mut self.times).into_iter().step_by(2).collect();
+                self.keys = std::mem::take(&mut self.keys).into_iter().step_by(2).collect();
+                self.stride *= 2;
+            }
+        }
+        self.seen += 1;
+    }
 }
 
 /// Draws one frame's hands over it: each mesh (weak-perspective, as `overlay.png` draws it),
@@ -192,9 +212,8 @@ pub fn process(
             if outputs.glb {
                 for h in &rec.hands {
                     let r = &h.hand;
-                    let k = keys.entry(h.track).or_insert_with(|| TrackKeys { times: vec![], keys: vec![], faces: r.faces(&faces) });
-                    k.times.push(time);
-                    k.keys.push(r.camera.as_ref().map(|c| c.vertices.clone()).unwrap_or_else(|| r.vertices.clone()));
+                    let k = keys.entry(h.track).or_insert_with(|| TrackKeys { times: vec![], keys: vec![], faces: r.faces(&faces), seen: 0, stride: 1 });
+                    k.push(time, r.camera.as_ref().map(|c| c.vertices.clone()).unwrap_or_else(|| r.vertices.clone()), outputs.glb_max_keys);
                 }
             }
             let keep_img = if outputs.overlay { img } else { RgbImage::new(0, 0) };
@@ -261,4 +280,25 @@ fn keys_sampled(k: &TrackKeys, max: usize, id: usize) -> AnimatedMesh {
     let n = k.keys.len();
     let pick: Vec<usize> = if n <= max { (0..n).collect() } else { (0..max).map(|i| (i * (n - 1)) / (max - 1)).collect() };
     AnimatedMesh { faces: k.faces.clone(), keys: pick.iter().map(|&i| k.keys[i].clone()).collect(), times: pick.iter().map(|&i| k.times[i]).collect(), name: format!("hand {id}") }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_long_track_keeps_a_bounded_even_sample_of_its_frames() {
+        let mut k = TrackKeys { times: vec![], keys: vec![], faces: vec![], seen: 0, stride: 1 };
+        for f in 0..1000 {
+            k.push(f as f64, vec![[f as f64, 0.0, 1.0]], 10);
+            assert!(k.keys.len() < 20, "frame {f}: {} keys", k.keys.len());
+        }
+        // Evenly spaced, times increasing, each key the frame of its time.
+        let gaps: Vec<f64> = k.times.windows(2).map(|w| w[1] - w[0]).collect();
+        assert!(gaps.iter().all(|g| *g == gaps[0]), "{gaps:?}");
+        assert!(k.keys.iter().zip(&k.times).all(|(v, t)| v[0][0] == *t));
+        let m = keys_sampled(&k, 10, 1);
+        assert!(m.keys.len() <= 10 && m.keys.len() >= 2);
+        assert!(m.times.windows(2).all(|w| w[1] > w[0]));
+    }
 }
