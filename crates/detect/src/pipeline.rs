@@ -7,6 +7,7 @@
 use crate::interp::{Value, run};
 use crate::tflite::Graph;
 use image::RgbImage;
+use rayon::prelude::*;
 
 /// Settings of the pipeline (MediaPipe's defaults).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -377,14 +378,19 @@ impl Detector {
 
     fn detect_at(&self, img: &RgbImage, levels: usize) -> Result<Vec<Hand>, crate::Error> {
         let mut out = vec![];
-        for p in self.palms_with(img, levels)? {
-            let h = self.landmarks(img, &hand_region(&p), p.score)?;
-            // Two palms of one hand (a palm and its finger tips, or two tiles) give the same
-            // keypoints: keep the more confident palm's.
-            if h.presence >= self.options.presence && !out.iter().any(|o: &Hand| same_hand(o, &h)) {
-                out.push(h);
-                if out.len() >= self.options.max_hands {
-                    break;
+        // The landmark model on as many palms at once as there are threads: two passes on two
+        // cores take what one takes, where one pass gains less from splitting its rows.
+        let palms = self.palms_with(img, levels)?;
+        for chunk in palms.chunks(rayon::current_num_threads().max(1)) {
+            let hands: Vec<Hand> = chunk.par_iter().map(|p| self.landmarks(img, &hand_region(p), p.score)).collect::<Result<_, _>>()?;
+            for h in hands {
+                // Two palms of one hand (a palm and its finger tips, or two tiles) give the
+                // same keypoints: keep the more confident palm's.
+                if h.presence >= self.options.presence && !out.iter().any(|o: &Hand| same_hand(o, &h)) {
+                    out.push(h);
+                    if out.len() >= self.options.max_hands {
+                        return Ok(out);
+                    }
                 }
             }
         }
