@@ -113,23 +113,33 @@ impl Stages<'_> {
             return Err(Error::Invalid("fewer than two confident keypoints".into()));
         }
         let obs = k.as_right();
-        let pred = match (solver, &self.net) {
-            (Solver::Fit, _) => None,
-            (_, None) => return Err(Error::Invalid("the network is not loaded (solver net or net-fit)".into())),
-            (_, Some(net)) => Some(crate::solve::predict(net, std::slice::from_ref(&obs)).pop().ok_or_else(|| Error::Invalid("the network gave no prediction".into()))??),
-        };
-        let map = ToImage::as_right(k.is_left);
-        let mut rec = match (solver, pred, &self.net) {
-            (Solver::Net, Some(p), Some(net)) => HandRecord::from_frame(Solved::predicted(p, net), k.is_left, map),
-            (_, pred, _) => {
-                let init = if solver == Solver::Fit { Init::Search } else { Init::Net };
+        let mut rec = match (solver, &self.net) {
+            (Solver::Net, Some(net)) => HandRecord::from_frame(Solved::predicted(self.predict(&obs)?, net), k.is_left, ToImage::as_right(k.is_left)),
+            _ => {
                 let axis_angle = matches!(self.fitter.options().pose.space, wildhand_model::PoseSpace::AxisAngle);
-                crate::solve::fit(&self.fitter, &obs, init, pred, self.fallback_rms, self.flip_margin)?.record(k.is_left, axis_angle)
+                self.fit(&obs, solver)?.record(k.is_left, axis_angle)
             }
         };
         rec.check_finite().map_err(Error::Invalid)?;
         rec.seconds = Some(t0.elapsed().as_secs_f64());
         Ok(rec)
+    }
+}
+
+impl Stages<'_> {
+    /// The network's prediction for a right hand's keypoints; an error when it is not loaded.
+    pub fn predict(&self, obs: &Keypoints2d) -> Result<wildhand_net::predict::Prediction> {
+        let net = self.net.as_ref().ok_or_else(|| Error::Invalid("the network is not loaded (solver net or net-fit)".into()))?;
+        crate::solve::predict(net, std::slice::from_ref(obs)).pop().ok_or_else(|| Error::Invalid("the network gave no prediction".into()))?
+    }
+
+    /// Fits a right hand's keypoints `obs` as `solver` starts it: by the fit's search
+    /// ([`Solver::Fit`]), else from the network's prediction (and the search as the
+    /// fallback); the fit in the fitter's right-hand frame, which a video's next frame
+    /// starts from.
+    pub fn fit(&self, obs: &Keypoints2d, solver: Solver) -> Result<crate::solve::Solved> {
+        let (init, pred) = if solver == Solver::Fit { (Init::Search, None) } else { (Init::Net, Some(self.predict(obs)?)) };
+        crate::solve::fit(&self.fitter, obs, init, pred, self.fallback_rms, self.flip_margin)
     }
 }
 

@@ -15,7 +15,7 @@ use wildhand_model::camera::Pinhole;
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_pipeline::hand::{FocalFrom, HandRecord};
 use wildhand_pipeline::reconstruct::{Found, Solver, Stages};
-use wildhand_pipeline::solve::{Init, Solved};
+use wildhand_pipeline::solve::Solved;
 
 /// How a clip's frames are read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -208,25 +208,23 @@ impl<'a> Tracker<'a> {
         Ok(FrameRecord { frame: k, time, hands, error: None })
     }
 
+    /// A photo's reconstruction of the frame (its solve and placement counted as the fit).
     fn per_frame(&mut self, img: &RgbImage) -> Result<Vec<FrameHand>> {
         let t = Instant::now();
         let mut det_hands = self.det.detect_searching(img, self.settings.tiles)?;
         det_hands.truncate(self.settings.max_hands);
         self.timing.palm += t.elapsed().as_secs_f64();
-        let mut out = vec![];
-        for (i, h) in det_hands.iter().enumerate() {
-            let f = Found::from(h);
-            let t = Instant::now();
-            let mut rec = self.stages.solve(&f.keypoints, self.settings.solver)?;
-            self.timing.fit += t.elapsed().as_secs_f64();
-            rec.confidence = f.confidence;
-            rec.seconds = None;
-            let t = Instant::now();
-            rec.place_refit(&self.stages.pinhole_fitter, self.camera, self.focal_from);
-            self.timing.place += t.elapsed().as_secs_f64();
-            out.push(FrameHand { track: i + 1, source: "detect".into(), presence: h.presence as f64, landmarks: h.keypoints.to_vec(), keypoints: h.keypoints.to_vec(), hand: rec });
-        }
-        Ok(out)
+        let t = Instant::now();
+        let found: Vec<Found> = det_hands.iter().map(Found::from).collect();
+        let scene = wildhand_pipeline::reconstruct::reconstruct(self.stages, &found, self.settings.solver, self.camera, self.focal_from, String::new(), img.dimensions())?;
+        self.timing.fit += t.elapsed().as_secs_f64();
+        Ok(scene
+            .hands
+            .into_iter()
+            .zip(&det_hands)
+            .enumerate()
+            .map(|(i, (rec, h))| FrameHand { track: i + 1, source: "detect".into(), presence: h.presence as f64, landmarks: h.keypoints.to_vec(), keypoints: h.keypoints.to_vec(), hand: rec })
+            .collect())
     }
 
     fn tracked(&mut self, img: &RgbImage, time: f64) -> Result<Vec<FrameHand>> {
@@ -325,13 +323,9 @@ impl<'a> Tracker<'a> {
             Some(f) => (f, "warm"),
             None => {
                 tr.param_filter.reset();
-                let (init, pred) = match (&st.net, self.settings.solver) {
-                    (Some(net), Solver::Net | Solver::NetFit) => {
-                        (Init::Net, Some(wildhand_pipeline::solve::predict(net, std::slice::from_ref(&obs)).pop().ok_or_else(|| Error::Invalid("the network gave no prediction".into()))??))
-                    }
-                    _ => (Init::Search, None),
-                };
-                let s = wildhand_pipeline::solve::fit(&st.fitter, &obs, init, pred, st.fallback_rms, st.flip_margin)?;
+                // A new hand: the network then the fit, or the search alone.
+                let solver = if self.settings.solver == Solver::Fit || st.net.is_none() { Solver::Fit } else { Solver::NetFit };
+                let s = st.fit(&obs, solver)?;
                 (s.fit, s.start)
             }
         };
