@@ -1,7 +1,8 @@
 //! Video as a user runs it: a test clip made from a reference photo along a known path,
 //! tracked with less error and at least 3x less jitter than per-frame detection, its
-//! `frames.jsonl`, overlay clip and animated GLB (checked by Khronos' glTF validator when
-//! `tests/browser/node_modules` has it); the truth of a clip derived by hand from the path's
+//! `frames.jsonl`, overlay clip and animated GLB (checked by Khronos' glTF validator, and
+//! read by three.js's GLTFLoader in headless Chromium, when `tests/browser/node_modules`
+//! has them); the truth of a clip derived by hand from the path's
 //! formula; and bad input named.
 //!
 //! The clip tests need ffmpeg (`apt-get install ffmpeg`), the detector's models and
@@ -107,6 +108,37 @@ fn tracked_beats_per_frame(name: &str) {
         assert_eq!(reports[0]["errors"], 0, "{}", reports[0]);
         assert_eq!(reports[0]["animations"], 1);
     }
+    // three.js's GLTFLoader plays it: a morph target a frame, and at each key's time the
+    // weights give that frame's mesh, as frames.jsonl has it in the camera's frame.
+    if let Some(v) = three_js_reads(&out.join("hand_1.glb")) {
+        assert_eq!(v["targets"], 30);
+        assert_eq!(v["track"].as_str().map(|t| t.ends_with(".morphTargetInfluences")), Some(true), "{}", v["track"]);
+        assert!((v["duration"].as_f64().unwrap() - 29.0 / 30.0).abs() < 1e-6);
+        for (k, l) in lines.iter().enumerate() {
+            for i in 0..3 {
+                let want = l["hands"][0]["hand"]["camera"]["vertices"][i].as_array().unwrap();
+                let got = v["at"][k][i].as_array().unwrap();
+                for c in 0..3 {
+                    assert!((got[c].as_f64().unwrap() - want[c].as_f64().unwrap()).abs() < 1e-5, "frame {k} vertex {i}: {got:?} against {want:?}");
+                }
+            }
+        }
+    }
+}
+
+/// three.js's reading of a GLB (`tests/browser/check_glb.mjs` in headless Chromium), when
+/// the browser and its driver are here.
+fn three_js_reads(glb: &Path) -> Option<serde_json::Value> {
+    let chromium = std::env::var_os("CHROMIUM").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"));
+    if !chromium.exists() || !repo().join("tests/browser/node_modules/playwright-core").exists() {
+        assert!(std::env::var_os("WILDHAND_REQUIRE_BROWSER").is_none(), "the GLB check needs Chromium and playwright-core");
+        eprintln!("note: no Chromium or playwright-core; three.js's reading of the GLB is not checked");
+        return None;
+    }
+    let bundle = repo().join("crates/report/vendor/three/three-0.187.0.min.js");
+    let o = Command::new("node").arg(repo().join("tests/browser/check_glb.mjs")).arg(glb).arg(bundle).args(["--vertices", "3"]).output().unwrap();
+    assert!(o.status.success(), "check_glb.mjs: {}", String::from_utf8_lossy(&o.stderr));
+    Some(serde_json::from_slice(&o.stdout).unwrap())
 }
 
 #[test]
