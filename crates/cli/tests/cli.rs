@@ -557,3 +557,62 @@ fn boxes_predictions_and_output_folders_as_users_give_them() {
         assert!(!ok && err.contains(needle) && err.contains("preds.jsonl"), "{err}");
     }
 }
+
+/// The README's usage lines, as a new user copies them: every `wildhand` command in its `sh`
+/// blocks exists, and every flag it shows is one that command's `--help` lists.
+#[test]
+fn the_readmes_usage_lines_name_real_commands_and_flags() {
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md")).unwrap();
+    let grouped = ["model", "bench", "net", "data", "detector"];
+    let mut checked = 0;
+    let mut problems = vec![];
+    for block in readme.split("```sh\n").skip(1).filter_map(|b| b.split("```").next()) {
+        let lines: Vec<&str> = block.lines().collect();
+        let mut i = 0;
+        while i < lines.len() {
+            let line = lines[i].split('#').next().unwrap_or("");
+            // `wildhand SUB ...` or `cargo run ... -p wildhand -- SUB ...`.
+            let rest = match (line.find("-p wildhand -- "), line.find("wildhand ")) {
+                (Some(k), _) => Some(&line[k + "-p wildhand -- ".len()..]),
+                (None, Some(k)) if k == 0 || line.as_bytes()[k - 1] == b' ' => Some(&line[k + "wildhand ".len()..]),
+                _ => None,
+            };
+            let Some(rest) = rest else {
+                i += 1;
+                continue;
+            };
+            let mut text = rest.to_string();
+            // Continuation lines: indented, no command of their own.
+            while i + 1 < lines.len() && lines[i + 1].starts_with(' ') && !lines[i + 1].contains("wildhand ") {
+                i += 1;
+                text.push(' ');
+                text.push_str(lines[i].split('#').next().unwrap_or(""));
+            }
+            i += 1;
+            let words: Vec<&str> = text.split_whitespace().collect();
+            let Some(first) = words.first() else { continue };
+            let mut sub = vec![*first];
+            if grouped.contains(first)
+                && let Some(second) = words.get(1).filter(|w| !w.starts_with('-'))
+            {
+                sub.push(second);
+            }
+            let mut args: Vec<&str> = sub.clone();
+            args.push("--help");
+            let (ok, help, err) = wildhand(&args);
+            checked += 1;
+            if !ok {
+                problems.push(format!("`wildhand {}`: no such command ({})", sub.join(" "), err.lines().next().unwrap_or("")));
+                continue;
+            }
+            for w in text.split(|c: char| c.is_whitespace() || "[]|(),=".contains(c)) {
+                let flag = w.trim_end_matches(|c: char| !c.is_ascii_alphanumeric());
+                if flag.len() > 2 && flag.starts_with("--") && flag.as_bytes()[2].is_ascii_lowercase() && !help.contains(&format!("{flag} ")) && !help.contains(&format!("{flag}\n")) {
+                    problems.push(format!("`wildhand {}`: {flag} is not in its --help", sub.join(" ")));
+                }
+            }
+        }
+    }
+    assert!(checked >= 40, "only {checked} usage lines found; has the README's layout changed?");
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
