@@ -163,3 +163,41 @@ pub fn warn_implausible(what: &str, rec: &wildhand_pipeline::hand::HandRecord) {
         eprintln!("warning: {what}: {w}");
     }
 }
+
+/// How each hand is solved (`--solver`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SolverArg {
+    /// The shipped 2D network alone (fastest).
+    Net,
+    /// The fit's multi-start search alone.
+    Fit,
+    /// The fit started from the network (most accurate).
+    NetFit,
+}
+
+impl From<SolverArg> for wildhand_pipeline::reconstruct::Solver {
+    fn from(s: SolverArg) -> Self {
+        use wildhand_pipeline::reconstruct::Solver;
+        match s {
+            SolverArg::Net => Solver::Net,
+            SolverArg::Fit => Solver::Fit,
+            SolverArg::NetFit => Solver::NetFit,
+        }
+    }
+}
+
+/// The stages for the built-in right hand: the fit, and the shipped network.
+pub fn stages(model: &wildhand_model::HandModel<f64>, solver: wildhand_pipeline::reconstruct::Solver) -> Result<wildhand_pipeline::reconstruct::Stages<'_>> {
+    let net = match solver {
+        wildhand_pipeline::reconstruct::Solver::Fit => None,
+        _ => Some(wildhand_net::predict::Predictor::shipped(model.data()).map_err(|e| anyhow::anyhow!(e))?),
+    };
+    Ok(wildhand_pipeline::reconstruct::Stages {
+        model,
+        fitter: wildhand_fit::Fitter::new(model, wildhand_fit::FitOptions::default())?,
+        pinhole_fitter: wildhand_pipeline::reconstruct::pinhole_fitter(model)?,
+        net,
+        fallback_rms: wildhand_pipeline::solve::FALLBACK_RMS,
+        flip_margin: wildhand_pipeline::solve::FLIP_MARGIN,
+    })
+}

@@ -211,7 +211,7 @@ fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
     wildhand_render::save_png(&photo.image, &photo_path)?;
     let builtin_right = a.model.model.is_none() && model.data().side == wildhand_model::Side::Right;
     let solver = if builtin_right { Solver::NetFit } else { Solver::Fit };
-    let stages = crate::reconstruct_cmd::stages(model, solver)?;
+    let stages = crate::args::stages(model, solver)?;
     let (w, h) = (photo.image.width(), photo.image.height());
     let (cam, from) = camera_for(w, h, None, None, None);
     let scene = reconstruct(&stages, &[Found::from(&hand)], solver, cam, from, "photo.png".into(), (w, h))?;

@@ -7,22 +7,9 @@ use clap::Args;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wildhand_eval::freihand::Benchmark;
-use wildhand_fit::{FitOptions, Fitter};
 use wildhand_model::HandModel;
 use wildhand_model::mesh_io::write_atomic;
-use wildhand_net::predict::Predictor;
 use wildhand_pipeline::reconstruct::{Pick, Scene, Solver, Stages, photo_scene, pictures};
-
-/// How each hand is solved.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum SolverArg {
-    /// The shipped 2D network alone (fastest).
-    Net,
-    /// The fit's multi-start search alone.
-    Fit,
-    /// The fit started from the network (most accurate).
-    NetFit,
-}
 
 /// `wildhand reconstruct`.
 #[derive(Args)]
@@ -52,7 +39,7 @@ pub struct ReconstructArgs {
     pub bbox: Option<String>,
     /// How each hand is solved from its keypoints.
     #[arg(long, value_enum, default_value = "net-fit")]
-    pub solver: SolverArg,
+    pub solver: crate::args::SolverArg,
     /// The camera's focal length in pixels (else the photo's EXIF 35 mm equivalent, else a
     /// 53.13-degree field of view across the longer side: the focal length is that side).
     #[arg(long, allow_hyphen_values = true)]
@@ -115,12 +102,7 @@ fn settings(a: &ReconstructArgs) -> Result<Settings> {
         bail!("--focal must be a positive number of pixels below 1e6, not {f}");
     }
     let principal = a.principal.as_deref().map(|p| crate::checks::numbers("--principal", p, 2)).transpose()?.map(|v| [v[0], v[1]]);
-    let solver = match a.solver {
-        SolverArg::Net => Solver::Net,
-        SolverArg::Fit => Solver::Fit,
-        SolverArg::NetFit => Solver::NetFit,
-    };
-    Ok(Settings { pick, solver, focal: a.focal, principal })
+    Ok(Settings { pick, solver: a.solver.into(), focal: a.focal, principal })
 }
 
 /// Reconstructs one photo into `dir` (created), with the stages and detector given.
@@ -158,22 +140,6 @@ pub fn write_scene(img: &image::RgbImage, scene: &Scene, faces: &[[u32; 3]], dir
     Ok(Written { scene: scene.clone(), files })
 }
 
-/// The stages for the built-in right hand: the fit, and the shipped network.
-pub fn stages(model: &HandModel<f64>, solver: Solver) -> Result<Stages<'_>> {
-    let net = match solver {
-        Solver::Fit => None,
-        _ => Some(Predictor::shipped(model.data()).map_err(|e| anyhow::anyhow!(e))?),
-    };
-    Ok(Stages {
-        model,
-        fitter: Fitter::new(model, FitOptions::default())?,
-        pinhole_fitter: wildhand_pipeline::reconstruct::pinhole_fitter(model)?,
-        net,
-        fallback_rms: wildhand_pipeline::solve::FALLBACK_RMS,
-        flip_margin: wildhand_pipeline::solve::FLIP_MARGIN,
-    })
-}
-
 /// `wildhand reconstruct --dataset freihand|ho3d`: every sample's hand, by the sample's
 /// intrinsics, into the benchmark's `pred.json` (one entry per sample, in the set's order; a
 /// sample whose hand is not found gets zeros, as the evaluator needs an entry for each).
@@ -188,7 +154,7 @@ fn on_dataset(a: &ReconstructArgs, st: &Settings, name: &str, t0: Instant) -> Re
         bail!("{}: no samples in the {name} {} split", a.input.display(), a.split);
     }
     let model = HandModel::<f64>::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right))?;
-    let stages = stages(&model, st.solver)?;
+    let stages = crate::args::stages(&model, st.solver)?;
     let mut det = a.detector.open()?;
     det.options.max_hands = 1;
     let (results, failed) = crate::batch::run(
@@ -242,7 +208,7 @@ pub fn run(a: ReconstructArgs) -> Result<()> {
         bail!("{}: no such photo or folder", a.input.display());
     };
     let model = HandModel::<f64>::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right))?;
-    let stages = stages(&model, st.solver)?;
+    let stages = crate::args::stages(&model, st.solver)?;
     let mut det = a.detector.open()?;
     det.options.max_hands = a.max_hands;
     let folder = a.input.is_dir();

@@ -5,7 +5,6 @@ use clap::Args;
 use std::path::PathBuf;
 use wildhand_model::HandModel;
 use wildhand_model::keypoint_file::Keypoints2d;
-use wildhand_pipeline::reconstruct::Solver;
 use wildhand_video::clip::{ClipPath, TruthFrame};
 use wildhand_video::filter::OneEuroSettings;
 use wildhand_video::run::{Mode, Settings};
@@ -55,7 +54,7 @@ pub struct VideoArgs {
     pub iterations: usize,
     /// How a new hand (and, with --per-frame, every hand) is solved.
     #[arg(long, value_enum, default_value = "net-fit")]
-    pub solver: crate::reconstruct_cmd::SolverArg,
+    pub solver: crate::args::SolverArg,
     /// The camera's focal length in pixels (default: a 53.13-degree field of view across the
     /// longer side).
     #[arg(long)]
@@ -122,11 +121,6 @@ pub struct ClipArgs {
 }
 
 fn settings(a: &VideoArgs) -> Settings {
-    let solver = match a.solver {
-        crate::reconstruct_cmd::SolverArg::Net => Solver::Net,
-        crate::reconstruct_cmd::SolverArg::Fit => Solver::Fit,
-        crate::reconstruct_cmd::SolverArg::NetFit => Solver::NetFit,
-    };
     Settings {
         mode: if a.per_frame { Mode::PerFrame } else { Mode::Track },
         max_hands: a.max_hands,
@@ -135,7 +129,7 @@ fn settings(a: &VideoArgs) -> Settings {
         params: OneEuroSettings { min_cutoff: a.param_min_cutoff, beta: a.param_beta, ..wildhand_video::run::PARAM_FILTER },
         smooth: !a.no_smooth,
         iterations: a.iterations,
-        solver,
+        solver: a.solver.into(),
         focal: a.focal,
         ..Settings::default()
     }
@@ -161,7 +155,7 @@ pub fn video(a: VideoArgs) -> Result<()> {
         bail!("{}: {} truth frames for a clip of {n}", a.truth.as_ref().map(|p| p.display().to_string()).unwrap_or_default(), t.len());
     }
     let model = HandModel::<f64>::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right))?;
-    let stages = crate::reconstruct_cmd::stages(&model, st.solver)?;
+    let stages = crate::args::stages(&model, st.solver)?;
     let bar = if quiet { indicatif::ProgressBar::hidden() } else { info.frames.map(|n| indicatif::ProgressBar::new(n as u64)).unwrap_or_else(indicatif::ProgressBar::new_spinner) };
     bar.set_style(indicatif::ProgressStyle::with_template("video {bar:30} {pos}/{len} frames {per_sec} {eta}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
     let outputs = Outputs { overlay: !a.no_overlay, glb: !a.no_glb, glb_max_keys: a.glb_max_keys };

@@ -15,10 +15,6 @@ use common::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
 /// Skips (false), or fails under the environment variable `var`, for want of `what`.
 fn require(var: &str, what: &str) -> bool {
     assert!(std::env::var_os(var).is_none(), "the video tests need {what} ({var} is set)");

@@ -230,27 +230,26 @@ impl<'a> Tracker<'a> {
     fn tracked(&mut self, img: &RgbImage, time: f64) -> Result<Vec<FrameHand>> {
         // The tracked hands, each in the region its last landmarks gave.
         let t = Instant::now();
-        let mut seen: Vec<(usize, Hand, &'static str)> = vec![];
         let mut lost = false;
         // The landmark model on every tracked region at once (the convolutions split their
         // rows over the threads too; two hands on two cores gain from both).
         use rayon::prelude::*;
         let found: Vec<Hand> = self.tracks.par_iter().map(|tr| self.det.landmarks(img, &tr.region, 1.0)).collect::<Result<_, _>>()?;
-        for (i, h) in found.into_iter().enumerate() {
+        self.timing.landmarks += t.elapsed().as_secs_f64();
+        let mut tracks: Vec<Track> = vec![];
+        let mut hands: Vec<(Hand, &'static str)> = vec![];
+        for (tr, h) in std::mem::take(&mut self.tracks).into_iter().zip(found) {
             if (h.presence as f64) < self.settings.presence {
                 lost = true;
                 continue;
             }
             // Two tracks that closed on one hand: the older keeps it.
-            if seen.iter().any(|(_, o, _)| wildhand_detect::pipeline::same_hand(o, &h)) {
+            if hands.iter().any(|(o, _)| wildhand_detect::pipeline::same_hand(o, &h)) {
                 continue;
             }
-            seen.push((i, h, "track"));
+            tracks.push(tr);
+            hands.push((h, "track"));
         }
-        self.timing.landmarks += t.elapsed().as_secs_f64();
-        let kept: Vec<usize> = seen.iter().map(|s| s.0).collect();
-        let mut tracks: Vec<Track> = std::mem::take(&mut self.tracks).into_iter().enumerate().filter(|(i, _)| kept.contains(i)).map(|(_, t)| t).collect();
-        let mut hands: Vec<(Hand, &'static str)> = seen.into_iter().map(|(_, h, s)| (h, s)).collect();
         // New hands: the palm detector, while fewer than max_hands are tracked.
         let n = hands.len();
         let due = n == 0 || lost || (self.frame - 1).is_multiple_of(self.settings.redetect_every);

@@ -1,9 +1,14 @@
 //! What every command-line test file needs: running the binary, a fresh temporary folder,
-//! reading JSON, and whether the detector's models are here.
+//! reading JSON, the repository's root, and whether the detector's models are here.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+/// The repository's root.
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
 
 /// Runs `wildhand` with `args`: success, stdout, stderr.
 pub fn wildhand(args: &[&str]) -> (bool, String, String) {
