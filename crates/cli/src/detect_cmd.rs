@@ -272,3 +272,50 @@ pub fn bench_noise(a: BenchNoiseArgs) -> Result<()> {
     }
     Ok(())
 }
+
+#[derive(Args)]
+pub struct BenchDetectorArgs {
+    /// The photo to time on (it must hold a palm the single pass finds), e.g.
+    /// ../shared/reference/wild/image_1.jpg.
+    #[arg(long)]
+    image: PathBuf,
+    /// Repetitions per median.
+    #[arg(long, default_value_t = 20)]
+    reps: usize,
+    /// Thread counts to time, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [1, 2])]
+    threads: Vec<usize>,
+    /// Print one JSON document instead of the table.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    detector: ModelsArg,
+}
+
+/// `wildhand bench detector`: the models' median times on each thread count.
+pub fn bench_detector(a: BenchDetectorArgs) -> Result<()> {
+    if a.reps == 0 || a.reps > 100_000 {
+        bail!("--reps must be 1 to 100000, not {}", a.reps);
+    }
+    if let Some(t) = a.threads.iter().find(|&&t| t == 0 || t > 256) {
+        bail!("--threads must be 1 to 256 each, not {t}");
+    }
+    let det = a.detector.open()?;
+    let img = image::open(&a.image).with_context(|| format!("{}: cannot read the image", a.image.display()))?.to_rgb8();
+    let mut rows = vec![];
+    for &t in &a.threads {
+        rows.push(wildhand_detect::timing::time_models(&det, &img, t, a.reps).map_err(|e| anyhow!("{}: {e}", a.image.display()))?);
+    }
+    if a.json {
+        println!("{}", serde_json::json!({ "image": a.image, "kernels": format!("{:?}", wildhand_detect::kernels::level()), "times": rows }));
+        return Ok(());
+    }
+    println!("{:>7} {:>9} {:>12} {:>10}   (median ms of {} runs, {:?} kernels)", "threads", "palm", "landmarks", "detect", a.reps, wildhand_detect::kernels::level());
+    for r in &rows {
+        println!("{:>7} {:>9.2} {:>12.2} {:>10.2}", r.threads, r.palm_ms, r.landmark_ms, r.detect_ms);
+    }
+    if let (Some(one), Some(two)) = (rows.iter().find(|r| r.threads == 1), rows.iter().find(|r| r.threads == 2)) {
+        println!("2 threads against 1: palm {:.2}x, landmarks {:.2}x faster", one.palm_ms / two.palm_ms, one.landmark_ms / two.landmark_ms);
+    }
+    Ok(())
+}

@@ -100,6 +100,10 @@ enum BenchCommand {
     /// The hand detector's keypoint errors on photo-like renders with known keypoints and on
     /// annotated photos, and the noise model they give (the 2D network trains on it).
     DetectorNoise(detect_cmd::BenchNoiseArgs),
+    /// The detector's speed: median milliseconds of the palm model, the landmark model and a
+    /// whole photo, on 1 and 2 threads (scripts/bench_detect_litert.py sets them beside
+    /// Google's runtime on the same machine).
+    Detector(detect_cmd::BenchDetectorArgs),
     /// The 2D-input network (shipped, or a run) on held-out streamed hands: 3D errors and
     /// the time per hand.
     Net2d(keypoints_cmd::BenchNet2dArgs),
@@ -128,6 +132,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Fit2d(a)) => fit_cmd::bench_fit2d(a),
         Command::Bench(BenchCommand::Net(a)) => train_cmd::bench_net(a),
         Command::Bench(BenchCommand::DetectorNoise(a)) => detect_cmd::bench_noise(a),
+        Command::Bench(BenchCommand::Detector(a)) => detect_cmd::bench_detector(a),
         Command::Bench(BenchCommand::Net2d(a)) => keypoints_cmd::bench_net2d(a),
         Command::SynthKeypoints(a) => keypoints_cmd::synth_keypoints(a),
         Command::Net(keypoints_cmd::NetCommand::Export(a)) => keypoints_cmd::export(a),

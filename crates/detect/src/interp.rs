@@ -1,9 +1,14 @@
-//! Runs a [`Graph`] on f32 NHWC tensors. Convolutions are an im2col and a GEMM
-//! (`matrixmultiply`), split over output rows on rayon's threads; the other operators are
-//! direct loops. Each operator's arithmetic follows TFLite's reference kernels (SAME
-//! padding, half-pixel bilinear resizing, PReLU's broadcast alpha).
+//! Runs a [`Graph`] on f32 NHWC tensors. A [`Model`] plans the graph once: convolutions
+//! become a GEMM on weights packed at load (an im2col first where the kernel is larger than
+//! 1x1), with the bias, the activation and a following PReLU applied before the store;
+//! depthwise convolutions are vectorised across channels ([`crate::kernels`]); additions
+//! write into a buffer whose tensor is not read again; and buffers are reused from a
+//! per-thread pool. Convolutions and additions are split over output rows on rayon's
+//! threads. Each operator's arithmetic follows TFLite's reference kernels (SAME padding,
+//! half-pixel bilinear resizing, PReLU's broadcast alpha).
 
-use crate::tflite::{Act, Graph, Op, Padding};
+use crate::kernels::{DwShape, Epilogue, MR, Packed, Rows, depthwise_row, gemm_panels, gemm_rows, level};
+use crate::tflite::{Act, Graph, Node, Op, Padding};
 use rayon::prelude::*;
 
 /// A value: data and shape.
@@ -64,123 +69,272 @@ fn dims4(s: &[usize], what: &str) -> Result<[usize; 4], String> {
     if s.len() == 4 && s.iter().all(|&d| d > 0) { Ok([s[0], s[1], s[2], s[3]]) } else { Err(format!("{what} needs a 4-D input with no empty axis, got {s:?}")) }
 }
 
-fn conv(x: View, w: View, b: Option<View>, stride: [usize; 2], dil: [usize; 2], pad: Padding, act: Act) -> Result<Value, String> {
-    let [n, h, wd, cin] = dims4(x.shape, "CONV_2D")?;
-    let [cout, kh, kw, wc] = dims4(w.shape, "CONV_2D weights")?;
-    if wc != cin {
-        return Err(format!("CONV_2D: input has {cin} channels, weights {wc}"));
+/// The epilogue of a fused activation, if it is a clamp (tanh is applied after).
+fn clamp_of(a: Act) -> Epilogue {
+    match a {
+        Act::Relu => Epilogue::clamp(0.0, f32::INFINITY),
+        Act::ReluN1To1 => Epilogue::clamp(-1.0, 1.0),
+        Act::Relu6 => Epilogue::clamp(0.0, 6.0),
+        Act::None | Act::Tanh => Epilogue::identity(),
     }
+}
+
+/// How many pieces to cut `total` units of work into on this pool: one per thread, twice
+/// over for balance, each at least `min` units.
+fn pieces(total: usize, min: usize) -> usize {
+    let t = rayon::current_num_threads();
+    if t <= 1 { 1 } else { (2 * t).min(total.div_ceil(min.max(1))).max(1) }
+}
+
+/// Runs `f` on each `chunk`-sized piece of `out` (with the piece's index): on this thread
+/// when there is one piece, else across rayon's threads.
+fn split_rows<F: Fn(usize, &mut [f32]) + Sync + Send>(out: &mut [f32], chunk: usize, f: F) {
+    if out.len() <= chunk {
+        f(0, out);
+    } else {
+        out.par_chunks_mut(chunk).enumerate().for_each(|(i, o)| f(i, o));
+    }
+}
+
+/// A convolution's weights packed for the GEMM, with its geometry's constants.
+#[derive(Clone, Debug)]
+struct ConvPrep {
+    packed: Packed,
+    kh: usize,
+    kw: usize,
+    cin: usize,
+}
+
+impl ConvPrep {
+    fn new(w: View, b: Option<View>) -> Result<ConvPrep, String> {
+        let [cout, kh, kw, cin] = dims4(w.shape, "CONV_2D weights")?;
+        if let Some(b) = b
+            && b.data.len() < cout
+        {
+            return Err(format!("CONV_2D: {} biases for {cout} outputs", b.data.len()));
+        }
+        Ok(ConvPrep { packed: Packed::new(w.data, cout, kh * kw * cin, b.map(|b| b.data), level()), kh, kw, cin })
+    }
+}
+
+/// A convolution as a GEMM read straight from the input: for a kernel larger than 1x1
+/// (or strided, or padded), from a zero-padded copy of it, each output pixel's patch being
+/// one run per kernel row. `residual`, when given, is the output's buffer already holding
+/// what is added to every sum (the epilogue accumulates).
+fn conv(x: View, p: &ConvPrep, stride: [usize; 2], dil: [usize; 2], pad: Padding, epi: &Epilogue, residual: Option<Vec<f32>>) -> Result<Value, String> {
+    let [n, h, wd, cin] = dims4(x.shape, "CONV_2D")?;
+    if p.cin != cin {
+        return Err(format!("CONV_2D: input has {cin} channels, weights {}", p.cin));
+    }
+    let (kh, kw, cout) = (p.kh, p.kw, p.packed.n);
     let (ho, pt) = window(h, kh, stride[0], dil[0], pad);
     let (wo, pl) = window(wd, kw, stride[1], dil[1], pad);
-    let cols = kh * kw * cin;
-    let mut out = vec![0.0f32; n * ho * wo * cout];
+    let len = n * ho * wo * cout;
+    let mut out = match residual {
+        Some(r) if r.len() == len => r,
+        Some(r) => return Err(format!("CONV_2D: a residual of {} values for an output of {len}", r.len())),
+        None => scratch(len),
+    };
     let direct = kh == 1 && kw == 1 && stride == [1, 1] && pt == 0 && pl == 0;
-    // Rows of output pixels per task: enough tasks for every thread, few enough that the
-    // GEMM's packing of the weights stays cheap.
-    let rows_per = (ho * wo).div_ceil(2 * rayon::current_num_threads()).clamp(8, 64);
+    // The padded input: every tap of every output inside it.
+    let (hp, wp) = if direct { (h, wd) } else { ((ho - 1) * stride[0] + (kh - 1) * dil[0] + 1, (wo - 1) * stride[1] + (kw - 1) * dil[1] + 1) };
+    let (offsets, run): (Vec<usize>, usize) =
+        if dil[1] == 1 { ((0..kh).map(|ky| ky * dil[0] * wp * cin).collect(), kw * cin) } else { ((0..kh * kw).map(|t| ((t / kw) * dil[0] * wp + (t % kw) * dil[1]) * cin).collect(), cin) };
+    let rows_total = ho * wo;
+    let per = rows_total.div_ceil(pieces(rows_total, 2 * MR)).next_multiple_of(MR);
     for img in 0..n {
         let xi = &x.data[img * h * wd * cin..(img + 1) * h * wd * cin];
-        let oi = &mut out[img * ho * wo * cout..(img + 1) * ho * wo * cout];
-        oi.par_chunks_mut(rows_per * cout).enumerate().for_each(|(chunk, o)| {
-            let r0 = chunk * rows_per;
-            let rows = o.len() / cout;
-            let patch: std::borrow::Cow<[f32]> = if direct {
-                std::borrow::Cow::Borrowed(&xi[r0 * cin..(r0 + rows) * cin])
-            } else {
-                let mut a = vec![0.0f32; rows * cols];
-                for r in 0..rows {
-                    let (oy, ox) = ((r0 + r) / wo, (r0 + r) % wo);
-                    for ky in 0..kh {
-                        let Some(iy) = tap(oy, ky, stride[0], dil[0], pt, h) else { continue };
-                        for kx in 0..kw {
-                            let Some(ix) = tap(ox, kx, stride[1], dil[1], pl, wd) else { continue };
-                            let src = (iy * wd + ix) * cin;
-                            let dst = r * cols + (ky * kw + kx) * cin;
-                            a[dst..dst + cin].copy_from_slice(&xi[src..src + cin]);
+        let padded = (!direct).then(|| {
+            let mut b = scratch(hp * wp * cin);
+            b.fill(0.0);
+            let (x0, x1) = (pl.min(wp), (pl + wd).min(wp));
+            for y in 0..hp {
+                let iy = y as isize - pt as isize;
+                if iy >= 0 && (iy as usize) < h && x0 < x1 {
+                    let src = iy as usize * wd * cin;
+                    b[(y * wp + x0) * cin..(y * wp + x1) * cin].copy_from_slice(&xi[src..src + (x1 - x0) * cin]);
+                }
+            }
+            b
+        });
+        let src: &[f32] = padded.as_deref().unwrap_or(xi);
+        let oi = &mut out[img * rows_total * cout..(img + 1) * rows_total * cout];
+        let start_of = |r: usize| {
+            let (oy, ox) = (r / wo, r % wo);
+            (oy * stride[0] * wp + ox * stride[1]) * cin
+        };
+        let panels = p.packed.panels();
+        if rows_total < cout && panels > 1 && rayon::current_num_threads() > 1 {
+            // Few pixels and many channels: each thread takes whole panels, so that each
+            // panel of weights is read once, into its own strip, copied back after.
+            let groups = pieces(panels, 1);
+            let per_group = panels.div_ceil(groups);
+            let nr = p.packed.panel_width();
+            let strips: Vec<(usize, usize, Vec<f32>)> = (0..groups)
+                .into_par_iter()
+                .map(|g| {
+                    let ps = (g * per_group).min(panels)..((g + 1) * per_group).min(panels);
+                    let (c0, c1) = (ps.start * nr, (ps.end * nr).min(cout));
+                    let width = c1 - c0;
+                    let mut strip = scratch(rows_total * width);
+                    if epi.accumulate {
+                        for (r, row) in strip.chunks_exact_mut(width.max(1)).enumerate() {
+                            row.copy_from_slice(&oi[r * cout + c0..r * cout + c1]);
                         }
                     }
+                    gemm_panels(rows_total, src, &Rows { start: start_of, offsets: &offsets, run }, &p.packed, ps, epi, &mut strip, width);
+                    (c0, width, strip)
+                })
+                .collect();
+            for (c0, width, strip) in strips {
+                if width > 0 {
+                    for (r, row) in strip.chunks_exact(width).enumerate() {
+                        oi[r * cout + c0..r * cout + c0 + width].copy_from_slice(row);
+                    }
                 }
-                std::borrow::Cow::Owned(a)
-            };
-            if let Some(b) = b {
-                for r in 0..rows {
-                    o[r * cout..(r + 1) * cout].copy_from_slice(&b.data[..cout]);
-                }
+                give_back(strip);
             }
-            let beta = if b.is_some() { 1.0 } else { 0.0 };
-            // SAFETY: the slices hold rows x cols, cout x cols and rows x cout values with the
-            // strides given.
-            unsafe {
-                matrixmultiply::sgemm(rows, cols, cout, 1.0, patch.as_ptr(), cols as isize, 1, w.data.as_ptr(), 1, cols as isize, beta, o.as_mut_ptr(), cout as isize, 1);
+            if let Some(b) = padded {
+                give_back(b);
             }
-            activate(o, act);
+            continue;
+        }
+        split_rows(oi, per * cout, |piece, o| {
+            let (r0, rows) = (piece * per, o.len() / cout);
+            gemm_rows(rows, src, &Rows { start: |r| start_of(r0 + r), offsets: &offsets, run }, &p.packed, epi, o, cout);
         });
+        if let Some(b) = padded {
+            give_back(b);
+        }
     }
     Ok(Value { data: out, shape: vec![n, ho, wo, cout] })
 }
 
-/// `acc += x * w` elementwise, with AVX2 and FMA where the CPU has them (checked once at
-/// run time), so the build stays portable.
-fn axpy(acc: &mut [f32], x: &[f32], w: &[f32]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        static FMA: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-        if *FMA.get_or_init(|| is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")) {
-            // SAFETY: the features were detected on this CPU.
-            unsafe { axpy_fma(acc, x, w) };
-            return;
-        }
-    }
-    for ((a, &x), &w) in acc.iter_mut().zip(x).zip(w) {
-        *a += x * w;
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn axpy_fma(acc: &mut [f32], x: &[f32], w: &[f32]) {
-    for ((a, &x), &w) in acc.iter_mut().zip(x).zip(w) {
-        *a = x.mul_add(w, *a);
-    }
-}
-
-fn depthwise(x: View, w: View, b: Option<View>, stride: [usize; 2], dil: [usize; 2], mult: usize, pad: Padding, act: Act) -> Result<Value, String> {
+fn depthwise(x: View, w: View, b: Option<View>, stride: [usize; 2], dil: [usize; 2], mult: usize, pad: Padding, epi: &Epilogue) -> Result<Value, String> {
     let [n, h, wd, cin] = dims4(x.shape, "DEPTHWISE_CONV_2D")?;
     let [_, kh, kw, cout] = dims4(w.shape, "DEPTHWISE_CONV_2D weights")?;
     if cout != cin * mult {
         return Err(format!("DEPTHWISE_CONV_2D: {cin} channels x {mult} != {cout}"));
     }
+    if b.is_some_and(|b| b.data.len() < cout) {
+        return Err(format!("DEPTHWISE_CONV_2D: too few biases for {cout} channels"));
+    }
     let (ho, pt) = window(h, kh, stride[0], dil[0], pad);
     let (wo, pl) = window(wd, kw, stride[1], dil[1], pad);
-    let mut out = vec![0.0f32; n * ho * wo * cout];
-    out.par_chunks_mut(wo * cout).enumerate().for_each(|(row, o)| {
-        let (img, oy) = (row / ho, row % ho);
-        let xi = &x.data[img * h * wd * cin..];
-        for ox in 0..wo {
-            let acc = &mut o[ox * cout..(ox + 1) * cout];
-            match b {
-                Some(b) => acc.copy_from_slice(&b.data[..cout]),
-                None => acc.fill(0.0),
-            }
-            for ky in 0..kh {
-                let Some(iy) = tap(oy, ky, stride[0], dil[0], pt, h) else { continue };
-                for kx in 0..kw {
-                    let Some(ix) = tap(ox, kx, stride[1], dil[1], pl, wd) else { continue };
-                    let src = &xi[(iy * wd + ix) * cin..][..cin];
-                    let wk = &w.data[(ky * kw + kx) * cout..][..cout];
-                    if mult == 1 {
-                        axpy(acc, src, wk);
-                    } else {
-                        for c in 0..cout {
-                            acc[c] += src[c / mult] * wk[c];
+    let zeros;
+    let bias = match b {
+        Some(b) => b.data,
+        None => {
+            zeros = vec![0.0f32; cout];
+            &zeros
+        }
+    };
+    let mut out = scratch(n * ho * wo * cout);
+    let shape = DwShape { h, w: wd, ch: cin, kh, kw, stride, dil, pad: [pt, pl], wo };
+    let rows_per = ho.div_ceil(pieces(ho * wo * cout * kh * kw, 16384));
+    for img in 0..n {
+        let xi = &x.data[img * h * wd * cin..(img + 1) * h * wd * cin];
+        let oi = &mut out[img * ho * wo * cout..(img + 1) * ho * wo * cout];
+        split_rows(oi, rows_per * wo * cout, |piece, o| {
+            for (r, row) in o.chunks_mut(wo * cout).enumerate() {
+                let oy = piece * rows_per + r;
+                if mult == 1 {
+                    depthwise_row(&shape, xi, w.data, bias, epi, oy, row, level());
+                    continue;
+                }
+                for ox in 0..wo {
+                    let acc = &mut row[ox * cout..(ox + 1) * cout];
+                    acc.copy_from_slice(&bias[..cout]);
+                    for ky in 0..kh {
+                        let Some(iy) = tap(oy, ky, stride[0], dil[0], pt, h) else { continue };
+                        for kx in 0..kw {
+                            let Some(ix) = tap(ox, kx, stride[1], dil[1], pl, wd) else { continue };
+                            let src = &xi[(iy * wd + ix) * cin..][..cin];
+                            let wk = &w.data[(ky * kw + kx) * cout..][..cout];
+                            for c in 0..cout {
+                                acc[c] += src[c / mult] * wk[c];
+                            }
                         }
+                    }
+                    for (c, v) in acc.iter_mut().enumerate() {
+                        *v = epi.apply(*v, c);
                     }
                 }
             }
-        }
-        activate(o, act);
-    });
+        });
+    }
     Ok(Value { data: out, shape: vec![n, ho, wo, cout] })
+}
+
+/// The epilogue on whole pixels (`row` holds pixels of `c` channels), in loops the
+/// compiler vectorises.
+fn epi_pixels(e: &Epilogue, row: &mut [f32], c: usize) {
+    let (lo, hi) = (e.lo, e.hi);
+    match &e.alpha {
+        Some(a) => row.chunks_exact_mut(c).for_each(|px| {
+            for (v, &s) in px.iter_mut().zip(a) {
+                let x = v.max(lo).min(hi);
+                *v = x.max(0.0) + s * x.min(0.0);
+            }
+        }),
+        None if lo == f32::NEG_INFINITY && hi == f32::INFINITY => {}
+        None => row.iter_mut().for_each(|v| *v = v.max(lo).min(hi)),
+    }
+}
+
+/// `a + b` into `out` (same shapes, pixels of `c` channels), then the epilogue, in pieces
+/// across threads.
+fn add_same(a: &[f32], b: &[f32], c: usize, epi: &Epilogue, out: &mut [f32]) {
+    let per = (a.len().div_ceil(pieces(a.len(), 32768))).next_multiple_of(c.max(1));
+    split_rows(out, per, |piece, o| {
+        let off = piece * per;
+        for ((v, &x), &y) in o.iter_mut().zip(&a[off..]).zip(&b[off..]) {
+            *v = x + y;
+        }
+        epi_pixels(epi, o, c);
+    });
+}
+
+/// `x += b` elementwise in place, then the epilogue.
+fn add_into(x: &mut [f32], b: &[f32], c: usize, epi: &Epilogue) {
+    let per = (x.len().div_ceil(pieces(x.len(), 32768))).next_multiple_of(c.max(1));
+    split_rows(x, per, |piece, o| {
+        for (v, &y) in o.iter_mut().zip(&b[piece * per..]) {
+            *v += y;
+        }
+        epi_pixels(epi, o, c);
+    });
+}
+
+thread_local! {
+    /// Buffers freed by earlier operators and runs on this thread, for reuse.
+    static POOL: std::cell::RefCell<Vec<Vec<f32>>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// The most buffers a thread keeps.
+const POOL_MAX: usize = 48;
+
+/// A buffer of `len` values whose contents are unspecified (every user writes all of it):
+/// a freed one of exactly that length, else a new one.
+fn scratch(len: usize) -> Vec<f32> {
+    POOL.with(|p| {
+        let mut p = p.borrow_mut();
+        match p.iter().rposition(|v| v.len() == len) {
+            Some(i) => p.swap_remove(i),
+            None => vec![0.0; len],
+        }
+    })
+}
+
+/// Returns a buffer for reuse.
+fn give_back(v: Vec<f32>) {
+    POOL.with(|p| {
+        let mut p = p.borrow_mut();
+        if p.len() >= POOL_MAX {
+            p.remove(0);
+        }
+        p.push(v);
+    });
 }
 
 /// Elementwise `f(a, b)` with numpy broadcasting.
@@ -325,6 +479,24 @@ fn pad(x: View, p: &[i32]) -> Result<Value, String> {
 
 fn mean(x: View, axes: &[i32], keep: bool) -> Result<Value, String> {
     let r = x.shape.len() as i32;
+    // The spatial mean of NHWC (global average pooling): one pass, channels innermost.
+    let mut sorted: Vec<i32> = axes.iter().map(|&a| if a < 0 { a + r } else { a }).collect();
+    sorted.sort_unstable();
+    if r == 4 && sorted == [1, 2] && x.shape.iter().all(|&d| d > 0) {
+        let [n, h, w, c] = [x.shape[0], x.shape[1], x.shape[2], x.shape[3]];
+        let mut data = Vec::with_capacity(n * c);
+        for img in x.data.chunks_exact(h * w * c) {
+            let mut sums = vec![0.0f64; c];
+            for px in img.chunks_exact(c) {
+                for (s, &v) in sums.iter_mut().zip(px) {
+                    *s += v as f64;
+                }
+            }
+            data.extend(sums.iter().map(|&s| (s / (h * w) as f64) as f32));
+        }
+        let shape = if keep { vec![n, 1, 1, c] } else { vec![n, c] };
+        return Ok(Value { data, shape });
+    }
     let mut reduce = vec![false; x.shape.len()];
     for &a in axes {
         let a = if a < 0 { a + r } else { a };
@@ -416,102 +588,347 @@ fn fully_connected(x: View, w: View, b: Option<View>, act: Act, keep: bool) -> R
     Ok(Value { data: out, shape })
 }
 
-/// Runs `g` on its inputs; returns every graph output in order.
-pub fn run(g: &Graph, inputs: &[Value]) -> Result<Vec<Value>, String> {
-    run_inner(g, inputs, None)
+/// What a planned step runs.
+#[derive(Clone, Debug)]
+enum Kind {
+    /// A convolution on weights packed at load.
+    Conv(ConvPrep),
+    /// The node's operator, as it is.
+    Node,
 }
 
-/// [`run`], also returning the seconds spent in each operator kind.
-pub fn run_profiled(g: &Graph, inputs: &[Value]) -> Result<(Vec<Value>, std::collections::BTreeMap<String, f64>), String> {
-    let mut prof = std::collections::BTreeMap::new();
-    let out = run_inner(g, inputs, Some(&mut prof))?;
-    Ok((out, prof))
+/// One step of a [`Model`]: a node, the tensor it writes (a fused PReLU's output), and the
+/// epilogue it applies before its store.
+#[derive(Clone, Debug)]
+struct Step {
+    node: usize,
+    out: usize,
+    epi: Epilogue,
+    tanh: bool,
+    kind: Kind,
+    /// A convolution's residual: the tensor an addition after it adds to its output.
+    residual: Option<usize>,
+    /// Every tensor the step reads.
+    reads: Vec<usize>,
 }
 
-fn run_inner(g: &Graph, inputs: &[Value], mut prof: Option<&mut std::collections::BTreeMap<String, f64>>) -> Result<Vec<Value>, String> {
-    if inputs.len() != g.inputs.len() {
-        return Err(format!("the model takes {} inputs, got {}", g.inputs.len(), inputs.len()));
-    }
-    let mut vals: Vec<Option<Value>> = vec![None; g.tensors.len()];
-    for (&i, v) in g.inputs.iter().zip(inputs) {
-        let want: usize = g.tensors[i].shape.iter().product();
-        if v.data.len() != want {
-            return Err(format!("input {:?} needs shape {:?}, got {:?}", g.tensors[i].name, g.tensors[i].shape, v.shape));
-        }
-        vals[i] = Some(v.clone());
-    }
-    for node in &g.nodes {
-        let t0 = std::time::Instant::now();
-        // A computed tensor, else the graph's constant (borrowed, never copied).
-        let slot = |i: usize| -> Option<View> { vals[i].as_ref().map(View::of).or_else(|| g.tensors[i].data.as_deref().map(|d| View { data: d, shape: &g.tensors[i].shape })) };
-        let get = |k: usize| -> Result<View, String> {
-            let i = *node.inputs.get(k).ok_or("an operator lacks an input")?;
-            if i < 0 {
-                return Err("a required input is absent".into());
+/// A graph made ready to run, once, at load: convolution weights packed for the GEMM, an
+/// addition that only follows a convolution (a residual connection) folded into the
+/// convolution's store, as is a PReLU that only follows a convolution or an addition,
+/// and each tensor's last reader known, so that its buffer goes back to a per-thread pool
+/// and a later tensor (or run) reuses it instead of allocating.
+#[derive(Clone, Debug)]
+pub struct Model {
+    graph: Graph,
+    steps: Vec<Step>,
+    /// Per tensor, the last step that reads it (`usize::MAX` for the graph's outputs).
+    last_use: Vec<usize>,
+}
+
+impl Model {
+    /// Plans `graph`.
+    pub fn new(graph: Graph) -> Result<Model, String> {
+        let nt = graph.tensors.len();
+        let mut readers = vec![0usize; nt];
+        for node in &graph.nodes {
+            for &i in node.inputs.iter().filter(|&&i| i >= 0) {
+                *readers.get_mut(i as usize).ok_or("an operator reads a tensor the model lacks")? += 1;
             }
-            slot(i as usize).ok_or_else(|| format!("tensor {:?} is used before it is computed", g.tensors[i as usize].name))
+            if node.outputs.is_empty() || node.outputs.iter().any(|&o| o >= nt) {
+                return Err("an operator writes a tensor the model lacks".into());
+            }
+        }
+        let constant = |i: i32| -> Option<View> { (i >= 0).then(|| &graph.tensors[i as usize]).and_then(|t| t.data.as_deref().map(|d| View { data: d, shape: &t.shape })) };
+        let mut producer = vec![usize::MAX; nt];
+        for (n, node) in graph.nodes.iter().enumerate() {
+            producer[node.outputs[0]] = n;
+        }
+        // The node that alone reads tensor `t`, if `t` is not a graph output.
+        let only_reader = |t: usize| -> Option<(usize, &Node)> {
+            if readers[t] != 1 || graph.outputs.contains(&t) {
+                return None;
+            }
+            graph.nodes.iter().enumerate().find(|(_, m)| m.inputs.contains(&(t as i32)))
         };
-        let opt = |k: usize| -> Option<View> { node.inputs.get(k).filter(|&&i| i >= 0).and_then(|&i| slot(i as usize)) };
+        let mut fused = vec![false; graph.nodes.len()];
+        let mut steps = vec![];
+        for (n, node) in graph.nodes.iter().enumerate() {
+            if fused[n] {
+                continue;
+            }
+            let mut act = match &node.op {
+                Op::Conv { act, .. } | Op::Depthwise { act, .. } | Op::Add { act } => Some(*act),
+                _ => None,
+            };
+            let mut step = Step { node: n, out: node.outputs[0], epi: Epilogue::identity(), tanh: false, kind: Kind::Node, residual: None, reads: vec![] };
+            if let Op::Conv { .. } = node.op
+                && let Some(w) = node.inputs.get(1).and_then(|&i| constant(i))
+            {
+                let b = node.inputs.get(2).copied().unwrap_or(-1);
+                if b < 0 || constant(b).is_some() {
+                    step.kind = Kind::Conv(ConvPrep::new(w, constant(b))?);
+                }
+            }
+            // An addition of this convolution's output (read by nothing else) and a tensor
+            // of its shape that exists already becomes the convolution's accumulation.
+            if matches!(step.kind, Kind::Conv(_)) && act == Some(Act::None) {
+                let t = node.outputs[0];
+                if let Some((j, m)) = only_reader(t)
+                    && let Op::Add { act: add_act } = m.op
+                    && m.inputs.len() == 2
+                    && let Some(&u) = m.inputs.iter().find(|&&i| i != t as i32)
+                    && u >= 0
+                    && m.inputs.iter().filter(|&&i| i == t as i32).count() == 1
+                    && graph.tensors[u as usize].shape == graph.tensors[t].shape
+                    && graph.tensors[m.outputs[0]].shape == graph.tensors[t].shape
+                    && (producer[u as usize] == usize::MAX || producer[u as usize] < n)
+                {
+                    step.residual = Some(u as usize);
+                    step.out = m.outputs[0];
+                    act = Some(add_act);
+                    fused[j] = true;
+                }
+            }
+            step.epi = clamp_of(act.unwrap_or(Act::None));
+            step.epi.accumulate = step.residual.is_some();
+            step.tanh = act == Some(Act::Tanh);
+            // A PReLU that alone reads this output, with one constant slope per channel,
+            // becomes part of the store.
+            let t = step.out;
+            if act.is_some_and(|a| a != Act::Tanh)
+                && let Some((j, m)) = only_reader(t)
+                && m.op == Op::Prelu
+                && m.inputs.first() == Some(&(t as i32))
+                && let Some(alpha) = m.inputs.get(1).and_then(|&i| constant(i))
+                && let Some(&ch) = graph.tensors[t].shape.last()
+                && ch > 0
+                && alpha.data.len() == ch
+                && alpha.shape.last() == Some(&ch)
+            {
+                step.epi = step.epi.with_prelu(alpha.data);
+                step.out = m.outputs[0];
+                fused[j] = true;
+            }
+            step.reads = node.inputs.iter().filter(|&&i| i >= 0).map(|&i| i as usize).chain(step.residual).collect();
+            steps.push(step);
+        }
+        let mut last_use = vec![0usize; nt];
+        for (s, step) in steps.iter().enumerate() {
+            for &i in &step.reads {
+                last_use[i] = s;
+            }
+        }
+        for &o in &graph.outputs {
+            last_use[o] = usize::MAX;
+        }
+        Ok(Model { graph, steps, last_use })
+    }
+
+    /// The operators it runs, after folding: fewer than the graph's where additions and
+    /// PReLUs went into the operators before them.
+    pub fn steps(&self) -> usize {
+        self.steps.len()
+    }
+
+    /// The graph it runs.
+    pub fn graph(&self) -> &Graph {
+        &self.graph
+    }
+
+    /// Runs the model on its inputs; returns every graph output in order.
+    pub fn run(&self, inputs: &[Value]) -> Result<Vec<Value>, String> {
+        self.run_inner(inputs, None)
+    }
+
+    /// [`Model::run`], also returning the seconds spent in each operator kind (a fused
+    /// addition or PReLU counts with the operator it follows); with `by_shape`, in each
+    /// operator kind and input and output shape.
+    pub fn run_profiled(&self, inputs: &[Value], by_shape: bool) -> Result<(Vec<Value>, std::collections::BTreeMap<String, f64>), String> {
+        let mut prof = std::collections::BTreeMap::new();
+        let out = self.run_inner(inputs, Some((&mut prof, by_shape)))?;
+        Ok((out, prof))
+    }
+
+    fn run_inner(&self, inputs: &[Value], mut prof: Option<(&mut std::collections::BTreeMap<String, f64>, bool)>) -> Result<Vec<Value>, String> {
+        let g = &self.graph;
+        if inputs.len() != g.inputs.len() {
+            return Err(format!("the model takes {} inputs, got {}", g.inputs.len(), inputs.len()));
+        }
+        let mut vals: Vec<Option<Value>> = vec![None; g.tensors.len()];
+        for (&i, v) in g.inputs.iter().zip(inputs) {
+            let want: usize = g.tensors[i].shape.iter().product();
+            if v.data.len() != want || v.data.len() != v.shape.iter().product::<usize>() {
+                return Err(format!("input {:?} needs shape {:?}, got {:?}", g.tensors[i].name, g.tensors[i].shape, v.shape));
+            }
+            let mut data = scratch(want);
+            data.copy_from_slice(&v.data);
+            vals[i] = Some(Value { data, shape: g.tensors[i].shape.clone() });
+        }
+        for (s, step) in self.steps.iter().enumerate() {
+            let node = &g.nodes[step.node];
+            let t0 = std::time::Instant::now();
+            // A tensor this step reads for the last time, taken to be written over.
+            let owned = |vals: &mut Vec<Option<Value>>, k: usize| -> Option<Value> {
+                let i = *node.inputs.get(k)?;
+                let other = node.inputs.iter().enumerate().any(|(j, &o)| j != k && o == i);
+                (i >= 0 && self.last_use[i as usize] == s && !other).then(|| vals[i as usize].take()).flatten()
+            };
+            let out = match (&node.op, &step.kind) {
+                (Op::Add { .. }, _) => {
+                    let (shape_a, shape_b) = (self.shape_of(&vals, node, 0)?, self.shape_of(&vals, node, 1)?);
+                    if shape_a == shape_b {
+                        let c = shape_a.last().copied().unwrap_or(1);
+                        if let Some(mut a) = owned(&mut vals, 0) {
+                            add_into(&mut a.data, self.view(&vals, node, 1)?.data, c, &step.epi);
+                            a
+                        } else if let Some(mut b) = owned(&mut vals, 1) {
+                            add_into(&mut b.data, self.view(&vals, node, 0)?.data, c, &step.epi);
+                            b
+                        } else {
+                            let (a, b) = (self.view(&vals, node, 0)?, self.view(&vals, node, 1)?);
+                            let mut o = scratch(a.data.len());
+                            add_same(a.data, b.data, c, &step.epi, &mut o);
+                            Value { data: o, shape: shape_a }
+                        }
+                    } else {
+                        let mut v = broadcast(self.view(&vals, node, 0)?, self.view(&vals, node, 1)?, |a, b| a + b)?;
+                        let c = v.shape.last().copied().unwrap_or(1).max(1);
+                        epi_pixels(&step.epi, &mut v.data, c);
+                        v
+                    }
+                }
+                (Op::Reshape | Op::Dequantize, _) => {
+                    let shape = g.tensors[node.outputs[0]].shape.to_vec();
+                    let v = match owned(&mut vals, 0) {
+                        Some(v) => v,
+                        None => self.view(&vals, node, 0)?.to_value(),
+                    };
+                    if shape.iter().product::<usize>() != v.data.len() {
+                        return Err(format!("RESHAPE of {:?} to {shape:?}", v.shape));
+                    }
+                    Value { data: v.data, shape: if node.op == Op::Reshape { shape } else { v.shape } }
+                }
+                (Op::Conv { pad, stride, dilation, .. }, kind) => {
+                    // The residual's buffer becomes the output: taken where nothing reads it
+                    // later, else copied.
+                    let residual = match step.residual {
+                        Some(u) if self.last_use[u] == s && vals[u].is_some() && !node.inputs.contains(&(u as i32)) => vals[u].take().map(|v| v.data),
+                        Some(u) => {
+                            let v = self.slot(&vals, u).ok_or_else(|| format!("tensor {:?} is used before it is computed", g.tensors[u].name))?;
+                            let mut b = scratch(v.data.len());
+                            b.copy_from_slice(v.data);
+                            Some(b)
+                        }
+                        None => None,
+                    };
+                    let built;
+                    let prep = match kind {
+                        Kind::Conv(p) => p,
+                        Kind::Node => {
+                            built = ConvPrep::new(self.view(&vals, node, 1)?, node.inputs.get(2).filter(|&&i| i >= 0).and_then(|&i| self.slot(&vals, i as usize)))?;
+                            &built
+                        }
+                    };
+                    conv(self.view(&vals, node, 0)?, prep, *stride, *dilation, *pad, &step.epi, residual)?
+                }
+                _ => self.compute(&vals, node, step)?,
+            };
+            let mut out = out;
+            if step.tanh {
+                activate(&mut out.data, Act::Tanh);
+            }
+            let want: usize = g.tensors[step.out].shape.iter().product();
+            if out.data.len() != want {
+                return Err(format!("tensor {:?}: computed shape {:?}, the model says {:?}", g.tensors[step.out].name, out.shape, g.tensors[step.out].shape));
+            }
+            vals[step.out] = Some(out);
+            for &i in &step.reads {
+                if self.last_use[i] == s
+                    && let Some(v) = vals[i].take()
+                {
+                    give_back(v.data);
+                }
+            }
+            if let Some((p, by_shape)) = prof.as_mut() {
+                let name = format!("{:?}", node.op);
+                let key = if *by_shape {
+                    format!("{} {:?} {:?}", name.split([' ', '{']).next().unwrap_or_default(), g.tensors[node.inputs[0] as usize].shape, g.tensors[step.out].shape)
+                } else {
+                    name.split([' ', '{']).next().unwrap_or_default().to_string()
+                };
+                *p.entry(key).or_default() += t0.elapsed().as_secs_f64();
+            }
+        }
+        g.outputs
+            .iter()
+            .map(|&i| {
+                vals[i]
+                    .take()
+                    .or_else(|| g.tensors[i].data.clone().map(|d| Value { data: d, shape: g.tensors[i].shape.clone() }))
+                    .ok_or_else(|| format!("output {:?} was never computed", g.tensors[i].name))
+            })
+            .collect()
+    }
+
+    /// A computed tensor, else the graph's constant (borrowed, never copied).
+    fn slot<'a>(&'a self, vals: &'a [Option<Value>], i: usize) -> Option<View<'a>> {
+        vals[i].as_ref().map(View::of).or_else(|| self.graph.tensors[i].data.as_deref().map(|d| View { data: d, shape: &self.graph.tensors[i].shape }))
+    }
+
+    fn view<'a>(&'a self, vals: &'a [Option<Value>], node: &Node, k: usize) -> Result<View<'a>, String> {
+        let i = *node.inputs.get(k).ok_or("an operator lacks an input")?;
+        if i < 0 {
+            return Err("a required input is absent".into());
+        }
+        self.slot(vals, i as usize).ok_or_else(|| format!("tensor {:?} is used before it is computed", self.graph.tensors[i as usize].name))
+    }
+
+    fn shape_of(&self, vals: &[Option<Value>], node: &Node, k: usize) -> Result<Vec<usize>, String> {
+        Ok(self.view(vals, node, k)?.shape.to_vec())
+    }
+
+    fn compute(&self, vals: &[Option<Value>], node: &Node, step: &Step) -> Result<Value, String> {
+        let g = &self.graph;
+        let get = |k: usize| self.view(vals, node, k);
+        let opt = |k: usize| -> Option<View> { node.inputs.get(k).filter(|&&i| i >= 0).and_then(|&i| self.slot(vals, i as usize)) };
         let ints = |k: usize| -> Result<Vec<i32>, String> {
             let i = *node.inputs.get(k).ok_or("an operator lacks an input")?;
             g.tensors.get(i as usize).and_then(|t| t.ints.clone()).ok_or_else(|| "a shape-like input is not a constant int32 tensor".to_string())
         };
-        let out = match &node.op {
-            Op::Add { act } => {
-                let mut v = broadcast(get(0)?, get(1)?, |a, b| a + b)?;
-                activate(&mut v.data, *act);
-                v
-            }
-            Op::Prelu => broadcast(get(0)?, get(1)?, |x, a| if x >= 0.0 { x } else { a * x })?,
-            Op::Concat { axis, act } => {
+        Ok(match (&node.op, &step.kind) {
+            (Op::Prelu, _) => broadcast(get(0)?, get(1)?, |x, a| if x >= 0.0 { x } else { a * x })?,
+            (Op::Concat { axis, act }, _) => {
                 let xs: Vec<View> = (0..node.inputs.len()).map(get).collect::<Result<_, _>>()?;
                 concat(&xs, *axis, *act)?
             }
-            Op::Conv { pad, stride, dilation, act } => conv(get(0)?, get(1)?, opt(2), *stride, *dilation, *pad, *act)?,
-            Op::Depthwise { pad, stride, dilation, multiplier, act } => depthwise(get(0)?, get(1)?, opt(2), *stride, *dilation, *multiplier, *pad, *act)?,
-            Op::Dequantize => get(0)?.to_value(),
-            Op::FullyConnected { act, keep_dims } => fully_connected(get(0)?, get(1)?, opt(2), *act, *keep_dims)?,
-            Op::Logistic => {
+            (Op::Depthwise { pad, stride, dilation, multiplier, .. }, _) => depthwise(get(0)?, get(1)?, opt(2), *stride, *dilation, *multiplier, *pad, &step.epi)?,
+            (Op::FullyConnected { act, keep_dims }, _) => fully_connected(get(0)?, get(1)?, opt(2), *act, *keep_dims)?,
+            (Op::Logistic, _) => {
                 let x = get(0)?;
                 Value { data: x.data.iter().map(|&v| 1.0 / (1.0 + (-v).exp())).collect(), shape: x.shape.to_vec() }
             }
-            Op::MaxPool { pad, stride, filter, act } => max_pool(get(0)?, *stride, *filter, *pad, *act)?,
-            Op::Reshape => {
-                let x = get(0)?;
-                let shape = g.tensors[node.outputs[0]].shape.to_vec();
-                if shape.iter().product::<usize>() != x.data.len() {
-                    return Err(format!("RESHAPE of {:?} to {shape:?}", x.shape));
-                }
-                Value { data: x.data.to_vec(), shape }
-            }
-            Op::ResizeBilinear { align_corners, half_pixel } => {
+            (Op::MaxPool { pad, stride, filter, act }, _) => max_pool(get(0)?, *stride, *filter, *pad, *act)?,
+            (Op::ResizeBilinear { align_corners, half_pixel }, _) => {
                 let size = ints(1)?;
                 if size.len() != 2 || size.iter().any(|&s| s < 1) {
                     return Err(format!("RESIZE_BILINEAR: bad size {size:?}"));
                 }
                 resize_bilinear(get(0)?, size[0] as usize, size[1] as usize, *align_corners, *half_pixel)?
             }
-            Op::Pad => pad(get(0)?, &ints(1)?)?,
-            Op::Mean { keep_dims } => mean(get(0)?, &ints(1)?, *keep_dims)?,
-        };
-        let want: usize = g.tensors[node.outputs[0]].shape.iter().product();
-        if out.data.len() != want {
-            return Err(format!("tensor {:?}: computed shape {:?}, the model says {:?}", g.tensors[node.outputs[0]].name, out.shape, g.tensors[node.outputs[0]].shape));
-        }
-        vals[node.outputs[0]] = Some(out);
-        if let Some(p) = prof.as_deref_mut() {
-            let name = format!("{:?}", node.op);
-            let key = name.split([' ', '{']).next().unwrap_or_default().to_string();
-            *p.entry(key).or_default() += t0.elapsed().as_secs_f64();
-        }
-    }
-    g.outputs
-        .iter()
-        .map(|&i| {
-            vals[i]
-                .clone()
-                .or_else(|| g.tensors[i].data.clone().map(|d| Value { data: d, shape: g.tensors[i].shape.clone() }))
-                .ok_or_else(|| format!("output {:?} was never computed", g.tensors[i].name))
+            (Op::Pad, _) => pad(get(0)?, &ints(1)?)?,
+            (Op::Mean { keep_dims }, _) => mean(get(0)?, &ints(1)?, *keep_dims)?,
+            (Op::Add { .. } | Op::Conv { .. } | Op::Reshape | Op::Dequantize, _) => return Err("internal: operator routed to the wrong path".into()),
         })
-        .collect()
+    }
+}
+
+/// Runs `g` on its inputs; returns every graph output in order. (Plans the graph each
+/// call: a caller that runs it again keeps a [`Model`].)
+pub fn run(g: &Graph, inputs: &[Value]) -> Result<Vec<Value>, String> {
+    Model::new(g.clone())?.run(inputs)
+}
+
+/// [`run`], also returning the seconds spent in each operator kind.
+pub fn run_profiled(g: &Graph, inputs: &[Value]) -> Result<(Vec<Value>, std::collections::BTreeMap<String, f64>), String> {
+    Model::new(g.clone())?.run_profiled(inputs, false)
 }

@@ -8,9 +8,11 @@
 
 pub mod fbs;
 pub mod interp;
+pub mod kernels;
 pub mod models;
 pub mod pipeline;
 pub mod tflite;
+pub mod timing;
 
 pub use pipeline::{Detector, Hand, Options, Palm, Region};
 

@@ -4,7 +4,7 @@
 //! to the middle finger's base, scaled 2.6x and shifted up half a box), the landmark model
 //! on the upright 224 px warp of that region, and the landmarks mapped back to pixels.
 
-use crate::interp::{Value, run};
+use crate::interp::{Model, Value};
 use crate::tflite::Graph;
 use image::RgbImage;
 use rayon::prelude::*;
@@ -269,8 +269,8 @@ pub fn hand_region(p: &Palm) -> Region {
 
 /// The two models.
 pub struct Detector {
-    palm: Graph,
-    landmark: Graph,
+    palm: Model,
+    landmark: Model,
     /// Settings.
     pub options: Options,
 }
@@ -287,12 +287,14 @@ impl Detector {
         if !shape_ok(&landmark, 224) || landmark.outputs.len() != 4 {
             return Err("landmark model: expected one 1x224x224x3 input and four outputs".into());
         }
+        let palm = Model::new(palm).map_err(|e| format!("palm model: {e}"))?;
+        let landmark = Model::new(landmark).map_err(|e| format!("landmark model: {e}"))?;
         Ok(Detector { palm, landmark, options: Options::default() })
     }
 
     /// The palm model's raw outputs (regressors, scores) for an input.
     pub fn run_palm(&self, input: &Value) -> Result<(Vec<f32>, Vec<f32>), crate::Error> {
-        let out = run(&self.palm, std::slice::from_ref(input))?;
+        let out = self.palm.run(std::slice::from_ref(input))?;
         let (mut reg, mut sc) = (None, None);
         for v in out {
             match v.shape.last() {
@@ -307,10 +309,10 @@ impl Detector {
     /// The landmark model's raw outputs for an input: 63 landmark values (224 px crop
     /// coordinates), presence, handedness.
     pub fn run_landmark(&self, input: &Value) -> Result<(Vec<f32>, f32, f32), crate::Error> {
-        let out = run(&self.landmark, std::slice::from_ref(input))?;
+        let out = self.landmark.run(std::slice::from_ref(input))?;
         let name = |n: &str| -> Result<Vec<f32>, String> {
-            let i = self.landmark.output_named(n).ok_or_else(|| format!("landmark model: no output {n:?}"))?;
-            let k = self.landmark.outputs.iter().position(|&o| o == i).unwrap_or(0);
+            let i = self.landmark.graph().output_named(n).ok_or_else(|| format!("landmark model: no output {n:?}"))?;
+            let k = self.landmark.graph().outputs.iter().position(|&o| o == i).unwrap_or(0);
             Ok(out[k].data.clone())
         };
         let lm = name("Identity")?;

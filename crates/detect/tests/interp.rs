@@ -1,7 +1,7 @@
 //! The interpreter's operators against direct, independent computations on small random
 //! tensors, and the parser on damaged files (errors, never panics).
 
-use wildhand_detect::interp::{Value, run};
+use wildhand_detect::interp::{Model, Value, run};
 use wildhand_detect::tflite::{Act, Graph, Node, Op, Padding, TensorInfo};
 use wildhand_model::rng::SplitMix64;
 
@@ -171,5 +171,88 @@ fn damaged_files_give_errors_not_panics() {
         b[4..8].copy_from_slice(b"TFL3");
         b[0..4].copy_from_slice(&((r.next_u64() % 64) as u32).to_le_bytes());
         let _ = Graph::parse(&b);
+    }
+}
+
+/// BlazeFace's residual block as a graph: y = PReLU(conv1x1(x) + x), and z = PReLU(dw(x) +
+/// conv(x)) whose residual is computed by an earlier node and is read again afterwards (so
+/// it may not be written over). The planned model folds the additions and PReLUs into the
+/// convolutions' stores; the result must equal the operators written out one by one, on
+/// every thread count.
+#[test]
+fn fused_residual_blocks_equal_their_operators_one_by_one() {
+    let (h, w, c) = (5, 7, 20);
+    let x = rand(h * w * c, 11);
+    let cw = rand(c * c, 12);
+    let cb = rand(c, 13);
+    let alpha = rand(c, 14);
+    let dw = rand(9 * c, 15);
+    let db = rand(c, 16);
+    let s = [1, h, w, c];
+    let tensors = vec![
+        t("x", &s, None),                            // 0
+        t("cw", &[c, 1, 1, c], Some(cw.clone())),    // 1
+        t("cb", &[c], Some(cb.clone())),             // 2
+        t("conv", &s, None),                         // 3
+        t("sum", &s, None),                          // 4
+        t("alpha", &[1, 1, c], Some(alpha.clone())), // 5
+        t("y", &s, None),                            // 6
+        t("dww", &[1, 3, 3, c], Some(dw.clone())),   // 7
+        t("dwb", &[c], Some(db.clone())),            // 8
+        t("dw", &s, None),                           // 9
+        t("conv2", &s, None),                        // 10
+        t("sum2", &s, None),                         // 11
+        t("z", &s, None),                            // 12
+        t("again", &s, None),                        // 13
+    ];
+    let conv = |i: i32, o: usize| Node { op: Op::Conv { pad: Padding::Same, stride: [1, 1], dilation: [1, 1], act: Act::None }, inputs: vec![i, 1, 2], outputs: vec![o] };
+    let nodes = vec![
+        conv(0, 3),
+        Node { op: Op::Add { act: Act::None }, inputs: vec![3, 0], outputs: vec![4] },
+        Node { op: Op::Prelu, inputs: vec![4, 5], outputs: vec![6] },
+        Node { op: Op::Depthwise { pad: Padding::Same, stride: [1, 1], dilation: [1, 1], multiplier: 1, act: Act::None }, inputs: vec![6, 7, 8], outputs: vec![9] },
+        conv(6, 10),
+        Node { op: Op::Add { act: Act::Relu6 }, inputs: vec![9, 10], outputs: vec![11] },
+        Node { op: Op::Prelu, inputs: vec![11, 5], outputs: vec![12] },
+        Node { op: Op::Add { act: Act::None }, inputs: vec![12, 9], outputs: vec![13] },
+    ];
+    let g = Graph { tensors, nodes, inputs: vec![0], outputs: vec![6, 13] };
+    // The same arithmetic, one operator at a time.
+    let conv1 = |v: &[f32]| -> Vec<f32> {
+        (0..h * w * c)
+            .map(|i| {
+                let (px, o) = (i / c, i % c);
+                cb[o] + (0..c).map(|k| v[px * c + k] * cw[o * c + k]).sum::<f32>()
+            })
+            .collect()
+    };
+    let prelu = |v: f32, ch: usize| if v >= 0.0 { v } else { alpha[ch] * v };
+    let y: Vec<f32> = conv1(&x).iter().zip(&x).enumerate().map(|(i, (a, b))| prelu(a + b, i % c)).collect();
+    let mut d = vec![0.0f32; h * w * c];
+    for py in 0..h {
+        for px in 0..w {
+            for ch in 0..c {
+                let mut acc = db[ch];
+                for ky in 0..3 {
+                    for kx in 0..3 {
+                        let (iy, ix) = (py as isize + ky as isize - 1, px as isize + kx as isize - 1);
+                        if iy >= 0 && ix >= 0 && (iy as usize) < h && (ix as usize) < w {
+                            acc += y[(iy as usize * w + ix as usize) * c + ch] * dw[(ky * 3 + kx) * c + ch];
+                        }
+                    }
+                }
+                d[(py * w + px) * c + ch] = acc;
+            }
+        }
+    }
+    let z: Vec<f32> = conv1(&y).iter().zip(&d).enumerate().map(|(i, (a, b))| prelu((a + b).clamp(0.0, 6.0), i % c) + b).collect();
+    // Both additions after a convolution and both PReLUs are folded; the last addition (of
+    // a tensor read twice) is not.
+    assert_eq!(Model::new(g.clone()).unwrap().steps(), 4);
+    for threads in [1, 2, 3] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let got = pool.install(|| run(&g, &[Value { data: x.clone(), shape: s.to_vec() }])).unwrap();
+        close(&got[0].data, &y, 1e-5);
+        close(&got[1].data, &z, 1e-5);
     }
 }

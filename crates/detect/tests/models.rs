@@ -27,12 +27,16 @@ fn photo(i: usize) -> (image::RgbImage, Vec<[f64; 3]>) {
 }
 
 #[test]
-fn interpreter_matches_litert_to_1e_3() {
+fn interpreter_matches_litert_to_1e_4_of_each_outputs_scale() {
     let Some(det) = detector() else { return };
     let fx = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/litert_reference.npz");
     let arrays = wildhand_model::io::npy::read_npz_from(std::fs::File::open(&fx).unwrap(), &fx).unwrap();
     let get = |k: &str| arrays.get(k).unwrap_or_else(|| panic!("fixture lacks {k}; regenerate with scripts/detect_litert.py --write"));
     let mut worst = 0.0f64;
+    // Each difference over its output's scale: the palm regressors are offsets in pixels of
+    // the 192 px input, sums whose terms cancel, so they are held to 1e-4 of that size; the
+    // scores, landmarks, presence and handedness to 1e-4 as they are.
+    let mut worst_scaled = 0.0f64;
     let mut compared = 0;
     for n in 0..2 {
         let (img, _) = photo(n);
@@ -41,6 +45,8 @@ fn interpreter_matches_litert_to_1e_3() {
             let r = get(&key);
             assert_eq!(r.data.len(), ours.len());
             worst = worst.max(r.data.iter().zip(ours.iter()).map(|(a, b)| (a - *b as f64).abs()).fold(0.0, f64::max));
+            let scale = if key.starts_with("palm_regressors") { 192.0 } else { 1.0 };
+            worst_scaled = worst_scaled.max(r.data.iter().zip(ours.iter()).map(|(a, b)| (a - *b as f64).abs() / scale).fold(0.0, f64::max));
         }
         let regions = get(&format!("regions_{n}"));
         for (k, r) in regions.data.chunks(4).enumerate() {
@@ -49,12 +55,14 @@ fn interpreter_matches_litert_to_1e_3() {
             let want = get(&format!("landmark_{n}_{k}"));
             let ours: Vec<f32> = lm.into_iter().chain([pres, hand]).collect();
             worst = worst.max(want.data.iter().zip(&ours).map(|(a, b)| (a - *b as f64).abs()).fold(0.0, f64::max));
+            worst_scaled = worst_scaled.max(want.data.iter().zip(&ours).map(|(a, b)| (a - *b as f64).abs()).fold(0.0, f64::max));
             compared += 1;
         }
     }
-    eprintln!("largest difference from LiteRT: {worst:e} over 2 palm and {compared} landmark runs");
+    eprintln!("largest difference from LiteRT: {worst:e}, {worst_scaled:e} of its output's scale, over 2 palm and {compared} landmark runs");
     assert!(compared >= 2);
     assert!(worst <= 1e-3, "largest difference from LiteRT {worst}");
+    assert!(worst_scaled <= 1e-4, "largest difference from LiteRT over its output's scale {worst_scaled}");
 }
 
 #[test]

@@ -1,0 +1,803 @@
+//! The interpreter's heavy kernels, arranged as XNNPACK arranges its f32 ones: a GEMM on
+//! weights packed once at load (panels of output channels, biases in front), a depthwise
+//! convolution vectorised across channels and blocked across output pixels, and both with
+//! the bias, the clamp of a fused activation and a following PReLU applied in registers
+//! before the one store.
+//!
+//! Each kernel has an AVX-512 body, an AVX2+FMA body and a portable one; [`level`] picks
+//! the best this CPU runs, once, so the build stays portable. A row of output is computed
+//! the same way whichever thread and block it falls in, so the result does not depend on
+//! the thread count.
+
+/// Output rows per GEMM micro-kernel call.
+pub const MR: usize = 6;
+
+/// The instruction sets a kernel body is written for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Level {
+    /// Plain Rust, any CPU.
+    Portable,
+    /// x86-64 AVX2 with FMA.
+    Avx2,
+    /// x86-64 AVX-512F.
+    Avx512,
+}
+
+impl Level {
+    /// Output channels per packed panel: two vector registers.
+    pub fn panel(self) -> usize {
+        match self {
+            Level::Avx512 => 32,
+            _ => 16,
+        }
+    }
+}
+
+/// The best level this CPU runs (checked once).
+pub fn level() -> Level {
+    static LEVEL: std::sync::OnceLock<Level> = std::sync::OnceLock::new();
+    *LEVEL.get_or_init(|| *levels().last().unwrap_or(&Level::Portable))
+}
+
+/// Every level this CPU runs, slowest first.
+pub fn levels() -> Vec<Level> {
+    let mut out = vec![Level::Portable];
+    #[cfg(target_arch = "x86_64")]
+    {
+        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+            out.push(Level::Avx2);
+            if is_x86_feature_detected!("avx512f") {
+                out.push(Level::Avx512);
+            }
+        }
+    }
+    out
+}
+
+/// The widest panel of any level: a PReLU's slopes are padded to it.
+pub const MAX_PANEL: usize = 32;
+
+/// What happens to an output after its sums: with `accumulate` the value already in the
+/// output is added (a residual connection), then `clamp(x, lo, hi)`, then
+/// `x >= 0 ? x : a x` with one `a` per channel where `alpha` is set.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Epilogue {
+    /// Add the output's present value to the sums (GEMM only).
+    pub accumulate: bool,
+    /// Lower clamp.
+    pub lo: f32,
+    /// Upper clamp.
+    pub hi: f32,
+    /// PReLU's slope per output channel, padded with zeros to whole [`MAX_PANEL`]s.
+    pub alpha: Option<Vec<f32>>,
+}
+
+impl Epilogue {
+    /// No clamp and no PReLU.
+    pub fn identity() -> Epilogue {
+        Epilogue { accumulate: false, lo: f32::NEG_INFINITY, hi: f32::INFINITY, alpha: None }
+    }
+
+    /// The clamp of a fused activation (`lo`, `hi`).
+    pub fn clamp(lo: f32, hi: f32) -> Epilogue {
+        Epilogue { accumulate: false, lo, hi, alpha: None }
+    }
+
+    /// Adds a PReLU with slopes `alpha` (one per channel).
+    pub fn with_prelu(mut self, alpha: &[f32]) -> Epilogue {
+        let mut a = alpha.to_vec();
+        a.resize(alpha.len().div_ceil(MAX_PANEL) * MAX_PANEL, 0.0);
+        self.alpha = Some(a);
+        self
+    }
+
+    /// The epilogue of one value of channel `ch`.
+    #[inline(always)]
+    pub fn apply(&self, x: f32, ch: usize) -> f32 {
+        let v = x.max(self.lo).min(self.hi);
+        match &self.alpha {
+            Some(a) => v.max(0.0) + a[ch] * v.min(0.0),
+            None => v,
+        }
+    }
+}
+
+/// A weight matrix `n x k` (row `o` holds output channel `o`'s `k` weights, TFLite's OHWI
+/// layout) packed for one [`Level`] into panels of [`Level::panel`] channels: for each
+/// panel its biases, then for each of the `k` inputs its weights, zero past `n`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Packed {
+    /// Inputs per output.
+    pub k: usize,
+    /// Outputs.
+    pub n: usize,
+    /// The level it is packed for.
+    pub level: Level,
+    data: Vec<f32>,
+}
+
+impl Packed {
+    /// Packs `w` (`n x k`, row-major) and its bias for `level` (or for [`level()`] where
+    /// this CPU does not run `level`).
+    pub fn new(w: &[f32], n: usize, k: usize, bias: Option<&[f32]>, level: Level) -> Packed {
+        let level = level.min(self::level());
+        let nr = level.panel();
+        let panels = n.div_ceil(nr);
+        let mut data = vec![0.0f32; panels * (k + 1) * nr];
+        for p in 0..panels {
+            let base = p * (k + 1) * nr;
+            for j in 0..nr.min(n - p * nr) {
+                let o = p * nr + j;
+                data[base + j] = bias.map_or(0.0, |b| b[o]);
+                for i in 0..k {
+                    data[base + (i + 1) * nr + j] = w[o * k + i];
+                }
+            }
+        }
+        Packed { k, n, level, data }
+    }
+
+    /// Its number of panels.
+    pub fn panels(&self) -> usize {
+        self.n.div_ceil(self.level.panel())
+    }
+
+    /// Output channels per panel.
+    pub fn panel_width(&self) -> usize {
+        self.level.panel()
+    }
+
+    fn panel(&self, p: usize) -> &[f32] {
+        let nr = self.level.panel();
+        &self.data[p * (self.k + 1) * nr..(p + 1) * (self.k + 1) * nr]
+    }
+}
+
+/// Where a GEMM finds row `r` of its left matrix: at `start(r)`, as runs of `run`
+/// values beginning `offsets` further on (one run for a plain matrix; one per kernel row
+/// for a convolution read straight from its padded input, with no im2col copy).
+pub struct Rows<'a, F: Fn(usize) -> usize> {
+    /// Row `r`'s first value.
+    pub start: F,
+    /// Each run's offset from the row's start.
+    pub offsets: &'a [usize],
+    /// Values per run.
+    pub run: usize,
+}
+
+/// `c[r][..n] = epi(bias + a[r] . w)` for `rows` rows: `a` holds rows of `k` values `lda`
+/// apart, `c` rows of `n` values `ldc` apart. One thread; callers split rows across
+/// threads.
+pub fn gemm(rows: usize, a: &[f32], lda: usize, w: &Packed, epi: &Epilogue, c: &mut [f32], ldc: usize) {
+    gemm_rows(rows, a, &Rows { start: |r| r * lda, offsets: &[0], run: w.k }, w, epi, c, ldc)
+}
+
+/// [`gemm`] with rows laid out as `rows_of` says.
+pub fn gemm_rows<F: Fn(usize) -> usize>(rows: usize, a: &[f32], rows_of: &Rows<F>, w: &Packed, epi: &Epilogue, c: &mut [f32], ldc: usize) {
+    gemm_panels(rows, a, rows_of, w, 0..w.panels(), epi, c, ldc)
+}
+
+/// [`gemm_rows`] for the output channels of the panels `panels` only: `c`'s column 0 is
+/// the first channel of the first of them.
+pub fn gemm_panels<F: Fn(usize) -> usize>(rows: usize, a: &[f32], rows_of: &Rows<F>, w: &Packed, panels: std::ops::Range<usize>, epi: &Epilogue, c: &mut [f32], ldc: usize) {
+    let nr = w.level.panel();
+    if rows == 0 || panels.is_empty() {
+        return;
+    }
+    assert!(panels.end <= w.panels(), "gemm: no such panel");
+    let width = w.n.min(panels.end * nr) - panels.start * nr;
+    let span = rows_of.offsets.iter().max().copied().unwrap_or(0) + rows_of.run;
+    assert!(rows_of.offsets.len() * rows_of.run == w.k && ldc >= width && c.len() >= (rows - 1) * ldc + width, "gemm: shapes disagree");
+    if let Some(al) = &epi.alpha {
+        assert!(al.len() >= w.n.div_ceil(MAX_PANEL) * MAX_PANEL, "gemm: too few PReLU slopes");
+    }
+    let mut ptrs = [std::ptr::null::<f32>(); MR];
+    for p in panels.clone() {
+        let panel = w.panel(p);
+        let cols = nr.min(w.n - p * nr);
+        let mut r = 0;
+        while r < rows {
+            let m = MR.min(rows - r);
+            for (i, q) in ptrs.iter_mut().enumerate().take(m) {
+                let start = (rows_of.start)(r + i);
+                assert!(start + span <= a.len(), "gemm: a row runs past its matrix");
+                // In bounds: just checked.
+                *q = a[start..].as_ptr();
+            }
+            let cr = &mut c[r * ldc + (p - panels.start) * nr..];
+            let k = Kernel { rows: &ptrs[..m], offsets: rows_of.offsets, run: rows_of.run, panel, epi, ch0: p * nr, cols, ldc };
+            match w.level {
+                // SAFETY: `w` was packed for a level this CPU runs (`Packed::new` clamps it),
+                // every row pointer has `span` values behind it (checked above) and `c` has
+                // `m` rows of `ldc` behind `cr`.
+                #[cfg(target_arch = "x86_64")]
+                Level::Avx512 => unsafe { x86::gemm512(&k, cr) },
+                #[cfg(target_arch = "x86_64")]
+                Level::Avx2 => unsafe { x86::gemm256(&k, cr) },
+                _ => gemm_portable(&k, cr),
+            }
+            r += m;
+        }
+    }
+}
+
+/// One micro-kernel call: up to [`MR`] rows against one panel.
+struct Kernel<'a> {
+    rows: &'a [*const f32],
+    offsets: &'a [usize],
+    run: usize,
+    panel: &'a [f32],
+    epi: &'a Epilogue,
+    ch0: usize,
+    cols: usize,
+    ldc: usize,
+}
+
+fn gemm_portable(k: &Kernel, c: &mut [f32]) {
+    const NR: usize = 16;
+    let m = k.rows.len();
+    let mut acc = [[0.0f32; NR]; MR];
+    for (r, row) in acc.iter_mut().enumerate().take(m) {
+        row.copy_from_slice(&k.panel[..NR]);
+        if k.epi.accumulate {
+            for j in 0..k.cols {
+                row[j] += c[r * k.ldc + j];
+            }
+        }
+    }
+    let mut wi = NR;
+    for &off in k.offsets {
+        for i in 0..k.run {
+            let wv = &k.panel[wi..wi + NR];
+            for (r, row) in acc.iter_mut().enumerate().take(m) {
+                // SAFETY: `gemm_rows` checked that each row has its runs behind it.
+                let av = unsafe { *k.rows[r].add(off + i) };
+                for j in 0..NR {
+                    row[j] += av * wv[j];
+                }
+            }
+            wi += NR;
+        }
+    }
+    for (r, row) in acc.iter().enumerate().take(m) {
+        for j in 0..k.cols {
+            c[r * k.ldc + j] = k.epi.apply(row[j], k.ch0 + j);
+        }
+    }
+}
+
+/// Depthwise convolution geometry (one image, channel multiplier 1).
+#[derive(Clone, Copy, Debug)]
+pub struct DwShape {
+    /// Input height.
+    pub h: usize,
+    /// Input width.
+    pub w: usize,
+    /// Channels.
+    pub ch: usize,
+    /// Kernel height.
+    pub kh: usize,
+    /// Kernel width.
+    pub kw: usize,
+    /// Strides (y, x).
+    pub stride: [usize; 2],
+    /// Dilations (y, x).
+    pub dil: [usize; 2],
+    /// Leading pads (top, left).
+    pub pad: [usize; 2],
+    /// Output width.
+    pub wo: usize,
+}
+
+/// The taps `k` of one output coordinate `o` that land inside `0..size`: `lo..hi`.
+#[inline(always)]
+pub fn tap_range(o: usize, k: usize, stride: usize, dil: usize, pad: usize, size: usize) -> (usize, usize) {
+    let base = (o * stride) as isize - pad as isize;
+    let d = dil as isize;
+    let lo = if base >= 0 { 0 } else { ((-base + d - 1) / d) as usize };
+    let hi = if base >= size as isize { 0 } else { (((size as isize - base) + d - 1) / d).min(k as isize) as usize };
+    (lo.min(hi), hi)
+}
+
+/// One output row `oy` of a depthwise convolution: `out` holds `wo x ch` values; `x` the
+/// image, `wts` `kh x kw x ch` weights, `bias` `ch` values.
+pub fn depthwise_row(s: &DwShape, x: &[f32], wts: &[f32], bias: &[f32], epi: &Epilogue, oy: usize, out: &mut [f32], level: Level) {
+    assert!(x.len() >= s.h * s.w * s.ch && wts.len() >= s.kh * s.kw * s.ch && bias.len() >= s.ch && out.len() >= s.wo * s.ch, "depthwise: buffers too small");
+    if let Some(al) = &epi.alpha {
+        assert!(al.len() >= s.ch, "depthwise: too few PReLU slopes");
+    }
+    let level = level.min(self::level());
+    let ky = tap_range(oy, s.kh, s.stride[0], s.dil[0], s.pad[0], s.h);
+    let iy0 = (oy * s.stride[0]) as isize - s.pad[0] as isize;
+    match level {
+        // SAFETY: the level was found on this CPU by `levels()`; the asserts bound the
+        // buffers and every tap is kept inside the image by `tap_range`.
+        #[cfg(target_arch = "x86_64")]
+        Level::Avx512 => unsafe { x86::dw_row512(s, x, wts, bias, epi, ky, iy0, out) },
+        #[cfg(target_arch = "x86_64")]
+        Level::Avx2 => unsafe { x86::dw_row256(s, x, wts, bias, epi, ky, iy0, out) },
+        _ => {
+            for ox in 0..s.wo {
+                let kx = tap_range(ox, s.kw, s.stride[1], s.dil[1], s.pad[1], s.w);
+                let ix0 = (ox * s.stride[1]) as isize - s.pad[1] as isize;
+                let acc = &mut out[ox * s.ch..(ox + 1) * s.ch];
+                acc.copy_from_slice(&bias[..s.ch]);
+                for ky in ky.0..ky.1 {
+                    let iy = (iy0 + (ky * s.dil[0]) as isize) as usize;
+                    for kx in kx.0..kx.1 {
+                        let ix = (ix0 + (kx * s.dil[1]) as isize) as usize;
+                        let src = &x[(iy * s.w + ix) * s.ch..][..s.ch];
+                        let wk = &wts[(ky * s.kw + kx) * s.ch..][..s.ch];
+                        for c in 0..s.ch {
+                            acc[c] += src[c] * wk[c];
+                        }
+                    }
+                }
+                for (c, v) in acc.iter_mut().enumerate() {
+                    *v = epi.apply(*v, c);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::{DwShape, Epilogue, Kernel, MR, tap_range};
+    use std::arch::x86_64::*;
+
+    #[inline(always)]
+    unsafe fn finish256(v: __m256, lo: __m256, hi: __m256, alpha: Option<*const f32>) -> __m256 {
+        unsafe {
+            let v = _mm256_min_ps(_mm256_max_ps(v, lo), hi);
+            match alpha {
+                Some(a) => {
+                    let z = _mm256_setzero_ps();
+                    _mm256_fmadd_ps(_mm256_loadu_ps(a), _mm256_min_ps(v, z), _mm256_max_ps(v, z))
+                }
+                None => v,
+            }
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn finish512(v: __m512, lo: __m512, hi: __m512, alpha: Option<*const f32>) -> __m512 {
+        unsafe {
+            let v = _mm512_min_ps(_mm512_max_ps(v, lo), hi);
+            match alpha {
+                Some(a) => {
+                    let z = _mm512_setzero_ps();
+                    _mm512_fmadd_ps(_mm512_loadu_ps(a), _mm512_min_ps(v, z), _mm512_max_ps(v, z))
+                }
+                None => v,
+            }
+        }
+    }
+
+    macro_rules! by_rows {
+        ($m:expr, $f:ident, $($arg:expr),*) => {
+            match $m {
+                6 => $f::<6>($($arg),*),
+                5 => $f::<5>($($arg),*),
+                4 => $f::<4>($($arg),*),
+                3 => $f::<3>($($arg),*),
+                2 => $f::<2>($($arg),*),
+                _ => $f::<1>($($arg),*),
+            }
+        };
+    }
+
+    /// Up to [`MR`] rows of one 16-channel panel (AVX2).
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn gemm256(k: &Kernel, c: &mut [f32]) {
+        const _: () = assert!(MR == 6);
+        unsafe { by_rows!(k.rows.len(), block256, k, c) }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn block256<const M: usize>(k: &Kernel, c: &mut [f32]) {
+        unsafe {
+            let wp = k.panel.as_ptr();
+            let rp: [*const f32; M] = std::array::from_fn(|r| k.rows[r]);
+            let mut c0 = [_mm256_loadu_ps(wp); M];
+            let mut c1 = [_mm256_loadu_ps(wp.add(8)); M];
+            if k.epi.accumulate {
+                for r in 0..M {
+                    let mut tmp = [0.0f32; 16];
+                    tmp[..k.cols].copy_from_slice(&c[r * k.ldc..r * k.ldc + k.cols]);
+                    c0[r] = _mm256_add_ps(c0[r], _mm256_loadu_ps(tmp.as_ptr()));
+                    c1[r] = _mm256_add_ps(c1[r], _mm256_loadu_ps(tmp.as_ptr().add(8)));
+                }
+            }
+            let mut w = wp.add(16);
+            for &off in k.offsets {
+                for i in off..off + k.run {
+                    let (w0, w1) = (_mm256_loadu_ps(w), _mm256_loadu_ps(w.add(8)));
+                    for r in 0..M {
+                        let av = _mm256_broadcast_ss(&*rp[r].add(i));
+                        c0[r] = _mm256_fmadd_ps(av, w0, c0[r]);
+                        c1[r] = _mm256_fmadd_ps(av, w1, c1[r]);
+                    }
+                    w = w.add(16);
+                }
+            }
+            let (lo, hi) = (_mm256_set1_ps(k.epi.lo), _mm256_set1_ps(k.epi.hi));
+            let alpha = k.epi.alpha.as_ref().map(|v| v.as_ptr().add(k.ch0));
+            for r in 0..M {
+                let v0 = finish256(c0[r], lo, hi, alpha);
+                let v1 = finish256(c1[r], lo, hi, alpha.map(|p| p.add(8)));
+                let dst = c.as_mut_ptr().add(r * k.ldc);
+                if k.cols == 16 {
+                    _mm256_storeu_ps(dst, v0);
+                    _mm256_storeu_ps(dst.add(8), v1);
+                } else {
+                    let mut tmp = [0.0f32; 16];
+                    _mm256_storeu_ps(tmp.as_mut_ptr(), v0);
+                    _mm256_storeu_ps(tmp.as_mut_ptr().add(8), v1);
+                    std::ptr::copy_nonoverlapping(tmp.as_ptr(), dst, k.cols);
+                }
+            }
+        }
+    }
+
+    /// Up to [`MR`] rows of one 32-channel panel (AVX-512).
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn gemm512(k: &Kernel, c: &mut [f32]) {
+        unsafe { by_rows!(k.rows.len(), block512, k, c) }
+    }
+
+    /// The lanes of the first `n` (at most 16) values.
+    #[inline(always)]
+    fn mask(n: usize) -> __mmask16 {
+        if n >= 16 { 0xffff } else { ((1u32 << n) - 1) as __mmask16 }
+    }
+
+    #[target_feature(enable = "avx512f")]
+    unsafe fn block512<const M: usize>(k: &Kernel, c: &mut [f32]) {
+        unsafe {
+            let wp = k.panel.as_ptr();
+            let rp: [*const f32; M] = std::array::from_fn(|r| k.rows[r]);
+            let (m0, m1) = (mask(k.cols), mask(k.cols.saturating_sub(16)));
+            let mut c0 = [_mm512_loadu_ps(wp); M];
+            let mut c1 = [_mm512_loadu_ps(wp.add(16)); M];
+            if k.epi.accumulate {
+                for r in 0..M {
+                    let src = c.as_ptr().add(r * k.ldc);
+                    c0[r] = _mm512_add_ps(c0[r], _mm512_maskz_loadu_ps(m0, src));
+                    c1[r] = _mm512_add_ps(c1[r], _mm512_maskz_loadu_ps(m1, src.add(16)));
+                }
+            }
+            let mut w = wp.add(32);
+            for &off in k.offsets {
+                for i in off..off + k.run {
+                    let (w0, w1) = (_mm512_loadu_ps(w), _mm512_loadu_ps(w.add(16)));
+                    for r in 0..M {
+                        let av = _mm512_set1_ps(*rp[r].add(i));
+                        c0[r] = _mm512_fmadd_ps(av, w0, c0[r]);
+                        c1[r] = _mm512_fmadd_ps(av, w1, c1[r]);
+                    }
+                    w = w.add(32);
+                }
+            }
+            let (lo, hi) = (_mm512_set1_ps(k.epi.lo), _mm512_set1_ps(k.epi.hi));
+            let alpha = k.epi.alpha.as_ref().map(|v| v.as_ptr().add(k.ch0));
+            for r in 0..M {
+                let dst = c.as_mut_ptr().add(r * k.ldc);
+                _mm512_mask_storeu_ps(dst, m0, finish512(c0[r], lo, hi, alpha));
+                if m1 != 0 {
+                    _mm512_mask_storeu_ps(dst.add(16), m1, finish512(c1[r], lo, hi, alpha.map(|p| p.add(16))));
+                }
+            }
+        }
+    }
+
+    /// One depthwise row, 8 channels at a time, the rest one by one (AVX2).
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn dw_row256(s: &DwShape, x: &[f32], wts: &[f32], bias: &[f32], epi: &Epilogue, ky: (usize, usize), iy0: isize, out: &mut [f32]) {
+        unsafe {
+            let ch = s.ch;
+            let (lo, hi) = (_mm256_set1_ps(epi.lo), _mm256_set1_ps(epi.hi));
+            let (xp, wp) = (x.as_ptr(), wts.as_ptr());
+            for ox in 0..s.wo {
+                let kx = tap_range(ox, s.kw, s.stride[1], s.dil[1], s.pad[1], s.w);
+                let ix0 = (ox * s.stride[1]) as isize - s.pad[1] as isize;
+                let op = out.as_mut_ptr().add(ox * ch);
+                let mut c = 0;
+                while c + 8 <= ch {
+                    let mut acc = _mm256_loadu_ps(bias.as_ptr().add(c));
+                    for ky in ky.0..ky.1 {
+                        let row = xp.add(((iy0 + (ky * s.dil[0]) as isize) as usize * s.w) * ch + c);
+                        let wrow = wp.add(ky * s.kw * ch + c);
+                        for kx in kx.0..kx.1 {
+                            let ix = (ix0 + (kx * s.dil[1]) as isize) as usize;
+                            acc = _mm256_fmadd_ps(_mm256_loadu_ps(row.add(ix * ch)), _mm256_loadu_ps(wrow.add(kx * ch)), acc);
+                        }
+                    }
+                    let alpha = epi.alpha.as_ref().map(|v| v.as_ptr().add(c));
+                    _mm256_storeu_ps(op.add(c), finish256(acc, lo, hi, alpha));
+                    c += 8;
+                }
+                for c in c..ch {
+                    let mut v = bias[c];
+                    for ky in ky.0..ky.1 {
+                        let iy = (iy0 + (ky * s.dil[0]) as isize) as usize;
+                        for kx in kx.0..kx.1 {
+                            let ix = (ix0 + (kx * s.dil[1]) as isize) as usize;
+                            v += x[(iy * s.w + ix) * ch + c] * wts[(ky * s.kw + kx) * ch + c];
+                        }
+                    }
+                    *op.add(c) = epi.apply(v, c);
+                }
+            }
+        }
+    }
+
+    /// One depthwise row (AVX-512): 16 channels at a time (the last group masked). Where
+    /// `P` neighbouring outputs have every tap inside the row, they are computed together,
+    /// each loaded input and weight serving several of them.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn dw_row512(s: &DwShape, x: &[f32], wts: &[f32], bias: &[f32], epi: &Epilogue, ky: (usize, usize), iy0: isize, out: &mut [f32]) {
+        unsafe {
+            match (s.kw, s.stride[1], s.dil[1]) {
+                (3, 1, 1) => dw512::<3, 1>(s, x, wts, bias, epi, ky, iy0, out),
+                (3, 2, 1) => dw512::<3, 2>(s, x, wts, bias, epi, ky, iy0, out),
+                (5, 1, 1) => dw512::<5, 1>(s, x, wts, bias, epi, ky, iy0, out),
+                (5, 2, 1) => dw512::<5, 2>(s, x, wts, bias, epi, ky, iy0, out),
+                _ => {
+                    for ox in 0..s.wo {
+                        dw512_pixel(s, x, wts, bias, epi, ky, iy0, ox, out);
+                    }
+                }
+            }
+        }
+    }
+
+    /// One output pixel, any kernel (AVX-512).
+    #[target_feature(enable = "avx512f")]
+    unsafe fn dw512_pixel(s: &DwShape, x: &[f32], wts: &[f32], bias: &[f32], epi: &Epilogue, ky: (usize, usize), iy0: isize, ox: usize, out: &mut [f32]) {
+        unsafe {
+            let ch = s.ch;
+            let (lo, hi) = (_mm512_set1_ps(epi.lo), _mm512_set1_ps(epi.hi));
+            let (xp, wp, bp) = (x.as_ptr(), wts.as_ptr(), bias.as_ptr());
+            let kx = tap_range(ox, s.kw, s.stride[1], s.dil[1], s.pad[1], s.w);
+            let ix0 = (ox * s.stride[1]) as isize - s.pad[1] as isize;
+            let op = out.as_mut_ptr().add(ox * ch);
+            let mut c = 0;
+            while c < ch {
+                let m = mask(ch - c);
+                let mut acc = _mm512_maskz_loadu_ps(m, bp.add(c));
+                for ky in ky.0..ky.1 {
+                    let row = xp.add(((iy0 + (ky * s.dil[0]) as isize) as usize * s.w) * ch + c);
+                    let wrow = wp.add(ky * s.kw * ch + c);
+                    for kx in kx.0..kx.1 {
+                        let ix = (ix0 + (kx * s.dil[1]) as isize) as usize;
+                        acc = _mm512_fmadd_ps(_mm512_maskz_loadu_ps(m, row.add(ix * ch)), _mm512_maskz_loadu_ps(m, wrow.add(kx * ch)), acc);
+                    }
+                }
+                let alpha = epi.alpha.as_ref().map(|v| v.as_ptr().add(c));
+                let v = _mm512_min_ps(_mm512_max_ps(acc, lo), hi);
+                let v = match alpha {
+                    Some(a) => {
+                        let z = _mm512_setzero_ps();
+                        _mm512_fmadd_ps(_mm512_maskz_loadu_ps(m, a), _mm512_min_ps(v, z), _mm512_max_ps(v, z))
+                    }
+                    None => v,
+                };
+                _mm512_mask_storeu_ps(op.add(c), m, v);
+                c += 16;
+            }
+        }
+    }
+
+    /// Outputs per block of the blocked depthwise path.
+    const P: usize = 4;
+
+    #[target_feature(enable = "avx512f")]
+    unsafe fn dw512<const K: usize, const S: usize>(s: &DwShape, x: &[f32], wts: &[f32], bias: &[f32], epi: &Epilogue, ky: (usize, usize), iy0: isize, out: &mut [f32]) {
+        unsafe {
+            let ch = s.ch;
+            let (lo, hi) = (_mm512_set1_ps(epi.lo), _mm512_set1_ps(epi.hi));
+            let (xp, wp, bp) = (x.as_ptr(), wts.as_ptr(), bias.as_ptr());
+            // Outputs whose taps all lie inside the row: ox*S - pad >= 0 and
+            // ox*S - pad + K - 1 < w.
+            let first = s.pad[1].div_ceil(S);
+            let last = if s.w + s.pad[1] >= K { ((s.w + s.pad[1] - K) / S + 1).min(s.wo) } else { 0 };
+            let mut ox = 0;
+            while ox < s.wo {
+                if ox < first || ox + P > last {
+                    dw512_pixel(s, x, wts, bias, epi, ky, iy0, ox, out);
+                    ox += 1;
+                    continue;
+                }
+                let ix0 = ox * S - s.pad[1];
+                let op = out.as_mut_ptr().add(ox * ch);
+                let mut c = 0;
+                while c < ch {
+                    let m = mask(ch - c);
+                    let b = _mm512_maskz_loadu_ps(m, bp.add(c));
+                    let mut acc = [b; P];
+                    for ky in ky.0..ky.1 {
+                        let row = xp.add((((iy0 + (ky * s.dil[0]) as isize) as usize) * s.w + ix0) * ch + c);
+                        let wrow = wp.add(ky * K * ch + c);
+                        for kx in 0..K {
+                            let wv = _mm512_maskz_loadu_ps(m, wrow.add(kx * ch));
+                            for p in 0..P {
+                                acc[p] = _mm512_fmadd_ps(_mm512_maskz_loadu_ps(m, row.add((p * S + kx) * ch)), wv, acc[p]);
+                            }
+                        }
+                    }
+                    let alpha = epi.alpha.as_ref().map(|v| _mm512_maskz_loadu_ps(m, v.as_ptr().add(c)));
+                    for p in 0..P {
+                        let v = _mm512_min_ps(_mm512_max_ps(acc[p], lo), hi);
+                        let v = match alpha {
+                            Some(a) => {
+                                let z = _mm512_setzero_ps();
+                                _mm512_fmadd_ps(a, _mm512_min_ps(v, z), _mm512_max_ps(v, z))
+                            }
+                            None => v,
+                        };
+                        _mm512_mask_storeu_ps(op.add(p * ch + c), m, v);
+                    }
+                    c += 16;
+                }
+                ox += P;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rand(n: usize, seed: u64) -> Vec<f32> {
+        let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (0..n)
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((s >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+            })
+            .collect()
+    }
+
+    fn epilogues(n: usize) -> Vec<(Epilogue, Vec<f32>)> {
+        let alpha = rand(n, 4);
+        vec![
+            (Epilogue::identity(), alpha.clone()),
+            (Epilogue::clamp(0.0, 6.0), alpha.clone()),
+            (Epilogue::clamp(-0.5, 0.5), alpha.clone()),
+            (Epilogue::identity().with_prelu(&alpha), alpha.clone()),
+            (Epilogue::clamp(-1.0, 1.0).with_prelu(&alpha), alpha),
+        ]
+    }
+
+    /// The epilogue in f64, written out from its definition.
+    fn finish(s: f64, epi: &Epilogue, alpha: &[f32], ch: usize) -> f64 {
+        let v = s.clamp(epi.lo as f64, epi.hi as f64);
+        if epi.alpha.is_some() && v < 0.0 { v * alpha[ch] as f64 } else { v }
+    }
+
+    /// The GEMM against a triple loop in f64, for every row count up to two blocks, panel
+    /// remainders, strided rows, each epilogue, at every level this CPU runs.
+    #[test]
+    fn gemm_matches_a_triple_loop_at_every_level() {
+        for (rows, k, n) in [(1, 1, 1), (7, 3, 16), (13, 27, 24), (12, 64, 33), (6, 5, 47), (20, 9, 70)] {
+            let (lda, ldc) = (k + 3, n + 2);
+            let a = rand(rows * lda, 1);
+            let w = rand(n * k, 2);
+            let b = rand(n, 3);
+            for (epi, alpha) in epilogues(n) {
+                for level in levels() {
+                    let packed = Packed::new(&w, n, k, Some(&b), level);
+                    let mut c = vec![f32::NAN; rows * ldc];
+                    gemm(rows, &a, lda, &packed, &epi, &mut c, ldc);
+                    for r in 0..rows {
+                        for o in 0..n {
+                            let s = b[o] as f64 + (0..k).map(|i| a[r * lda + i] as f64 * w[o * k + i] as f64).sum::<f64>();
+                            let v = finish(s, &epi, &alpha, o);
+                            assert!((c[r * ldc + o] as f64 - v).abs() < 1e-5, "{level:?} rows {rows} k {k} n {n} ({r},{o}): {} vs {v}", c[r * ldc + o]);
+                        }
+                        // The gaps between rows are never written.
+                        assert!(c[r * ldc + n..(r + 1) * ldc].iter().all(|v| v.is_nan()), "{level:?} wrote past a row");
+                    }
+                }
+            }
+        }
+    }
+
+    /// Rows read as runs from a padded image (a 3x3 convolution's patches), a residual
+    /// accumulated, and a range of panels alone, against the definition in f64.
+    #[test]
+    fn runs_residuals_and_panel_ranges_match_the_definition() {
+        let (wp, cin, kh, kw, cols_out, rows) = (9, 3, 3, 3, 7, 21);
+        let img = rand(5 * wp * cin, 8);
+        let (k, n) = (kh * kw * cin, 45);
+        let w = rand(n * k, 9);
+        let b = rand(n, 10);
+        let residual = rand(rows * n, 11);
+        let offsets: Vec<usize> = (0..kh).map(|ky| ky * wp * cin).collect();
+        let start = |r: usize| ((r / cols_out) * wp + r % cols_out) * cin;
+        let want = |r: usize, o: usize, with_residual: bool| -> f64 {
+            let mut s = b[o] as f64 + if with_residual { residual[r * n + o] as f64 } else { 0.0 };
+            for ky in 0..kh {
+                for i in 0..kw * cin {
+                    s += img[start(r) + offsets[ky] + i] as f64 * w[o * k + ky * kw * cin + i] as f64;
+                }
+            }
+            s.max(0.0)
+        };
+        for level in levels() {
+            let packed = Packed::new(&w, n, k, Some(&b), level);
+            let rows_of = Rows { start, offsets: &offsets, run: kw * cin };
+            let mut epi = Epilogue::clamp(0.0, f32::INFINITY);
+            let mut c = vec![0.0f32; rows * n];
+            gemm_rows(rows, &img, &rows_of, &packed, &epi, &mut c, n);
+            epi.accumulate = true;
+            let mut acc = residual.clone();
+            gemm_rows(rows, &img, &rows_of, &packed, &epi, &mut acc, n);
+            let nr = packed.panel_width();
+            let mut strip = vec![f32::NAN; rows * nr];
+            epi.accumulate = false;
+            gemm_panels(rows, &img, &rows_of, &packed, 1..2, &epi, &mut strip, nr);
+            for r in 0..rows {
+                for o in 0..n {
+                    assert!((c[r * n + o] as f64 - want(r, o, false)).abs() < 1e-5, "{level:?} ({r},{o})");
+                    assert!((acc[r * n + o] as f64 - want(r, o, true)).abs() < 1e-5, "{level:?} residual ({r},{o})");
+                }
+                for j in 0..nr.min(n - nr) {
+                    assert_eq!(strip[r * nr + j], c[r * n + nr + j], "{level:?} panel 1 ({r},{j})");
+                }
+            }
+        }
+    }
+
+    /// Depthwise rows against the definition, for 3x3 and 5x5 kernels (the blocked paths),
+    /// a 2x3 one and a dilated one (the per-pixel path), strides 1 and 2, SAME-like and no
+    /// padding, channel counts off the vector width, each epilogue, at every level.
+    #[test]
+    fn depthwise_matches_its_definition_at_every_level() {
+        for (kh, kw, stride, dil, pad, ch, (h, w)) in
+            [(3, 3, 1, 1, 1, 35, (6, 13)), (5, 5, 1, 1, 2, 16, (7, 11)), (5, 5, 2, 1, 1, 40, (9, 17)), (3, 3, 2, 1, 0, 7, (5, 12)), (2, 3, 1, 1, 1, 19, (4, 9)), (3, 3, 1, 2, 2, 24, (6, 10))]
+        {
+            let wo = (w + 2 * pad - (dil * (kw - 1) + 1)) / stride + 1;
+            let ho = (h + 2 * pad - (dil * (kh - 1) + 1)) / stride + 1;
+            let s = DwShape { h, w, ch, kh, kw, stride: [stride, stride], dil: [dil, dil], pad: [pad, pad], wo };
+            let x = rand(h * w * ch, 5);
+            let wts = rand(kh * kw * ch, 6);
+            let bias = rand(ch, 7);
+            for (epi, alpha) in epilogues(ch) {
+                for level in levels() {
+                    for oy in 0..ho {
+                        let mut out = vec![f32::NAN; wo * ch];
+                        depthwise_row(&s, &x, &wts, &bias, &epi, oy, &mut out, level);
+                        for ox in 0..wo {
+                            for c in 0..ch {
+                                let mut acc = bias[c] as f64;
+                                for ky in 0..kh {
+                                    for kx in 0..kw {
+                                        let (iy, ix) = ((oy * stride + ky * dil) as isize - pad as isize, (ox * stride + kx * dil) as isize - pad as isize);
+                                        if iy >= 0 && ix >= 0 && (iy as usize) < h && (ix as usize) < w {
+                                            acc += x[(iy as usize * w + ix as usize) * ch + c] as f64 * wts[(ky * kw + kx) * ch + c] as f64;
+                                        }
+                                    }
+                                }
+                                let v = finish(acc, &epi, &alpha, c);
+                                let got = out[ox * ch + c] as f64;
+                                assert!((got - v).abs() < 1e-5, "{level:?} k {kh}x{kw} s {stride} d {dil} ch {ch} ({oy},{ox},{c}): {got} vs {v}");
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn tap_ranges_keep_exactly_the_taps_inside() {
+        for (o, k, stride, dil, pad, size) in [(0, 3, 1, 1, 1, 5), (4, 3, 1, 1, 1, 5), (2, 5, 2, 1, 2, 5), (0, 3, 1, 2, 2, 4), (3, 3, 2, 2, 1, 6), (9, 3, 1, 1, 0, 4)] {
+            let (lo, hi) = tap_range(o, k, stride, dil, pad, size);
+            let inside: Vec<usize> = (0..k).filter(|&t| (0..size as isize).contains(&((o * stride + t * dil) as isize - pad as isize))).collect();
+            assert_eq!((lo..hi).collect::<Vec<_>>(), inside, "o {o} k {k} stride {stride} dil {dil} pad {pad} size {size}");
+        }
+    }
+}
