@@ -311,8 +311,9 @@ thread_local! {
     static POOL: std::cell::RefCell<Vec<Vec<f32>>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
-/// The most buffers a thread keeps.
-const POOL_MAX: usize = 48;
+/// The most values a thread keeps in freed buffers (64 MB): enough for every tensor size
+/// of the palm and landmark models at once, so that running both in turn allocates nothing.
+const POOL_MAX: usize = 16 << 20;
 
 /// A buffer of `len` values whose contents are unspecified (every user writes all of it):
 /// a freed one of exactly that length, else a new one.
@@ -320,20 +321,23 @@ fn scratch(len: usize) -> Vec<f32> {
     POOL.with(|p| {
         let mut p = p.borrow_mut();
         match p.iter().rposition(|v| v.len() == len) {
-            Some(i) => p.swap_remove(i),
+            Some(i) => p.remove(i),
             None => vec![0.0; len],
         }
     })
 }
 
-/// Returns a buffer for reuse.
+/// Returns a buffer for reuse; the oldest go first when the pool is full.
 fn give_back(v: Vec<f32>) {
     POOL.with(|p| {
         let mut p = p.borrow_mut();
-        if p.len() >= POOL_MAX {
-            p.remove(0);
+        let mut held: usize = p.iter().map(Vec::len).sum::<usize>() + v.len();
+        while held > POOL_MAX && !p.is_empty() {
+            held -= p.remove(0).len();
         }
-        p.push(v);
+        if v.len() <= POOL_MAX {
+            p.push(v);
+        }
     });
 }
 

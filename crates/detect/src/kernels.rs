@@ -126,11 +126,15 @@ impl Packed {
         let mut data = vec![0.0f32; panels * (k + 1) * nr];
         for p in 0..panels {
             let base = p * (k + 1) * nr;
-            for j in 0..nr.min(n - p * nr) {
+            let cols = nr.min(n - p * nr);
+            for j in 0..cols {
+                data[base + j] = bias.map_or(0.0, |b| b[p * nr + j]);
+            }
+            let panel = &mut data[base + nr..base + (k + 1) * nr];
+            for j in 0..cols {
                 let o = p * nr + j;
-                data[base + j] = bias.map_or(0.0, |b| b[o]);
-                for i in 0..k {
-                    data[base + (i + 1) * nr + j] = w[o * k + i];
+                for (d, &v) in panel[j..].iter_mut().step_by(nr).zip(&w[o * k..(o + 1) * k]) {
+                    *d = v;
                 }
             }
         }

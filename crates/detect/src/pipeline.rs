@@ -24,11 +24,19 @@ pub struct Options {
     /// small to find in the whole image: level 1 tiles the image with squares of its short
     /// side, level 2 adds squares of half that, and so on (0: MediaPipe's single pass).
     pub tile_levels: usize,
+    /// The least score of a near-miss: a palm the single pass saw but scored under
+    /// `palm_score`, which [`Detector::detect_searching`] looks at again, zoomed in.
+    pub near_miss: f32,
+    /// The most near-misses looked at again.
+    pub zoom_tiles: usize,
+    /// A zoomed tile's side over the near-miss's box side: the palm then fills a quarter of
+    /// the palm model's input, inside the range its anchors were trained on.
+    pub zoom: f64,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { max_hands: 2, palm_score: 0.5, nms_iou: 0.3, presence: 0.5, tile_levels: 0 }
+        Options { max_hands: 2, palm_score: 0.5, nms_iou: 0.3, presence: 0.5, tile_levels: 0, near_miss: 0.01, zoom_tiles: 8, zoom: 4.0 }
     }
 }
 
@@ -59,6 +67,15 @@ pub struct Region {
 }
 
 impl Region {
+    /// Whether the image point `(x, y)` lies in the region scaled by `scale` about its
+    /// centre.
+    pub fn contains(&self, x: f64, y: f64, scale: f64) -> bool {
+        let (dx, dy) = (x - self.cx, y - self.cy);
+        let (c, s) = (self.rotation.cos(), self.rotation.sin());
+        let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+        u.abs() <= self.w * scale / 2.0 && v.abs() <= self.h * scale / 2.0
+    }
+
     /// The image point of a point `(u, v)` of the region's unit square.
     pub fn to_image(&self, u: f64, v: f64) -> [f64; 2] {
         let (x, y) = ((u - 0.5) * self.w, (v - 0.5) * self.h);
@@ -171,13 +188,19 @@ pub fn decode_palms(regressors: &[f32], scores: &[f32], opt: &Options) -> Vec<Pa
     weighted_nms(cands, opt.nms_iou as f64, usize::MAX)
 }
 
-/// Every anchor's palm with a score over the threshold (the letterbox's unit square).
+/// Every anchor's palm with a score of at least `opt.palm_score` (the letterbox's unit
+/// square).
 fn decode_candidates(regressors: &[f32], scores: &[f32], opt: &Options, cands: &mut Vec<Palm>) {
+    decode_above(regressors, scores, opt.palm_score, cands)
+}
+
+/// Every anchor's palm with a score of at least `threshold`.
+fn decode_above(regressors: &[f32], scores: &[f32], threshold: f32, cands: &mut Vec<Palm>) {
     let anchors = anchors();
     for (i, a) in anchors.iter().enumerate() {
         let (Some(r), Some(&raw)) = (regressors.get(i * 18..i * 18 + 18), scores.get(i)) else { break };
         let score = 1.0 / (1.0 + (-raw.clamp(-100.0, 100.0)).exp());
-        if score < opt.palm_score {
+        if score < threshold {
             continue;
         }
         let (cx, cy) = (r[0] as f64 / 192.0 + a[0] as f64, r[1] as f64 / 192.0 + a[1] as f64);
@@ -245,6 +268,29 @@ pub fn palm_regions(w: u32, h: u32, levels: usize) -> Vec<Region> {
                 let y0 = if ny > 1 { (hf - side) * j as f64 / (ny - 1) as f64 } else { (hf - side) / 2.0 };
                 out.push(Region { cx: x0 + side / 2.0, cy: y0 + side / 2.0, w: side, h: side, rotation: 0.0 });
             }
+        }
+    }
+    out
+}
+
+/// Square regions zoomed in on near-misses, best first, at most `max`: each centred on the
+/// near-miss's box, `zoom` times its side (at least the palm model's 192 px input, so a
+/// tile is never enlarged). A near-miss inside a region in `looked` (where the landmark
+/// model has already looked, at its own resolution) or in the central half of an earlier
+/// tile is passed over.
+pub fn zoom_regions(near: &[Palm], looked: &[Region], zoom: f64, max: usize) -> Vec<Region> {
+    let mut out: Vec<Region> = vec![];
+    for p in near {
+        if out.len() >= max {
+            break;
+        }
+        let (cx, cy) = ((p.bbox[0] + p.bbox[2]) / 2.0, (p.bbox[1] + p.bbox[3]) / 2.0);
+        if looked.iter().any(|r| r.contains(cx, cy, 1.0)) || out.iter().any(|r| r.contains(cx, cy, 0.5)) {
+            continue;
+        }
+        let side = ((p.bbox[2] - p.bbox[0]).max(p.bbox[3] - p.bbox[1]) * zoom).max(192.0);
+        if side.is_finite() && cx.is_finite() && cy.is_finite() {
+            out.push(Region { cx, cy, w: side, h: side, rotation: 0.0 });
         }
     }
     out
@@ -332,18 +378,45 @@ impl Detector {
 
     /// Palms from the whole image and `levels` tile levels.
     pub fn palms_with(&self, img: &RgbImage, levels: usize) -> Result<Vec<Palm>, crate::Error> {
+        self.palms_in(img, &palm_regions(img.width(), img.height(), levels))
+    }
+
+    /// Palms scoring at least `options.palm_score` in each of `regions`, in image pixels,
+    /// merged across them.
+    pub fn palms_in(&self, img: &RgbImage, regions: &[Region]) -> Result<Vec<Palm>, crate::Error> {
         let mut cands = vec![];
-        for region in palm_regions(img.width(), img.height(), levels) {
-            let (reg, sc) = self.run_palm(&warp(img, &region, 192))?;
-            let mut local = vec![];
-            decode_candidates(&reg, &sc, &self.options, &mut local);
-            let to = |u: f64, v: f64| region.to_image(u, v);
-            cands.extend(local.into_iter().map(|p| {
-                let (a, b) = (to(p.bbox[0], p.bbox[1]), to(p.bbox[2], p.bbox[3]));
-                Palm { bbox: [a[0], a[1], b[0], b[1]], keypoints: p.keypoints.map(|k| to(k[0], k[1])), score: p.score }
-            }));
+        for region in regions {
+            cands.extend(self.candidates(img, region, self.options.palm_score)?);
         }
         Ok(weighted_nms(cands, self.options.nms_iou as f64, usize::MAX))
+    }
+
+    /// The palm model's candidates in one region scoring at least `threshold`, in image
+    /// pixels, unmerged.
+    fn candidates(&self, img: &RgbImage, region: &Region, threshold: f32) -> Result<Vec<Palm>, crate::Error> {
+        let (reg, sc) = self.run_palm(&warp(img, region, 192))?;
+        let mut local = vec![];
+        decode_above(&reg, &sc, threshold, &mut local);
+        let to = |u: f64, v: f64| region.to_image(u, v);
+        Ok(local
+            .into_iter()
+            .map(|p| {
+                let (a, b) = (to(p.bbox[0], p.bbox[1]), to(p.bbox[2], p.bbox[3]));
+                Palm { bbox: [a[0], a[1], b[0], b[1]], keypoints: p.keypoints.map(|k| to(k[0], k[1])), score: p.score }
+            })
+            .collect())
+    }
+
+    /// MediaPipe's single pass over the whole image: its palms, and its near-misses (merged
+    /// candidates scoring from `options.near_miss` to under `options.palm_score`), best
+    /// first.
+    pub fn first_pass(&self, img: &RgbImage) -> Result<(Vec<Palm>, Vec<Palm>), crate::Error> {
+        let all = self.candidates(img, &letterbox(img), self.options.near_miss.min(self.options.palm_score))?;
+        let (found, near): (Vec<Palm>, Vec<Palm>) = all.into_iter().partition(|p| p.score >= self.options.palm_score);
+        let iou_max = self.options.nms_iou as f64;
+        let found = weighted_nms(found, iou_max, usize::MAX);
+        let near = weighted_nms(near, iou_max, usize::MAX).into_iter().filter(|n| found.iter().all(|f| iou(&f.bbox, &n.bbox) <= iou_max)).collect();
+        Ok((found, near))
     }
 
     /// The hand in a region.
@@ -361,10 +434,33 @@ impl Detector {
         Ok(Hand { keypoints, depth, presence, palm_score, is_left: handed < 0.5, handedness: handed, region: *region })
     }
 
-    /// MediaPipe's single pass first; while it finds no hand, again with one more tile
-    /// level, up to `max_levels`.
+    /// MediaPipe's single pass first. While it finds fewer than `options.max_hands` hands
+    /// and `max_levels` is not 0, the palm model looks again, zoomed in, at the single
+    /// pass's near-misses: a hand too small for the letterbox to show the model (a palm
+    /// under about a tenth of the image's long side) scores low there but in the right
+    /// place. Only while that finds no hand either, grid tiles up to `max_levels` levels.
     pub fn detect_searching(&self, img: &RgbImage, max_levels: usize) -> Result<Vec<Hand>, crate::Error> {
-        for level in 0..=max_levels {
+        let (found, near) = self.first_pass(img)?;
+        let mut hands = self.hands_from(img, &found, vec![])?;
+        if max_levels == 0 || hands.len() >= self.options.max_hands {
+            return Ok(hands);
+        }
+        // As many tiles at once as there are threads (two palm passes side by side beat one
+        // split across both cores), best near-misses first, until the hands are all found.
+        let looked: Vec<Region> = found.iter().map(hand_region).collect();
+        let tiles = zoom_regions(&near, &looked, self.options.zoom, self.options.zoom_tiles);
+        for chunk in tiles.chunks(rayon::current_num_threads().max(1)) {
+            let cands: Vec<Vec<Palm>> = chunk.par_iter().map(|r| self.candidates(img, r, self.options.palm_score)).collect::<Result<_, _>>()?;
+            let palms = weighted_nms(cands.concat(), self.options.nms_iou as f64, usize::MAX);
+            hands = self.hands_from(img, &palms, hands)?;
+            if hands.len() >= self.options.max_hands {
+                return Ok(hands);
+            }
+        }
+        if !hands.is_empty() {
+            return Ok(hands);
+        }
+        for level in 1..=max_levels {
             let hands = self.detect_at(img, level)?;
             if !hands.is_empty() {
                 return Ok(hands);
@@ -373,16 +469,14 @@ impl Detector {
         Ok(vec![])
     }
 
-    /// Every hand in the image (up to `options.max_hands`), most confident palm first.
-    pub fn detect(&self, img: &RgbImage) -> Result<Vec<Hand>, crate::Error> {
-        self.detect_at(img, self.options.tile_levels)
-    }
-
-    fn detect_at(&self, img: &RgbImage, levels: usize) -> Result<Vec<Hand>, crate::Error> {
-        let mut out = vec![];
-        // The landmark model on as many palms at once as there are threads: two passes on two
-        // cores take what one takes, where one pass gains less from splitting its rows.
-        let palms = self.palms_with(img, levels)?;
+    /// `out` and the hands of `palms` (most confident first) that are present and not
+    /// already in it, up to `options.max_hands`. The landmark model runs on as many palms
+    /// at once as there are threads: two passes on two cores take what one takes, where one
+    /// pass gains less from splitting its rows.
+    fn hands_from(&self, img: &RgbImage, palms: &[Palm], mut out: Vec<Hand>) -> Result<Vec<Hand>, crate::Error> {
+        if out.len() >= self.options.max_hands {
+            return Ok(out);
+        }
         for chunk in palms.chunks(rayon::current_num_threads().max(1)) {
             let hands: Vec<Hand> = chunk.par_iter().map(|p| self.landmarks(img, &hand_region(p), p.score)).collect::<Result<_, _>>()?;
             for h in hands {
@@ -397,5 +491,49 @@ impl Detector {
             }
         }
         Ok(out)
+    }
+
+    /// Every hand in the image (up to `options.max_hands`), most confident palm first.
+    pub fn detect(&self, img: &RgbImage) -> Result<Vec<Hand>, crate::Error> {
+        self.detect_at(img, self.options.tile_levels)
+    }
+
+    fn detect_at(&self, img: &RgbImage, levels: usize) -> Result<Vec<Hand>, crate::Error> {
+        let palms = self.palms_with(img, levels)?;
+        self.hands_from(img, &palms, vec![])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn palm(cx: f64, cy: f64, side: f64, score: f32) -> Palm {
+        Palm { bbox: [cx - side / 2.0, cy - side / 2.0, cx + side / 2.0, cy + side / 2.0], keypoints: [[cx, cy]; 7], score }
+    }
+
+    #[test]
+    fn a_turned_region_contains_what_its_square_covers() {
+        let r = Region { cx: 100.0, cy: 50.0, w: 40.0, h: 20.0, rotation: std::f64::consts::FRAC_PI_2 };
+        // Turned a quarter: the 40 px side runs along y.
+        assert!(r.contains(100.0, 69.0, 1.0) && !r.contains(119.0, 50.0, 1.0) && r.contains(109.0, 50.0, 1.0));
+        assert!(!r.contains(100.0, 69.0, 0.5) && r.contains(100.0, 59.0, 0.5));
+    }
+
+    #[test]
+    fn zoom_tiles_skip_what_was_looked_at_and_what_a_tile_covers() {
+        let looked = [Region { cx: 0.0, cy: 0.0, w: 100.0, h: 100.0, rotation: 0.0 }];
+        let near = [
+            palm(10.0, 10.0, 60.0, 0.4),   // inside a looked-at region
+            palm(500.0, 500.0, 60.0, 0.3), // the first tile: 240 px, at least 192
+            palm(540.0, 520.0, 60.0, 0.2), // in that tile's central half
+            palm(900.0, 100.0, 20.0, 0.1), // a small one: 80 px, raised to 192
+            palm(300.0, 900.0, 60.0, 0.05),
+        ];
+        let t = zoom_regions(&near, &looked, 4.0, 8);
+        let centres: Vec<(f64, f64, f64)> = t.iter().map(|r| (r.cx, r.cy, r.w)).collect();
+        assert_eq!(centres, vec![(500.0, 500.0, 240.0), (900.0, 100.0, 192.0), (300.0, 900.0, 240.0)]);
+        assert_eq!(zoom_regions(&near, &looked, 4.0, 2).len(), 2);
+        assert!(zoom_regions(&[palm(f64::NAN, 0.0, 10.0, 0.2)], &[], 4.0, 8).is_empty());
     }
 }

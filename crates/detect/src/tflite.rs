@@ -241,7 +241,11 @@ impl Graph {
                     }
                     1 => {
                         need(2)?;
-                        data = Some(raw.chunks_exact(2).map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32()).collect());
+                        // The slice conversion uses the CPU's F16C instructions where it has them.
+                        let halves: Vec<half::f16> = raw.chunks_exact(2).map(|c| half::f16::from_le_bytes([c[0], c[1]])).collect();
+                        let mut wide = vec![0.0f32; halves.len()];
+                        half::slice::HalfFloatSliceExt::convert_to_f32_slice(halves.as_slice(), &mut wide);
+                        data = Some(wide);
                         fp16.push(tensors.len());
                     }
                     2 => {

@@ -81,6 +81,37 @@ fn reference_photos_against_their_annotations() {
     }
 }
 
+/// image_0's hand is 91 px tall in a 1920 px frame: the letterbox shows it to the palm model
+/// at 9 px, under its smallest anchors, so MediaPipe's single pass misses it (its palm
+/// scores 0.08 there, in the right place, beside two knees scoring 0.89 that the landmark
+/// model rejects). The search looks again, zoomed in, at the near-misses outside the
+/// regions the landmark model already read, and finds it with no grid of tiles; with the
+/// default settings both photos' annotated hands are found, and so is image_0's other hand.
+#[test]
+fn the_search_finds_small_hands_from_the_single_passs_near_misses() {
+    let Some(det) = detector() else { return };
+    let err = |gt: &[[f64; 3]], h: &wildhand_detect::Hand| gt.iter().zip(&h.keypoints).map(|(g, p)| ((g[0] - p[0]).powi(2) + (g[1] - p[1]).powi(2)).sqrt()).sum::<f64>() / 21.0;
+    let (img, gt) = photo(0);
+    assert!(det.detect_searching(&img, 0).unwrap().is_empty(), "the single pass alone now finds image_0's hand");
+    let (found, near) = det.first_pass(&img).unwrap();
+    let looked: Vec<_> = found.iter().map(wildhand_detect::pipeline::hand_region).collect();
+    let tiles = wildhand_detect::pipeline::zoom_regions(&near, &looked, det.options.zoom, det.options.zoom_tiles);
+    assert!(tiles.len() <= det.options.zoom_tiles && tiles.iter().all(|t| t.w >= 192.0));
+    let zoomed = det.palms_in(&img, &tiles).unwrap();
+    let hands: Vec<_> = zoomed.iter().map(|p| det.landmarks(&img, &wildhand_detect::pipeline::hand_region(p), p.score).unwrap()).filter(|h| h.presence >= det.options.presence).collect();
+    let best = hands.iter().map(|h| err(&gt, h)).fold(f64::INFINITY, f64::min);
+    eprintln!("image_0: {} zoomed tiles, {} hands in them, the annotated one at {best:.1} px", tiles.len(), hands.len());
+    assert!(best < 8.0, "the zoomed near-misses give image_0's hand at {best:.1} px");
+    for (i, limit, count) in [(0, 8.0, 2), (1, 14.0, 2)] {
+        let (img, gt) = photo(i);
+        let hands = det.detect_searching(&img, 1).unwrap();
+        let best = hands.iter().min_by(|a, b| err(&gt, a).total_cmp(&err(&gt, b))).expect("no hand found");
+        eprintln!("image_{i}: {} hands by the search, the annotated one at {:.1} px", hands.len(), err(&gt, best));
+        assert_eq!(hands.len(), count, "image_{i}");
+        assert!(err(&gt, best) < limit && !best.is_left, "image_{i}: {:.1} px", err(&gt, best));
+    }
+}
+
 #[test]
 fn damaged_models_and_missing_files_are_named() {
     let Some(_) = detector() else { return };

@@ -81,7 +81,10 @@ impl Predictor {
     pub fn from_weights(model: &ManoData, file: &crate::weights::WeightsFile, device: &Device) -> Result<Predictor, crate::Error> {
         file.config.validate().map_err(|e| format!("{}: {e}", file.name))?;
         let enc = file.config.net.encoder();
-        let encoder = load_weights(Encoder::seeded(&enc, device, file.config.optim.seed), file.record.clone(), Path::new(&file.name))?;
+        // Every parameter is replaced by the file's, so none is drawn: burn's parameters are
+        // initialised lazily, and the random draws cost a whole-process run more than the
+        // network's own work.
+        let encoder = load_weights(Encoder::new(&enc, device), file.record.clone(), Path::new(&file.name))?;
         Predictor::assemble(encoder, model, file.config.clone(), enc, device)
     }
 

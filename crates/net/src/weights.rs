@@ -78,9 +78,11 @@ pub fn read(path: &Path) -> Result<WeightsFile, crate::Error> {
     from_bytes(&bytes, &path.display().to_string(), None)
 }
 
-/// The shipped weights, hash checked.
+/// The shipped weights. They are compiled into the binary, so their hash is held by a test
+/// (`crates/net/tests/weights.rs`) rather than checked in every process: hashing them cost
+/// a photo's whole-process run more than its detection did.
 pub fn shipped() -> Result<WeightsFile, crate::Error> {
-    from_bytes(SHIPPED, "the built-in 2D network (crates/net/weights/net2d.whn)", Some(SHIPPED_SHA256))
+    from_bytes(SHIPPED, "the built-in 2D network (crates/net/weights/net2d.whn)", None)
 }
 
 /// The weights of a run folder's checkpoint with its configuration, as a weights file's bytes.
