@@ -61,9 +61,10 @@ pub struct ModelsArg {
     /// Use the lite landmark model.
     #[arg(long)]
     pub lite: bool,
-    /// When MediaPipe's single pass over the whole image finds no hand, search overlapping
-    /// tiles for small ones, up to this level (1: squares of the short side; 2: and of half
-    /// that; 0: never).
+    /// When MediaPipe's single pass over the whole image finds fewer hands than wanted, look
+    /// again, zoomed in, at its near-misses (small hands score low there, in the right
+    /// place); when that finds none either, search overlapping tiles up to this level (1:
+    /// squares of the short side; 2: and of half that). 0: the single pass only.
     #[arg(long, default_value_t = 1)]
     pub tiles: usize,
 }

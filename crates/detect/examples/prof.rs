@@ -26,7 +26,7 @@ fn main() {
             }
         }
         let all: f64 = total.values().sum();
-        println!("{file}: {:.1} ms", all * 1e3);
+        println!("{file}: {:.1} ms, {} operators run as {} steps", all * 1e3, model.graph().nodes.len(), model.steps());
         let mut rows: Vec<_> = total.iter().collect();
         rows.sort_by(|a, b| b.1.total_cmp(a.1));
         for (k, t) in rows.iter().take(30) {
