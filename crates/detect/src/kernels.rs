@@ -365,13 +365,13 @@ mod x86 {
     }
 
     #[inline(always)]
-    unsafe fn finish512(v: __m512, lo: __m512, hi: __m512, alpha: Option<*const f32>) -> __m512 {
+    unsafe fn finish512(v: __m512, lo: __m512, hi: __m512, alpha: Option<__m512>) -> __m512 {
         unsafe {
             let v = _mm512_min_ps(_mm512_max_ps(v, lo), hi);
             match alpha {
                 Some(a) => {
                     let z = _mm512_setzero_ps();
-                    _mm512_fmadd_ps(_mm512_loadu_ps(a), _mm512_min_ps(v, z), _mm512_max_ps(v, z))
+                    _mm512_fmadd_ps(a, _mm512_min_ps(v, z), _mm512_max_ps(v, z))
                 }
                 None => v,
             }
@@ -487,9 +487,9 @@ mod x86 {
             let alpha = k.epi.alpha.as_ref().map(|v| v.as_ptr().add(k.ch0));
             for r in 0..M {
                 let dst = c.as_mut_ptr().add(r * k.ldc);
-                _mm512_mask_storeu_ps(dst, m0, finish512(c0[r], lo, hi, alpha));
+                _mm512_mask_storeu_ps(dst, m0, finish512(c0[r], lo, hi, alpha.map(|p| _mm512_loadu_ps(p))));
                 if m1 != 0 {
-                    _mm512_mask_storeu_ps(dst.add(16), m1, finish512(c1[r], lo, hi, alpha.map(|p| p.add(16))));
+                    _mm512_mask_storeu_ps(dst.add(16), m1, finish512(c1[r], lo, hi, alpha.map(|p| _mm512_loadu_ps(p.add(16)))));
                 }
             }
         }
@@ -578,16 +578,8 @@ mod x86 {
                         acc = _mm512_fmadd_ps(_mm512_maskz_loadu_ps(m, row.add(ix * ch)), _mm512_maskz_loadu_ps(m, wrow.add(kx * ch)), acc);
                     }
                 }
-                let alpha = epi.alpha.as_ref().map(|v| v.as_ptr().add(c));
-                let v = _mm512_min_ps(_mm512_max_ps(acc, lo), hi);
-                let v = match alpha {
-                    Some(a) => {
-                        let z = _mm512_setzero_ps();
-                        _mm512_fmadd_ps(_mm512_maskz_loadu_ps(m, a), _mm512_min_ps(v, z), _mm512_max_ps(v, z))
-                    }
-                    None => v,
-                };
-                _mm512_mask_storeu_ps(op.add(c), m, v);
+                let alpha = epi.alpha.as_ref().map(|v| _mm512_maskz_loadu_ps(m, v.as_ptr().add(c)));
+                _mm512_mask_storeu_ps(op.add(c), m, finish512(acc, lo, hi, alpha));
                 c += 16;
             }
         }
@@ -632,15 +624,7 @@ mod x86 {
                     }
                     let alpha = epi.alpha.as_ref().map(|v| _mm512_maskz_loadu_ps(m, v.as_ptr().add(c)));
                     for p in 0..P {
-                        let v = _mm512_min_ps(_mm512_max_ps(acc[p], lo), hi);
-                        let v = match alpha {
-                            Some(a) => {
-                                let z = _mm512_setzero_ps();
-                                _mm512_fmadd_ps(a, _mm512_min_ps(v, z), _mm512_max_ps(v, z))
-                            }
-                            None => v,
-                        };
-                        _mm512_mask_storeu_ps(op.add(p * ch + c), m, v);
+                        _mm512_mask_storeu_ps(op.add(p * ch + c), m, finish512(acc[p], lo, hi, alpha));
                     }
                     c += 16;
                 }
