@@ -79,8 +79,12 @@ impl ModelsArg {
 impl ModelsArg {
     /// The 21 keypoints of the most confident hand the detector finds in a photo.
     pub fn keypoints_for(&self, image: &std::path::Path) -> Result<wildhand_model::keypoint_file::Keypoints2d> {
-        let det = self.open()?;
-        let img = wildhand_render::load_rgb(image)?;
+        // The photo is decoded while the models are read.
+        let (det, img) = rayon::join(|| self.open(), || wildhand_render::load_rgb(image));
+        let (mut det, img) = (det?, img?);
+        // One hand is wanted: the search stops at the first (the hands come most confident
+        // first, so it is the one a search for more would have put first too).
+        det.options.max_hands = 1;
         let hands = det.detect_searching(&img, self.tiles).map_err(|e| anyhow!("{}: detector: {e}", image.display()))?;
         let h = hands.first().ok_or_else(|| anyhow!("{}: no hand found", image.display()))?;
         Ok(wildhand_pipeline::reconstruct::Found::from(h).keypoints)

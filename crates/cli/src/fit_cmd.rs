@@ -206,14 +206,35 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
     if let (Some(m), false) = (&a.mesh, a.keypoints.as_ref().is_some_and(|k| is_batch(k))) {
         Mesh::check_format(Path::new(m))?;
     }
-    let data = a.model.load()?;
-    let model = HandModel::<f64>::new(data.clone())?;
-    let fitter = Fitter::new(&model, options)?;
-    let (init, net) = a.fit.init(&a.model, &data)?;
-    let (inputs, source) = match (&a.keypoints, &a.image) {
-        (Some(k), _) => (read_inputs(k)?, k.clone()),
-        (None, Some(img)) => (vec![Input { id: String::new(), keypoints: Ok(a.detector.keypoints_for(img)?) }], img.clone()),
-        (None, None) => bail!("give --keypoints or --image"),
+    if a.keypoints.is_none() && a.image.is_none() {
+        bail!("give --keypoints or --image");
+    }
+    // A photo's detection runs on its own thread while the hand model and the network load:
+    // neither waits for the other.
+    let (data, (init, net), found) = std::thread::scope(|s| -> Result<_> {
+        let found = match (&a.keypoints, &a.image) {
+            (None, Some(img)) => Some(s.spawn(|| a.detector.keypoints_for(img))),
+            _ => None,
+        };
+        let data = a.model.load()?;
+        let init = a.fit.init(&a.model, &data)?;
+        let found = found.map(|h| h.join().map_err(|_| anyhow::anyhow!("the detector's thread stopped"))?).transpose()?;
+        Ok((data, init, found))
+    })?;
+    // The shipped network decodes into this very model: its copy is the fit's too.
+    let own;
+    let model = match (&net, &a.fit.checkpoint) {
+        (Some(p), None) => p.model(),
+        _ => {
+            own = HandModel::<f64>::new(data)?;
+            &own
+        }
+    };
+    let fitter = Fitter::new(model, options)?;
+    let (inputs, source) = match (&a.keypoints, &a.image, found) {
+        (Some(k), _, _) => (read_inputs(k)?, k.clone()),
+        (None, Some(img), Some(k)) => (vec![Input { id: String::new(), keypoints: Ok(k) }], img.clone()),
+        _ => bail!("give --keypoints or --image"),
     };
     let batch = a.keypoints.as_ref().is_some_and(|k| is_batch(k));
     // Right-hand observations, and the network's predictions for them in one batch.

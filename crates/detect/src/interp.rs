@@ -725,6 +725,18 @@ impl Model {
         for &o in &graph.outputs {
             last_use[o] = usize::MAX;
         }
+        // A convolution's weights and biases live on in its packed panels alone: the graph's
+        // copy, read by nothing else, is dropped (a model's weights are held once).
+        let mut graph = graph;
+        for step in &steps {
+            if let Kind::Conv(_) = step.kind {
+                for &i in graph.nodes[step.node].inputs.iter().skip(1).filter(|&&i| i >= 0) {
+                    if readers[i as usize] == 1 && !graph.outputs.contains(&(i as usize)) {
+                        graph.tensors[i as usize].data = None;
+                    }
+                }
+            }
+        }
         Ok(Model { graph, steps, last_use })
     }
 
@@ -734,7 +746,8 @@ impl Model {
         self.steps.len()
     }
 
-    /// The graph it runs.
+    /// The graph it runs (its structure; a packed convolution's weights are no longer in
+    /// it).
     pub fn graph(&self) -> &Graph {
         &self.graph
     }

@@ -324,18 +324,17 @@ pub struct Detector {
 impl Detector {
     /// From the models' bytes.
     pub fn from_bytes(palm: &[u8], landmark: &[u8]) -> Result<Detector, crate::Error> {
-        let palm = Graph::parse(palm).map_err(|e| format!("palm model: {e}"))?;
-        let landmark = Graph::parse(landmark).map_err(|e| format!("landmark model: {e}"))?;
         let shape_ok = |g: &Graph, s: usize| g.inputs.len() == 1 && g.tensors[g.inputs[0]].shape == [1, s, s, 3];
-        if !shape_ok(&palm, 192) || palm.outputs.len() != 2 {
-            return Err("palm model: expected one 1x192x192x3 input and two outputs".into());
-        }
-        if !shape_ok(&landmark, 224) || landmark.outputs.len() != 4 {
-            return Err("landmark model: expected one 1x224x224x3 input and four outputs".into());
-        }
-        let palm = Model::new(palm).map_err(|e| format!("palm model: {e}"))?;
-        let landmark = Model::new(landmark).map_err(|e| format!("landmark model: {e}"))?;
-        Ok(Detector { palm, landmark, options: Options::default() })
+        let plan = |bytes: &[u8], what: &str, side: usize, outputs: usize| -> Result<Model, String> {
+            let g = Graph::parse(bytes).map_err(|e| format!("{what} model: {e}"))?;
+            if !shape_ok(&g, side) || g.outputs.len() != outputs {
+                return Err(format!("{what} model: expected one 1x{side}x{side}x3 input and {outputs} outputs"));
+            }
+            Model::new(g).map_err(|e| format!("{what} model: {e}"))
+        };
+        // The two models are read and planned side by side.
+        let (palm, landmark) = rayon::join(|| plan(palm, "palm", 192, 2), || plan(landmark, "landmark", 224, 4));
+        Ok(Detector { palm: palm?, landmark: landmark?, options: Options::default() })
     }
 
     /// The palm model's raw outputs (regressors, scores) for an input.

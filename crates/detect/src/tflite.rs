@@ -206,6 +206,22 @@ pub fn builtin_name(code: i32) -> &'static str {
     }
 }
 
+/// Little-endian fp16 bytes widened to f32, a block at a time through a small buffer (the
+/// slice conversion uses the CPU's F16C instructions where it has them), so no copy of the
+/// halves is made.
+fn widen_f16(raw: &[u8]) -> Vec<f32> {
+    let mut wide = vec![0.0f32; raw.len() / 2];
+    let mut halves = [half::f16::ZERO; 1024];
+    for (src, dst) in raw.chunks(2 * halves.len()).zip(wide.chunks_mut(halves.len())) {
+        let h = &mut halves[..dst.len()];
+        for (d, c) in h.iter_mut().zip(src.chunks_exact(2)) {
+            *d = half::f16::from_le_bytes([c[0], c[1]]);
+        }
+        half::slice::HalfFloatSliceExt::convert_to_f32_slice(&*h, dst);
+    }
+    wide
+}
+
 impl Graph {
     /// Parses a `.tflite` file's bytes.
     pub fn parse(bytes: &[u8]) -> Result<Graph, String> {
@@ -241,11 +257,7 @@ impl Graph {
                     }
                     1 => {
                         need(2)?;
-                        // The slice conversion uses the CPU's F16C instructions where it has them.
-                        let halves: Vec<half::f16> = raw.chunks_exact(2).map(|c| half::f16::from_le_bytes([c[0], c[1]])).collect();
-                        let mut wide = vec![0.0f32; halves.len()];
-                        half::slice::HalfFloatSliceExt::convert_to_f32_slice(halves.as_slice(), &mut wide);
-                        data = Some(wide);
+                        data = Some(widen_f16(raw));
                         fp16.push(tensors.len());
                     }
                     2 => {
@@ -282,13 +294,22 @@ impl Graph {
         Ok(g)
     }
 
-    /// DEQUANTIZE of a constant becomes the constant itself (fp16 widened at load).
+    /// DEQUANTIZE of a constant becomes the constant itself (fp16 widened at load). The
+    /// widened values move to the output where nothing else reads the fp16 tensor (the
+    /// usual case), so a model's weights are held once.
     fn fold_dequantize(&mut self) {
+        let mut readers = vec![0usize; self.tensors.len()];
+        for n in &self.nodes {
+            for &i in n.inputs.iter().filter(|&&i| i >= 0) {
+                readers[i as usize] += 1;
+            }
+        }
         let mut keep = vec![];
         for n in std::mem::take(&mut self.nodes) {
             if n.op == Op::Dequantize && n.inputs[0] >= 0 {
                 let src = n.inputs[0] as usize;
-                if let Some(d) = self.tensors[src].data.clone() {
+                let moved = if readers[src] == 1 && !self.outputs.contains(&src) { self.tensors[src].data.take() } else { self.tensors[src].data.clone() };
+                if let Some(d) = moved {
                     self.tensors[n.outputs[0]].data = Some(d);
                     continue;
                 }
@@ -301,5 +322,29 @@ impl Graph {
     /// The tensor index of a graph output by name.
     pub fn output_named(&self, name: &str) -> Option<usize> {
         self.outputs.iter().copied().find(|&i| self.tensors[i].name == name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn fp16_is_widened_exactly_across_blocks() {
+        // Every 16-bit pattern (infinities, NaNs and subnormals among them), a few blocks'
+        // worth, against the bit-level definition via f64.
+        let bits: Vec<u16> = (0..=u16::MAX).collect();
+        let raw: Vec<u8> = bits.iter().flat_map(|b| b.to_le_bytes()).collect();
+        let wide = super::widen_f16(&raw);
+        assert_eq!(wide.len(), bits.len());
+        for (&b, &w) in bits.iter().zip(&wide) {
+            let (sign, exp, man) = ((b >> 15) as i32, ((b >> 10) & 0x1f) as i32, (b & 0x3ff) as f64);
+            let mag = match exp {
+                0 => man * 2f64.powi(-24),
+                31 if man == 0.0 => f64::INFINITY,
+                31 => f64::NAN,
+                e => (1.0 + man / 1024.0) * 2f64.powi(e - 15),
+            };
+            let want = if sign == 1 { -mag } else { mag };
+            assert!(want.is_nan() && w.is_nan() || want as f32 == w, "{b:#06x}: {w} against {want}");
+        }
     }
 }

@@ -80,6 +80,11 @@ fn conv_and_depthwise_match_direct_loops() {
         );
         let got = run(&g, &[Value { data: x.clone(), shape: vec![1, h, w, cin] }]).unwrap();
         close(&got[0].data, &want, 1e-5);
+        // Planned, the weights and biases live in the packed panels alone, and the model
+        // still computes the same.
+        let m = Model::new(g).unwrap();
+        assert!(m.graph().tensors[1].data.is_none() && m.graph().tensors[2].data.is_none());
+        close(&m.run(&[Value { data: x.clone(), shape: vec![1, h, w, cin] }]).unwrap()[0].data, &want, 1e-5);
 
         // Depthwise with multiplier 2 on the same input.
         let m = 2;

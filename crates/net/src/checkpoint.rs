@@ -45,8 +45,11 @@ pub fn read_checkpoint(path: &Path) -> Result<CheckpointParts, crate::Error> {
     Ok(CheckpointParts { step, lr, weights, optim })
 }
 
-/// Loads an encoder record into `enc`.
-pub fn load_weights(enc: Encoder, bytes: Vec<u8>, path: &Path) -> Result<Encoder, crate::Error> {
-    let record = burn::store::ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes)).map_err(|e| format!("{}: {e:?}", path.display()))?;
+/// Loads an encoder record into `enc`. The record's bytes are copied once, into a buffer
+/// at the alignment burn's tensors need (a `Vec<u8>` handed over would be copied again).
+pub fn load_weights(enc: Encoder, bytes: &[u8], path: &Path) -> Result<Encoder, crate::Error> {
+    let mut aligned = burn::tensor::Bytes::from_elems(Vec::<u128>::with_capacity(bytes.len().div_ceil(16)));
+    aligned.extend_from_byte_slice_aligned(bytes, std::mem::align_of::<u128>());
+    let record = burn::store::ModuleRecord::from_bytes(aligned).map_err(|e| format!("{}: {e:?}", path.display()))?;
     Ok(enc.try_load_record(record).map_err(|e| format!("{}: the weights do not fit this encoder: {e:?}", path.display()))?)
 }

@@ -72,7 +72,7 @@ impl Predictor {
         let mut encoder = Encoder::seeded(&enc, device, config.optim.seed);
         if let Some(path) = checkpoint {
             let parts = read_checkpoint(path)?;
-            encoder = load_weights(encoder, parts.weights, path)?;
+            encoder = load_weights(encoder, &parts.weights, path)?;
         }
         Predictor::assemble(encoder, model, config, enc, device)
     }
@@ -84,7 +84,7 @@ impl Predictor {
         // Every parameter is replaced by the file's, so none is drawn: burn's parameters are
         // initialised lazily, and the random draws cost a whole-process run more than the
         // network's own work.
-        let encoder = load_weights(Encoder::new(&enc, device), file.record.clone(), Path::new(&file.name))?;
+        let encoder = load_weights(Encoder::new(&enc, device), &file.record, Path::new(&file.name))?;
         Predictor::assemble(encoder, model, file.config.clone(), enc, device)
     }
 

@@ -160,7 +160,7 @@ impl Trainer {
         let parts = crate::checkpoint::read_checkpoint(path)?;
         self.lr = parts.lr;
         let enc = self.encoder.take().ok_or_else(|| format!("{}: no encoder", path.display()))?;
-        self.encoder = Some(crate::checkpoint::load_weights(enc, parts.weights, path)?);
+        self.encoder = Some(crate::checkpoint::load_weights(enc, &parts.weights, path)?);
         let orec = burn::optim::OptimizerRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(parts.optim)).map_err(|e| format!("{}: {e:?}", path.display()))?;
         let fresh = adam(self.weight_decay);
         self.optim = std::mem::replace(&mut self.optim, fresh).load_record(orec);

@@ -24,8 +24,8 @@ pub struct WeightsFile {
     pub name: String,
     /// The run's configuration.
     pub config: TrainConfig,
-    /// The encoder's record bytes.
-    pub record: Vec<u8>,
+    /// The encoder's record bytes (borrowed from the binary for the shipped network).
+    pub record: std::borrow::Cow<'static, [u8]>,
 }
 
 /// The lowercase hex SHA-256 of bytes.
@@ -46,6 +46,12 @@ pub fn to_bytes(config: &TrainConfig, record: &[u8]) -> Result<Vec<u8>, crate::E
 
 /// Reads a weights file's bytes; `expected` is the SHA-256 they must have.
 pub fn from_bytes(bytes: &[u8], name: &str, expected: Option<&str>) -> Result<WeightsFile, crate::Error> {
+    let (config, record) = parse(bytes, name, expected)?;
+    Ok(WeightsFile { name: name.to_string(), config, record: record.to_vec().into() })
+}
+
+/// A weights file's configuration and record.
+fn parse<'a>(bytes: &'a [u8], name: &str, expected: Option<&str>) -> Result<(TrainConfig, &'a [u8]), crate::Error> {
     if let Some(h) = expected {
         let got = sha256_hex(bytes);
         if got != h {
@@ -69,7 +75,7 @@ pub fn from_bytes(bytes: &[u8], name: &str, expected: Option<&str>) -> Result<We
     }
     let config: TrainConfig = serde_json::from_slice(parts[0]).map_err(|e| bad(&format!("configuration: {e}")))?;
     config.validate().map_err(|e| bad(&e.to_string()))?;
-    Ok(WeightsFile { name: name.to_string(), config, record: parts[1].to_vec() })
+    Ok((config, parts[1]))
 }
 
 /// Reads a weights file from disk (its hash unchecked: a user's own file).
@@ -82,7 +88,9 @@ pub fn read(path: &Path) -> Result<WeightsFile, crate::Error> {
 /// (`crates/net/tests/weights.rs`) rather than checked in every process: hashing them cost
 /// a photo's whole-process run more than its detection did.
 pub fn shipped() -> Result<WeightsFile, crate::Error> {
-    from_bytes(SHIPPED, "the built-in 2D network (crates/net/weights/net2d.whn)", None)
+    let name = "the built-in 2D network (crates/net/weights/net2d.whn)";
+    let (config, record) = parse(SHIPPED, name, None)?;
+    Ok(WeightsFile { name: name.to_string(), config, record: record.into() })
 }
 
 /// The weights of a run folder's checkpoint with its configuration, as a weights file's bytes.

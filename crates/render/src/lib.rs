@@ -99,7 +99,7 @@ pub fn load_photo(path: &std::path::Path) -> Result<LoadedPhoto> {
     let orientation = exif.as_deref().and_then(image::metadata::Orientation::from_exif_chunk).unwrap_or(image::metadata::Orientation::NoTransforms);
     let mut img = image::DynamicImage::from_decoder(dec).map_err(|e| Error::file(path, format!("cannot decode the image: {e}")))?;
     img.apply_orientation(orientation);
-    Ok(LoadedPhoto { image: img.to_rgb8(), focal_35mm: exif.as_deref().and_then(exif_focal_35mm) })
+    Ok(LoadedPhoto { image: img.into_rgb8(), focal_35mm: exif.as_deref().and_then(exif_focal_35mm) })
 }
 
 /// EXIF FocalLengthIn35mmFilm (tag 0xA405, in the Exif IFD that IFD0's tag 0x8769 points
