@@ -80,36 +80,40 @@ fn npy(path: &Path, shape: Vec<usize>, data: &[f32]) -> Result<()> {
 
 /// Detects hands in one image (dumping the models' tensors when asked).
 pub fn detect_image(det: &Detector, path: &Path, tiles: usize, dump: Option<&Path>) -> Result<Vec<Hand>> {
-    let img = wildhand_render::load_rgb(path)?;
+    detect_rgb(det, &wildhand_render::load_rgb(path)?, tiles, dump)
+}
+
+/// [`detect_image`] on a photo already decoded.
+fn detect_rgb(det: &Detector, img: &image::RgbImage, tiles: usize, dump: Option<&Path>) -> Result<Vec<Hand>> {
     let hands = if let Some(d) = dump {
         std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create the folder", d.display()))?;
-        let lb = wildhand_detect::pipeline::letterbox(&img);
-        let input = wildhand_detect::pipeline::warp(&img, &lb, 192);
+        let lb = wildhand_detect::pipeline::letterbox(img);
+        let input = wildhand_detect::pipeline::warp(img, &lb, 192);
         let (reg, sc) = det.run_palm(&input).map_err(|e| anyhow!(e))?;
         npy(&d.join("palm_input.npy"), input.shape.clone(), &input.data)?;
         npy(&d.join("palm_regressors.npy"), vec![1, 2016, 18], &reg)?;
         npy(&d.join("palm_scores.npy"), vec![1, 2016, 1], &sc)?;
-        let palms = det.palms_with(&img, 1).map_err(|e| anyhow!(e))?;
+        let palms = det.palms_with(img, 1).map_err(|e| anyhow!(e))?;
         let mut hands = vec![];
         let regions: Vec<_> = palms.iter().map(wildhand_detect::pipeline::hand_region).collect();
         let rj: Vec<[f64; 4]> = regions.iter().map(|r| [r.cx, r.cy, r.w, r.rotation]).collect();
         write_atomic(&d.join("regions.json"), serde_json::to_string(&rj)?.as_bytes())?;
         for (k, p) in palms.iter().enumerate() {
             let r = regions[k];
-            let li = wildhand_detect::pipeline::warp(&img, &r, 224);
+            let li = wildhand_detect::pipeline::warp(img, &r, 224);
             let (lm, pres, hand) = det.run_landmark(&li).map_err(|e| anyhow!(e))?;
             npy(&d.join(format!("landmark_input_{k}.npy")), li.shape.clone(), &li.data)?;
             let mut out = lm.clone();
             out.extend([pres, hand]);
             npy(&d.join(format!("landmark_output_{k}.npy")), vec![65], &out)?;
-            let h = det.landmarks(&img, &r, p.score).map_err(|e| anyhow!(e))?;
+            let h = det.landmarks(img, &r, p.score).map_err(|e| anyhow!(e))?;
             if h.presence >= det.options.presence && hands.len() < det.options.max_hands {
                 hands.push(h);
             }
         }
         hands
     } else {
-        det.detect_searching(&img, tiles).map_err(|e| anyhow!(e))?
+        det.detect_searching(img, tiles).map_err(|e| anyhow!(e))?
     };
     Ok(hands)
 }
@@ -126,10 +130,12 @@ fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
 pub fn detect(a: DetectArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let max_hands = crate::checks::count("--max-hands", a.max_hands, 1, 16)?;
-    let mut det = a.models.open()?;
-    det.options.max_hands = max_hands;
     if !a.image.is_dir() {
-        let hands = detect_image(&det, &a.image, a.models.tiles, a.dump.as_deref())?;
+        // One photo: it is decoded while the models are read.
+        let (det, img) = rayon::join(|| a.models.open(), || wildhand_render::load_rgb(&a.image));
+        let (mut det, img) = (det?, img?);
+        det.options.max_hands = max_hands;
+        let hands = detect_rgb(&det, &img, a.models.tiles, a.dump.as_deref())?;
         if hands.is_empty() {
             bail!("{}: no hand found", a.image.display());
         }
@@ -141,6 +147,8 @@ pub fn detect(a: DetectArgs) -> Result<()> {
         }
         return Ok(());
     }
+    let mut det = a.models.open()?;
+    det.options.max_hands = max_hands;
     let files = images_in(&a.image)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
     let (results, failed) = crate::batch::run(
