@@ -82,8 +82,8 @@ impl ModelsArg {
         // The photo is decoded while the models are read.
         let (det, img) = rayon::join(|| self.open(), || wildhand_render::load_rgb(image));
         let (mut det, img) = (det?, img?);
-        // One hand is wanted: the search stops at the first (the hands come most confident
-        // first, so it is the one a search for more would have put first too).
+        // One hand is wanted: the search stops at the first it finds (it returns hands in the
+        // order found, so this is the one a search for more would have put first too).
         det.options.max_hands = 1;
         let hands = det.detect_searching(&img, self.tiles).map_err(|e| anyhow!("{}: detector: {e}", image.display()))?;
         let h = hands.first().ok_or_else(|| anyhow!("{}: no hand found", image.display()))?;
