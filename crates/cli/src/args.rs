@@ -191,6 +191,20 @@ impl From<SolverArg> for wildhand_pipeline::reconstruct::Solver {
     }
 }
 
+/// [`stages`] and the opened detector, its models read on a thread of their own while the
+/// network loads.
+pub fn stages_and_detector<'a>(
+    model: &'a wildhand_model::HandModel<f64>,
+    solver: wildhand_pipeline::reconstruct::Solver,
+    detector: &ModelsArg,
+) -> Result<(wildhand_pipeline::reconstruct::Stages<'a>, Detector)> {
+    let (stages, det) = std::thread::scope(|s| {
+        let det = s.spawn(|| detector.open());
+        (stages(model, solver), det.join())
+    });
+    Ok((stages?, det.map_err(|_| anyhow!("the detector's thread stopped"))??))
+}
+
 /// The stages for the built-in right hand: the fit, and the shipped network.
 pub fn stages(model: &wildhand_model::HandModel<f64>, solver: wildhand_pipeline::reconstruct::Solver) -> Result<wildhand_pipeline::reconstruct::Stages<'_>> {
     let net = match solver {

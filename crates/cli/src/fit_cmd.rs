@@ -206,9 +206,6 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
     if let (Some(m), false) = (&a.mesh, a.keypoints.as_ref().is_some_and(|k| is_batch(k))) {
         Mesh::check_format(Path::new(m))?;
     }
-    if a.keypoints.is_none() && a.image.is_none() {
-        bail!("give --keypoints or --image");
-    }
     // A photo's detection runs on its own thread while the hand model and the network load:
     // neither waits for the other.
     let (data, (init, net), found) = std::thread::scope(|s| -> Result<_> {

@@ -154,12 +154,7 @@ fn on_dataset(a: &ReconstructArgs, st: &Settings, name: &str, t0: Instant) -> Re
         bail!("{}: no samples in the {name} {} split", a.input.display(), a.split);
     }
     let model = HandModel::<f64>::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right))?;
-    // The detector's models are read while the network loads.
-    let (stages, det) = std::thread::scope(|s| {
-        let det = s.spawn(|| a.detector.open());
-        (crate::args::stages(&model, st.solver), det.join())
-    });
-    let (stages, mut det) = (stages?, det.map_err(|_| anyhow::anyhow!("the detector's thread stopped"))??);
+    let (stages, mut det) = crate::args::stages_and_detector(&model, st.solver, &a.detector)?;
     det.options.max_hands = 1;
     let (results, failed) = crate::batch::run(
         "reconstruct",
@@ -212,12 +207,7 @@ pub fn run(a: ReconstructArgs) -> Result<()> {
         bail!("{}: no such photo or folder", a.input.display());
     };
     let model = HandModel::<f64>::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right))?;
-    // The detector's models are read while the network loads.
-    let (stages, det) = std::thread::scope(|s| {
-        let det = s.spawn(|| a.detector.open());
-        (crate::args::stages(&model, st.solver), det.join())
-    });
-    let (stages, mut det) = (stages?, det.map_err(|_| anyhow::anyhow!("the detector's thread stopped"))??);
+    let (stages, mut det) = crate::args::stages_and_detector(&model, st.solver, &a.detector)?;
     det.options.max_hands = a.max_hands;
     let folder = a.input.is_dir();
     let results: Vec<Option<Written>>;
