@@ -170,22 +170,25 @@ fn conv(x: View, p: &ConvPrep, stride: [usize; 2], dil: [usize; 2], pad: Padding
             let groups = pieces(panels, 1);
             let per_group = panels.div_ceil(groups);
             let nr = p.packed.panel_width();
-            let strips: Vec<(usize, usize, Vec<f32>)> = (0..groups)
-                .into_par_iter()
+            let group = |g: usize| (g * per_group).min(panels)..((g + 1) * per_group).min(panels);
+            // The strips come from this thread's pool and go back to it, so that the
+            // workers' pools do not grow, nor this one fill, run after run.
+            let mut strips: Vec<(usize, usize, Vec<f32>)> = (0..groups)
                 .map(|g| {
-                    let ps = (g * per_group).min(panels)..((g + 1) * per_group).min(panels);
+                    let ps = group(g);
                     let (c0, c1) = (ps.start * nr, (ps.end * nr).min(cout));
-                    let width = c1 - c0;
-                    let mut strip = scratch(rows_total * width);
-                    if epi.accumulate {
-                        for (r, row) in strip.chunks_exact_mut(width.max(1)).enumerate() {
-                            row.copy_from_slice(&oi[r * cout + c0..r * cout + c1]);
-                        }
-                    }
-                    gemm_panels(rows_total, src, &Rows { start: start_of, offsets: &offsets, run }, &p.packed, ps, epi, &mut strip, width);
-                    (c0, width, strip)
+                    (c0, c1 - c0, scratch(rows_total * (c1 - c0)))
                 })
                 .collect();
+            strips.par_iter_mut().enumerate().for_each(|(g, (c0, width, strip))| {
+                let (c0, width) = (*c0, *width);
+                if epi.accumulate {
+                    for (r, row) in strip.chunks_exact_mut(width.max(1)).enumerate() {
+                        row.copy_from_slice(&oi[r * cout + c0..r * cout + c0 + width]);
+                    }
+                }
+                gemm_panels(rows_total, src, &Rows { start: start_of, offsets: &offsets, run }, &p.packed, group(g), epi, strip, width);
+            });
             for (c0, width, strip) in strips {
                 if width > 0 {
                     for (r, row) in strip.chunks_exact(width).enumerate() {
@@ -316,12 +319,21 @@ thread_local! {
 const POOL_MAX: usize = 16 << 20;
 
 /// A buffer of `len` values whose contents are unspecified (every user writes all of it):
-/// a freed one of exactly that length, else a new one.
+/// a freed one of exactly that length, else the smallest freed one whose allocation holds
+/// it, else a new one. Reusing a larger allocation matters: a new one costs a page fault
+/// for every 4 KiB it is first written to (about 1 ms a megabyte here), and a model's
+/// tensors come in many sizes while few are alive at once (the landmark model's first run
+/// took 16 MB of new buffers by exact size, and takes 7 this way).
 fn scratch(len: usize) -> Vec<f32> {
     POOL.with(|p| {
         let mut p = p.borrow_mut();
-        match p.iter().rposition(|v| v.len() == len) {
-            Some(i) => p.remove(i),
+        let fit = p.iter().rposition(|v| v.len() == len).or_else(|| p.iter().enumerate().filter(|(_, v)| v.capacity() >= len).min_by_key(|(_, v)| v.capacity()).map(|(i, _)| i));
+        match fit {
+            Some(i) => {
+                let mut v = p.remove(i);
+                v.resize(len, 0.0);
+                v
+            }
             None => vec![0.0; len],
         }
     })
@@ -331,11 +343,11 @@ fn scratch(len: usize) -> Vec<f32> {
 fn give_back(v: Vec<f32>) {
     POOL.with(|p| {
         let mut p = p.borrow_mut();
-        let mut held: usize = p.iter().map(Vec::len).sum::<usize>() + v.len();
+        let mut held: usize = p.iter().map(Vec::capacity).sum::<usize>() + v.capacity();
         while held > POOL_MAX && !p.is_empty() {
-            held -= p.remove(0).len();
+            held -= p.remove(0).capacity();
         }
-        if v.len() <= POOL_MAX {
+        if v.capacity() <= POOL_MAX {
             p.push(v);
         }
     });
@@ -948,4 +960,31 @@ pub fn run(g: &Graph, inputs: &[Value]) -> Result<Vec<Value>, String> {
 /// [`run`], also returning the seconds spent in each operator kind.
 pub fn run_profiled(g: &Graph, inputs: &[Value]) -> Result<(Vec<Value>, std::collections::BTreeMap<String, f64>), String> {
     Model::new(g.clone())?.run_profiled(inputs, false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{give_back, scratch};
+
+    #[test]
+    fn the_pool_reuses_a_larger_freed_buffer_rather_than_allocating() {
+        // A thread of its own: its pool starts empty.
+        std::thread::spawn(|| {
+            let big = vec![1.0f32; 1000];
+            let at = big.as_ptr();
+            give_back(big);
+            let small = scratch(300);
+            assert_eq!((small.len(), small.as_ptr()), (300, at), "the smallest buffer that holds it, not a new one");
+            give_back(small);
+            // Grown back within its allocation: still the same memory, the right length.
+            let again = scratch(900);
+            assert_eq!((again.len(), again.as_ptr()), (900, at));
+            // Nothing freed holds more: a new buffer.
+            let other = scratch(2000);
+            assert_eq!(other.len(), 2000);
+            assert_ne!(other.as_ptr(), at);
+        })
+        .join()
+        .unwrap();
+    }
 }

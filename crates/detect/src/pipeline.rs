@@ -470,13 +470,16 @@ impl Detector {
 
     /// `out` and the hands of `palms` (most confident first) that are present and not
     /// already in it, up to `options.max_hands`. The landmark model runs on as many palms
-    /// at once as there are threads: two passes on two cores take what one takes, where one
-    /// pass gains less from splitting its rows.
+    /// at once as there are threads and hands still wanted: two passes on two cores take what
+    /// one takes, where one pass gains less from splitting its rows; but while one hand is
+    /// wanted, one pass split over both cores ends sooner, and the next palm runs only when
+    /// that one is not a new hand.
     fn hands_from(&self, img: &RgbImage, palms: &[Palm], mut out: Vec<Hand>) -> Result<Vec<Hand>, crate::Error> {
-        if out.len() >= self.options.max_hands {
-            return Ok(out);
-        }
-        for chunk in palms.chunks(rayon::current_num_threads().max(1)) {
+        let mut next = 0;
+        while out.len() < self.options.max_hands && next < palms.len() {
+            let at_once = rayon::current_num_threads().max(1).min(self.options.max_hands - out.len());
+            let chunk = &palms[next..(next + at_once).min(palms.len())];
+            next += chunk.len();
             let hands: Vec<Hand> = chunk.par_iter().map(|p| self.landmarks(img, &hand_region(p), p.score)).collect::<Result<_, _>>()?;
             for h in hands {
                 // Two palms of one hand (a palm and its finger tips, or two tiles) give the
