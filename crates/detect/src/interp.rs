@@ -8,7 +8,7 @@
 //! half-pixel bilinear resizing, PReLU's broadcast alpha).
 
 use crate::kernels::{DwShape, Epilogue, MR, Packed, Rows, depthwise_row, gemm_panels, gemm_rows, level};
-use crate::tflite::{Act, Graph, Node, Op, Padding};
+use crate::tflite::{Act, Graph, Node, Op, Padding, TensorInfo, widen_f16};
 use rayon::prelude::*;
 
 /// A value: data and shape.
@@ -106,14 +106,23 @@ struct ConvPrep {
 }
 
 impl ConvPrep {
-    fn new(w: View, b: Option<View>) -> Result<ConvPrep, String> {
-        let [cout, kh, kw, cin] = dims4(w.shape, "CONV_2D weights")?;
+    /// Packs weights of `shape`, f32 (`wide`) or else fp16 (`half`, widened a row at a time
+    /// as it is packed); `None` when there are neither.
+    fn new(shape: &[usize], wide: Option<&[f32]>, half: Option<&[half::f16]>, b: Option<View>) -> Result<Option<ConvPrep>, String> {
+        let [cout, kh, kw, cin] = dims4(shape, "CONV_2D weights")?;
         if let Some(b) = b
             && b.data.len() < cout
         {
             return Err(format!("CONV_2D: {} biases for {cout} outputs", b.data.len()));
         }
-        Ok(ConvPrep { packed: Packed::new(w.data, cout, kh * kw * cin, b.map(|b| b.data), level()), kh, kw, cin })
+        let k = kh * kw * cin;
+        let bias = b.map(|b| b.data);
+        let packed = match (wide, half) {
+            (Some(d), _) => Packed::new(d, cout, k, bias, level()),
+            (None, Some(h)) => Packed::from_rows(cout, k, |o, row| half::slice::HalfFloatSliceExt::convert_to_f32_slice(&h[o * k..(o + 1) * k], row), bias, level()),
+            (None, None) => return Ok(None),
+        };
+        Ok(Some(ConvPrep { packed, kh, kw, cin }))
     }
 }
 
@@ -337,6 +346,13 @@ fn scratch(len: usize) -> Vec<f32> {
             None => vec![0.0; len],
         }
     })
+}
+
+/// A tensor's fp16 constant widened into its f32 data.
+fn widen_in_place(t: &mut TensorInfo) {
+    if let Some(h) = t.half.take() {
+        t.data = Some(widen_f16(&h));
+    }
 }
 
 /// Returns a buffer for reuse; the oldest go first when the pool is full.
@@ -643,15 +659,30 @@ pub struct Model {
 
 impl Model {
     /// Plans `graph`.
-    pub fn new(graph: Graph) -> Result<Model, String> {
+    pub fn new(mut graph: Graph) -> Result<Model, String> {
         let nt = graph.tensors.len();
         let mut readers = vec![0usize; nt];
+        // Per tensor, how many operators read it as a convolution's weights (input 1).
+        let mut as_weights = vec![0usize; nt];
         for node in &graph.nodes {
             for &i in node.inputs.iter().filter(|&&i| i >= 0) {
                 *readers.get_mut(i as usize).ok_or("an operator reads a tensor the model lacks")? += 1;
             }
+            if let (Op::Conv { .. }, Some(&w)) = (&node.op, node.inputs.get(1))
+                && w >= 0
+                && node.inputs.iter().filter(|&&i| i == w).count() == 1
+            {
+                as_weights[w as usize] += 1;
+            }
             if node.outputs.is_empty() || node.outputs.iter().any(|&o| o >= nt) {
                 return Err("an operator writes a tensor the model lacks".into());
+            }
+        }
+        // fp16 constants that something other than a convolution's weights reads are widened
+        // now; convolution weights are packed straight from their halves below.
+        for (i, t) in graph.tensors.iter_mut().enumerate() {
+            if as_weights[i] < readers[i] || graph.outputs.contains(&i) {
+                widen_in_place(t);
             }
         }
         let constant = |i: i32| -> Option<View> { (i >= 0).then(|| &graph.tensors[i as usize]).and_then(|t| t.data.as_deref().map(|d| View { data: d, shape: &t.shape })) };
@@ -678,11 +709,15 @@ impl Model {
             };
             let mut step = Step { node: n, out: node.outputs[0], epi: Epilogue::identity(), tanh: false, kind: Kind::Node, residual: None, reads: vec![] };
             if let Op::Conv { .. } = node.op
-                && let Some(w) = node.inputs.get(1).and_then(|&i| constant(i))
+                && let Some(&w) = node.inputs.get(1)
+                && w >= 0
             {
                 let b = node.inputs.get(2).copied().unwrap_or(-1);
-                if b < 0 || constant(b).is_some() {
-                    step.kind = Kind::Conv(ConvPrep::new(w, constant(b))?);
+                if (b < 0 || constant(b).is_some())
+                    && let t = &graph.tensors[w as usize]
+                    && let Some(prep) = ConvPrep::new(&t.shape, t.data.as_deref(), t.half.as_deref(), constant(b))?
+                {
+                    step.kind = Kind::Conv(prep);
                 }
             }
             // An addition of this convolution's output (read by nothing else) and a tensor
@@ -739,16 +774,19 @@ impl Model {
         }
         // A convolution's weights and biases live on in its packed panels alone: the graph's
         // copy, read by nothing else, is dropped (a model's weights are held once).
-        let mut graph = graph;
         for step in &steps {
             if let Kind::Conv(_) = step.kind {
                 for &i in graph.nodes[step.node].inputs.iter().skip(1).filter(|&&i| i >= 0) {
                     if readers[i as usize] == 1 && !graph.outputs.contains(&(i as usize)) {
-                        graph.tensors[i as usize].data = None;
+                        let t = &mut graph.tensors[i as usize];
+                        (t.data, t.half) = (None, None);
                     }
                 }
             }
         }
+        // What is left in fp16 (weights of a convolution that was not packed, or of several)
+        // is read as f32 when the model runs.
+        graph.tensors.iter_mut().for_each(widen_in_place);
         Ok(Model { graph, steps, last_use })
     }
 
@@ -854,7 +892,9 @@ impl Model {
                     let prep = match kind {
                         Kind::Conv(p) => p,
                         Kind::Node => {
-                            built = ConvPrep::new(self.view(&vals, node, 1)?, node.inputs.get(2).filter(|&&i| i >= 0).and_then(|&i| self.slot(&vals, i as usize)))?;
+                            let w = self.view(&vals, node, 1)?;
+                            let b = node.inputs.get(2).filter(|&&i| i >= 0).and_then(|&i| self.slot(&vals, i as usize));
+                            built = ConvPrep::new(w.shape, Some(w.data), None, b)?.ok_or("CONV_2D: no weights")?;
                             &built
                         }
                     };

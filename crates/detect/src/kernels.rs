@@ -120,7 +120,15 @@ impl Packed {
     /// Packs `w` (`n x k`, row-major) and its bias for `level` (or for [`level()`] where
     /// this CPU does not run `level`).
     pub fn new(w: &[f32], n: usize, k: usize, bias: Option<&[f32]>, level: Level) -> Packed {
+        Packed::from_rows(n, k, |o, row| row.copy_from_slice(&w[o * k..(o + 1) * k]), bias, level)
+    }
+
+    /// [`Packed::new`] with output channel `o`'s `k` weights written into a row by
+    /// `row(o, row)`: packed straight from a layout other than f32 (TFLite's fp16), with no
+    /// widened copy of the whole matrix.
+    pub fn from_rows(n: usize, k: usize, row: impl Fn(usize, &mut [f32]), bias: Option<&[f32]>, level: Level) -> Packed {
         let level = level.min(self::level());
+        let mut wide = vec![0.0f32; k];
         let nr = level.panel();
         let panels = n.div_ceil(nr);
         let mut data = vec![0.0f32; panels * (k + 1) * nr];
@@ -132,8 +140,8 @@ impl Packed {
             }
             let panel = &mut data[base + nr..base + (k + 1) * nr];
             for j in 0..cols {
-                let o = p * nr + j;
-                for (d, &v) in panel[j..].iter_mut().step_by(nr).zip(&w[o * k..(o + 1) * k]) {
+                row(p * nr + j, &mut wide);
+                for (d, &v) in panel[j..].iter_mut().step_by(nr).zip(&wide) {
                     *d = v;
                 }
             }

@@ -1,6 +1,6 @@
 //! A TFLite model as a graph of the operators this crate runs: tensors (shapes, constant
-//! data widened to f32 at load, fp16 included), operators with their options, inputs and
-//! outputs. Any operator or data type outside that set is refused by name.
+//! data: f32 and int32 read at load, fp16 kept as stored until the model is planned),
+//! operators with their options, inputs and outputs. Any operator or data type outside that set is refused by name.
 
 use crate::fbs::{Buf, Table};
 
@@ -70,6 +70,10 @@ pub struct TensorInfo {
     pub shape: Vec<usize>,
     /// Constant data (f32, or i32 values as f32 for shape-like inputs), if any.
     pub data: Option<Vec<f32>>,
+    /// Constant fp16 data as the file stores it, until a [`crate::interp::Model`] plans the
+    /// graph: a convolution's weights are packed straight from it, any other constant is
+    /// widened into `data` then.
+    pub half: Option<Vec<half::f16>>,
     /// Constant integer data (int32 tensors).
     pub ints: Option<Vec<i32>>,
 }
@@ -206,19 +210,11 @@ pub fn builtin_name(code: i32) -> &'static str {
     }
 }
 
-/// Little-endian fp16 bytes widened to f32, a block at a time through a small buffer (the
-/// slice conversion uses the CPU's F16C instructions where it has them), so no copy of the
-/// halves is made.
-fn widen_f16(raw: &[u8]) -> Vec<f32> {
-    let mut wide = vec![0.0f32; raw.len() / 2];
-    let mut halves = [half::f16::ZERO; 1024];
-    for (src, dst) in raw.chunks(2 * halves.len()).zip(wide.chunks_mut(halves.len())) {
-        let h = &mut halves[..dst.len()];
-        for (d, c) in h.iter_mut().zip(src.chunks_exact(2)) {
-            *d = half::f16::from_le_bytes([c[0], c[1]]);
-        }
-        half::slice::HalfFloatSliceExt::convert_to_f32_slice(&*h, dst);
-    }
+/// fp16 values widened to f32 (the slice conversion uses the CPU's F16C instructions where
+/// it has them).
+pub fn widen_f16(h: &[half::f16]) -> Vec<f32> {
+    let mut wide = vec![0.0f32; h.len()];
+    half::slice::HalfFloatSliceExt::convert_to_f32_slice(h, &mut wide);
     wide
 }
 
@@ -235,7 +231,6 @@ impl Graph {
         let sg = subgraphs.first().ok_or("the model has no subgraph")?;
         let buffers = model.tables(4)?;
         let mut tensors = vec![];
-        let mut fp16 = vec![];
         for t in sg.tables(0)? {
             let name = t.string(3)?.unwrap_or_default();
             let shape: Vec<usize> = t.i32s(0)?.iter().map(|&d| if d >= 0 { Ok(d as usize) } else { Err(format!("tensor {name:?} has a dynamic dimension")) }).collect::<Result<_, _>>()?;
@@ -247,7 +242,7 @@ impl Graph {
                 None => return Err(format!("tensor {name:?} names buffer {bi}, which does not exist")),
             };
             let n: usize = shape.iter().product();
-            let (mut data, mut ints) = (None, None);
+            let (mut data, mut half, mut ints) = (None, None, None);
             if let Some(raw) = raw {
                 let need = |size: usize| if raw.len() == n * size { Ok(()) } else { Err(format!("tensor {name:?} holds {} bytes, its shape {shape:?} needs {}", raw.len(), n * size)) };
                 match ty {
@@ -257,8 +252,7 @@ impl Graph {
                     }
                     1 => {
                         need(2)?;
-                        data = Some(widen_f16(raw));
-                        fp16.push(tensors.len());
+                        half = Some(raw.chunks_exact(2).map(|c| half::f16::from_le_bytes([c[0], c[1]])).collect());
                     }
                     2 => {
                         need(4)?;
@@ -269,7 +263,7 @@ impl Graph {
             } else if ty != 0 && ty != 1 && ty != 2 {
                 return Err(format!("tensor {name:?} has data type {ty}, which is not supported"));
             }
-            tensors.push(TensorInfo { name, shape, data, ints });
+            tensors.push(TensorInfo { name, shape, data, half, ints });
         }
         let nt = tensors.len();
         let check = |i: i32, optional: bool| -> Result<i32, String> {
@@ -294,9 +288,9 @@ impl Graph {
         Ok(g)
     }
 
-    /// DEQUANTIZE of a constant becomes the constant itself (fp16 widened at load). The
-    /// widened values move to the output where nothing else reads the fp16 tensor (the
-    /// usual case), so a model's weights are held once.
+    /// DEQUANTIZE of a constant becomes the constant itself (its fp16 values, widened when
+    /// the model is planned). The values move to the output where nothing else reads the
+    /// fp16 tensor (the usual case), so a model's weights are held once.
     fn fold_dequantize(&mut self) {
         let mut readers = vec![0usize; self.tensors.len()];
         for n in &self.nodes {
@@ -308,9 +302,12 @@ impl Graph {
         for n in std::mem::take(&mut self.nodes) {
             if n.op == Op::Dequantize && n.inputs[0] >= 0 {
                 let src = n.inputs[0] as usize;
-                let moved = if readers[src] == 1 && !self.outputs.contains(&src) { self.tensors[src].data.take() } else { self.tensors[src].data.clone() };
-                if let Some(d) = moved {
-                    self.tensors[n.outputs[0]].data = Some(d);
+                let alone = readers[src] == 1 && !self.outputs.contains(&src);
+                let t = &mut self.tensors[src];
+                let (data, half) = if alone { (t.data.take(), t.half.take()) } else { (t.data.clone(), t.half.clone()) };
+                if data.is_some() || half.is_some() {
+                    let out = &mut self.tensors[n.outputs[0]];
+                    (out.data, out.half) = (data, half);
                     continue;
                 }
             }
@@ -328,12 +325,12 @@ impl Graph {
 #[cfg(test)]
 mod tests {
     #[test]
-    fn fp16_is_widened_exactly_across_blocks() {
-        // Every 16-bit pattern (infinities, NaNs and subnormals among them), a few blocks'
-        // worth, against the bit-level definition via f64.
+    fn fp16_is_widened_exactly() {
+        // Every 16-bit pattern (infinities, NaNs and subnormals among them) against the
+        // bit-level definition via f64.
         let bits: Vec<u16> = (0..=u16::MAX).collect();
-        let raw: Vec<u8> = bits.iter().flat_map(|b| b.to_le_bytes()).collect();
-        let wide = super::widen_f16(&raw);
+        let halves: Vec<half::f16> = bits.iter().map(|&b| half::f16::from_bits(b)).collect();
+        let wide = super::widen_f16(&halves);
         assert_eq!(wide.len(), bits.len());
         for (&b, &w) in bits.iter().zip(&wide) {
             let (sign, exp, man) = ((b >> 15) as i32, ((b >> 10) & 0x1f) as i32, (b & 0x3ff) as f64);

@@ -11,7 +11,7 @@ fn rand(n: usize, seed: u64) -> Vec<f32> {
 }
 
 fn t(name: &str, shape: &[usize], data: Option<Vec<f32>>) -> TensorInfo {
-    TensorInfo { name: name.into(), shape: shape.to_vec(), data, ints: None }
+    TensorInfo { name: name.into(), shape: shape.to_vec(), data, half: None, ints: None }
 }
 
 /// A one-operator graph: input 0, constants after, output last.
@@ -85,6 +85,23 @@ fn conv_and_depthwise_match_direct_loops() {
         let m = Model::new(g).unwrap();
         assert!(m.graph().tensors[1].data.is_none() && m.graph().tensors[2].data.is_none());
         close(&m.run(&[Value { data: x.clone(), shape: vec![1, h, w, cin] }]).unwrap()[0].data, &want, 1e-5);
+        // The weights and biases stored as fp16, as TFLite files hold them: the weights are
+        // packed straight from their halves and the biases widened, and the model computes
+        // exactly what it does on the same values in f32. Nothing is left in fp16.
+        let halves = |v: &[f32]| v.iter().map(|&x| half::f16::from_f32(x)).collect::<Vec<_>>();
+        let (wh, bh) = (halves(&wt), halves(&b));
+        let wide = |h: &[half::f16]| h.iter().map(|x| x.to_f32()).collect::<Vec<_>>();
+        let conv = Op::Conv { pad, stride: [s, s], dilation: [d, d], act: Act::Relu };
+        let f32s = graph(conv.clone(), &[1, h, w, cin], vec![t("w", &[cout, k, k, cin], Some(wide(&wh))), t("b", &[cout], Some(wide(&bh)))], &[1, ho, wo, cout]);
+        let mut f16s = f32s.clone();
+        f16s.tensors[1].data = None;
+        f16s.tensors[1].half = Some(wh);
+        f16s.tensors[2].data = None;
+        f16s.tensors[2].half = Some(bh);
+        let input = [Value { data: x.clone(), shape: vec![1, h, w, cin] }];
+        let m16 = Model::new(f16s).unwrap();
+        assert!(m16.graph().tensors.iter().all(|t| t.half.is_none()));
+        assert_eq!(m16.run(&input).unwrap()[0].data, Model::new(f32s).unwrap().run(&input).unwrap()[0].data);
 
         // Depthwise with multiplier 2 on the same input.
         let m = 2;

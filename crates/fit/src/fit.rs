@@ -1,6 +1,7 @@
 //! The fit objective, initialisation and the multi-hypothesis search.
 
 use crate::dogleg::{self, Problem};
+use rayon::prelude::*;
 use wildhand_model::anatomy::{Anatomy, LIMITS, PHALANGES, Plausibility, Thresholds};
 use wildhand_model::camera::Pinhole;
 use wildhand_model::keypoint_file::Keypoints2d;
@@ -745,13 +746,16 @@ impl<'m> Fitter<'m> {
             return Err(FitError::TooFewKeypoints(visible));
         }
         let probe = dogleg::Options { max_iterations: self.options.probe_iterations, ..self.options.solver };
-        let mut probed: Vec<(usize, dogleg::Report)> = vec![];
-        for (k, (cam, betas, coeffs)) in starts.iter().enumerate() {
-            let x0 = self.start_vector(cam, betas, coeffs);
-            if x0.iter().all(|v| v.is_finite()) {
-                probed.push((k, dogleg::solve(&obj, &x0, &probe)));
-            }
-        }
+        // The probes are independent (a start and its flip): side by side on rayon's
+        // threads, in the starts' order.
+        let probed: Vec<(usize, dogleg::Report)> = starts
+            .par_iter()
+            .enumerate()
+            .filter_map(|(k, (cam, betas, coeffs))| {
+                let x0 = self.start_vector(cam, betas, coeffs);
+                x0.iter().all(|v| v.is_finite()).then(|| (k, dogleg::solve(&obj, &x0, &probe)))
+            })
+            .collect();
         let (first, rest) = probed.split_first().ok_or_else(|| FitError::Options("no start with finite values".into()))?;
         let mut pick = first;
         for p in rest {
