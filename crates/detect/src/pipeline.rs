@@ -78,9 +78,17 @@ impl Region {
 
     /// The image point of a point `(u, v)` of the region's unit square.
     pub fn to_image(&self, u: f64, v: f64) -> [f64; 2] {
-        let (x, y) = ((u - 0.5) * self.w, (v - 0.5) * self.h);
+        self.mapping()(u, v)
+    }
+
+    /// [`Region::to_image`] with the rotation's sine and cosine taken once, for mapping
+    /// many points.
+    pub fn mapping(&self) -> impl Fn(f64, f64) -> [f64; 2] + Sync + '_ {
         let (c, s) = (self.rotation.cos(), self.rotation.sin());
-        [self.cx + c * x - s * y, self.cy + s * x + c * y]
+        move |u, v| {
+            let (x, y) = ((u - 0.5) * self.w, (v - 0.5) * self.h);
+            [self.cx + c * x - s * y, self.cy + s * x + c * y]
+        }
     }
 }
 
@@ -127,16 +135,24 @@ fn sample(img: &RgbImage, x: f64, y: f64, out: &mut [f32]) {
     let (x0, y0) = (px.floor(), py.floor());
     let (fx, fy) = ((px - x0) as f32, (py - y0) as f32);
     let (w, h) = (img.width() as f64, img.height() as f64);
+    let unit = |p: &[u8]| [p[0] as f32 / 255.0, p[1] as f32 / 255.0, p[2] as f32 / 255.0];
     let get = |xx: f64, yy: f64| -> [f32; 3] {
         // Clamp to the border (replicate), as MediaPipe's image-to-tensor does inside the
         // image; points outside the image are black.
         if xx < -1.0 || yy < -1.0 || xx > w || yy > h {
             return [0.0; 3];
         }
-        let p = img.get_pixel(xx.clamp(0.0, w - 1.0) as u32, yy.clamp(0.0, h - 1.0) as u32).0;
-        [p[0] as f32 / 255.0, p[1] as f32 / 255.0, p[2] as f32 / 255.0]
+        unit(&img.get_pixel(xx.clamp(0.0, w - 1.0) as u32, yy.clamp(0.0, h - 1.0) as u32).0)
     };
-    let (a, b, c, d) = (get(x0, y0), get(x0 + 1.0, y0), get(x0, y0 + 1.0), get(x0 + 1.0, y0 + 1.0));
+    let (a, b, c, d) = if x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w && y0 + 1.0 < h {
+        // All four inside (the clamps would change nothing): read the rows directly.
+        let stride = 3 * img.width() as usize;
+        let at = y0 as usize * stride + 3 * x0 as usize;
+        let raw = img.as_raw();
+        (unit(&raw[at..]), unit(&raw[at + 3..]), unit(&raw[at + stride..]), unit(&raw[at + stride + 3..]))
+    } else {
+        (get(x0, y0), get(x0 + 1.0, y0), get(x0, y0 + 1.0), get(x0 + 1.0, y0 + 1.0))
+    };
     for k in 0..3 {
         out[k] = (a[k] * (1.0 - fx) + b[k] * fx) * (1.0 - fy) + (c[k] * (1.0 - fx) + d[k] * fx) * fy;
     }
@@ -145,12 +161,14 @@ fn sample(img: &RgbImage, x: f64, y: f64, out: &mut [f32]) {
 /// The `size` x `size` input (NHWC, [0, 1]) of a region of `img`.
 pub fn warp(img: &RgbImage, r: &Region, size: usize) -> Value {
     let mut data = vec![0.0f32; size * size * 3];
-    for j in 0..size {
-        for i in 0..size {
-            let p = r.to_image((i as f64 + 0.5) / size as f64, (j as f64 + 0.5) / size as f64);
-            sample(img, p[0], p[1], &mut data[(j * size + i) * 3..][..3]);
+    let to_image = r.mapping();
+    // Rows side by side: the sampling is a photo's one serial step before each model.
+    data.par_chunks_mut(3 * size.max(1)).enumerate().for_each(|(j, row)| {
+        for (i, px) in row.chunks_exact_mut(3).enumerate() {
+            let p = to_image((i as f64 + 0.5) / size as f64, (j as f64 + 0.5) / size as f64);
+            sample(img, p[0], p[1], px);
         }
-    }
+    });
     Value { data, shape: vec![1, size, size, 3] }
 }
 
@@ -520,6 +538,47 @@ mod tests {
         // Turned a quarter: the 40 px side runs along y.
         assert!(r.contains(100.0, 69.0, 1.0) && !r.contains(119.0, 50.0, 1.0) && r.contains(109.0, 50.0, 1.0));
         assert!(!r.contains(100.0, 69.0, 0.5) && r.contains(100.0, 59.0, 0.5));
+    }
+
+    #[test]
+    fn warp_samples_bilinearly_replicating_the_border_and_black_outside() {
+        // A small photo of distinct values, and a turned region that reaches past its
+        // edges: every output pixel against bilinear interpolation written out here, with
+        // pixel centres at +0.5, the border replicated up to a pixel out, black beyond.
+        let (w, h) = (7u32, 5u32);
+        let img = RgbImage::from_fn(w, h, |x, y| image::Rgb([(x * 30 + y) as u8, (y * 40 + x) as u8, ((x + y) * 17) as u8]));
+        let r = Region { cx: 3.0, cy: 2.5, w: 9.0, h: 7.0, rotation: 0.4 };
+        let size = 11;
+        let got = warp(&img, &r, size);
+        let texel = |x: f64, y: f64, k: usize| -> f64 {
+            if x < -1.0 || y < -1.0 || x > w as f64 || y > h as f64 {
+                return 0.0;
+            }
+            let (xi, yi) = (x.clamp(0.0, w as f64 - 1.0) as u32, y.clamp(0.0, h as f64 - 1.0) as u32);
+            img.get_pixel(xi, yi).0[k] as f64 / 255.0
+        };
+        let (c, s) = (0.4f64.cos(), 0.4f64.sin());
+        let mut inside = 0;
+        for j in 0..size {
+            for i in 0..size {
+                let (u, v) = ((i as f64 + 0.5) / size as f64 - 0.5, (j as f64 + 0.5) / size as f64 - 0.5);
+                let (x, y) = (3.0 + c * u * 9.0 - s * v * 7.0 - 0.5, 2.5 + s * u * 9.0 + c * v * 7.0 - 0.5);
+                let (x0, y0) = (x.floor(), y.floor());
+                let (fx, fy) = (x - x0, y - y0);
+                if x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w as f64 && y0 + 1.0 < h as f64 {
+                    inside += 1;
+                }
+                for k in 0..3 {
+                    let top = texel(x0, y0, k) * (1.0 - fx) + texel(x0 + 1.0, y0, k) * fx;
+                    let bottom = texel(x0, y0 + 1.0, k) * (1.0 - fx) + texel(x0 + 1.0, y0 + 1.0, k) * fx;
+                    let want = top * (1.0 - fy) + bottom * fy;
+                    let at = (j * size + i) * 3 + k;
+                    assert!((got.data[at] as f64 - want).abs() < 1e-5, "pixel ({i}, {j}) channel {k}: {} against {want}", got.data[at]);
+                }
+            }
+        }
+        // Both of the sampler's paths ran: taps all inside, and taps at or past the edge.
+        assert!(inside > 10 && inside < size * size - 10, "{inside} of {} inside", size * size);
     }
 
     #[test]
