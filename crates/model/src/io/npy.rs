@@ -72,6 +72,27 @@ impl DType {
         };
         Some((t, big))
     }
+    /// Decodes packed elements (`raw`, a whole number of them), widened to f64: one loop
+    /// per type and byte order, which the compiler vectorises, where a match per element
+    /// does not vectorise (the built-in hand's 2.6 MB of pose correctives took 7 ms).
+    pub fn decode_all(self, raw: &[u8], big: bool) -> Vec<f64> {
+        macro_rules! all {
+            ($t:ty, $n:expr) => {{
+                let it = raw.chunks_exact($n).map(|c| <[u8; $n]>::try_from(c).unwrap_or([0; $n]));
+                if big { it.map(|a| <$t>::from_be_bytes(a) as f64).collect() } else { it.map(|a| <$t>::from_le_bytes(a) as f64).collect() }
+            }};
+        }
+        match self {
+            DType::F64 => all!(f64, 8),
+            DType::F32 => all!(f32, 4),
+            DType::I64 => all!(i64, 8),
+            DType::I32 => all!(i32, 4),
+            DType::U64 => all!(u64, 8),
+            DType::U32 => all!(u32, 4),
+            DType::U8 | DType::Bool => raw.iter().map(|&b| b as f64).collect(),
+        }
+    }
+
     /// Decodes one element.
     pub fn decode(self, b: &[u8], big: bool) -> f64 {
         macro_rules! get {
@@ -168,7 +189,7 @@ pub fn parse_npy(bytes: &[u8], name: &str) -> std::result::Result<Array, String>
     if body.len() < need {
         return Err(format!("{name}: truncated: shape {shape:?} needs {need} bytes, file has {}", body.len()));
     }
-    let data: Vec<f64> = body[..need].chunks_exact(dtype.size()).map(|c| dtype.decode(c, big)).collect();
+    let data = dtype.decode_all(&body[..need], big);
     Ok(if fortran { Array::from_fortran(shape, dtype, data) } else { Array::new(shape, dtype, data) })
 }
 

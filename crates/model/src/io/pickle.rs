@@ -593,7 +593,7 @@ fn build(obj: Value, state: Value) -> Result<Value, String> {
         if raw.len() != need {
             return Err(format!("array of shape {shape:?} needs {need} bytes of data, has {}", raw.len()));
         }
-        let data: Vec<f64> = raw.chunks_exact(dtype.size()).map(|c| dtype.decode(c, big)).collect();
+        let data = dtype.decode_all(&raw, big);
         let a = if fortran { Array::from_fortran(shape, dtype, data) } else { Array::new(shape, dtype, data) };
         return Ok(Value::Array(Rc::new(a)));
     }
