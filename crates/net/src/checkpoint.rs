@@ -50,6 +50,21 @@ pub fn read_checkpoint(path: &Path) -> Result<CheckpointParts, crate::Error> {
 pub fn load_weights(enc: Encoder, bytes: &[u8], path: &Path) -> Result<Encoder, crate::Error> {
     let mut aligned = burn::tensor::Bytes::from_elems(Vec::<u128>::with_capacity(bytes.len().div_ceil(16)));
     aligned.extend_from_byte_slice_aligned(bytes, std::mem::align_of::<u128>());
-    let record = burn::store::ModuleRecord::from_bytes(aligned).map_err(|e| format!("{}: {e:?}", path.display()))?;
+    load_record(enc, aligned, path)
+}
+
+/// [`load_weights`] on bytes that live as long as the process (the network built into the
+/// binary): where they start 16-byte aligned, the tensors are views into them and nothing
+/// is copied (8.6 MB of fresh pages and a copy, a sixth of `fit2d --keypoints`' time);
+/// else they are copied as [`load_weights`] does.
+pub fn load_weights_static(enc: Encoder, bytes: &'static [u8], path: &Path) -> Result<Encoder, crate::Error> {
+    if !bytes.as_ptr().cast::<u128>().is_aligned() {
+        return load_weights(enc, bytes, path);
+    }
+    load_record(enc, burn::tensor::Bytes::from_shared(bytes::Bytes::from_static(bytes), burn::tensor::AllocationProperty::Other), path)
+}
+
+fn load_record(enc: Encoder, bytes: burn::tensor::Bytes, path: &Path) -> Result<Encoder, crate::Error> {
+    let record = burn::store::ModuleRecord::from_bytes(bytes).map_err(|e| format!("{}: {e:?}", path.display()))?;
     Ok(enc.try_load_record(record).map_err(|e| format!("{}: the weights do not fit this encoder: {e:?}", path.display()))?)
 }

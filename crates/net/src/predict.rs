@@ -1,7 +1,7 @@
 //! Inference: a trained run's encoder on a plain (non-autodiff) device, so batch norm uses
 //! its running statistics; v decoded with the CPU hand model in f64.
 
-use crate::checkpoint::{load_weights, read_checkpoint};
+use crate::checkpoint::{load_weights, load_weights_static, read_checkpoint};
 use crate::config::TrainConfig;
 use crate::encoder::{Encoder, EncoderConfig};
 use burn::tensor::{Device, Tensor, TensorData};
@@ -84,12 +84,16 @@ impl Predictor {
         // Every parameter is replaced by the file's, so none is drawn: burn's parameters are
         // initialised lazily, and the random draws cost a whole-process run more than the
         // network's own work.
-        let encoder = load_weights(Encoder::new(&enc, device), &file.record, Path::new(&file.name))?;
+        let (fresh, path) = (Encoder::new(&enc, device), Path::new(&file.name));
+        let encoder = match &file.record {
+            std::borrow::Cow::Borrowed(b) => load_weights_static(fresh, b, path)?,
+            std::borrow::Cow::Owned(v) => load_weights(fresh, v, path)?,
+        };
         Predictor::assemble(encoder, model, file.config.clone(), enc, device)
     }
 
-    /// The network that ships with wildhand (the 2D-input network, weights checked against
-    /// their hash) on the CPU.
+    /// The network that ships with wildhand (the 2D-input network, its weights read in
+    /// place from the binary) on the CPU.
     pub fn shipped(model: &ManoData) -> Result<Predictor, crate::Error> {
         if model.side != wildhand_model::Side::Right {
             return Err("the shipped network decodes into the right hand (a left hand is mirrored into it when its keypoints say is_left); use the right-hand model".into());

@@ -2,7 +2,8 @@
 //! then the run's configuration as JSON and the encoder's record, each after its length
 //! (u64, little-endian). No optimiser state (a tenth of a checkpoint). The file that ships
 //! with wildhand (`crates/net/weights/net2d.whn`, the 2D-input network) is built into the
-//! binary and checked against its SHA-256 before it is read.
+//! binary, its record aligned so that it is read in place (see [`SHIPPED`]); a test holds
+//! the committed file to [`SHIPPED_SHA256`].
 
 use crate::config::TrainConfig;
 use sha2::{Digest, Sha256};
@@ -11,10 +12,19 @@ use std::path::Path;
 /// The magic bytes.
 pub const MAGIC: &[u8; 8] = b"WHNET001";
 
-/// The shipped network's bytes.
-pub static SHIPPED: &[u8] = include_bytes!("../weights/net2d.whn");
+/// A 256-byte-aligned home for bytes built into the binary.
+#[repr(C, align(256))]
+struct Aligned<T: ?Sized>(T);
 
-/// Their SHA-256.
+static SHIPPED_ALIGNED: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/net2d.whn")));
+
+/// The shipped network's bytes as built into the binary: `crates/net/weights/net2d.whn`
+/// with its configuration padded by spaces so that the encoder's record starts on a 256-byte
+/// boundary (the build script's doing), so its tensors are read in place rather than copied
+/// at every start.
+pub static SHIPPED: &[u8] = &SHIPPED_ALIGNED.0;
+
+/// The SHA-256 of `crates/net/weights/net2d.whn` as committed.
 pub const SHIPPED_SHA256: &str = "399eb736d65ab1a7f88cacb065660488b2ce81ae6939a4164fcca95fb6ac167a";
 
 /// A weights file, read.

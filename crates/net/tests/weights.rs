@@ -58,8 +58,18 @@ fn a_round_trip_keeps_everything_and_damage_is_refused() {
 
 #[test]
 fn the_shipped_weights_match_their_hash_and_read_keypoints() {
-    assert_eq!(sha256_hex(weights::SHIPPED), weights::SHIPPED_SHA256, "crates/net/weights/net2d.whn changed without its hash in weights.rs");
+    let committed = include_bytes!("../weights/net2d.whn");
+    assert_eq!(sha256_hex(committed), weights::SHIPPED_SHA256, "crates/net/weights/net2d.whn changed without its hash in weights.rs");
     assert!(weights::SHIPPED.len() < 30_000_000);
+    // Built in with its record 256-byte aligned, and the same configuration and record.
+    let (file, built) = (from_bytes(committed, "net2d.whn", None).unwrap(), weights::shipped().unwrap());
+    assert_eq!((&file.config, &file.record), (&built.config, &built.record));
+    assert!(matches!(built.record, std::borrow::Cow::Borrowed(_)) && built.record.as_ptr().align_offset(256) == 0);
     let p = Predictor::shipped(builtin::builtin_right()).unwrap();
     assert!(p.keypoints_only());
+    // Read in place, it predicts what a copy of the committed file predicts.
+    let q = Predictor::from_weights(builtin::builtin_right(), &file, &wildhand_net::device::inference()).unwrap();
+    let pts: [[f64; 2]; 21] = std::array::from_fn(|i| [200.0 + 4.0 * (i % 7) as f64, 90.0 + 6.0 * (i / 3) as f64]);
+    let (a, b) = (p.predict_keypoints(&[(pts, [1.0; 21])]), q.predict_keypoints(&[(pts, [1.0; 21])]));
+    assert_eq!(a[0].as_ref().unwrap().joints2d, b[0].as_ref().unwrap().joints2d);
 }
