@@ -78,22 +78,18 @@ fn solve_spd(n: usize, a: &[f64], b: &[f64], x: &mut [f64], l: &mut [f64]) {
         }
         let mut ok = true;
         'f: for j in 0..n {
-            let mut d = l[j * n + j];
-            for k in 0..j {
-                d -= l[j * n + k] * l[j * n + k];
-            }
+            let (row_j, rest) = l[j * n..].split_at_mut(n);
+            let d = row_j[..j].iter().fold(row_j[j], |d, &x| d - x * x);
             if d <= 1e-14 * scale {
                 ok = false;
                 break 'f;
             }
             let d = d.sqrt();
-            l[j * n + j] = d;
-            for i in j + 1..n {
-                let mut s = l[i * n + j];
-                for k in 0..j {
-                    s -= l[i * n + k] * l[j * n + k];
-                }
-                l[i * n + j] = s / d;
+            row_j[j] = d;
+            let row_j = &row_j[..j];
+            for row_i in rest.chunks_exact_mut(n) {
+                let s = row_i[..j].iter().zip(row_j).fold(row_i[j], |s, (&a, &b)| s - a * b);
+                row_i[j] = s / d;
             }
         }
         if ok {
@@ -129,28 +125,31 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
     let mut d = vec![0.0; n]; // Moré's scaling, never decreasing
     let (mut g, mut jtj, mut chol) = (vec![0.0; n], vec![0.0; n * n], vec![0.0; n * n]);
     let (mut hgn, mut hsd, mut h, mut jg) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; m]);
-    let (mut xn, mut rn) = (vec![0.0; n], vec![0.0; m]);
+    let (mut xn, mut rn, mut hd) = (vec![0.0; n], vec![0.0; m], vec![0.0; n]);
     let mut radius = opt.initial_radius;
     // Normal equations in scaled variables z = D x: J~ = J D^-1.
-    // Row by row over the non-zero entries: regularisation rows hold one entry and rows of
-    // missing observations none, so this costs the sum of squared row fill-ins.
-    let mut nz: Vec<(usize, f64)> = Vec::with_capacity(n);
+    // Row by row over each row's non-zero span: regularisation rows hold one entry and rows
+    // of missing observations none, so this costs about the sum of squared row fill-ins.
     // The rows with any non-zero entry (inactive penalty rows have none).
     let mut active: Vec<usize> = Vec::with_capacity(m);
-    let mut normal = |jac: &[f64], r: &[f64], d: &mut [f64], g: &mut [f64], jtj: &mut [f64], active: &mut Vec<usize>| {
+    let normal = |jac: &[f64], r: &[f64], d: &mut [f64], g: &mut [f64], jtj: &mut [f64], active: &mut Vec<usize>| {
         jtj.fill(0.0);
         active.clear();
         let mut jtr = vec![0.0; n];
         for i in 0..m {
-            nz.clear();
-            nz.extend(jac[i * n..(i + 1) * n].iter().copied().enumerate().filter(|(_, v)| *v != 0.0));
-            if !nz.is_empty() {
-                active.push(i);
-            }
-            for (ka, &(a, va)) in nz.iter().enumerate() {
-                jtr[a] += va * r[i];
-                for &(b, vb) in &nz[ka..] {
-                    jtj[a * n + b] += va * vb;
+            let row = &jac[i * n..(i + 1) * n];
+            // The row's non-zero span: penalty rows fill a few columns or none.
+            let Some(lo) = row.iter().position(|v| *v != 0.0) else { continue };
+            let hi = n - row.iter().rev().position(|v| *v != 0.0).unwrap_or(0);
+            active.push(i);
+            let ri = r[i];
+            // Zeros inside the span add nothing (and skipping them costs more in branches
+            // than it saves).
+            for a in lo..hi {
+                let va = row[a];
+                jtr[a] += va * ri;
+                for (t, &vb) in jtj[a * n + a..a * n + hi].iter_mut().zip(&row[a..hi]) {
+                    *t += va * vb;
                 }
             }
         }
@@ -170,21 +169,31 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
     let inf = |v: &[f64]| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
     let mut iterations = 0;
     let mut stop = if inf(&g) <= opt.gradient_tol { Stop::Gradient } else { Stop::MaxIterations };
+    // The steepest-descent and Gauss-Newton steps depend on the normal equations alone: a
+    // rejected step leaves them as they were, so they are recomputed only after a move.
+    let mut fresh = true;
+    let (mut gg, mut ngn, mut nsd) = (0.0, 0.0, 0.0);
     while stop == Stop::MaxIterations && iterations < opt.max_iterations {
         iterations += 1;
-        // Steepest descent: the minimiser of the linear model along -g.
-        jg.fill(0.0);
-        for &i in &active {
-            jg[i] = (0..n).map(|j| jac[i * n + j] * g[j] / d[j]).sum();
+        if fresh {
+            // Steepest descent: the minimiser of the linear model along -g.
+            jg.fill(0.0);
+            for j in 0..n {
+                hd[j] = g[j] / d[j];
+            }
+            for &i in &active {
+                jg[i] = jac[i * n..(i + 1) * n].iter().zip(&hd).map(|(a, b)| a * b).sum();
+            }
+            gg = g.iter().map(|v| v * v).sum();
+            let alpha = gg / jg.iter().map(|v| v * v).sum::<f64>().max(1e-300);
+            for j in 0..n {
+                hsd[j] = -alpha * g[j];
+            }
+            let neg_g: Vec<f64> = g.iter().map(|v| -v).collect();
+            solve_spd(n, &jtj, &neg_g, &mut hgn, &mut chol);
+            (ngn, nsd) = (norm(&hgn), norm(&hsd));
+            fresh = false;
         }
-        let gg: f64 = g.iter().map(|v| v * v).sum();
-        let alpha = gg / jg.iter().map(|v| v * v).sum::<f64>().max(1e-300);
-        for j in 0..n {
-            hsd[j] = -alpha * g[j];
-        }
-        let neg_g: Vec<f64> = g.iter().map(|v| -v).collect();
-        solve_spd(n, &jtj, &neg_g, &mut hgn, &mut chol);
-        let (ngn, nsd) = (norm(&hgn), norm(&hsd));
         let newton = ngn <= radius;
         if newton {
             h.copy_from_slice(&hgn);
@@ -213,7 +222,8 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
             break;
         }
         for j in 0..n {
-            xn[j] = x[j] + h[j] / d[j];
+            hd[j] = h[j] / d[j];
+            xn[j] = x[j] + hd[j];
         }
         p.eval(&xn, &mut rn, None);
         evaluations += 1;
@@ -221,7 +231,7 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
         // Predicted decrease of the linear model: F - |r + J h|^2 = -2 g.h - |J h|^2.
         let mut jh2 = 0.0;
         for &i in &active {
-            let v: f64 = (0..n).map(|j| jac[i * n + j] * h[j] / d[j]).sum();
+            let v: f64 = jac[i * n..(i + 1) * n].iter().zip(&hd).map(|(a, b)| a * b).sum();
             jh2 += v * v;
         }
         let gh: f64 = g.iter().zip(&h).map(|(a, b)| a * b).sum();
@@ -234,6 +244,7 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
             evaluations += 1;
             cost = r.iter().map(|v| v * v).sum();
             normal(&jac, &r, &mut d, &mut g, &mut jtj, &mut active);
+            fresh = true;
             if inf(&g) <= opt.gradient_tol {
                 stop = Stop::Gradient;
             } else if newton && decrease <= opt.relative_tol * cost.max(1e-300) {

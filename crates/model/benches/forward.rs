@@ -47,6 +47,11 @@ fn benches(c: &mut Criterion) {
     let (b, p, o) = inputs::<f64>(1);
     let params = Params { betas: &b, pose: &p, global_orient: &o };
     c.bench_function("keypoint_jacobian_f64", |bench| bench.iter(|| black_box(model.keypoint_jacobian(&PoseConfig::default(), black_box(&params)).unwrap())));
+    // The fit's refinement: all 45 PCA components.
+    let p45: Vec<f64> = (0..45).map(|k| if k < 10 { p[k] } else { 0.1 * p[k % 10] }).collect();
+    let params45 = Params { betas: &b, pose: &p45, global_orient: &o };
+    let cfg45 = PoseConfig { space: wildhand_model::PoseSpace::Pca(45), flat_hand_mean: false };
+    c.bench_function("keypoint_jacobian_pca45_f64", |bench| bench.iter(|| black_box(model.keypoint_jacobian(&cfg45, black_box(&params45)).unwrap())));
 }
 
 criterion_group!(name = group; config = Criterion::default().sample_size(30).measurement_time(std::time::Duration::from_secs(4)); targets = benches);

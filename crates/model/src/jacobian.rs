@@ -307,9 +307,17 @@ impl<T: Real> HandModel<T> {
                 match cfg.space {
                     PoseSpace::AxisAngle => dst[nb..nb + NUM_POSE].copy_from_slice(hand),
                     PoseSpace::Pca(n) => {
-                        for m in 0..n {
-                            let comp = &self.components[m * NUM_POSE..(m + 1) * NUM_POSE];
-                            dst[nb + m] = comp.iter().zip(hand).fold(T::zero(), |a, (&c, &h)| a + c * h);
+                        // dst[m] = sum_h components[m][h] hand[h], summed in h's order as a
+                        // dot product would; a joint's row is non-zero at its ancestors' 3
+                        // values each only, so the zeros are skipped.
+                        let out = &mut dst[nb..nb + n];
+                        out.fill(T::zero());
+                        for (h, &v) in hand.iter().enumerate() {
+                            if v != T::zero() {
+                                for (o, &c) in out.iter_mut().zip(&self.components_t[h * NUM_POSE..h * NUM_POSE + n]) {
+                                    *o = *o + c * v;
+                                }
+                            }
                         }
                     }
                 }

@@ -131,6 +131,9 @@ pub struct HandModel<T: Real> {
     pub(crate) parents: [usize; NUM_JOINTS],
     /// `(45, 45)` PCA components, one a row.
     pub(crate) components: Vec<T>,
+    /// The same transposed, one axis-angle value a row: the Jacobian's PCA columns are
+    /// sums over a row's non-zero axis-angle derivatives alone.
+    pub(crate) components_t: Vec<T>,
     pub(crate) mean: [T; NUM_POSE],
     pub(crate) tips: [u32; 5],
 }
@@ -208,13 +211,34 @@ impl<T: Real> HandModel<T> {
                 parents[j] = *p;
             }
         }
-        let components = data.hands_components.iter().map(|&x| T::of(x)).collect();
+        let components: Vec<T> = data.hands_components.iter().map(|&x| T::of(x)).collect();
+        let components_t = (0..NUM_POSE * NUM_POSE).map(|k| components[(k % NUM_POSE) * NUM_POSE + k / NUM_POSE]).collect();
         let mut mean = [T::zero(); NUM_POSE];
         for (m, &x) in mean.iter_mut().zip(&data.hands_mean) {
             *m = T::of(x);
         }
         let tips = data.tips;
-        Ok(HandModel { data, nv, nb, template, shapedirs_t, shapedirs, pose_rows, pose_row_of, posedirs_t, j_template, j_shapedirs, w_offsets, w_joints, w_values, parents, components, mean, tips })
+        Ok(HandModel {
+            data,
+            nv,
+            nb,
+            template,
+            shapedirs_t,
+            shapedirs,
+            pose_rows,
+            pose_row_of,
+            posedirs_t,
+            j_template,
+            j_shapedirs,
+            w_offsets,
+            w_joints,
+            w_values,
+            parents,
+            components,
+            components_t,
+            mean,
+            tips,
+        })
     }
 
     /// The model data this was prepared from.
