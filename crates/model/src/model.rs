@@ -169,13 +169,22 @@ impl<T: Real> HandModel<T> {
             }
         }
         let shapedirs = data.shapedirs.iter().map(|&x| T::of(x)).collect();
-        let pose_rows: Vec<usize> = (0..NUM_POSE_FEATURES).filter(|&f| (0..n3).any(|i| data.posedirs[i * NUM_POSE_FEATURES + f] != 0.0)).collect();
+        // One pass in the file's order finds the features with any non-zero value.
+        let mut used = [false; NUM_POSE_FEATURES];
+        for row in data.posedirs.chunks_exact(NUM_POSE_FEATURES) {
+            for (u, &v) in used.iter_mut().zip(row) {
+                *u |= v != 0.0;
+            }
+        }
+        let pose_rows: Vec<usize> = (0..NUM_POSE_FEATURES).filter(|&f| used[f]).collect();
         let mut pose_row_of = [None; NUM_POSE_FEATURES];
         let mut posedirs_t = vec![T::zero(); pose_rows.len() * n3];
         for (r, &f) in pose_rows.iter().enumerate() {
             pose_row_of[f] = Some(r);
-            for i in 0..n3 {
-                posedirs_t[r * n3 + i] = T::of(data.posedirs[i * NUM_POSE_FEATURES + f]);
+        }
+        for (i, row) in data.posedirs.chunks_exact(NUM_POSE_FEATURES).enumerate() {
+            for (r, &f) in pose_rows.iter().enumerate() {
+                posedirs_t[r * n3 + i] = T::of(row[f]);
             }
         }
         let mut j_template = [T::zero(); 48];

@@ -84,11 +84,16 @@ pub struct LoadedPhoto {
 /// 35 mm equivalent focal length when the EXIF gives one.
 pub fn load_photo(path: &std::path::Path) -> Result<LoadedPhoto> {
     use image::ImageDecoder;
-    let r = image::ImageReader::open(path).map_err(|e| Error::file(path, e))?.with_guessed_format().map_err(|e| Error::file(path, e))?;
+    // Read once: the decoder works on these bytes.
+    let bytes = std::fs::read(path).map_err(|e| Error::file(path, e))?;
+    let mut r = image::ImageReader::new(std::io::Cursor::new(bytes.as_slice())).with_guessed_format().map_err(|e| Error::file(path, e))?;
+    if r.format().is_none() {
+        // As `ImageReader::open` does: the extension names the format the content does not.
+        r.set_format(image::ImageFormat::from_path(path).map_err(|e| Error::file(path, format!("cannot decode the image: {e}")))?);
+    }
     // The JPEG decoder fills a cut-off file with grey rather than failing: a JPEG must end
     // with its end-of-image marker (a little trailing padding allowed).
     if r.format() == Some(image::ImageFormat::Jpeg) {
-        let bytes = std::fs::read(path).map_err(|e| Error::file(path, e))?;
         let tail = &bytes[bytes.len().saturating_sub(4096)..];
         if !tail.windows(2).any(|w| w == [0xFF, 0xD9]) {
             return Err(Error::file(path, "the JPEG is truncated (no end-of-image marker)"));

@@ -45,10 +45,10 @@ pub fn cache_file() -> Option<std::path::PathBuf> {
 /// The built-in right hand from `cache` when that file holds a valid right hand, else
 /// generated and written there (atomically; a cache that cannot be written is skipped).
 pub fn load_or_generate(cache: Option<&std::path::Path>) -> ManoData {
+    // `load` validates what it reads.
     if let Some(p) = cache
         && let Ok(d) = crate::load(p)
         && d.side == Side::Right
-        && d.validate().is_ok()
     {
         return d;
     }

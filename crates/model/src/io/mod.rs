@@ -33,7 +33,7 @@ pub fn load_bytes(bytes: &[u8], path: &Path) -> Result<ManoData> {
     } else {
         return Err(Error::format(path, "not a model file: expected a MANO .pkl (pickle) or an .npz archive"));
     };
-    from_arrays(&arrays, path)
+    from_arrays(arrays, path)
 }
 
 fn pickle_arrays(bytes: &[u8], path: &Path) -> Result<BTreeMap<String, Array>> {
@@ -67,7 +67,7 @@ fn shape_str(s: &[usize]) -> String {
 }
 
 /// Builds model data from MANO's arrays, checking every key's shape.
-pub fn from_arrays(a: &BTreeMap<String, Array>, path: &Path) -> Result<ManoData> {
+pub fn from_arrays(mut a: BTreeMap<String, Array>, path: &Path) -> Result<ManoData> {
     let get = |k: &str| a.get(k).ok_or_else(|| Error::format(path, format!("missing key '{k}'")));
     let want = |k: &str, arr: &Array, shape: &[Option<usize>]| -> Result<()> {
         let ok = arr.shape.len() == shape.len() && arr.shape.iter().zip(shape).all(|(&g, w)| w.is_none_or(|w| w == g));
@@ -121,7 +121,6 @@ pub fn from_arrays(a: &BTreeMap<String, Array>, path: &Path) -> Result<ManoData>
             p => return Err(Error::format(path, format!("key 'kintree_table': joint {c} has parent {p}, which is neither a joint (0 to {}) nor the root's -1", NUM_JOINTS - 1))),
         };
     }
-    let comps = hc.data.clone();
     let tips = match a.get("fingertips") {
         Some(t) if t.data.len() == 5 && t.data.iter().all(|&i| i >= 0.0 && (i as usize) < nv) => t.data.clone().map_to_tips(),
         Some(t) => return Err(Error::format(path, format!("key 'fingertips' must hold 5 vertex indices below {nv}, has shape {}", shape_str(&t.shape)))),
@@ -137,17 +136,20 @@ pub fn from_arrays(a: &BTreeMap<String, Array>, path: &Path) -> Result<ManoData>
         None if name.contains("LEFT") => Side::Left,
         None => Side::Right,
     };
+    let (num_betas, j_regressor) = (sd.shape[2], SparseRows::from_dense(NUM_JOINTS, nv, &jr.data));
+    // Checked above: the arrays move into the model, not copied.
+    let mut take = |k: &str| a.remove(k).map(|x| x.data).unwrap_or_default();
     let data = ManoData {
-        v_template: vt.data.clone(),
+        v_template: take("v_template"),
         faces,
-        shapedirs: sd.data.clone(),
-        num_betas: sd.shape[2],
-        posedirs: pd.data.clone(),
-        j_regressor: SparseRows::from_dense(NUM_JOINTS, nv, &jr.data),
-        weights: w.data.clone(),
+        shapedirs: take("shapedirs"),
+        num_betas,
+        posedirs: take("posedirs"),
+        j_regressor,
+        weights: take("weights"),
         parents,
-        hands_components: comps,
-        hands_mean: hm.data.clone(),
+        hands_components: take("hands_components"),
+        hands_mean: take("hands_mean"),
         tips,
         side,
     };
