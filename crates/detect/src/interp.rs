@@ -8,7 +8,7 @@
 //! half-pixel bilinear resizing, PReLU's broadcast alpha).
 
 use crate::kernels::{DwShape, Epilogue, MR, Packed, Rows, depthwise_row, gemm_panels, gemm_rows, level};
-use crate::tflite::{Act, Graph, Node, Op, Padding, TensorInfo, widen_f16};
+use crate::tflite::{Act, Graph, Halves, Node, Op, Padding, TensorInfo, widen_f16};
 use rayon::prelude::*;
 
 /// A value: data and shape.
@@ -351,7 +351,7 @@ fn scratch(len: usize) -> Vec<f32> {
 /// A tensor's fp16 constant widened into its f32 data.
 fn widen_in_place(t: &mut TensorInfo) {
     if let Some(h) = t.half.take() {
-        t.data = Some(widen_f16(&h));
+        t.data = Some(widen_f16(h.as_slice()));
     }
 }
 
@@ -715,7 +715,7 @@ impl Model {
                 let b = node.inputs.get(2).copied().unwrap_or(-1);
                 if (b < 0 || constant(b).is_some())
                     && let t = &graph.tensors[w as usize]
-                    && let Some(prep) = ConvPrep::new(&t.shape, t.data.as_deref(), t.half.as_deref(), constant(b))?
+                    && let Some(prep) = ConvPrep::new(&t.shape, t.data.as_deref(), t.half.as_ref().map(Halves::as_slice), constant(b))?
                 {
                     step.kind = Kind::Conv(prep);
                 }

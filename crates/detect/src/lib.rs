@@ -43,14 +43,27 @@ impl From<&str> for Error {
 /// This crate's result type.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
+/// A model file's bytes: mapped from the page cache where the system allows (the fp16
+/// weights are then packed straight from the file, with no copy in between), else read.
+fn map_or_read(p: &std::path::Path) -> Result<bytes::Bytes, String> {
+    let f = std::fs::File::open(p).map_err(|e| format!("{}: {e}", p.display()))?;
+    // SAFETY: the map is only read, and only while the models are planned: planning leaves
+    // no view into it, so it is unmapped when `Detector::open` returns. A file truncated by
+    // another process in that window would fault, as with any mapped file.
+    match unsafe { memmap2::Mmap::map(&f) } {
+        Ok(m) => Ok(bytes::Bytes::from_owner(m)),
+        // An empty file, or a file system that cannot map.
+        Err(_) => std::fs::read(p).map(bytes::Bytes::from).map_err(|e| format!("{}: {e}", p.display())),
+    }
+}
+
 impl Detector {
     /// Opens the models in `dir` (see [`models::default_dir`]); `lite` picks the lite
     /// landmark model.
     pub fn open(dir: &std::path::Path, lite: bool) -> Result<Detector> {
         let (palm, lm) = models::model_paths(dir, lite)?;
-        let read = |p: &std::path::Path| std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()));
-        let (pb, lb) = (read(&palm)?, read(&lm)?);
-        Detector::from_bytes(&pb, &lb).map_err(|e| {
+        let (pb, lb) = (map_or_read(&palm)?, map_or_read(&lm)?);
+        Detector::from_shared(pb, lb).map_err(|e| {
             let e = e.to_string();
             Error::Models(format!("{}: {e}", if e.starts_with("palm") { palm.display() } else { lm.display() }))
         })

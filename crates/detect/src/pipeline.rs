@@ -342,16 +342,26 @@ pub struct Detector {
 impl Detector {
     /// From the models' bytes.
     pub fn from_bytes(palm: &[u8], landmark: &[u8]) -> Result<Detector, crate::Error> {
+        Detector::plan(|| Graph::parse(palm), || Graph::parse(landmark))
+    }
+
+    /// From the models' bytes, held and read in place while the models are planned (their
+    /// fp16 weights are packed from them, not from a copy).
+    pub fn from_shared(palm: bytes::Bytes, landmark: bytes::Bytes) -> Result<Detector, crate::Error> {
+        Detector::plan(move || Graph::parse_shared(palm), move || Graph::parse_shared(landmark))
+    }
+
+    fn plan(palm: impl FnOnce() -> Result<Graph, String> + Send, landmark: impl FnOnce() -> Result<Graph, String> + Send) -> Result<Detector, crate::Error> {
         let shape_ok = |g: &Graph, s: usize| g.inputs.len() == 1 && g.tensors[g.inputs[0]].shape == [1, s, s, 3];
-        let plan = |bytes: &[u8], what: &str, side: usize, outputs: usize| -> Result<Model, String> {
-            let g = Graph::parse(bytes).map_err(|e| format!("{what} model: {e}"))?;
+        let check = |g: Result<Graph, String>, what: &str, side: usize, outputs: usize| -> Result<Model, String> {
+            let g = g.map_err(|e| format!("{what} model: {e}"))?;
             if !shape_ok(&g, side) || g.outputs.len() != outputs {
                 return Err(format!("{what} model: expected one 1x{side}x{side}x3 input and {outputs} outputs"));
             }
             Model::new(g).map_err(|e| format!("{what} model: {e}"))
         };
         // The two models are read and planned side by side.
-        let (palm, landmark) = rayon::join(|| plan(palm, "palm", 192, 2), || plan(landmark, "landmark", 224, 4));
+        let (palm, landmark) = rayon::join(|| check(palm(), "palm", 192, 2), || check(landmark(), "landmark", 224, 4));
         Ok(Detector { palm: palm?, landmark: landmark?, options: Options::default() })
     }
 

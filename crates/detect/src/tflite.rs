@@ -73,9 +73,61 @@ pub struct TensorInfo {
     /// Constant fp16 data as the file stores it, until a [`crate::interp::Model`] plans the
     /// graph: a convolution's weights are packed straight from it, any other constant is
     /// widened into `data` then.
-    pub half: Option<Vec<half::f16>>,
+    pub half: Option<Halves>,
     /// Constant integer data (int32 tensors).
     pub ints: Option<Vec<i32>>,
+}
+
+/// fp16 constant data: a view into the model file's bytes when those are shared with the
+/// graph ([`Graph::parse_shared`]), or its own copy. Equal when the values are.
+#[derive(Clone, Debug)]
+pub struct Halves(HalvesRepr);
+
+impl PartialEq for Halves {
+    fn eq(&self, other: &Halves) -> bool {
+        self.as_slice() == other.as_slice()
+    }
+}
+
+#[derive(Clone, Debug)]
+enum HalvesRepr {
+    Owned(Vec<half::f16>),
+    /// Little-endian halves, 2-byte aligned and of even length (checked when made).
+    Shared(bytes::Bytes),
+}
+
+impl Halves {
+    /// The halves of a file's little-endian bytes: a view into `shared` (which holds `raw`)
+    /// where this machine's halves have the file's layout, else a copy.
+    fn from_le(raw: &[u8], shared: Option<&bytes::Bytes>) -> Halves {
+        if let Some(b) = shared
+            && cfg!(target_endian = "little")
+            && bytemuck::try_cast_slice::<u8, half::f16>(raw).is_ok()
+        {
+            return Halves(HalvesRepr::Shared(b.slice_ref(raw)));
+        }
+        Halves(HalvesRepr::Owned(raw.chunks_exact(2).map(|c| half::f16::from_le_bytes([c[0], c[1]])).collect()))
+    }
+
+    /// The values.
+    pub fn as_slice(&self) -> &[half::f16] {
+        match &self.0 {
+            HalvesRepr::Owned(v) => v,
+            // Its alignment and length were checked when it was made.
+            HalvesRepr::Shared(b) => bytemuck::cast_slice(b),
+        }
+    }
+
+    /// Whether these are a view into the file's bytes rather than a copy.
+    pub fn is_shared(&self) -> bool {
+        matches!(self.0, HalvesRepr::Shared(_))
+    }
+}
+
+impl From<Vec<half::f16>> for Halves {
+    fn from(v: Vec<half::f16>) -> Halves {
+        Halves(HalvesRepr::Owned(v))
+    }
 }
 
 /// One operator application.
@@ -219,8 +271,19 @@ pub fn widen_f16(h: &[half::f16]) -> Vec<f32> {
 }
 
 impl Graph {
-    /// Parses a `.tflite` file's bytes.
+    /// Parses a `.tflite` file's bytes; constants are copied out of them.
     pub fn parse(bytes: &[u8]) -> Result<Graph, String> {
+        Graph::parse_from(bytes, None)
+    }
+
+    /// As [`Graph::parse`], with the fp16 constants (nearly all of a MediaPipe model) left
+    /// in `bytes` as views, not copied: the graph holds the bytes until a
+    /// [`crate::interp::Model`] has planned it.
+    pub fn parse_shared(bytes: bytes::Bytes) -> Result<Graph, String> {
+        Graph::parse_from(&bytes, Some(&bytes))
+    }
+
+    fn parse_from(bytes: &[u8], shared: Option<&bytes::Bytes>) -> Result<Graph, String> {
         if bytes.len() < 8 || &bytes[4..8] != b"TFL3" {
             return Err("not a TFLite model (no TFL3 identifier)".into());
         }
@@ -252,7 +315,7 @@ impl Graph {
                     }
                     1 => {
                         need(2)?;
-                        half = Some(raw.chunks_exact(2).map(|c| half::f16::from_le_bytes([c[0], c[1]])).collect());
+                        half = Some(Halves::from_le(raw, shared));
                     }
                     2 => {
                         need(4)?;
@@ -324,6 +387,28 @@ impl Graph {
 
 #[cfg(test)]
 mod tests {
+    use super::Halves;
+
+    #[test]
+    fn halves_are_viewed_in_place_where_aligned_and_copied_where_not() {
+        let values: Vec<half::f16> = [0.5f32, -2.0, 65504.0, 1e-7, f32::INFINITY].iter().map(|&x| half::f16::from_f32(x)).collect();
+        // The little-endian bytes at an even and at an odd offset of one buffer.
+        let mut raw = vec![0u8; 1];
+        raw.extend(values.iter().flat_map(|h| h.to_le_bytes()));
+        raw.push(0);
+        raw.extend(values.iter().flat_map(|h| h.to_le_bytes()));
+        let bytes = bytes::Bytes::from(raw);
+        let n = 2 * values.len();
+        let (odd, even) = (&bytes[1..1 + n], &bytes[2 + n..2 + 2 * n]);
+        let (odd, even) = if (bytes.as_ptr() as usize).is_multiple_of(2) { (odd, even) } else { (even, odd) };
+        let viewed = Halves::from_le(even, Some(&bytes));
+        assert!(viewed.is_shared() && viewed.as_slice() == values, "{viewed:?}");
+        let copied = Halves::from_le(odd, Some(&bytes));
+        assert!(!copied.is_shared() && copied.as_slice() == values, "{copied:?}");
+        assert!(!Halves::from_le(even, None).is_shared());
+        assert_eq!(viewed, copied);
+    }
+
     #[test]
     fn fp16_is_widened_exactly() {
         // Every 16-bit pattern (infinities, NaNs and subnormals among them) against the

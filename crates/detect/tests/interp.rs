@@ -95,9 +95,9 @@ fn conv_and_depthwise_match_direct_loops() {
         let f32s = graph(conv.clone(), &[1, h, w, cin], vec![t("w", &[cout, k, k, cin], Some(wide(&wh))), t("b", &[cout], Some(wide(&bh)))], &[1, ho, wo, cout]);
         let mut f16s = f32s.clone();
         f16s.tensors[1].data = None;
-        f16s.tensors[1].half = Some(wh);
+        f16s.tensors[1].half = Some(wh.into());
         f16s.tensors[2].data = None;
-        f16s.tensors[2].half = Some(bh);
+        f16s.tensors[2].half = Some(bh.into());
         let input = [Value { data: x.clone(), shape: vec![1, h, w, cin] }];
         let m16 = Model::new(f16s).unwrap();
         assert!(m16.graph().tensors.iter().all(|t| t.half.is_none()));

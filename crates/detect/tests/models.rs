@@ -5,6 +5,7 @@
 
 use std::path::{Path, PathBuf};
 use wildhand_detect::pipeline::{Region, letterbox, warp};
+use wildhand_detect::tflite::Graph;
 use wildhand_detect::{Detector, models};
 
 fn detector() -> Option<Detector> {
@@ -63,6 +64,30 @@ fn interpreter_matches_litert_to_1e_4_of_each_outputs_scale() {
     assert!(compared >= 2);
     assert!(worst <= 1e-3, "largest difference from LiteRT {worst}");
     assert!(worst_scaled <= 1e-4, "largest difference from LiteRT over its output's scale {worst_scaled}");
+}
+
+/// `Detector::open` reads the models' fp16 weights in place from the files' bytes: the
+/// graphs parsed that way equal those parsed from a copy, their fp16 constants are views
+/// (not copies), and the detectors planned from either give the same outputs.
+#[test]
+fn models_read_in_place_equal_models_read_from_a_copy() {
+    let Some(opened) = detector() else { return };
+    let (palm, lm) = models::model_paths(&models::default_dir(), false).unwrap();
+    let (pb, lb) = (std::fs::read(&palm).unwrap(), std::fs::read(&lm).unwrap());
+    for b in [&pb, &lb] {
+        let (copied, shared) = (Graph::parse(b).unwrap(), Graph::parse_shared(b.clone().into()).unwrap());
+        assert_eq!(copied, shared);
+        let halves = |g: &Graph| g.tensors.iter().filter_map(|t| t.half.as_ref().map(|h| h.is_shared())).collect::<Vec<_>>();
+        assert!(!halves(&shared).is_empty() && halves(&shared).iter().all(|&s| s), "fp16 constants copied");
+        assert!(halves(&copied).iter().all(|&s| !s));
+    }
+    let from_copy = Detector::from_bytes(&pb, &lb).unwrap();
+    let (img, _) = photo(1);
+    let input = warp(&img, &letterbox(&img), 192);
+    assert_eq!(opened.run_palm(&input).unwrap(), from_copy.run_palm(&input).unwrap());
+    let region = Region { cx: 1480.0, cy: 660.0, w: 200.0, h: 200.0, rotation: 0.3 };
+    let crop = warp(&img, &region, 224);
+    assert_eq!(opened.run_landmark(&crop).unwrap(), from_copy.run_landmark(&crop).unwrap());
 }
 
 #[test]
