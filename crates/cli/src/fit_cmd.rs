@@ -172,10 +172,38 @@ fn fit_record(what: &str, solved: wildhand_pipeline::solve::Solved, is_left: boo
     Ok((serde_json::to_value(&rec)?, mesh))
 }
 
+/// The hand model a fit runs on, with the network that starts it.
+pub enum Decoder {
+    /// The shipped network, which decodes into this very model: its copy is the fit's too.
+    Shared(Predictor),
+    /// A model of the fit's own, and the network (a checkpoint's, decoding into its own
+    /// model) or none.
+    Own(Box<HandModel<f64>>, Option<Predictor>),
+}
+
+impl Decoder {
+    /// The model the fit runs on.
+    pub fn model(&self) -> &HandModel<f64> {
+        match self {
+            Decoder::Shared(p) => p.model(),
+            Decoder::Own(m, _) => m,
+        }
+    }
+
+    /// The network, if the fit starts from one.
+    pub fn net(&self) -> Option<&Predictor> {
+        match self {
+            Decoder::Shared(p) => Some(p),
+            Decoder::Own(_, p) => p.as_ref(),
+        }
+    }
+}
+
 impl FitArgs {
-    /// The starting strategy and, for `net`, the network.
-    pub fn init(&self, model: &ModelArgs, data: &wildhand_model::ManoData) -> Result<(Init, Option<Predictor>)> {
-        let builtin_right = model.model.is_none() && data.side == wildhand_model::Side::Right;
+    /// The starting strategy, and the hand model `model` (built from the `--model` choice)
+    /// with the network that starts the fit.
+    pub fn init(&self, args: &ModelArgs, model: HandModel<f64>) -> Result<(Init, Decoder)> {
+        let builtin_right = args.model.is_none() && model.data().side == wildhand_model::Side::Right;
         let init = self.init.unwrap_or(if builtin_right || self.checkpoint.is_some() { InitArg::Net } else { InitArg::Search });
         if !(self.fallback_rms > 0.0 && self.fallback_rms.is_finite()) {
             bail!("--fallback-rms must be a positive number, not {}", self.fallback_rms);
@@ -183,18 +211,17 @@ impl FitArgs {
         if !(0.0..=1.0).contains(&self.flip_margin) {
             bail!("--flip-margin must be in [0, 1], not {}", self.flip_margin);
         }
-        Ok(match init {
-            InitArg::Search => (Init::Search, None),
-            InitArg::Net => {
-                let p = match &self.checkpoint {
-                    Some(run) => crate::predict_cmd::open(run, model, "cpu")?,
-                    None => Predictor::shipped(data).map_err(|e| anyhow::anyhow!(e))?,
-                };
+        Ok(match (init, &self.checkpoint) {
+            (InitArg::Search, _) => (Init::Search, Decoder::Own(Box::new(model), None)),
+            (InitArg::Net, Some(run)) => {
+                let p = crate::predict_cmd::open(run, args, "cpu")?;
                 if !p.keypoints_only() {
                     bail!("--checkpoint: --init net needs a network that reads keypoints alone (input keypoints or 2d), not images");
                 }
-                (Init::Net, Some(p))
+                (Init::Net, Decoder::Own(Box::new(model), Some(p)))
             }
+            // The shipped network reads keypoints alone.
+            (InitArg::Net, None) => (Init::Net, Decoder::Shared(Predictor::shipped_for(model).map_err(|e| anyhow::anyhow!(e))?)),
         })
     }
 }
@@ -208,25 +235,17 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
     }
     // A photo's detection runs on its own thread while the hand model and the network load:
     // neither waits for the other.
-    let (data, (init, net), found) = std::thread::scope(|s| -> Result<_> {
+    let ((init, decoder), found) = std::thread::scope(|s| -> Result<_> {
         let found = match (&a.keypoints, &a.image) {
             (None, Some(img)) => Some(s.spawn(|| a.detector.keypoints_for(img))),
             _ => None,
         };
-        let data = a.model.load()?;
-        let init = a.fit.init(&a.model, &data)?;
+        let model = HandModel::<f64>::new(a.model.load()?)?;
+        let init = a.fit.init(&a.model, model)?;
         let found = found.map(|h| h.join().map_err(|_| anyhow::anyhow!("the detector's thread stopped"))?).transpose()?;
-        Ok((data, init, found))
+        Ok((init, found))
     })?;
-    // The shipped network decodes into this very model: its copy is the fit's too.
-    let own;
-    let model = match (&net, &a.fit.checkpoint) {
-        (Some(p), None) => p.model(),
-        _ => {
-            own = HandModel::<f64>::new(data)?;
-            &own
-        }
-    };
+    let (model, net) = (decoder.model(), decoder.net());
     let fitter = Fitter::new(model, options)?;
     let (inputs, source) = match (&a.keypoints, &a.image, found) {
         (Some(k), _, _) => (read_inputs(k)?, k.clone()),

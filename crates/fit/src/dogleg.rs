@@ -125,7 +125,9 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
     let mut d = vec![0.0; n]; // Moré's scaling, never decreasing
     let (mut g, mut jtj, mut chol) = (vec![0.0; n], vec![0.0; n * n], vec![0.0; n * n]);
     let (mut hgn, mut hsd, mut h, mut jg) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; m]);
-    let (mut xn, mut rn, mut hd) = (vec![0.0; n], vec![0.0; m], vec![0.0; n]);
+    // A vector of the scaled variables taken back to the unscaled ones (v / D): the gradient
+    // for the steepest-descent step, then each step tried.
+    let (mut xn, mut rn, mut unscaled) = (vec![0.0; n], vec![0.0; m], vec![0.0; n]);
     let mut radius = opt.initial_radius;
     // Normal equations in scaled variables z = D x: J~ = J D^-1.
     // Row by row over each row's non-zero span: regularisation rows hold one entry and rows
@@ -179,10 +181,10 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
             // Steepest descent: the minimiser of the linear model along -g.
             jg.fill(0.0);
             for j in 0..n {
-                hd[j] = g[j] / d[j];
+                unscaled[j] = g[j] / d[j];
             }
             for &i in &active {
-                jg[i] = jac[i * n..(i + 1) * n].iter().zip(&hd).map(|(a, b)| a * b).sum();
+                jg[i] = jac[i * n..(i + 1) * n].iter().zip(&unscaled).map(|(a, b)| a * b).sum();
             }
             gg = g.iter().map(|v| v * v).sum();
             let alpha = gg / jg.iter().map(|v| v * v).sum::<f64>().max(1e-300);
@@ -222,8 +224,8 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
             break;
         }
         for j in 0..n {
-            hd[j] = h[j] / d[j];
-            xn[j] = x[j] + hd[j];
+            unscaled[j] = h[j] / d[j];
+            xn[j] = x[j] + unscaled[j];
         }
         p.eval(&xn, &mut rn, None);
         evaluations += 1;
@@ -231,7 +233,7 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
         // Predicted decrease of the linear model: F - |r + J h|^2 = -2 g.h - |J h|^2.
         let mut jh2 = 0.0;
         for &i in &active {
-            let v: f64 = jac[i * n..(i + 1) * n].iter().zip(&hd).map(|(a, b)| a * b).sum();
+            let v: f64 = jac[i * n..(i + 1) * n].iter().zip(&unscaled).map(|(a, b)| a * b).sum();
             jh2 += v * v;
         }
         let gh: f64 = g.iter().zip(&h).map(|(a, b)| a * b).sum();

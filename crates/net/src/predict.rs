@@ -48,6 +48,19 @@ pub struct Predictor {
     device: Device,
 }
 
+/// A hand model of its own, built from a copy of `data`.
+fn own_model(data: &ManoData) -> Result<HandModel<f64>, crate::Error> {
+    Ok(HandModel::<f64>::new(data.clone()).map_err(|e| e.to_string())?)
+}
+
+/// The shipped network decodes into a right hand.
+fn right_only(data: &ManoData) -> Result<(), crate::Error> {
+    if data.side != wildhand_model::Side::Right {
+        return Err("the shipped network decodes into the right hand (a left hand is mirrored into it when its keypoints say is_left); use the right-hand model".into());
+    }
+    Ok(())
+}
+
 impl Predictor {
     /// The hand model it decodes with.
     pub fn model(&self) -> &HandModel<f64> {
@@ -60,8 +73,7 @@ impl Predictor {
     }
 
     /// A predictor of `encoder`, decoding with `model`.
-    fn assemble(encoder: Encoder, model: &ManoData, config: TrainConfig, enc: EncoderConfig, device: &Device) -> Result<Predictor, crate::Error> {
-        let model = HandModel::<f64>::new(model.clone()).map_err(|e| e.to_string())?;
+    fn assemble(encoder: Encoder, model: HandModel<f64>, config: TrainConfig, enc: EncoderConfig, device: &Device) -> Result<Predictor, crate::Error> {
         let anatomy = wildhand_model::anatomy::Anatomy::new(&model)?;
         Ok(Predictor { encoder, model, anatomy, config, enc, device: device.clone() })
     }
@@ -74,11 +86,17 @@ impl Predictor {
             let parts = read_checkpoint(path)?;
             encoder = load_weights(encoder, &parts.weights, path)?;
         }
-        Predictor::assemble(encoder, model, config, enc, device)
+        Predictor::assemble(encoder, own_model(model)?, config, enc, device)
     }
 
     /// The encoder of a weights file's bytes ([`crate::weights`]) on `device`.
     pub fn from_weights(model: &ManoData, file: &crate::weights::WeightsFile, device: &Device) -> Result<Predictor, crate::Error> {
+        Predictor::from_weights_for(own_model(model)?, file, device)
+    }
+
+    /// As [`Predictor::from_weights`], decoding with a hand model already built (moved in,
+    /// not copied and built again).
+    pub fn from_weights_for(model: HandModel<f64>, file: &crate::weights::WeightsFile, device: &Device) -> Result<Predictor, crate::Error> {
         file.config.validate().map_err(|e| format!("{}: {e}", file.name))?;
         let enc = file.config.net.encoder();
         // Every parameter is replaced by the file's, so none is drawn: burn's parameters are
@@ -95,10 +113,16 @@ impl Predictor {
     /// The network that ships with wildhand (the 2D-input network, its weights read in
     /// place from the binary) on the CPU.
     pub fn shipped(model: &ManoData) -> Result<Predictor, crate::Error> {
-        if model.side != wildhand_model::Side::Right {
-            return Err("the shipped network decodes into the right hand (a left hand is mirrored into it when its keypoints say is_left); use the right-hand model".into());
-        }
-        Predictor::from_weights(model, &crate::weights::shipped()?, &crate::device::inference())
+        right_only(model)?;
+        Predictor::shipped_for(own_model(model)?)
+    }
+
+    /// As [`Predictor::shipped`], decoding with a hand model already built (moved in, not
+    /// copied and built again): a process that fits what the network predicts can run the
+    /// fit on [`Predictor::model`].
+    pub fn shipped_for(model: HandModel<f64>) -> Result<Predictor, crate::Error> {
+        right_only(model.data())?;
+        Predictor::from_weights_for(model, &crate::weights::shipped()?, &crate::device::inference())
     }
 
     /// Whether this network reads keypoints alone (no image pixels).

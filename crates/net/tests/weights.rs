@@ -72,4 +72,14 @@ fn the_shipped_weights_match_their_hash_and_read_keypoints() {
     let pts: [[f64; 2]; 21] = std::array::from_fn(|i| [200.0 + 4.0 * (i % 7) as f64, 90.0 + 6.0 * (i / 3) as f64]);
     let (a, b) = (p.predict_keypoints(&[(pts, [1.0; 21])]), q.predict_keypoints(&[(pts, [1.0; 21])]));
     assert_eq!(a[0].as_ref().unwrap().joints2d, b[0].as_ref().unwrap().joints2d);
+    // Given a model already built, it decodes with that one and predicts the same.
+    let model = wildhand_model::HandModel::<f64>::new(builtin::builtin_right().clone()).unwrap();
+    let r = Predictor::shipped_for(model).unwrap();
+    assert_eq!(r.model().data(), builtin::builtin_right());
+    let c = r.predict_keypoints(&[(pts, [1.0; 21])]);
+    assert_eq!(a[0].as_ref().unwrap().joints2d, c[0].as_ref().unwrap().joints2d);
+    // The left hand is refused as by `shipped`.
+    let left = wildhand_model::HandModel::<f64>::new(builtin::builtin(wildhand_model::Side::Left)).unwrap();
+    let (e1, e2) = (Predictor::shipped_for(left).err().unwrap().to_string(), Predictor::shipped(&builtin::builtin(wildhand_model::Side::Left)).err().unwrap().to_string());
+    assert!(e1 == e2 && e1.contains("right hand"), "{e1}");
 }
