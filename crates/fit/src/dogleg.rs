@@ -62,8 +62,12 @@ pub struct Report {
     pub stop: Stop,
 }
 
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
 fn norm(v: &[f64]) -> f64 {
-    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+    dot(v, v).sqrt()
 }
 
 /// Solves `(A + lambda I) x = b` for symmetric positive semi-definite `A` (`n x n`) by
@@ -184,9 +188,9 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
                 unscaled[j] = g[j] / d[j];
             }
             for &i in &active {
-                jg[i] = jac[i * n..(i + 1) * n].iter().zip(&unscaled).map(|(a, b)| a * b).sum();
+                jg[i] = dot(&jac[i * n..(i + 1) * n], &unscaled);
             }
-            gg = g.iter().map(|v| v * v).sum();
+            gg = dot(&g, &g);
             let alpha = gg / jg.iter().map(|v| v * v).sum::<f64>().max(1e-300);
             for j in 0..n {
                 hsd[j] = -alpha * g[j];
@@ -233,10 +237,10 @@ pub fn solve(p: &dyn Problem, x0: &[f64], opt: &Options) -> Report {
         // Predicted decrease of the linear model: F - |r + J h|^2 = -2 g.h - |J h|^2.
         let mut jh2 = 0.0;
         for &i in &active {
-            let v: f64 = jac[i * n..(i + 1) * n].iter().zip(&unscaled).map(|(a, b)| a * b).sum();
+            let v = dot(&jac[i * n..(i + 1) * n], &unscaled);
             jh2 += v * v;
         }
-        let gh: f64 = g.iter().zip(&h).map(|(a, b)| a * b).sum();
+        let gh = dot(&g, &h);
         let predicted = -2.0 * gh - jh2;
         let rho = if predicted > 0.0 { (cost - new_cost) / predicted } else { -1.0 };
         if rho > 0.0 && new_cost.is_finite() {

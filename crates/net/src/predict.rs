@@ -53,14 +53,6 @@ fn own_model(data: &ManoData) -> Result<HandModel<f64>, crate::Error> {
     Ok(HandModel::<f64>::new(data.clone()).map_err(|e| e.to_string())?)
 }
 
-/// The shipped network decodes into a right hand.
-fn right_only(data: &ManoData) -> Result<(), crate::Error> {
-    if data.side != wildhand_model::Side::Right {
-        return Err("the shipped network decodes into the right hand (a left hand is mirrored into it when its keypoints say is_left); use the right-hand model".into());
-    }
-    Ok(())
-}
-
 impl Predictor {
     /// The hand model it decodes with.
     pub fn model(&self) -> &HandModel<f64> {
@@ -113,7 +105,6 @@ impl Predictor {
     /// The network that ships with wildhand (the 2D-input network, its weights read in
     /// place from the binary) on the CPU.
     pub fn shipped(model: &ManoData) -> Result<Predictor, crate::Error> {
-        right_only(model)?;
         Predictor::shipped_for(own_model(model)?)
     }
 
@@ -121,7 +112,9 @@ impl Predictor {
     /// copied and built again): a process that fits what the network predicts can run the
     /// fit on [`Predictor::model`].
     pub fn shipped_for(model: HandModel<f64>) -> Result<Predictor, crate::Error> {
-        right_only(model.data())?;
+        if model.data().side != wildhand_model::Side::Right {
+            return Err("the shipped network decodes into the right hand (a left hand is mirrored into it when its keypoints say is_left); use the right-hand model".into());
+        }
         Predictor::from_weights_for(model, &crate::weights::shipped()?, &crate::device::inference())
     }
 
