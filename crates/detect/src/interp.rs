@@ -107,8 +107,11 @@ struct ConvPrep {
 
 impl ConvPrep {
     /// Packs weights of `shape`, f32 (`wide`) or else fp16 (`half`, widened a row at a time
-    /// as it is packed); `None` when there are neither.
-    fn new(shape: &[usize], wide: Option<&[f32]>, half: Option<&[half::f16]>, b: Option<View>) -> Result<Option<ConvPrep>, String> {
+    /// as it is packed); `None` when there are neither. Panels packed earlier (`cached`) are
+    /// taken instead where they are of this matrix, for this CPU, and their first and last
+    /// panels hold what packing puts there (sampled, see [`Packed::panel_holds`]); the flag
+    /// says whether they were.
+    fn new(shape: &[usize], wide: Option<&[f32]>, half: Option<&[half::f16]>, b: Option<View>, cached: Option<Packed>) -> Result<Option<(ConvPrep, bool)>, String> {
         let [cout, kh, kw, cin] = dims4(shape, "CONV_2D weights")?;
         if let Some(b) = b
             && b.data.len() < cout
@@ -117,12 +120,25 @@ impl ConvPrep {
         }
         let k = kh * kw * cin;
         let bias = b.map(|b| b.data);
-        let packed = match (wide, half) {
-            (Some(d), _) => Packed::new(d, cout, k, bias, level()),
-            (None, Some(h)) => Packed::from_rows(cout, k, |o, row| half::slice::HalfFloatSliceExt::convert_to_f32_slice(&h[o * k..(o + 1) * k], row), bias, level()),
-            (None, None) => return Ok(None),
+        let row = |o: usize, row: &mut [f32]| match (wide, half) {
+            (Some(d), _) => row.copy_from_slice(&d[o * k..(o + 1) * k]),
+            (None, Some(h)) => half::slice::HalfFloatSliceExt::convert_to_f32_slice(&h[o * k..(o + 1) * k], row),
+            (None, None) => {}
         };
-        Ok(Some(ConvPrep { packed, kh, kw, cin }))
+        if wide.is_none() && half.is_none() {
+            return Ok(None);
+        }
+        let weight = |o: usize, i: usize| match (wide, half) {
+            (Some(d), _) => d[o * k + i],
+            (None, Some(h)) => h[o * k + i].to_f32(),
+            (None, None) => 0.0,
+        };
+        let fits = |c: &Packed| c.n == cout && c.k == k && c.level == level() && c.panel_holds(0, weight, bias) && c.panel_holds(c.panels().saturating_sub(1), weight, bias);
+        let (packed, reused) = match cached.filter(fits) {
+            Some(c) => (c, true),
+            None => (Packed::from_rows(cout, k, row, bias, level()), false),
+        };
+        Ok(Some((ConvPrep { packed, kh, kw, cin }, reused)))
     }
 }
 
@@ -659,7 +675,18 @@ pub struct Model {
 
 impl Model {
     /// Plans `graph`.
-    pub fn new(mut graph: Graph) -> Result<Model, String> {
+    pub fn new(graph: Graph) -> Result<Model, String> {
+        Model::with_packs(graph, vec![]).map(|(m, _)| m)
+    }
+
+    /// Plans `graph` with its convolutions' panels taken from `cached` (the `i`-th for the
+    /// `i`-th packed convolution, as [`Model::packs`] lists them) wherever they are that
+    /// matrix's, packed for this CPU, and their first and last panels hold what packing
+    /// would put there (sampled: [`Packed::panel_holds`]); the others are packed. Also
+    /// returns how many were taken.
+    pub fn with_packs(mut graph: Graph, cached: Vec<Packed>) -> Result<(Model, usize), String> {
+        let mut cached = cached.into_iter();
+        let mut reused = 0;
         let nt = graph.tensors.len();
         let mut readers = vec![0usize; nt];
         // Per tensor, how many operators read it as a convolution's weights (input 1).
@@ -715,9 +742,10 @@ impl Model {
                 let b = node.inputs.get(2).copied().unwrap_or(-1);
                 if (b < 0 || constant(b).is_some())
                     && let t = &graph.tensors[w as usize]
-                    && let Some(prep) = ConvPrep::new(&t.shape, t.data.as_deref(), t.half.as_ref().map(Halves::as_slice), constant(b))?
+                    && let Some((prep, hit)) = ConvPrep::new(&t.shape, t.data.as_deref(), t.half.as_ref().map(Halves::as_slice), constant(b), cached.next())?
                 {
                     step.kind = Kind::Conv(prep);
+                    reused += hit as usize;
                 }
             }
             // An addition of this convolution's output (read by nothing else) and a tensor
@@ -787,7 +815,12 @@ impl Model {
         // What is left in fp16 (weights of a convolution that was not packed, or of several)
         // is read as f32 when the model runs.
         graph.tensors.iter_mut().for_each(widen_in_place);
-        Ok(Model { graph, steps, last_use })
+        Ok((Model { graph, steps, last_use }, reused))
+    }
+
+    /// The packed weights of its convolutions, in the order it runs them.
+    pub fn packs(&self) -> Vec<&Packed> {
+        self.steps.iter().filter_map(|s| if let Kind::Conv(p) = &s.kind { Some(&p.packed) } else { None }).collect()
     }
 
     /// The operators it runs, after folding: fewer than the graph's where additions and
@@ -894,7 +927,7 @@ impl Model {
                         Kind::Node => {
                             let w = self.view(&vals, node, 1)?;
                             let b = node.inputs.get(2).filter(|&&i| i >= 0).and_then(|&i| self.slot(&vals, i as usize));
-                            built = ConvPrep::new(w.shape, Some(w.data), None, b)?.ok_or("CONV_2D: no weights")?;
+                            built = ConvPrep::new(w.shape, Some(w.data), None, b, None)?.ok_or("CONV_2D: no weights")?.0;
                             &built
                         }
                     };

@@ -9,6 +9,8 @@
 //! the same way whichever thread and block it falls in, so the result does not depend on
 //! the thread count.
 
+use crate::flat::Flat;
+
 /// Output rows per GEMM micro-kernel call.
 pub const MR: usize = 6;
 
@@ -104,7 +106,8 @@ impl Epilogue {
 
 /// A weight matrix `n x k` (row `o` holds output channel `o`'s `k` weights, TFLite's OHWI
 /// layout) packed for one [`Level`] into panels of [`Level::panel`] channels: for each
-/// panel its biases, then for each of the `k` inputs its weights, zero past `n`.
+/// panel its biases, then for each of the `k` inputs its weights, zero past `n`. The panels
+/// are its own, or read in place from a file (the detector's pack cache).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Packed {
     /// Inputs per output.
@@ -113,7 +116,7 @@ pub struct Packed {
     pub n: usize,
     /// The level it is packed for.
     pub level: Level,
-    data: Vec<f32>,
+    data: Flat<f32>,
 }
 
 impl Packed {
@@ -130,23 +133,53 @@ impl Packed {
         let level = level.min(self::level());
         let mut wide = vec![0.0f32; k];
         let nr = level.panel();
-        let panels = n.div_ceil(nr);
-        let mut data = vec![0.0f32; panels * (k + 1) * nr];
-        for p in 0..panels {
-            let base = p * (k + 1) * nr;
-            let cols = nr.min(n - p * nr);
-            for j in 0..cols {
-                data[base + j] = bias.map_or(0.0, |b| b[p * nr + j]);
-            }
-            let panel = &mut data[base + nr..base + (k + 1) * nr];
-            for j in 0..cols {
-                row(p * nr + j, &mut wide);
-                for (d, &v) in panel[j..].iter_mut().step_by(nr).zip(&wide) {
-                    *d = v;
-                }
-            }
+        let mut data = vec![0.0f32; Packed::size(n, k, level)];
+        for (p, panel) in data.chunks_exact_mut((k + 1) * nr).enumerate() {
+            fill_panel(p, n, &row, bias, panel, &mut wide);
         }
-        Packed { k, n, level, data }
+        Packed { k, n, level, data: data.into() }
+    }
+
+    /// Panels packed earlier for `level`, read in place from `bytes` (`f32`s as this
+    /// machine stores them); `None` where this CPU does not run `level`, or `bytes` is not
+    /// [`Packed::size`] aligned values.
+    pub fn from_shared(n: usize, k: usize, level: Level, bytes: bytes::Bytes) -> Option<Packed> {
+        let fits = level <= self::level() && n > 0 && bytes.len() == Packed::size(n, k, level).checked_mul(4)?;
+        let data = Flat::view(bytes).filter(|_| fits)?;
+        Some(Packed { k, n, level, data })
+    }
+
+    /// How many values the panels of an `n x k` matrix take at `level`.
+    pub fn size(n: usize, k: usize, level: Level) -> usize {
+        n.div_ceil(level.panel()) * (k + 1) * level.panel()
+    }
+
+    /// Every panel's values, in order (what [`Packed::from_shared`] reads back).
+    pub fn values(&self) -> &[f32] {
+        self.data.as_slice()
+    }
+
+    /// Whether its panels are read in place from shared bytes.
+    pub fn is_shared(&self) -> bool {
+        self.data.is_shared()
+    }
+
+    /// Whether panel `p` holds, bit for bit, what packing puts there from `weight(o, i)`
+    /// (output `o`'s `i`-th weight) and `bias`: every bias, and every output's first, middle
+    /// and last weights (zero past `n`). A check that panels made elsewhere are of this
+    /// matrix and layout, at a cost of a few values per output.
+    pub fn panel_holds(&self, p: usize, weight: impl Fn(usize, usize) -> f32, bias: Option<&[f32]>) -> bool {
+        let nr = self.level.panel();
+        if p >= self.panels() || self.k == 0 {
+            return p < self.panels();
+        }
+        let panel = self.panel(p);
+        let same = |a: f32, b: f32| a.to_bits() == b.to_bits();
+        (0..nr).all(|j| {
+            let o = p * nr + j;
+            let real = o < self.n;
+            same(panel[j], if real { bias.map_or(0.0, |b| b[o]) } else { 0.0 }) && [0, self.k / 2, self.k - 1].iter().all(|&i| same(panel[nr + i * nr + j], if real { weight(o, i) } else { 0.0 }))
+        })
     }
 
     /// Its number of panels.
@@ -161,7 +194,24 @@ impl Packed {
 
     fn panel(&self, p: usize) -> &[f32] {
         let nr = self.level.panel();
-        &self.data[p * (self.k + 1) * nr..(p + 1) * (self.k + 1) * nr]
+        &self.data.as_slice()[p * (self.k + 1) * nr..(p + 1) * (self.k + 1) * nr]
+    }
+}
+
+/// Writes panel `p` of an `n`-output matrix into `panel` (`(k + 1) x nr` values, zero
+/// where it was given zeros and no channel falls): its biases, then its weights transposed.
+fn fill_panel(p: usize, n: usize, row: &impl Fn(usize, &mut [f32]), bias: Option<&[f32]>, panel: &mut [f32], wide: &mut [f32]) {
+    let nr = panel.len() / (wide.len() + 1);
+    let cols = nr.min(n.saturating_sub(p * nr));
+    for j in 0..cols {
+        panel[j] = bias.map_or(0.0, |b| b[p * nr + j]);
+    }
+    let weights = &mut panel[nr..];
+    for j in 0..cols {
+        row(p * nr + j, wide);
+        for (d, &v) in weights[j..].iter_mut().step_by(nr).zip(wide.iter()) {
+            *d = v;
+        }
     }
 }
 

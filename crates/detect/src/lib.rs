@@ -7,9 +7,11 @@
 #![deny(missing_docs)]
 
 pub mod fbs;
+pub mod flat;
 pub mod interp;
 pub mod kernels;
 pub mod models;
+pub mod pack_cache;
 pub mod pipeline;
 pub mod tflite;
 pub mod timing;
@@ -59,11 +61,25 @@ fn map_or_read(p: &std::path::Path) -> Result<bytes::Bytes, String> {
 
 impl Detector {
     /// Opens the models in `dir` (see [`models::default_dir`]); `lite` picks the lite
-    /// landmark model.
+    /// landmark model. Their packed weights are read from, or else written to, the cache
+    /// in [`pack_cache::cache_dir`].
     pub fn open(dir: &std::path::Path, lite: bool) -> Result<Detector> {
+        Detector::open_with(dir, lite, pack_cache::cache_dir().as_deref())
+    }
+
+    /// [`Detector::open`] with the packed weights cached in the folder `cache` (`None`:
+    /// packed afresh, nothing written).
+    pub fn open_with(dir: &std::path::Path, lite: bool, cache: Option<&std::path::Path>) -> Result<Detector> {
         let (palm, lm) = models::model_paths(dir, lite)?;
         let (pb, lb) = (map_or_read(&palm)?, map_or_read(&lm)?);
-        Detector::from_shared(pb, lb).map_err(|e| {
+        // Panels are read in place from a mapped file only where this machine stores f32s
+        // as the file does.
+        let cache = cache.filter(|_| cfg!(target_endian = "little"));
+        let load = |path: &std::path::Path, bytes: bytes::Bytes| {
+            let keyed = cache.map(|d| pack_cache::PackCache::new(d, path, pack_cache::model_hash(&bytes), kernels::level()));
+            tflite::Graph::parse_shared(bytes).map(|g| (g, keyed))
+        };
+        Detector::plan(|| load(&palm, pb), || load(&lm, lb)).map_err(|e| {
             let e = e.to_string();
             Error::Models(format!("{}: {e}", if e.starts_with("palm") { palm.display() } else { lm.display() }))
         })

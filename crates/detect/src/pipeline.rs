@@ -5,6 +5,7 @@
 //! on the upright 224 px warp of that region, and the landmarks mapped back to pixels.
 
 use crate::interp::{Model, Value};
+use crate::pack_cache::PackCache;
 use crate::tflite::Graph;
 use image::RgbImage;
 use rayon::prelude::*;
@@ -342,23 +343,37 @@ pub struct Detector {
 impl Detector {
     /// From the models' bytes.
     pub fn from_bytes(palm: &[u8], landmark: &[u8]) -> Result<Detector, crate::Error> {
-        Detector::plan(|| Graph::parse(palm), || Graph::parse(landmark))
+        Detector::plan(|| Graph::parse(palm).map(|g| (g, None)), || Graph::parse(landmark).map(|g| (g, None)))
     }
 
     /// From the models' bytes, held and read in place while the models are planned (their
     /// fp16 weights are packed from them, not from a copy).
     pub fn from_shared(palm: bytes::Bytes, landmark: bytes::Bytes) -> Result<Detector, crate::Error> {
-        Detector::plan(move || Graph::parse_shared(palm), move || Graph::parse_shared(landmark))
+        Detector::plan(move || Graph::parse_shared(palm).map(|g| (g, None)), move || Graph::parse_shared(landmark).map(|g| (g, None)))
     }
 
-    fn plan(palm: impl FnOnce() -> Result<Graph, String> + Send, landmark: impl FnOnce() -> Result<Graph, String> + Send) -> Result<Detector, crate::Error> {
+    /// Plans the two models side by side, each with its packed weights from its cache
+    /// where that holds them (else packed, and the cache written; one that cannot be
+    /// written is passed over: the next process packs again).
+    pub(crate) fn plan(
+        palm: impl FnOnce() -> Result<(Graph, Option<PackCache>), String> + Send,
+        landmark: impl FnOnce() -> Result<(Graph, Option<PackCache>), String> + Send,
+    ) -> Result<Detector, crate::Error> {
         let shape_ok = |g: &Graph, s: usize| g.inputs.len() == 1 && g.tensors[g.inputs[0]].shape == [1, s, s, 3];
-        let check = |g: Result<Graph, String>, what: &str, side: usize, outputs: usize| -> Result<Model, String> {
-            let g = g.map_err(|e| format!("{what} model: {e}"))?;
+        let check = |g: Result<(Graph, Option<PackCache>), String>, what: &str, side: usize, outputs: usize| -> Result<Model, String> {
+            let (g, cache) = g.map_err(|e| format!("{what} model: {e}"))?;
             if !shape_ok(&g, side) || g.outputs.len() != outputs {
                 return Err(format!("{what} model: expected one 1x{side}x{side}x3 input and {outputs} outputs"));
             }
-            Model::new(g).map_err(|e| format!("{what} model: {e}"))
+            let cached = cache.as_ref().map(PackCache::read).unwrap_or_default();
+            let (model, reused) = Model::with_packs(g, cached).map_err(|e| format!("{what} model: {e}"))?;
+            let packs = model.packs();
+            if let Some(c) = &cache
+                && reused < packs.len()
+            {
+                let _ = c.write(&packs);
+            }
+            Ok(model)
         };
         // The two models are read and planned side by side.
         let (palm, landmark) = rayon::join(|| check(palm(), "palm", 192, 2), || check(landmark(), "landmark", 224, 4));

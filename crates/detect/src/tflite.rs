@@ -80,54 +80,15 @@ pub struct TensorInfo {
 
 /// fp16 constant data: a view into the model file's bytes when those are shared with the
 /// graph ([`Graph::parse_shared`]), or its own copy. Equal when the values are.
-#[derive(Clone, Debug)]
-pub struct Halves(HalvesRepr);
+pub type Halves = crate::flat::Flat<half::f16>;
 
-impl PartialEq for Halves {
-    fn eq(&self, other: &Halves) -> bool {
-        self.as_slice() == other.as_slice()
+/// The halves of a file's little-endian bytes: a view into `shared` (which holds `raw`)
+/// where this machine's halves have the file's layout, else a copy.
+fn halves_from_le(raw: &[u8], shared: Option<&bytes::Bytes>) -> Halves {
+    if let Some(h) = shared.and_then(|b| Halves::view(b.slice_ref(raw))) {
+        return h;
     }
-}
-
-#[derive(Clone, Debug)]
-enum HalvesRepr {
-    Owned(Vec<half::f16>),
-    /// Little-endian halves, 2-byte aligned and of even length (checked when made).
-    Shared(bytes::Bytes),
-}
-
-impl Halves {
-    /// The halves of a file's little-endian bytes: a view into `shared` (which holds `raw`)
-    /// where this machine's halves have the file's layout, else a copy.
-    fn from_le(raw: &[u8], shared: Option<&bytes::Bytes>) -> Halves {
-        if let Some(b) = shared
-            && cfg!(target_endian = "little")
-            && bytemuck::try_cast_slice::<u8, half::f16>(raw).is_ok()
-        {
-            return Halves(HalvesRepr::Shared(b.slice_ref(raw)));
-        }
-        Halves(HalvesRepr::Owned(raw.chunks_exact(2).map(|c| half::f16::from_le_bytes([c[0], c[1]])).collect()))
-    }
-
-    /// The values.
-    pub fn as_slice(&self) -> &[half::f16] {
-        match &self.0 {
-            HalvesRepr::Owned(v) => v,
-            // Its alignment and length were checked when it was made.
-            HalvesRepr::Shared(b) => bytemuck::cast_slice(b),
-        }
-    }
-
-    /// Whether these are a view into the file's bytes rather than a copy.
-    pub fn is_shared(&self) -> bool {
-        matches!(self.0, HalvesRepr::Shared(_))
-    }
-}
-
-impl From<Vec<half::f16>> for Halves {
-    fn from(v: Vec<half::f16>) -> Halves {
-        Halves(HalvesRepr::Owned(v))
-    }
+    raw.chunks_exact(2).map(|c| half::f16::from_le_bytes([c[0], c[1]])).collect::<Vec<_>>().into()
 }
 
 /// One operator application.
@@ -315,7 +276,7 @@ impl Graph {
                     }
                     1 => {
                         need(2)?;
-                        half = Some(Halves::from_le(raw, shared));
+                        half = Some(halves_from_le(raw, shared));
                     }
                     2 => {
                         need(4)?;
@@ -387,7 +348,7 @@ impl Graph {
 
 #[cfg(test)]
 mod tests {
-    use super::Halves;
+    use super::halves_from_le;
 
     #[test]
     fn halves_are_viewed_in_place_where_aligned_and_copied_where_not() {
@@ -401,11 +362,11 @@ mod tests {
         let n = 2 * values.len();
         let (odd, even) = (&bytes[1..1 + n], &bytes[2 + n..2 + 2 * n]);
         let (odd, even) = if (bytes.as_ptr() as usize).is_multiple_of(2) { (odd, even) } else { (even, odd) };
-        let viewed = Halves::from_le(even, Some(&bytes));
+        let viewed = halves_from_le(even, Some(&bytes));
         assert!(viewed.is_shared() && viewed.as_slice() == values, "{viewed:?}");
-        let copied = Halves::from_le(odd, Some(&bytes));
+        let copied = halves_from_le(odd, Some(&bytes));
         assert!(!copied.is_shared() && copied.as_slice() == values, "{copied:?}");
-        assert!(!Halves::from_le(even, None).is_shared());
+        assert!(!halves_from_le(even, None).is_shared());
         assert_eq!(viewed, copied);
     }
 

@@ -278,3 +278,82 @@ fn fused_residual_blocks_equal_their_operators_one_by_one() {
         close(&got[1].data, &z, 1e-5);
     }
 }
+
+/// Two convolutions on fp16 weights (the first 40 outputs wide: more than one panel, the
+/// last one partly filled), as the detector's models hold them.
+fn two_convs(seed: u64) -> Graph {
+    let (h, w) = (6, 5);
+    let halves = |v: Vec<f32>| -> Option<wildhand_detect::tflite::Halves> { Some(v.into_iter().map(half::f16::from_f32).collect::<Vec<_>>().into()) };
+    let fp16 = |name: &str, shape: &[usize], n: usize, s: u64| TensorInfo { half: halves(rand(n, s)), ..t(name, shape, None) };
+    let tensors = vec![
+        t("x", &[1, h, w, 3], None),
+        fp16("w1", &[40, 3, 3, 3], 40 * 27, seed),
+        t("b1", &[40], Some(rand(40, seed + 1))),
+        t("y1", &[1, h, w, 40], None),
+        fp16("w2", &[20, 1, 1, 40], 20 * 40, seed + 2),
+        t("b2", &[20], Some(rand(20, seed + 3))),
+        t("y2", &[1, h, w, 20], None),
+    ];
+    let conv = |inputs: Vec<i32>, o: usize| Node { op: Op::Conv { pad: Padding::Same, stride: [1, 1], dilation: [1, 1], act: Act::Relu }, inputs, outputs: vec![o] };
+    Graph { tensors, nodes: vec![conv(vec![0, 1, 2], 3), conv(vec![3, 4, 5], 6)], inputs: vec![0], outputs: vec![6] }
+}
+
+/// The detector's pack cache: panels written by one process and mapped by the next plan the
+/// same model, bit for bit; a file of another model's hash, a truncated or damaged file,
+/// and panels of another model's weights under the right hash are all passed over and
+/// packed afresh.
+#[test]
+fn packed_weights_cached_on_disk_give_the_same_model() {
+    use wildhand_detect::kernels::level;
+    use wildhand_detect::pack_cache::{PackCache, model_hash};
+    let dir = std::env::temp_dir().join(format!("wildhand-pack-cache-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let x = [Value { data: rand(6 * 5 * 3, 9), shape: vec![1, 6, 5, 3] }];
+    let fresh = Model::new(two_convs(1)).unwrap();
+    let want = fresh.run(&x).unwrap();
+    assert_eq!(fresh.packs().len(), 2);
+    assert!(fresh.packs().iter().all(|p| !p.is_shared()));
+
+    let hash = model_hash(b"the model file's bytes");
+    let cache = PackCache::new(&dir, std::path::Path::new("/models/palm.tflite"), hash, level());
+    assert!(cache.read().is_empty(), "no file yet");
+    cache.write(&fresh.packs()).unwrap();
+    let read = cache.read();
+    assert_eq!(read.len(), 2);
+    assert!(read.iter().all(|p| p.is_shared()), "panels read in place");
+    assert_eq!(read.iter().collect::<Vec<_>>(), fresh.packs());
+    let (cached, reused) = Model::with_packs(two_convs(1), read).unwrap();
+    assert_eq!(reused, 2);
+    assert!(cached.packs().iter().all(|p| p.is_shared()));
+    assert_eq!(cached.run(&x).unwrap(), want);
+
+    // Another model's hash reads nothing; so do a truncated file and a foreign magic.
+    assert!(PackCache { hash: hash ^ 1, ..cache.clone() }.read().is_empty());
+    let bytes = std::fs::read(&cache.path).unwrap();
+    std::fs::write(&cache.path, &bytes[..bytes.len() - 4]).unwrap();
+    let partial = cache.read();
+    assert!(partial.len() < 2, "a truncated matrix is not read");
+    let (m, reused) = Model::with_packs(two_convs(1), partial).unwrap();
+    assert!(reused < 2);
+    assert_eq!(m.run(&x).unwrap(), want);
+    let mut foreign = bytes.clone();
+    foreign[0] ^= 0xff;
+    std::fs::write(&cache.path, &foreign).unwrap();
+    assert!(cache.read().is_empty());
+    // One flipped bit among the panels fails the file's checksum.
+    let mut flipped = bytes.clone();
+    let mid = flipped.len() * 2 / 3;
+    flipped[mid] ^= 1;
+    std::fs::write(&cache.path, &flipped).unwrap();
+    assert!(cache.read().is_empty());
+    std::fs::write(&cache.path, &bytes).unwrap();
+    assert_eq!(cache.read().len(), 2, "the file as written reads again");
+
+    // Panels of other weights under this hash: their first and last panels do not hold what
+    // packing these weights gives, so they are packed afresh.
+    cache.write(&Model::new(two_convs(100)).unwrap().packs()).unwrap();
+    let (m, reused) = Model::with_packs(two_convs(1), cache.read()).unwrap();
+    assert_eq!(reused, 0);
+    assert_eq!(m.run(&x).unwrap(), want);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -90,6 +90,46 @@ fn models_read_in_place_equal_models_read_from_a_copy() {
     assert_eq!(opened.run_landmark(&crop).unwrap(), from_copy.run_landmark(&crop).unwrap());
 }
 
+/// The packed weights cached on disk: the first open writes one file per model, the next
+/// reads them (and writes nothing), a damaged file is packed afresh and written again, and
+/// every detector computes exactly what one packed in memory does.
+#[test]
+fn detectors_from_the_pack_cache_equal_detectors_packed_afresh() {
+    use std::os::unix::fs::MetadataExt;
+    let Some(_) = detector() else { return };
+    let dir = models::default_dir();
+    let cache = std::env::temp_dir().join(format!("wildhand-detect-packs-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&cache);
+    let fresh = Detector::open_with(&dir, false, None).unwrap();
+    assert!(!cache.exists(), "nothing written without a cache");
+    let (img, _) = photo(1);
+    let input = warp(&img, &letterbox(&img), 192);
+    let crop = warp(&img, &Region { cx: 1480.0, cy: 660.0, w: 200.0, h: 200.0, rotation: 0.3 }, 224);
+    let same = |d: &Detector| {
+        assert_eq!(d.run_palm(&input).unwrap(), fresh.run_palm(&input).unwrap());
+        assert_eq!(d.run_landmark(&crop).unwrap(), fresh.run_landmark(&crop).unwrap());
+    };
+    let inodes = || -> Vec<u64> {
+        let mut files: Vec<_> = std::fs::read_dir(&cache).unwrap().map(|e| e.unwrap().path()).collect();
+        files.sort();
+        files.iter().map(|f| std::fs::metadata(f).unwrap().ino()).collect()
+    };
+    same(&Detector::open_with(&dir, false, Some(&cache)).unwrap());
+    let written = inodes();
+    assert_eq!(written.len(), 2, "one file per model");
+    same(&Detector::open_with(&dir, false, Some(&cache)).unwrap());
+    assert_eq!(inodes(), written, "a valid cache is read, not written again");
+    // A damaged file (its panels overwritten past the header) is replaced.
+    let palm = std::fs::read_dir(&cache).unwrap().map(|e| e.unwrap().path()).find(|p| p.to_string_lossy().contains("palm")).unwrap();
+    let mut bytes = std::fs::read(&palm).unwrap();
+    let n = bytes.len();
+    bytes[n / 2..].fill(0x7f);
+    std::fs::write(&palm, &bytes).unwrap();
+    same(&Detector::open_with(&dir, false, Some(&cache)).unwrap());
+    assert_ne!(inodes(), written, "a damaged cache is written again");
+    let _ = std::fs::remove_dir_all(&cache);
+}
+
 #[test]
 fn reference_photos_against_their_annotations() {
     let Some(mut det) = detector() else { return };
