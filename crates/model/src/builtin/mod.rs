@@ -26,9 +26,10 @@ pub const POSE_PRIOR_SAMPLES: usize = 20_000;
 /// The built-in right hand, made once per process: read from its disk cache
 /// ([`cache_file`]) in a few milliseconds, else generated (about 0.1 s) and cached.
 pub fn builtin_right() -> &'static ManoData {
-    static MODEL: OnceLock<ManoData> = OnceLock::new();
     MODEL.get_or_init(|| load_or_generate(cache_file().as_deref()))
 }
+
+static MODEL: OnceLock<ManoData> = OnceLock::new();
 
 /// The file the built-in right hand is cached in between processes: `$WILDHAND_BUILTIN_CACHE`
 /// (`off`: no cache), else `<cache>/builtin-right-<key>.npz` in [`crate::cache_root`], where
@@ -62,11 +63,17 @@ pub fn load_or_generate(cache: Option<&std::path::Path>) -> ManoData {
     d
 }
 
-/// The built-in hand of either side (the left is the mirror image of the right).
+/// The built-in hand of either side (the left is the mirror image of the right), a copy of
+/// its own. Until [`builtin_right`] has made the process's shared copy, it is read from its
+/// disk cache for the caller alone (a process that builds one hand model then holds its
+/// arrays once, not twice); without a valid cache file, the shared copy is made (and the
+/// file written) and this is a clone of it.
 pub fn builtin(side: Side) -> ManoData {
+    let read = || cache_file().and_then(|p| crate::load(&p).ok()).filter(|d| d.side == Side::Right);
+    let right = || MODEL.get().cloned().or_else(read).unwrap_or_else(|| builtin_right().clone());
     match side {
-        Side::Right => builtin_right().clone(),
-        Side::Left => builtin_right().mirrored(),
+        Side::Right => right(),
+        Side::Left => MODEL.get().map_or_else(|| right().mirrored(), ManoData::mirrored),
     }
 }
 
