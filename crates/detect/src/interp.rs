@@ -120,18 +120,23 @@ impl ConvPrep {
         }
         let k = kh * kw * cin;
         let bias = b.map(|b| b.data);
-        let row = |o: usize, row: &mut [f32]| match (wide, half) {
-            (Some(d), _) => row.copy_from_slice(&d[o * k..(o + 1) * k]),
-            (None, Some(h)) => half::slice::HalfFloatSliceExt::convert_to_f32_slice(&h[o * k..(o + 1) * k], row),
-            (None, None) => {}
-        };
-        if wide.is_none() && half.is_none() {
-            return Ok(None);
+        #[derive(Clone, Copy)]
+        enum Src<'a> {
+            F32(&'a [f32]),
+            F16(&'a [half::f16]),
         }
-        let weight = |o: usize, i: usize| match (wide, half) {
-            (Some(d), _) => d[o * k + i],
-            (None, Some(h)) => h[o * k + i].to_f32(),
-            (None, None) => 0.0,
+        let w = match (wide, half) {
+            (Some(d), _) => Src::F32(d),
+            (None, Some(h)) => Src::F16(h),
+            (None, None) => return Ok(None),
+        };
+        let row = |o: usize, row: &mut [f32]| match w {
+            Src::F32(d) => row.copy_from_slice(&d[o * k..(o + 1) * k]),
+            Src::F16(h) => half::slice::HalfFloatSliceExt::convert_to_f32_slice(&h[o * k..(o + 1) * k], row),
+        };
+        let weight = |o: usize, i: usize| match w {
+            Src::F32(d) => d[o * k + i],
+            Src::F16(h) => h[o * k + i].to_f32(),
         };
         let fits = |c: &Packed| c.n == cout && c.k == k && c.level == level() && c.panel_holds(0, weight, bias) && c.panel_holds(c.panels().saturating_sub(1), weight, bias);
         let (packed, reused) = match cached.filter(fits) {

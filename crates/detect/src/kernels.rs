@@ -144,7 +144,7 @@ impl Packed {
     /// machine stores them); `None` where this CPU does not run `level`, or `bytes` is not
     /// [`Packed::size`] aligned values.
     pub fn from_shared(n: usize, k: usize, level: Level, bytes: bytes::Bytes) -> Option<Packed> {
-        let fits = level <= self::level() && n > 0 && bytes.len() == Packed::size(n, k, level).checked_mul(4)?;
+        let fits = level <= self::level() && n > 0 && Some(bytes.len()) == Packed::bytes_for(n, k, level);
         let data = Flat::view(bytes).filter(|_| fits)?;
         Some(Packed { k, n, level, data })
     }
@@ -152,6 +152,12 @@ impl Packed {
     /// How many values the panels of an `n x k` matrix take at `level`.
     pub fn size(n: usize, k: usize, level: Level) -> usize {
         n.div_ceil(level.panel()) * (k + 1) * level.panel()
+    }
+
+    /// How many bytes the panels of an `n x k` matrix take at `level`, `None` past
+    /// `usize` (sizes read from a file are checked with it).
+    pub fn bytes_for(n: usize, k: usize, level: Level) -> Option<usize> {
+        n.div_ceil(level.panel()).checked_mul(k.checked_add(1)?)?.checked_mul(level.panel() * 4)
     }
 
     /// Every panel's values, in order (what [`Packed::from_shared`] reads back).

@@ -11,15 +11,15 @@
 //! written again, atomically.
 //!
 //! Layout, little-endian: the magic `WHPACK` and a version (2 bytes), the model's hash (16),
-//! the level (4), the number of matrices (4), an xxh3-64 of everything after the table
+//! the level (4), the number of matrices (4), an xxh3-64 of everything after these 40 bytes
 //! (8), then per matrix its `n`, `k` and the byte offset of its panels (8 each), then the
-//! panels, each 64-byte aligned. A file whose panels do not hash to its header's value (a
-//! damaged file) is not read.
+//! panels, each 64-byte aligned. A file whose table and panels do not hash to its header's
+//! value (a damaged file) is not read.
 
 use crate::kernels::{Level, Packed};
 use std::path::{Path, PathBuf};
 
-const MAGIC: &[u8; 8] = b"WHPACK\x00\x02";
+const MAGIC: &[u8; 8] = b"WHPACK\x00\x03";
 const HEAD: usize = 40;
 const ENTRY: usize = 24;
 const ALIGN: usize = 64;
@@ -86,18 +86,15 @@ impl PackCache {
         if b.get(..8)? != MAGIC || u128::from_le_bytes(b.get(8..24)?.try_into().ok()?) != self.hash {
             return None;
         }
-        let level = level_of(u32_at(24)?)?;
-        let count = u32_at(28)? as usize;
-        let body = (HEAD + count.checked_mul(ENTRY)?).next_multiple_of(ALIGN);
-        if xxhash_rust::xxh3::xxh3_64(b.get(body..)?) != u64::from_le_bytes(b.get(32..40)?.try_into().ok()?) {
+        if xxhash_rust::xxh3::xxh3_64(b.get(HEAD..)?) != u64::from_le_bytes(b.get(32..40)?.try_into().ok()?) {
             return None;
         }
-        (0..count)
+        let level = level_of(u32_at(24)?)?;
+        (0..u32_at(28)? as usize)
             .map(|i| {
                 let e = HEAD + i * ENTRY;
                 let (n, k, at) = (u64_at(e)?, u64_at(e + 8)?, u64_at(e + 16)?);
-                let len = Packed::size(n, k, level).checked_mul(4)?;
-                let end = at.checked_add(len).filter(|&end| end <= b.len())?;
+                let end = at.checked_add(Packed::bytes_for(n, k, level)?).filter(|&end| end <= b.len())?;
                 Packed::from_shared(n, k, level, b.slice(at..end))
             })
             .collect()
@@ -115,8 +112,7 @@ impl PackCache {
         head.extend_from_slice(&level_code(level).to_le_bytes());
         head.extend_from_slice(&u32::try_from(packs.len()).map_err(|_| "pack cache: too many matrices")?.to_le_bytes());
         head.extend_from_slice(&[0; 8]);
-        let body = (HEAD + ENTRY * packs.len()).next_multiple_of(ALIGN);
-        let mut at = body;
+        let mut at = (HEAD + ENTRY * packs.len()).next_multiple_of(ALIGN);
         let mut offsets = vec![];
         for p in packs {
             for v in [p.n, p.k, at] {
@@ -134,8 +130,7 @@ impl PackCache {
                 out.extend(p.values().iter().flat_map(|v| v.to_le_bytes()));
             }
         }
-        out.resize(out.len().max(body), 0);
-        let sum = xxhash_rust::xxh3::xxh3_64(&out[body..]);
+        let sum = xxhash_rust::xxh3::xxh3_64(&out[HEAD..]);
         out[32..40].copy_from_slice(&sum.to_le_bytes());
         if let Some(dir) = self.path.parent() {
             std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;

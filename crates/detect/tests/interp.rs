@@ -346,6 +346,15 @@ fn packed_weights_cached_on_disk_give_the_same_model() {
     flipped[mid] ^= 1;
     std::fs::write(&cache.path, &flipped).unwrap();
     assert!(cache.read().is_empty());
+    // A table of absurd sizes under a valid checksum (its layout: a 40-byte header whose
+    // last 8 bytes are the xxh3-64 of the rest, then n, k and offset per matrix) is passed
+    // over, not overflowed.
+    let mut absurd = bytes.clone();
+    absurd[40..48].copy_from_slice(&u64::MAX.to_le_bytes());
+    let sum = xxhash_rust::xxh3::xxh3_64(&absurd[40..]);
+    absurd[32..40].copy_from_slice(&sum.to_le_bytes());
+    std::fs::write(&cache.path, &absurd).unwrap();
+    assert!(cache.read().is_empty());
     std::fs::write(&cache.path, &bytes).unwrap();
     assert_eq!(cache.read().len(), 2, "the file as written reads again");
 
