@@ -69,11 +69,14 @@ pub fn load_or_generate(cache: Option<&std::path::Path>) -> ManoData {
 /// arrays once, not twice); without a valid cache file, the shared copy is made (and the
 /// file written) and this is a clone of it.
 pub fn builtin(side: Side) -> ManoData {
-    let read = || cache_file().and_then(|p| crate::load(&p).ok()).filter(|d| d.side == Side::Right);
-    let right = || MODEL.get().cloned().or_else(read).unwrap_or_else(|| builtin_right().clone());
-    match side {
-        Side::Right => right(),
-        Side::Left => MODEL.get().map_or_else(|| right().mirrored(), ManoData::mirrored),
+    let shared = |m: &ManoData| if side == Side::Right { m.clone() } else { m.mirrored() };
+    if let Some(m) = MODEL.get() {
+        return shared(m);
+    }
+    match cache_file().and_then(|p| crate::load(&p).ok()).filter(|d| d.side == Side::Right) {
+        Some(d) if side == Side::Right => d,
+        Some(d) => d.mirrored(),
+        None => shared(builtin_right()),
     }
 }
 
