@@ -233,6 +233,7 @@ fn settings(objective: &str, hypotheses: usize, pose_space: &str, ncomps: Option
         proportion_weight,
         pose_bound,
         pose_bound_weight,
+        tolerance: None,
     })
 }
 

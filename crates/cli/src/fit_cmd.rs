@@ -102,6 +102,10 @@ pub struct ObjectiveArgs {
     /// PCA pose: the weight of a coefficient's squared excess beyond --pose-bound.
     #[arg(long)]
     pose_bound_weight: Option<f64>,
+    /// The fit stops when a full Gauss-Newton step lowers the objective by less than this
+    /// fraction (smaller: closer convergence, more iterations).
+    #[arg(long, default_value_t = wildhand_fit::RELATIVE_TOL)]
+    tolerance: f64,
 }
 
 impl ObjectiveArgs {
@@ -121,6 +125,7 @@ impl ObjectiveArgs {
             proportion_weight: self.proportion_weight,
             pose_bound: self.pose_bound,
             pose_bound_weight: self.pose_bound_weight,
+            tolerance: Some(self.tolerance),
             ..Default::default()
         }
     }

@@ -70,6 +70,14 @@ pub struct FitOptions {
     pub solver: dogleg::Options,
 }
 
+/// The fit's convergence: it stops when a full Gauss-Newton step lowers the objective by
+/// less than this fraction. The objective's tail is linear (its residuals do not vanish),
+/// and from here on the iterations move the keypoints by thousandths of a pixel: on
+/// image_1's detected hand, 1e-6 against 1e-10 takes 22 iterations instead of 40 and moves
+/// the 2D keypoints by at most 0.0034 px and the 3D ones by 0.03 mm, and the 300 cases of
+/// `wildhand bench fit2d` keep their mean errors to four digits (1.929 px, 13.137 mm).
+pub const RELATIVE_TOL: f64 = 1e-6;
+
 /// The share of a template's phalanx ratio a fitted one may depart by freely.
 pub const PROPORTION_BAND: f64 = 0.15;
 
@@ -88,7 +96,7 @@ impl Default for FitOptions {
             pose_bound: PLAUSIBLE.pose_bound,
             hypotheses: 32,
             probe_iterations: 8,
-            solver: dogleg::Options { max_iterations: 200, ..Default::default() },
+            solver: dogleg::Options { max_iterations: 200, relative_tol: RELATIVE_TOL, ..Default::default() },
         }
     }
 }

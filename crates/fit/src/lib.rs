@@ -24,4 +24,6 @@ mod fit;
 pub mod settings;
 pub mod synthetic;
 
-pub use fit::{Camera, FitError, FitOptions, FitResult, Fitter, Observation, PLAUSIBLE, PROPORTION_BAND, PinholeFit, PinholeStart, PlausibleWeights, Units, depth_flip, rotation_hypotheses};
+pub use fit::{
+    Camera, FitError, FitOptions, FitResult, Fitter, Observation, PLAUSIBLE, PROPORTION_BAND, PinholeFit, PinholeStart, PlausibleWeights, RELATIVE_TOL, Units, depth_flip, rotation_hypotheses,
+};

@@ -3,7 +3,7 @@
 //! package's keyword arguments both come here, so the same settings give the same
 //! [`FitOptions`]; each check's error names the flag.
 
-use crate::{FitError, FitOptions, PLAUSIBLE};
+use crate::{FitError, FitOptions, PLAUSIBLE, dogleg};
 use wildhand_model::{PoseConfig, PoseSpace};
 
 /// Which objective the fit minimises.
@@ -56,6 +56,9 @@ pub struct Settings {
     pub pose_bound: Option<f64>,
     /// PCA pose: the weight of a coefficient's squared excess beyond the bound.
     pub pose_bound_weight: Option<f64>,
+    /// The least fraction a full Gauss-Newton step must lower the objective by for the
+    /// fit to go on (default [`crate::fit::RELATIVE_TOL`]).
+    pub tolerance: Option<f64>,
 }
 
 impl Default for Settings {
@@ -73,6 +76,7 @@ impl Default for Settings {
             proportion_weight: None,
             pose_bound: None,
             pose_bound_weight: None,
+            tolerance: None,
         }
     }
 }
@@ -103,6 +107,11 @@ impl Settings {
             {
                 return Err(FitError::Setting(format!("{flag} must be a number from 0.0 to 1000000000000.0, not {v:?}")));
             }
+        }
+        if let Some(t) = self.tolerance
+            && !(t.is_finite() && t > 0.0 && t < 1.0)
+        {
+            return Err(FitError::Setting(format!("--tolerance must be above 0 and below 1, not {t:?}")));
         }
         Ok(())
     }
@@ -144,6 +153,7 @@ impl Settings {
             (Some(sp), PoseSpace::Pca(n)) => Some(PoseConfig { space: PoseSpace::Pca(n.min(sp.space.len())), ..sp }),
             (sp, _) => sp,
         };
-        Ok(FitOptions { pose: PoseConfig { space, flat_hand_mean: false }, search_pose, ..o })
+        let solver = dogleg::Options { relative_tol: self.tolerance.unwrap_or(o.solver.relative_tol), ..o.solver };
+        Ok(FitOptions { pose: PoseConfig { space, flat_hand_mean: false }, search_pose, solver, ..o })
     }
 }

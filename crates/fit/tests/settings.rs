@@ -27,6 +27,7 @@ fn accepted_settings_give_finite_options_and_refused_ones_name_their_flag() {
             proportion_weight: draw(&mut rng),
             pose_bound: draw(&mut rng),
             pose_bound_weight: draw(&mut rng),
+            tolerance: draw(&mut rng),
         };
         match s.options() {
             Ok(o) => {
@@ -36,6 +37,8 @@ fn accepted_settings_give_finite_options_and_refused_ones_name_their_flag() {
                 assert!(o.robust.is_none_or(|r| r.is_finite() && r > 0.0), "{s:?}");
                 assert!(o.pose_bound.is_none_or(|(b, w)| b.is_finite() && b > 0.0 && w.is_finite() && w >= 0.0), "{s:?}");
                 assert!((1..=4096).contains(&o.hypotheses));
+                let t = o.solver.relative_tol;
+                assert!(t.is_finite() && t > 0.0 && t < 1.0, "{s:?} gave a tolerance of {t}");
                 ok += 1;
             }
             Err(e) => {
