@@ -57,7 +57,7 @@ pub struct Settings {
     /// PCA pose: the weight of a coefficient's squared excess beyond the bound.
     pub pose_bound_weight: Option<f64>,
     /// The least fraction a full Gauss-Newton step must lower the objective by for the
-    /// fit to go on (default [`crate::fit::RELATIVE_TOL`]).
+    /// fit to go on (default [`crate::RELATIVE_TOL`]).
     pub tolerance: Option<f64>,
 }
 
