@@ -451,25 +451,31 @@ fn max_pool(x: View, stride: [usize; 2], filter: [usize; 2], pad: Padding, act: 
     let [n, h, w, c] = dims4(x.shape, "MAX_POOL_2D")?;
     let (ho, pt) = window(h, filter[0], stride[0], 1, pad);
     let (wo, pl) = window(w, filter[1], stride[1], 1, pad);
-    let mut out = vec![f32::MIN; n * ho * wo * c];
-    for img in 0..n {
-        for oy in 0..ho {
-            for ox in 0..wo {
-                let o = &mut out[((img * ho + oy) * wo + ox) * c..][..c];
+    if ho == 0 || wo == 0 {
+        return Ok(Value { data: vec![], shape: vec![n, ho, wo, c] });
+    }
+    let mut out = scratch(n * ho * wo * c);
+    // Whole output rows on each thread (the row count includes the batch).
+    let rows_per = (n * ho).div_ceil(pieces(n * ho * wo * c * filter[0] * filter[1], 16384));
+    split_rows(&mut out, rows_per * wo * c, |piece, part| {
+        for (r, row) in part.chunks_mut(wo * c).enumerate() {
+            let (img, oy) = ((piece * rows_per + r) / ho, (piece * rows_per + r) % ho);
+            for (ox, o) in row.chunks_exact_mut(c).enumerate() {
+                o.fill(f32::MIN);
                 for ky in 0..filter[0] {
                     let Some(iy) = tap(oy, ky, stride[0], 1, pt, h) else { continue };
                     for kx in 0..filter[1] {
                         let Some(ix) = tap(ox, kx, stride[1], 1, pl, w) else { continue };
                         let s = &x.data[((img * h + iy) * w + ix) * c..][..c];
-                        for k in 0..c {
-                            o[k] = o[k].max(s[k]);
+                        for (v, &y) in o.iter_mut().zip(s) {
+                            *v = v.max(y);
                         }
                     }
                 }
             }
+            activate(row, act);
         }
-    }
-    activate(&mut out, act);
+    });
     Ok(Value { data: out, shape: vec![n, ho, wo, c] })
 }
 
@@ -483,21 +489,24 @@ fn resize_bilinear(x: View, oh: usize, ow: usize, align: bool, half: bool) -> Re
         let hi = ((p.ceil() as isize).max(0) as usize).min(size - 1);
         (lo.min(size - 1), hi, p - lo as f32)
     };
-    let mut out = vec![0.0f32; n * oh * ow * c];
-    for img in 0..n {
-        for y in 0..oh {
+    let mut out = scratch(n * oh * ow * c);
+    let rows_per = (n * oh).div_ceil(pieces(n * oh * ow * c, 16384));
+    split_rows(&mut out, rows_per * ow * c, |piece, part| {
+        for (r, row) in part.chunks_mut(ow * c).enumerate() {
+            let (img, y) = ((piece * rows_per + r) / oh, (piece * rows_per + r) % oh);
             let (y0, y1, fy) = interp(y, sy, h);
-            for xo in 0..ow {
+            for (xo, o) in row.chunks_exact_mut(c).enumerate() {
                 let (x0, x1, fx) = interp(xo, sx, w);
-                let at = |yy: usize, xx: usize, k: usize| x.data[((img * h + yy) * w + xx) * c + k];
+                let at = |yy: usize, xx: usize| &x.data[((img * h + yy) * w + xx) * c..][..c];
+                let (a, b, d, e) = (at(y0, x0), at(y0, x1), at(y1, x0), at(y1, x1));
                 for k in 0..c {
-                    let top = at(y0, x0, k) * (1.0 - fx) + at(y0, x1, k) * fx;
-                    let bot = at(y1, x0, k) * (1.0 - fx) + at(y1, x1, k) * fx;
-                    out[((img * oh + y) * ow + xo) * c + k] = top * (1.0 - fy) + bot * fy;
+                    let top = a[k] * (1.0 - fx) + b[k] * fx;
+                    let bot = d[k] * (1.0 - fx) + e[k] * fx;
+                    o[k] = top * (1.0 - fy) + bot * fy;
                 }
             }
         }
-    }
+    });
     Ok(Value { data: out, shape: vec![n, oh, ow, c] })
 }
 
@@ -508,6 +517,35 @@ fn pad(x: View, p: &[i32]) -> Result<Value, String> {
     }
     let shape: Vec<usize> = (0..r).map(|d| x.shape[d] + p[2 * d] as usize + p[2 * d + 1] as usize).collect();
     let total: usize = shape.iter().product();
+    if r == 4 && p[0] == 0 && p[1] == 0 && total > 0 {
+        // NHWC (the palm model pads channels on its skip branches): whole output rows on
+        // each thread, every value written.
+        let [n, h, w, c] = [x.shape[0], x.shape[1], x.shape[2], x.shape[3]];
+        let [ho, wo, co] = [shape[1], shape[2], shape[3]];
+        let (top, left, front) = (p[2] as usize, p[4] as usize, p[6] as usize);
+        let mut out = scratch(total);
+        let rows_per = (n * ho).div_ceil(pieces(total, 32768));
+        split_rows(&mut out, rows_per * wo * co, |piece, part| {
+            for (r, row) in part.chunks_mut(wo * co).enumerate() {
+                let (img, y) = ((piece * rows_per + r) / ho, (piece * rows_per + r) % ho);
+                if y < top || y - top >= h {
+                    row.fill(0.0);
+                    continue;
+                }
+                let src = &x.data[(img * h + y - top) * w * c..][..w * c];
+                for (xo, o) in row.chunks_exact_mut(co).enumerate() {
+                    if xo < left || xo - left >= w {
+                        o.fill(0.0);
+                    } else {
+                        o[..front].fill(0.0);
+                        o[front..front + c].copy_from_slice(&src[(xo - left) * c..][..c]);
+                        o[front + c..].fill(0.0);
+                    }
+                }
+            }
+        });
+        return Ok(Value { data: out, shape });
+    }
     let mut out = vec![0.0f32; total];
     let inner = *x.shape.last().unwrap_or(&1);
     let outer: usize = x.shape[..r.saturating_sub(1)].iter().product();
@@ -598,15 +636,42 @@ fn concat(xs: &[View], axis: i32, act: Act) -> Result<Value, String> {
     let inner: usize = first.shape[a + 1..].iter().product();
     let mut shape = first.shape.to_vec();
     shape[a] = xs.iter().map(|x| x.shape[a]).sum();
-    let mut data = Vec::with_capacity(shape.iter().product());
+    // Every value is written: the pieces fill the output in order.
+    let mut data = scratch(shape.iter().product());
+    let mut at = 0;
     for o in 0..outer {
         for x in xs {
             let n = x.shape[a] * inner;
-            data.extend_from_slice(&x.data[o * n..(o + 1) * n]);
+            data[at..at + n].copy_from_slice(&x.data[o * n..(o + 1) * n]);
+            at += n;
         }
     }
     activate(&mut data, act);
     Ok(Value { data, shape })
+}
+
+/// `x . w[o]` for the rows `o` of `w` (`n` values each) in `outs`, each summed in order
+/// from the first term as one running f32 sum would (so the results are those of that sum,
+/// bit for bit), eight rows at a time: eight independent chains of additions rather than
+/// one, each waiting on the one before.
+fn dots(x: &[f32], w: &[f32], n: usize, outs: &mut [f32]) {
+    let outs_len = outs.len();
+    let mut blocks = outs.chunks_exact_mut(8);
+    for (b, out) in (&mut blocks).enumerate() {
+        let rows: [&[f32]; 8] = std::array::from_fn(|j| &w[(8 * b + j) * n..(8 * b + j + 1) * n]);
+        let mut acc = [0.0f32; 8];
+        for (i, &v) in x.iter().enumerate() {
+            for j in 0..8 {
+                acc[j] += v * rows[j][i];
+            }
+        }
+        out.copy_from_slice(&acc);
+    }
+    let rest = blocks.into_remainder();
+    let done = outs_len - rest.len();
+    for (j, out) in rest.iter_mut().enumerate() {
+        *out = x.iter().zip(&w[(done + j) * n..(done + j + 1) * n]).map(|(p, q)| p * q).sum::<f32>();
+    }
 }
 
 fn fully_connected(x: View, w: View, b: Option<View>, act: Act, keep: bool) -> Result<Value, String> {
@@ -617,15 +682,17 @@ fn fully_connected(x: View, w: View, b: Option<View>, act: Act, keep: bool) -> R
     if in_n == 0 || !x.data.len().is_multiple_of(in_n) {
         return Err(format!("FULLY_CONNECTED: input {:?} does not fit weights {:?}", x.shape, w.shape));
     }
+    if w.data.len() < out_n * in_n || b.is_some_and(|b| b.data.len() < out_n) {
+        return Err(format!("FULLY_CONNECTED: too few weights or biases for {out_n} outputs of {in_n} inputs"));
+    }
     let batch = x.data.len() / in_n;
     let mut out = vec![0.0f32; batch * out_n];
-    for bi in 0..batch {
-        let xi = &x.data[bi * in_n..(bi + 1) * in_n];
-        for o in 0..out_n {
-            let wr = &w.data[o * in_n..(o + 1) * in_n];
-            let mut acc = b.map(|b| b.data[o]).unwrap_or(0.0);
-            acc += xi.iter().zip(wr).map(|(p, q)| p * q).sum::<f32>();
-            out[bi * out_n + o] = acc;
+    for (xi, o) in x.data.chunks_exact(in_n).zip(out.chunks_exact_mut(out_n)) {
+        dots(xi, w.data, in_n, o);
+        if let Some(b) = b {
+            for (v, &bias) in o.iter_mut().zip(b.data) {
+                *v += bias;
+            }
         }
     }
     activate(&mut out, act);
@@ -1042,7 +1109,30 @@ pub fn run_profiled(g: &Graph, inputs: &[Value]) -> Result<(Vec<Value>, std::col
 
 #[cfg(test)]
 mod tests {
-    use super::{give_back, scratch};
+    use super::{dots, give_back, scratch};
+
+    #[test]
+    fn eight_rows_at_a_time_sum_as_one_running_sum_does() {
+        // 19 rows (two blocks of eight and three left over) of 37 values, of mixed
+        // magnitudes so that the order of the additions shows in the last bits.
+        let (rows, n) = (19, 37);
+        let mut state = 7u64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * [1.0, 1e3, 1e-3][(state >> 20) as usize % 3]
+        };
+        let x: Vec<f32> = (0..n).map(|_| next()).collect();
+        let w: Vec<f32> = (0..rows * n).map(|_| next()).collect();
+        let mut got = vec![f32::NAN; rows];
+        dots(&x, &w, n, &mut got);
+        for (o, g) in got.iter().enumerate() {
+            let mut want = 0.0f32;
+            for i in 0..n {
+                want += x[i] * w[o * n + i];
+            }
+            assert_eq!(g.to_bits(), want.to_bits(), "row {o}");
+        }
+    }
 
     #[test]
     fn the_pool_reuses_a_larger_freed_buffer_rather_than_allocating() {

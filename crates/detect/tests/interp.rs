@@ -366,3 +366,115 @@ fn packed_weights_cached_on_disk_give_the_same_model() {
     assert_eq!(m.run(&x).unwrap(), want);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Equal values, or the first place they differ.
+fn same(got: &[f32], want: &[f32], what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}: length");
+    if let Some(i) = (0..got.len()).find(|&i| got[i] != want[i]) {
+        panic!("{what}: value {i} is {}, should be {}", got[i], want[i]);
+    }
+}
+
+/// MAX_POOL, RESIZE_BILINEAR, PAD, FULLY_CONNECTED and CONCATENATION at sizes where the interpreter
+/// splits them across threads (a batch of two, so that pieces cross images), against
+/// direct loops, on every thread count; pooled buffers come back holding earlier values,
+/// so every output value must be written.
+#[test]
+fn split_operators_match_direct_loops_on_every_thread_count() {
+    let (n, h, w, c) = (2, 40, 30, 24);
+    let x = rand(n * h * w * c, 21);
+    let at = |b: usize, y: usize, xx: usize, k: usize| x[((b * h + y) * w + xx) * c + k];
+    // MAX_POOL 3x3, stride 2, SAME (TensorFlow: out = ceil(in / 2), leading pad 0 here
+    // because (out - 1) * 2 + 3 - in = 1 is split 0 before, 1 after), then RELU6.
+    let (ph, pw) = (h.div_ceil(2), w.div_ceil(2));
+    let mut pool_want = vec![0.0f32; n * ph * pw * c];
+    for b in 0..n {
+        for oy in 0..ph {
+            for ox in 0..pw {
+                for k in 0..c {
+                    let mut m = f32::MIN;
+                    for y in 2 * oy..(2 * oy + 3).min(h) {
+                        for xx in 2 * ox..(2 * ox + 3).min(w) {
+                            m = m.max(at(b, y, xx, k));
+                        }
+                    }
+                    pool_want[((b * ph + oy) * pw + ox) * c + k] = m.clamp(0.0, 6.0);
+                }
+            }
+        }
+    }
+    // RESIZE_BILINEAR to 2x, half-pixel centres: source p = (o + 0.5) / 2 - 0.5, clamped.
+    let (rh, rw) = (2 * h, 2 * w);
+    let src = |o: usize, size: usize| -> (usize, usize, f32) {
+        let p = ((o as f32 + 0.5) / 2.0 - 0.5).max(0.0);
+        let lo = (p.floor() as usize).min(size - 1);
+        (lo, (lo + 1).min(size - 1), p - lo as f32)
+    };
+    let mut resize_want = vec![0.0f32; n * rh * rw * c];
+    for b in 0..n {
+        for oy in 0..rh {
+            let (y0, y1, fy) = src(oy, h);
+            for ox in 0..rw {
+                let (x0, x1, fx) = src(ox, w);
+                for k in 0..c {
+                    let top = at(b, y0, x0, k) * (1.0 - fx) + at(b, y0, x1, k) * fx;
+                    let bot = at(b, y1, x0, k) * (1.0 - fx) + at(b, y1, x1, k) * fx;
+                    resize_want[((b * rh + oy) * rw + ox) * c + k] = top * (1.0 - fy) + bot * fy;
+                }
+            }
+        }
+    }
+    // PAD rows 1 above and 2 below, columns 3 left, channels 4 in front and 5 after.
+    let (qh, qw, qc) = (h + 3, w + 3, c + 9);
+    let mut pad_want = vec![0.0f32; n * qh * qw * qc];
+    for b in 0..n {
+        for y in 0..h {
+            for xx in 0..w {
+                for k in 0..c {
+                    pad_want[((b * qh + y + 1) * qw + xx + 3) * qc + k + 4] = at(b, y, xx, k);
+                }
+            }
+        }
+    }
+    // FULLY_CONNECTED of every image's values (not a multiple of the 16 lanes) to 7 outputs.
+    let in_n = h * w * c;
+    let (fw, fb) = (rand(7 * in_n, 22), rand(7, 23));
+    let fc_want: Vec<f32> = (0..n * 7).map(|i| fb[i % 7] + (0..in_n).map(|j| x[(i / 7) * in_n + j] as f64 * fw[(i % 7) * in_n + j] as f64).sum::<f64>() as f32).collect();
+    let gp = graph(Op::MaxPool { pad: Padding::Same, stride: [2, 2], filter: [3, 3], act: Act::Relu6 }, &[n, h, w, c], vec![], &[n, ph, pw, c]);
+    let mut gr = graph(Op::ResizeBilinear { align_corners: false, half_pixel: true }, &[n, h, w, c], vec![t("size", &[2], None)], &[n, rh, rw, c]);
+    gr.tensors[1].ints = Some(vec![rh as i32, rw as i32]);
+    let mut gd = graph(Op::Pad, &[n, h, w, c], vec![t("p", &[4, 2], None)], &[n, qh, qw, qc]);
+    gd.tensors[1].ints = Some(vec![0, 0, 1, 2, 3, 0, 4, 5]);
+    let gf = graph(Op::FullyConnected { act: Act::None, keep_dims: false }, &[n, in_n], vec![t("w", &[7, in_n], Some(fw)), t("b", &[7], Some(fb))], &[n, 7]);
+    // CONCATENATION of x and a constant along the channels.
+    let extra = rand(n * h * w * 5, 24);
+    let mut cat_want = Vec::with_capacity(n * h * w * (c + 5));
+    for px in 0..n * h * w {
+        cat_want.extend_from_slice(&x[px * c..(px + 1) * c]);
+        cat_want.extend_from_slice(&extra[px * 5..(px + 1) * 5]);
+    }
+    let gc = graph(Op::Concat { axis: -1, act: Act::None }, &[n, h, w, c], vec![t("extra", &[n, h, w, 5], Some(extra))], &[n, h, w, c + 5]);
+    // A graph whose large intermediate (a 3x resize of x, no zeros in it) goes back to
+    // the running thread's buffer pool, for the outputs after it to be cut from.
+    let (bh, bw) = (3 * h, 3 * w);
+    let mut poison = graph(Op::ResizeBilinear { align_corners: false, half_pixel: true }, &[n, h, w, c], vec![t("size", &[2], None)], &[n, bh, bw, c]);
+    poison.tensors[1].ints = Some(vec![bh as i32, bw as i32]);
+    poison.tensors.push(t("pooled", &[n, bh / 2, bw / 2, c], None));
+    poison.nodes.push(Node { op: Op::MaxPool { pad: Padding::Valid, stride: [2, 2], filter: [2, 2], act: Act::None }, inputs: vec![2], outputs: vec![3] });
+    poison.outputs = vec![3];
+    for threads in [1, 2, 3] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            // Each operator's output cut from a pooled buffer of other values.
+            let after_poison = |g: &Graph, shape: Vec<usize>| {
+                run(&poison, &[Value { data: x.iter().map(|v| v + 2.0).collect(), shape: vec![n, h, w, c] }]).unwrap();
+                run(g, &[Value { data: x.clone(), shape }]).unwrap().remove(0).data
+            };
+            same(&after_poison(&gp, vec![n, h, w, c]), &pool_want, &format!("max pool, {threads} threads"));
+            close(&after_poison(&gr, vec![n, h, w, c]), &resize_want, 1e-6);
+            same(&after_poison(&gd, vec![n, h, w, c]), &pad_want, &format!("pad, {threads} threads"));
+            close(&after_poison(&gf, vec![n, in_n]), &fc_want, 1e-3);
+            same(&after_poison(&gc, vec![n, h, w, c]), &cat_want, &format!("concatenation, {threads} threads"));
+        });
+    }
+}
