@@ -620,31 +620,70 @@ mod x86 {
         }
     }
 
-    /// One output pixel, any kernel (AVX-512).
+    /// One output pixel, any kernel (AVX-512): four blocks of 16 channels at a time, so
+    /// that four chains of additions run at once (each block sums its taps in the same
+    /// order as alone), the last group as many blocks as are left, the last one masked.
     #[target_feature(enable = "avx512f")]
     unsafe fn dw512_pixel(s: &DwShape, x: &[f32], wts: &[f32], bias: &[f32], epi: &Epilogue, ky: (usize, usize), iy0: isize, ox: usize, out: &mut [f32]) {
         unsafe {
             let ch = s.ch;
-            let (lo, hi) = (_mm512_set1_ps(epi.lo), _mm512_set1_ps(epi.hi));
-            let (xp, wp, bp) = (x.as_ptr(), wts.as_ptr(), bias.as_ptr());
             let kx = tap_range(ox, s.kw, s.stride[1], s.dil[1], s.pad[1], s.w);
             let ix0 = (ox * s.stride[1]) as isize - s.pad[1] as isize;
-            let op = out.as_mut_ptr().add(ox * ch);
+            let px = Pixel { s, x: x.as_ptr(), w: wts.as_ptr(), b: bias.as_ptr(), epi, lo: _mm512_set1_ps(epi.lo), hi: _mm512_set1_ps(epi.hi), ky, iy0, kx, ix0, out: out.as_mut_ptr().add(ox * ch) };
             let mut c = 0;
-            while c < ch {
-                let m = mask(ch - c);
-                let mut acc = _mm512_maskz_loadu_ps(m, bp.add(c));
-                for ky in ky.0..ky.1 {
-                    let row = xp.add(((iy0 + (ky * s.dil[0]) as isize) as usize * s.w) * ch + c);
-                    let wrow = wp.add(ky * s.kw * ch + c);
-                    for kx in kx.0..kx.1 {
-                        let ix = (ix0 + (kx * s.dil[1]) as isize) as usize;
-                        acc = _mm512_fmadd_ps(_mm512_maskz_loadu_ps(m, row.add(ix * ch)), _mm512_maskz_loadu_ps(m, wrow.add(kx * ch)), acc);
+            while c + 64 <= ch {
+                px.blocks::<4>(c);
+                c += 64;
+            }
+            match (ch - c).div_ceil(16) {
+                0 => {}
+                1 => px.blocks::<1>(c),
+                2 => px.blocks::<2>(c),
+                3 => px.blocks::<3>(c),
+                _ => px.blocks::<4>(c),
+            }
+        }
+    }
+
+    /// What one depthwise output pixel reads and writes (AVX-512).
+    struct Pixel<'a> {
+        s: &'a DwShape,
+        x: *const f32,
+        w: *const f32,
+        b: *const f32,
+        epi: &'a Epilogue,
+        lo: __m512,
+        hi: __m512,
+        ky: (usize, usize),
+        iy0: isize,
+        kx: (usize, usize),
+        ix0: isize,
+        out: *mut f32,
+    }
+
+    impl Pixel<'_> {
+        /// `B` blocks of 16 channels from channel `c`, each starting inside the channels
+        /// (the caller's count), the last masked to them.
+        #[target_feature(enable = "avx512f")]
+        unsafe fn blocks<const B: usize>(&self, c: usize) {
+            unsafe {
+                let (s, ch) = (self.s, self.s.ch);
+                let m: [__mmask16; B] = std::array::from_fn(|j| mask(ch - c - 16 * j));
+                let mut acc: [__m512; B] = std::array::from_fn(|j| _mm512_maskz_loadu_ps(m[j], self.b.add(c + 16 * j)));
+                for ky in self.ky.0..self.ky.1 {
+                    let row = self.x.add(((self.iy0 + (ky * s.dil[0]) as isize) as usize * s.w) * ch + c);
+                    let wrow = self.w.add(ky * s.kw * ch + c);
+                    for kx in self.kx.0..self.kx.1 {
+                        let (xi, wk) = (row.add((self.ix0 + (kx * s.dil[1]) as isize) as usize * ch), wrow.add(kx * ch));
+                        for j in 0..B {
+                            acc[j] = _mm512_fmadd_ps(_mm512_maskz_loadu_ps(m[j], xi.add(16 * j)), _mm512_maskz_loadu_ps(m[j], wk.add(16 * j)), acc[j]);
+                        }
                     }
                 }
-                let alpha = epi.alpha.as_ref().map(|v| _mm512_maskz_loadu_ps(m, v.as_ptr().add(c)));
-                _mm512_mask_storeu_ps(op.add(c), m, finish512(acc, lo, hi, alpha));
-                c += 16;
+                for j in 0..B {
+                    let alpha = self.epi.alpha.as_ref().map(|v| _mm512_maskz_loadu_ps(m[j], v.as_ptr().add(c + 16 * j)));
+                    _mm512_mask_storeu_ps(self.out.add(c + 16 * j), m[j], finish512(acc[j], self.lo, self.hi, alpha));
+                }
             }
         }
     }
@@ -808,9 +847,19 @@ mod tests {
     /// padding, channel counts off the vector width, each epilogue, at every level.
     #[test]
     fn depthwise_matches_its_definition_at_every_level() {
-        for (kh, kw, stride, dil, pad, ch, (h, w)) in
-            [(3, 3, 1, 1, 1, 35, (6, 13)), (5, 5, 1, 1, 2, 16, (7, 11)), (5, 5, 2, 1, 1, 40, (9, 17)), (3, 3, 2, 1, 0, 7, (5, 12)), (2, 3, 1, 1, 1, 19, (4, 9)), (3, 3, 1, 2, 2, 24, (6, 10))]
-        {
+        for (kh, kw, stride, dil, pad, ch, (h, w)) in [
+            (3, 3, 1, 1, 1, 35, (6, 13)),
+            (5, 5, 1, 1, 2, 16, (7, 11)),
+            (5, 5, 2, 1, 1, 40, (9, 17)),
+            (3, 3, 2, 1, 0, 7, (5, 12)),
+            (2, 3, 1, 1, 1, 19, (4, 9)),
+            (3, 3, 1, 2, 2, 24, (6, 10)),
+            // Many channels on small images, where most pixels take the per-pixel path: four
+            // blocks of 16 and a partial group (72 = 64 + 8, 136 = 2 x 64 + 8), and 64 exactly.
+            (5, 5, 1, 1, 2, 72, (7, 7)),
+            (3, 3, 1, 1, 1, 136, (4, 5)),
+            (5, 5, 2, 1, 2, 64, (7, 7)),
+        ] {
             let wo = (w + 2 * pad - (dil * (kw - 1) + 1)) / stride + 1;
             let ho = (h + 2 * pad - (dil * (kh - 1) + 1)) / stride + 1;
             let s = DwShape { h, w, ch, kh, kw, stride: [stride, stride], dil: [dil, dil], pad: [pad, pad], wo };
