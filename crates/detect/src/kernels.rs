@@ -570,19 +570,35 @@ mod x86 {
                 let kx = tap_range(ox, s.kw, s.stride[1], s.dil[1], s.pad[1], s.w);
                 let ix0 = (ox * s.stride[1]) as isize - s.pad[1] as isize;
                 let op = out.as_mut_ptr().add(ox * ch);
-                let mut c = 0;
-                while c + 8 <= ch {
-                    let mut acc = _mm256_loadu_ps(bias.as_ptr().add(c));
+                // Four blocks of 8 channels at a time (four chains of additions at once, each
+                // summing its taps in the same order as alone), then single blocks.
+                let block = |c: usize, n: usize| {
+                    let mut acc = [_mm256_setzero_ps(); 4];
+                    for (j, a) in acc.iter_mut().enumerate().take(n) {
+                        *a = _mm256_loadu_ps(bias.as_ptr().add(c + 8 * j));
+                    }
                     for ky in ky.0..ky.1 {
                         let row = xp.add(((iy0 + (ky * s.dil[0]) as isize) as usize * s.w) * ch + c);
                         let wrow = wp.add(ky * s.kw * ch + c);
                         for kx in kx.0..kx.1 {
-                            let ix = (ix0 + (kx * s.dil[1]) as isize) as usize;
-                            acc = _mm256_fmadd_ps(_mm256_loadu_ps(row.add(ix * ch)), _mm256_loadu_ps(wrow.add(kx * ch)), acc);
+                            let (xi, wk) = (row.add((ix0 + (kx * s.dil[1]) as isize) as usize * ch), wrow.add(kx * ch));
+                            for (j, a) in acc.iter_mut().enumerate().take(n) {
+                                *a = _mm256_fmadd_ps(_mm256_loadu_ps(xi.add(8 * j)), _mm256_loadu_ps(wk.add(8 * j)), *a);
+                            }
                         }
                     }
-                    let alpha = epi.alpha.as_ref().map(|v| v.as_ptr().add(c));
-                    _mm256_storeu_ps(op.add(c), finish256(acc, lo, hi, alpha));
+                    for (j, a) in acc.iter().enumerate().take(n) {
+                        let alpha = epi.alpha.as_ref().map(|v| v.as_ptr().add(c + 8 * j));
+                        _mm256_storeu_ps(op.add(c + 8 * j), finish256(*a, lo, hi, alpha));
+                    }
+                };
+                let mut c = 0;
+                while c + 32 <= ch {
+                    block(c, 4);
+                    c += 32;
+                }
+                while c + 8 <= ch {
+                    block(c, 1);
                     c += 8;
                 }
                 for c in c..ch {
