@@ -682,7 +682,7 @@ fn fully_connected(x: View, w: View, b: Option<View>, act: Act, keep: bool) -> R
     if in_n == 0 || !x.data.len().is_multiple_of(in_n) {
         return Err(format!("FULLY_CONNECTED: input {:?} does not fit weights {:?}", x.shape, w.shape));
     }
-    if w.data.len() < out_n * in_n || b.is_some_and(|b| b.data.len() < out_n) {
+    if out_n == 0 || w.data.len() < out_n * in_n || b.is_some_and(|b| b.data.len() < out_n) {
         return Err(format!("FULLY_CONNECTED: too few weights or biases for {out_n} outputs of {in_n} inputs"));
     }
     let batch = x.data.len() / in_n;

@@ -174,6 +174,11 @@ fn small_operators_by_hand() {
     let mut g0 = g0;
     g0.tensors[1].ints = Some(vec![4, 4]);
     assert!(run(&g0, &[Value { data: vec![], shape: vec![1, 0, 2, 1] }]).unwrap_err().to_string().contains("empty axis"));
+    // A FULLY_CONNECTED with no outputs, or fewer weights than its shape says.
+    for (w_shape, n) in [([0usize, 3usize], 0usize), ([2, 3], 5)] {
+        let g = graph(Op::FullyConnected { act: Act::None, keep_dims: false }, &[1, 3], vec![t("w", &w_shape, Some(vec![1.0; n]))], &[1, w_shape[0]]);
+        assert!(run(&g, &[Value { data: vec![1.0; 3], shape: vec![1, 3] }]).unwrap_err().contains("FULLY_CONNECTED"));
+    }
     let mut gp = graph(Op::Pad, &[], vec![t("p", &[0], None)], &[]);
     gp.tensors[1].ints = Some(vec![]);
     assert!(run(&gp, &[Value { data: vec![1.0], shape: vec![] }]).is_err());
