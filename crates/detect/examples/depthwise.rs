@@ -7,6 +7,7 @@
 //! kernels sum each channel's taps in the same order; levels differ from each other where
 //! their epilogues round differently (a fused multiply-add in the PReLU, scalar tails).
 use wildhand_detect::kernels::{DwShape, Epilogue, depthwise_row, levels};
+use wildhand_detect::timing::median;
 
 fn main() {
     // (side, channels, kernel): the landmark model's 7x7 and 14x14 layers, the palm model's
@@ -28,7 +29,7 @@ fn main() {
                     hash = hash.wrapping_mul(1099511628211).wrapping_add(v.to_bits() as u64);
                 }
             }
-            let mut us: Vec<f64> = (0..200)
+            let us: Vec<f64> = (0..200)
                 .map(|_| {
                     let t = std::time::Instant::now();
                     for oy in 0..h {
@@ -37,8 +38,7 @@ fn main() {
                     t.elapsed().as_secs_f64() * 1e6
                 })
                 .collect();
-            us.sort_by(f64::total_cmp);
-            println!("{h:3}x{h:<3} x{ch:5} channels, {k}x{k}, {:>9}: {:8.1} us  bits {hash:016x}", format!("{level:?}"), us[100]);
+            println!("{h:3}x{h:<3} x{ch:5} channels, {k}x{k}, {:>9}: {:8.1} us  bits {hash:016x}", format!("{level:?}"), median(us));
         }
     }
 }

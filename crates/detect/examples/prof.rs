@@ -11,12 +11,7 @@ use std::collections::BTreeMap;
 use wildhand_detect::interp::{Model, Value};
 use wildhand_detect::pipeline::{letterbox, warp};
 use wildhand_detect::tflite::Graph;
-
-fn median(v: &[f64]) -> f64 {
-    let mut v = v.to_vec();
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
+use wildhand_detect::timing::median;
 
 /// Per-operator milliseconds on 1 and 2 threads, interleaved run by run.
 fn scaling(model: &Model, x: &Value, by_shape: bool) {
@@ -35,9 +30,9 @@ fn scaling(model: &Model, x: &Value, by_shape: bool) {
             }
         }
     }
-    let (one, two) = (median(&wall[0]), median(&wall[1]));
+    let [one, two] = wall.map(median);
     println!("  whole run: 1 thread {one:.2} ms, 2 threads {two:.2} ms, {:.2}x", one / two);
-    let mut rows: Vec<(&String, f64, f64)> = ops[0].iter().map(|(k, v)| (k, median(v), median(&ops[1][k]))).collect();
+    let mut rows: Vec<(&String, f64, f64)> = ops[0].iter().map(|(k, v)| (k, median(v.clone()), median(ops[1][k].clone()))).collect();
     rows.sort_by(|a, b| (b.2 - b.1 / 2.0).total_cmp(&(a.2 - a.1 / 2.0)));
     println!("  {:>8} {:>8} {:>6} {:>8}  operator (lost: 2-thread ms over half the 1-thread ms)", "1 thread", "2", "x", "lost");
     for (k, a, b) in rows.iter().take(25) {

@@ -96,6 +96,18 @@ fn split_rows<F: Fn(usize, &mut [f32]) + Sync + Send>(out: &mut [f32], chunk: us
     }
 }
 
+/// Runs `f(r, row)` on every row `r` of `out` (rows of `row_len` values), whole rows to a
+/// piece: [`split_rows`] on the pieces that [`pieces`] cuts `work` units into, `min` at
+/// least each.
+fn split_out_rows<F: Fn(usize, &mut [f32]) + Sync + Send>(out: &mut [f32], row_len: usize, work: usize, min: usize, f: F) {
+    let per = (out.len() / row_len.max(1)).div_ceil(pieces(work, min));
+    split_rows(out, per * row_len, |piece, part| {
+        for (r, row) in part.chunks_mut(row_len).enumerate() {
+            f(piece * per + r, row);
+        }
+    });
+}
+
 /// A convolution's weights packed for the GEMM, with its geometry's constants.
 #[derive(Clone, Debug)]
 struct ConvPrep {
@@ -264,34 +276,30 @@ fn depthwise(x: View, w: View, b: Option<View>, stride: [usize; 2], dil: [usize;
     };
     let mut out = scratch(n * ho * wo * cout);
     let shape = DwShape { h, w: wd, ch: cin, kh, kw, stride, dil, pad: [pt, pl], wo };
-    let rows_per = ho.div_ceil(pieces(ho * wo * cout * kh * kw, 16384));
     for img in 0..n {
         let xi = &x.data[img * h * wd * cin..(img + 1) * h * wd * cin];
         let oi = &mut out[img * ho * wo * cout..(img + 1) * ho * wo * cout];
-        split_rows(oi, rows_per * wo * cout, |piece, o| {
-            for (r, row) in o.chunks_mut(wo * cout).enumerate() {
-                let oy = piece * rows_per + r;
-                if mult == 1 {
-                    depthwise_row(&shape, xi, w.data, bias, epi, oy, row, level());
-                    continue;
-                }
-                for ox in 0..wo {
-                    let acc = &mut row[ox * cout..(ox + 1) * cout];
-                    acc.copy_from_slice(&bias[..cout]);
-                    for ky in 0..kh {
-                        let Some(iy) = tap(oy, ky, stride[0], dil[0], pt, h) else { continue };
-                        for kx in 0..kw {
-                            let Some(ix) = tap(ox, kx, stride[1], dil[1], pl, wd) else { continue };
-                            let src = &xi[(iy * wd + ix) * cin..][..cin];
-                            let wk = &w.data[(ky * kw + kx) * cout..][..cout];
-                            for c in 0..cout {
-                                acc[c] += src[c / mult] * wk[c];
-                            }
+        split_out_rows(oi, wo * cout, ho * wo * cout * kh * kw, 16384, |oy, row| {
+            if mult == 1 {
+                depthwise_row(&shape, xi, w.data, bias, epi, oy, row, level());
+                return;
+            }
+            for ox in 0..wo {
+                let acc = &mut row[ox * cout..(ox + 1) * cout];
+                acc.copy_from_slice(&bias[..cout]);
+                for ky in 0..kh {
+                    let Some(iy) = tap(oy, ky, stride[0], dil[0], pt, h) else { continue };
+                    for kx in 0..kw {
+                        let Some(ix) = tap(ox, kx, stride[1], dil[1], pl, wd) else { continue };
+                        let src = &xi[(iy * wd + ix) * cin..][..cin];
+                        let wk = &w.data[(ky * kw + kx) * cout..][..cout];
+                        for c in 0..cout {
+                            acc[c] += src[c / mult] * wk[c];
                         }
                     }
-                    for (c, v) in acc.iter_mut().enumerate() {
-                        *v = epi.apply(*v, c);
-                    }
+                }
+                for (c, v) in acc.iter_mut().enumerate() {
+                    *v = epi.apply(*v, c);
                 }
             }
         });
@@ -455,26 +463,23 @@ fn max_pool(x: View, stride: [usize; 2], filter: [usize; 2], pad: Padding, act: 
         return Ok(Value { data: vec![], shape: vec![n, ho, wo, c] });
     }
     let mut out = scratch(n * ho * wo * c);
-    // Whole output rows on each thread (the row count includes the batch).
-    let rows_per = (n * ho).div_ceil(pieces(n * ho * wo * c * filter[0] * filter[1], 16384));
-    split_rows(&mut out, rows_per * wo * c, |piece, part| {
-        for (r, row) in part.chunks_mut(wo * c).enumerate() {
-            let (img, oy) = ((piece * rows_per + r) / ho, (piece * rows_per + r) % ho);
-            for (ox, o) in row.chunks_exact_mut(c).enumerate() {
-                o.fill(f32::MIN);
-                for ky in 0..filter[0] {
-                    let Some(iy) = tap(oy, ky, stride[0], 1, pt, h) else { continue };
-                    for kx in 0..filter[1] {
-                        let Some(ix) = tap(ox, kx, stride[1], 1, pl, w) else { continue };
-                        let s = &x.data[((img * h + iy) * w + ix) * c..][..c];
-                        for (v, &y) in o.iter_mut().zip(s) {
-                            *v = v.max(y);
-                        }
+    // Whole output rows on each thread (the rows of every image in the batch).
+    split_out_rows(&mut out, wo * c, n * ho * wo * c * filter[0] * filter[1], 16384, |r, row| {
+        let (img, oy) = (r / ho, r % ho);
+        for (ox, o) in row.chunks_exact_mut(c).enumerate() {
+            o.fill(f32::MIN);
+            for ky in 0..filter[0] {
+                let Some(iy) = tap(oy, ky, stride[0], 1, pt, h) else { continue };
+                for kx in 0..filter[1] {
+                    let Some(ix) = tap(ox, kx, stride[1], 1, pl, w) else { continue };
+                    let s = &x.data[((img * h + iy) * w + ix) * c..][..c];
+                    for (v, &y) in o.iter_mut().zip(s) {
+                        *v = v.max(y);
                     }
                 }
             }
-            activate(row, act);
         }
+        activate(row, act);
     });
     Ok(Value { data: out, shape: vec![n, ho, wo, c] })
 }
@@ -490,20 +495,17 @@ fn resize_bilinear(x: View, oh: usize, ow: usize, align: bool, half: bool) -> Re
         (lo.min(size - 1), hi, p - lo as f32)
     };
     let mut out = scratch(n * oh * ow * c);
-    let rows_per = (n * oh).div_ceil(pieces(n * oh * ow * c, 16384));
-    split_rows(&mut out, rows_per * ow * c, |piece, part| {
-        for (r, row) in part.chunks_mut(ow * c).enumerate() {
-            let (img, y) = ((piece * rows_per + r) / oh, (piece * rows_per + r) % oh);
-            let (y0, y1, fy) = interp(y, sy, h);
-            for (xo, o) in row.chunks_exact_mut(c).enumerate() {
-                let (x0, x1, fx) = interp(xo, sx, w);
-                let at = |yy: usize, xx: usize| &x.data[((img * h + yy) * w + xx) * c..][..c];
-                let (a, b, d, e) = (at(y0, x0), at(y0, x1), at(y1, x0), at(y1, x1));
-                for k in 0..c {
-                    let top = a[k] * (1.0 - fx) + b[k] * fx;
-                    let bot = d[k] * (1.0 - fx) + e[k] * fx;
-                    o[k] = top * (1.0 - fy) + bot * fy;
-                }
+    split_out_rows(&mut out, ow * c, n * oh * ow * c, 16384, |r, row| {
+        let (img, y) = (r / oh, r % oh);
+        let (y0, y1, fy) = interp(y, sy, h);
+        for (xo, o) in row.chunks_exact_mut(c).enumerate() {
+            let (x0, x1, fx) = interp(xo, sx, w);
+            let at = |yy: usize, xx: usize| &x.data[((img * h + yy) * w + xx) * c..][..c];
+            let (a, b, d, e) = (at(y0, x0), at(y0, x1), at(y1, x0), at(y1, x1));
+            for k in 0..c {
+                let top = a[k] * (1.0 - fx) + b[k] * fx;
+                let bot = d[k] * (1.0 - fx) + e[k] * fx;
+                o[k] = top * (1.0 - fy) + bot * fy;
             }
         }
     });
@@ -520,27 +522,24 @@ fn pad(x: View, p: &[i32]) -> Result<Value, String> {
     if r == 4 && p[0] == 0 && p[1] == 0 && total > 0 {
         // NHWC (the palm model pads channels on its skip branches): whole output rows on
         // each thread, every value written.
-        let [n, h, w, c] = [x.shape[0], x.shape[1], x.shape[2], x.shape[3]];
+        let [h, w, c] = [x.shape[1], x.shape[2], x.shape[3]];
         let [ho, wo, co] = [shape[1], shape[2], shape[3]];
         let (top, left, front) = (p[2] as usize, p[4] as usize, p[6] as usize);
         let mut out = scratch(total);
-        let rows_per = (n * ho).div_ceil(pieces(total, 32768));
-        split_rows(&mut out, rows_per * wo * co, |piece, part| {
-            for (r, row) in part.chunks_mut(wo * co).enumerate() {
-                let (img, y) = ((piece * rows_per + r) / ho, (piece * rows_per + r) % ho);
-                if y < top || y - top >= h {
-                    row.fill(0.0);
-                    continue;
-                }
-                let src = &x.data[(img * h + y - top) * w * c..][..w * c];
-                for (xo, o) in row.chunks_exact_mut(co).enumerate() {
-                    if xo < left || xo - left >= w {
-                        o.fill(0.0);
-                    } else {
-                        o[..front].fill(0.0);
-                        o[front..front + c].copy_from_slice(&src[(xo - left) * c..][..c]);
-                        o[front + c..].fill(0.0);
-                    }
+        split_out_rows(&mut out, wo * co, total, 32768, |r, row| {
+            let (img, y) = (r / ho, r % ho);
+            if y < top || y - top >= h {
+                row.fill(0.0);
+                return;
+            }
+            let src = &x.data[(img * h + y - top) * w * c..][..w * c];
+            for (xo, o) in row.chunks_exact_mut(co).enumerate() {
+                if xo < left || xo - left >= w {
+                    o.fill(0.0);
+                } else {
+                    o[..front].fill(0.0);
+                    o[front..front + c].copy_from_slice(&src[(xo - left) * c..][..c]);
+                    o[front + c..].fill(0.0);
                 }
             }
         });

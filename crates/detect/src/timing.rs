@@ -21,7 +21,9 @@ pub struct ModelTimes {
     pub detect_ms: f64,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// The median of measurements (the mean of the middle two for an even count; NaN for
+/// none).
+pub fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
     if n == 0 {
