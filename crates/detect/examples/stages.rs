@@ -20,6 +20,17 @@ fn main() {
     for r in wildhand_detect::pipeline::zoom_regions(&near, &looked, det.options.zoom, det.options.zoom_tiles) {
         println!("  zoom tile at ({:.0}, {:.0}) side {:.0}", r.cx, r.cy, r.w);
     }
+    for (k, f) in found.iter().enumerate() {
+        let h = det.landmarks(&img, &wildhand_detect::pipeline::hand_region(f), f.score).expect("landmarks");
+        println!(
+            "  palm {k}: score {:.3} at ({:.0}, {:.0}) side {:.0}, presence there {:.3}",
+            f.score,
+            (f.bbox[0] + f.bbox[2]) / 2.0,
+            (f.bbox[1] + f.bbox[3]) / 2.0,
+            f.bbox[2] - f.bbox[0],
+            h.presence
+        );
+    }
     for (k, n) in near.iter().enumerate().take(12) {
         println!("  near-miss {k}: score {:.3} at ({:.0}, {:.0}) side {:.0}", n.score, (n.bbox[0] + n.bbox[2]) / 2.0, (n.bbox[1] + n.bbox[3]) / 2.0, n.bbox[2] - n.bbox[0]);
     }

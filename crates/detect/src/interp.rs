@@ -79,6 +79,12 @@ fn clamp_of(a: Act) -> Epilogue {
     }
 }
 
+/// `f`, run on one of rayon's workers: here when this thread is one, else handed to the
+/// pool (the caller waits).
+pub(crate) fn on_pool<R: Send, F: FnOnce() -> R + Send>(f: F) -> R {
+    if rayon::current_thread_index().is_some() { f() } else { rayon::scope(|_| f()) }
+}
+
 /// How many pieces to cut `total` units of work into on this pool: one per thread, twice
 /// over for balance, each at least `min` units.
 fn pieces(total: usize, min: usize) -> usize {
@@ -362,7 +368,7 @@ const POOL_MAX: usize = 16 << 20;
 /// for every 4 KiB it is first written to (about 1 ms a megabyte here), and a model's
 /// tensors come in many sizes while few are alive at once (the landmark model's first run
 /// took 16 MB of new buffers by exact size, and takes 7 this way).
-fn scratch(len: usize) -> Vec<f32> {
+pub(crate) fn scratch(len: usize) -> Vec<f32> {
     POOL.with(|p| {
         let mut p = p.borrow_mut();
         let fit = p.iter().rposition(|v| v.len() == len).or_else(|| p.iter().enumerate().filter(|(_, v)| v.capacity() >= len).min_by_key(|(_, v)| v.capacity()).map(|(i, _)| i));
@@ -385,7 +391,7 @@ fn widen_in_place(t: &mut TensorInfo) {
 }
 
 /// Returns a buffer for reuse; the oldest go first when the pool is full.
-fn give_back(v: Vec<f32>) {
+pub(crate) fn give_back(v: Vec<f32>) {
     POOL.with(|p| {
         let mut p = p.borrow_mut();
         let mut held: usize = p.iter().map(Vec::capacity).sum::<usize>() + v.capacity();
@@ -906,9 +912,14 @@ impl Model {
         &self.graph
     }
 
-    /// Runs the model on its inputs; returns every graph output in order.
+    /// Runs the model on its inputs; returns every graph output in order. Called from a
+    /// thread outside rayon's pool, the run moves onto one of its workers (one hand-over
+    /// for the run), so that each operator's split across the pool is a worker's fork, not
+    /// a hand-over from outside: from outside, a fork costs 15-20 us here, waking the
+    /// workers and then the caller, against about 1 us within the pool, and a model runs
+    /// about a hundred of them.
     pub fn run(&self, inputs: &[Value]) -> Result<Vec<Value>, String> {
-        self.run_inner(inputs, None)
+        on_pool(|| self.run_inner(inputs, None))
     }
 
     /// [`Model::run`], also returning the seconds spent in each operator kind (a fused
@@ -916,7 +927,7 @@ impl Model {
     /// operator kind and input and output shape.
     pub fn run_profiled(&self, inputs: &[Value], by_shape: bool) -> Result<(Vec<Value>, std::collections::BTreeMap<String, f64>), String> {
         let mut prof = std::collections::BTreeMap::new();
-        let out = self.run_inner(inputs, Some((&mut prof, by_shape)))?;
+        let out = on_pool(|| self.run_inner(inputs, Some((&mut prof, by_shape))))?;
         Ok((out, prof))
     }
 

@@ -161,7 +161,9 @@ fn sample(img: &RgbImage, x: f64, y: f64, out: &mut [f32]) {
 
 /// The `size` x `size` input (NHWC, [0, 1]) of a region of `img`.
 pub fn warp(img: &RgbImage, r: &Region, size: usize) -> Value {
-    let mut data = vec![0.0f32; size * size * 3];
+    // From this thread's buffer pool: a new allocation costs its page faults at every pass
+    // (0.4-0.6 ms for a model input here). Every value is written below.
+    let mut data = crate::interp::scratch(size * size * 3);
     let to_image = r.mapping();
     // Rows side by side: the sampling is a photo's one serial step before each model.
     data.par_chunks_mut(3 * size.max(1)).enumerate().for_each(|(j, row)| {
@@ -436,7 +438,10 @@ impl Detector {
     /// The palm model's candidates in one region scoring at least `threshold`, in image
     /// pixels, unmerged.
     fn candidates(&self, img: &RgbImage, region: &Region, threshold: f32) -> Result<Vec<Palm>, crate::Error> {
-        let (reg, sc) = self.run_palm(&warp(img, region, 192))?;
+        let x = warp(img, region, 192);
+        let out = self.run_palm(&x);
+        crate::interp::give_back(x.data);
+        let (reg, sc) = out?;
         let mut local = vec![];
         decode_above(&reg, &sc, threshold, &mut local);
         let to = |u: f64, v: f64| region.to_image(u, v);
@@ -463,7 +468,10 @@ impl Detector {
 
     /// The hand in a region.
     pub fn landmarks(&self, img: &RgbImage, region: &Region, palm_score: f32) -> Result<Hand, crate::Error> {
-        let (lm, presence, handed) = self.run_landmark(&warp(img, region, 224))?;
+        let x = warp(img, region, 224);
+        let out = self.run_landmark(&x);
+        crate::interp::give_back(x.data);
+        let (lm, presence, handed) = out?;
         let mut keypoints = [[0.0; 2]; 21];
         let mut depth = [0.0; 21];
         for k in 0..21 {
@@ -481,17 +489,33 @@ impl Detector {
     /// pass's near-misses: a hand too small for the letterbox to show the model (a palm
     /// under about a tenth of the image's long side) scores low there but in the right
     /// place. Only while that finds no hand either, grid tiles up to `max_levels` levels.
+    ///
+    /// The search runs on one of rayon's workers (handed to the pool when called from
+    /// outside it), so that its model passes fork from a worker and its buffers come back to
+    /// that worker's pool: see [`crate::interp::Model::run`].
     pub fn detect_searching(&self, img: &RgbImage, max_levels: usize) -> Result<Vec<Hand>, crate::Error> {
+        crate::interp::on_pool(|| self.search(img, max_levels))
+    }
+
+    fn search(&self, img: &RgbImage, max_levels: usize) -> Result<Vec<Hand>, crate::Error> {
         let (found, near) = self.first_pass(img)?;
         let mut hands = self.hands_from(img, &found, vec![])?;
         if max_levels == 0 || hands.len() >= self.options.max_hands {
             return Ok(hands);
         }
-        // As many tiles at once as there are threads (two palm passes side by side beat one
-        // split across both cores), best near-misses first, until the hands are all found.
+        // Best near-misses first, until the hands are all found. While several hands are
+        // wanted, as many tiles at once as there are threads: two palm passes side by side
+        // take less than two passes one after the other, each split across both cores. While
+        // one is wanted, one tile at a time, split across the cores: the best near-miss's
+        // tile is the likeliest to hold it, and one pass split ends sooner than two side by
+        // side (image_0, one hand: the whole process 0.91x).
         let looked: Vec<Region> = found.iter().map(hand_region).collect();
         let tiles = zoom_regions(&near, &looked, self.options.zoom, self.options.zoom_tiles);
-        for chunk in tiles.chunks(rayon::current_num_threads().max(1)) {
+        let mut rest = &tiles[..];
+        while !rest.is_empty() {
+            let at_once = if self.options.max_hands - hands.len() == 1 { 1 } else { rayon::current_num_threads().max(1) };
+            let (chunk, after) = rest.split_at(at_once.min(rest.len()));
+            rest = after;
             let cands: Vec<Vec<Palm>> = chunk.par_iter().map(|r| self.candidates(img, r, self.options.palm_score)).collect::<Result<_, _>>()?;
             let palms = weighted_nms(cands.concat(), self.options.nms_iou as f64, usize::MAX);
             hands = self.hands_from(img, &palms, hands)?;
@@ -540,7 +564,7 @@ impl Detector {
 
     /// Every hand in the image (up to `options.max_hands`), most confident palm first.
     pub fn detect(&self, img: &RgbImage) -> Result<Vec<Hand>, crate::Error> {
-        self.detect_at(img, self.options.tile_levels)
+        crate::interp::on_pool(|| self.detect_at(img, self.options.tile_levels))
     }
 
     fn detect_at(&self, img: &RgbImage, levels: usize) -> Result<Vec<Hand>, crate::Error> {
@@ -574,6 +598,9 @@ mod tests {
         let img = RgbImage::from_fn(w, h, |x, y| image::Rgb([(x * 30 + y) as u8, (y * 40 + x) as u8, ((x + y) * 17) as u8]));
         let r = Region { cx: 3.0, cy: 2.5, w: 9.0, h: 7.0, rotation: 0.4 };
         let size = 11;
+        // The output comes from this thread's buffer pool: one of NaNs waits there, so that
+        // a value the sampling skipped shows.
+        crate::interp::give_back(vec![f32::NAN; size * size * 3]);
         let got = warp(&img, &r, size);
         let texel = |x: f64, y: f64, k: usize| -> f64 {
             if x < -1.0 || y < -1.0 || x > w as f64 || y > h as f64 {

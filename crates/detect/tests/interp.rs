@@ -483,3 +483,18 @@ fn split_operators_match_direct_loops_on_every_thread_count() {
         });
     }
 }
+
+#[test]
+fn a_run_from_outside_the_pool_gives_what_a_run_within_it_does() {
+    // Model::run hands a run called from a plain thread to one of rayon's workers; its
+    // outputs are those of a run within a 1-thread pool, bit for bit, and it returns (a
+    // worker waiting on the caller would hang here).
+    let (n, h, w, c) = (1, 33, 35, 40);
+    let x = rand(n * h * w * c, 31);
+    let g = graph(Op::MaxPool { pad: Padding::Same, stride: [2, 2], filter: [3, 3], act: Act::Relu6 }, &[n, h, w, c], vec![], &[n, h.div_ceil(2), w.div_ceil(2), c]);
+    let input = || vec![Value { data: x.clone(), shape: vec![n, h, w, c] }];
+    let within = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| run(&g, &input()).unwrap());
+    let outside = std::thread::scope(|s| s.spawn(|| run(&g, &input()).unwrap()).join().unwrap());
+    assert_eq!(outside.len(), within.len());
+    same(&outside[0].data, &within[0].data, "max pool, from outside the pool");
+}
