@@ -78,9 +78,19 @@ impl ModelsArg {
 
 impl ModelsArg {
     /// The 21 keypoints of the most confident hand the detector finds in a photo.
-    pub fn keypoints_for(&self, image: &std::path::Path) -> Result<wildhand_model::keypoint_file::Keypoints2d> {
+    /// `opened` is called once the detector's models are open (or have failed to open), while
+    /// the photo may still be decoding: a caller with other loading to do starts it then, so
+    /// that the decode, the first step the detection waits on, keeps a core to itself.
+    pub fn keypoints_for(&self, image: &std::path::Path, opened: impl FnOnce() + Send) -> Result<wildhand_model::keypoint_file::Keypoints2d> {
         // The photo is decoded while the models are read.
-        let (det, img) = rayon::join(|| self.open(), || wildhand_render::load_rgb(image));
+        let (det, img) = rayon::join(
+            || {
+                let det = self.open();
+                opened();
+                det
+            },
+            || wildhand_render::load_rgb(image),
+        );
         let (mut det, img) = (det?, img?);
         // One hand is wanted: the search stops at the first it finds (it returns hands in the
         // order found, so this is the one a search for more would have put first too).

@@ -149,7 +149,7 @@ pub fn mask(a: MaskArgs) -> Result<()> {
     };
     let keypoints = match &a.keypoints {
         Some(kp) => Keypoints2d::read(kp).map_err(|e| e.to_string()),
-        None => Ok(a.detector.keypoints_for(image)?),
+        None => Ok(a.detector.keypoints_for(image, || ())?),
     };
     let job = Job { id: String::new(), image: image.clone(), keypoints };
     let area = run_one(&job, &a, &a.out, a.seeds.as_deref())?;

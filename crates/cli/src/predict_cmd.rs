@@ -248,7 +248,7 @@ pub fn run(a: PredictArgs) -> Result<()> {
     let detected = a.keypoints.is_none() && a.bbox.is_none() && !a.whole;
     let kp = match &a.keypoints {
         Some(k) => Some(Keypoints2d::read(k)?),
-        None if detected => Some(a.detector.keypoints_for(path)?),
+        None if detected => Some(a.detector.keypoints_for(path, || ())?),
         None => None,
     };
     let vis: Vec<bool> = kp.as_ref().map(|k| k.confidence.iter().map(|&c| c > 0.0).collect()).unwrap_or_default();
