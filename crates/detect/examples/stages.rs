@@ -1,6 +1,7 @@
 //! Where a photo's detection spends its time (opening the models, decoding the photo, the
-//! single pass, the search) and what the search looks at: the single pass's near-misses
-//! and the zoomed tiles chosen from them.
+//! single pass, the search) and what the search looks at: the single pass's palms (with the
+//! landmark model's presence score in each one's hand region), its near-misses and the
+//! zoomed tiles chosen from them.
 //! `cargo run --release -p wildhand-detect --example stages -- PHOTO`.
 fn main() {
     let photo = std::env::args().nth(1).expect("a photo");
