@@ -175,6 +175,15 @@ pub fn warp(img: &RgbImage, r: &Region, size: usize) -> Value {
     Value { data, shape: vec![1, size, size, 3] }
 }
 
+/// `run` on the `size` px input of a region of `img`, whose buffer then goes back to this
+/// thread's pool for the next pass's input.
+fn on_input<T>(img: &RgbImage, r: &Region, size: usize, run: impl FnOnce(&Value) -> T) -> T {
+    let x = warp(img, r, size);
+    let out = run(&x);
+    crate::interp::give_back(x.data);
+    out
+}
+
 /// The letterbox region: the image's long side fits `size`, centred.
 pub fn letterbox(img: &RgbImage) -> Region {
     let (w, h) = (img.width() as f64, img.height() as f64);
@@ -438,10 +447,7 @@ impl Detector {
     /// The palm model's candidates in one region scoring at least `threshold`, in image
     /// pixels, unmerged.
     fn candidates(&self, img: &RgbImage, region: &Region, threshold: f32) -> Result<Vec<Palm>, crate::Error> {
-        let x = warp(img, region, 192);
-        let out = self.run_palm(&x);
-        crate::interp::give_back(x.data);
-        let (reg, sc) = out?;
+        let (reg, sc) = on_input(img, region, 192, |x| self.run_palm(x))?;
         let mut local = vec![];
         decode_above(&reg, &sc, threshold, &mut local);
         let to = |u: f64, v: f64| region.to_image(u, v);
@@ -468,10 +474,7 @@ impl Detector {
 
     /// The hand in a region.
     pub fn landmarks(&self, img: &RgbImage, region: &Region, palm_score: f32) -> Result<Hand, crate::Error> {
-        let x = warp(img, region, 224);
-        let out = self.run_landmark(&x);
-        crate::interp::give_back(x.data);
-        let (lm, presence, handed) = out?;
+        let (lm, presence, handed) = on_input(img, region, 224, |x| self.run_landmark(x))?;
         let mut keypoints = [[0.0; 2]; 21];
         let mut depth = [0.0; 21];
         for k in 0..21 {
