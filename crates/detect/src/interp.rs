@@ -7,7 +7,7 @@
 //! threads. Each operator's arithmetic follows TFLite's reference kernels (SAME padding,
 //! half-pixel bilinear resizing, PReLU's broadcast alpha).
 
-use crate::kernels::{DwShape, Epilogue, MR, Packed, Rows, depthwise_row, gemm_panels, gemm_rows, level};
+use crate::kernels::{DwShape, Epilogue, MR, Packed, Rows, depthwise_row, gemm_panels_into, gemm_rows, level};
 use crate::tflite::{Act, Graph, Halves, Node, Op, Padding, TensorInfo, widen_f16};
 use rayon::prelude::*;
 
@@ -165,6 +165,12 @@ impl ConvPrep {
     }
 }
 
+/// An output that threads fill in disjoint columns (see [`gemm_panels_into`]).
+struct Columns(*mut f32);
+
+// SAFETY: only handed to the threads of one `for_each`, each writing its own columns.
+unsafe impl Sync for Columns {}
+
 /// A convolution as a GEMM read straight from the input: for a kernel larger than 1x1
 /// (or strided, or padded), from a zero-padded copy of it, each output pixel's patch being
 /// one run per kernel row. `residual`, when given, is the output's buffer already holding
@@ -193,58 +199,50 @@ fn conv(x: View, p: &ConvPrep, stride: [usize; 2], dil: [usize; 2], pad: Padding
     for img in 0..n {
         let xi = &x.data[img * h * wd * cin..(img + 1) * h * wd * cin];
         let padded = (!direct).then(|| {
+            // Rows in pieces across the threads: the first convolution's copy (224 x 224
+            // pixels) took a quarter of its time on one thread.
             let mut b = scratch(hp * wp * cin);
-            b.fill(0.0);
             let (x0, x1) = (pl.min(wp), (pl + wd).min(wp));
-            for y in 0..hp {
+            split_out_rows(&mut b, wp * cin, hp * wp * cin, 32768, |y, row| {
                 let iy = y as isize - pt as isize;
                 if iy >= 0 && (iy as usize) < h && x0 < x1 {
                     let src = iy as usize * wd * cin;
-                    b[(y * wp + x0) * cin..(y * wp + x1) * cin].copy_from_slice(&xi[src..src + (x1 - x0) * cin]);
+                    row[..x0 * cin].fill(0.0);
+                    row[x0 * cin..x1 * cin].copy_from_slice(&xi[src..src + (x1 - x0) * cin]);
+                    row[x1 * cin..].fill(0.0);
+                } else {
+                    row.fill(0.0);
                 }
-            }
+            });
             b
         });
         let src: &[f32] = padded.as_deref().unwrap_or(xi);
         let oi = &mut out[img * rows_total * cout..(img + 1) * rows_total * cout];
-        let start_of = |r: usize| {
-            let (oy, ox) = (r / wo, r % wo);
-            (oy * stride[0] * wp + ox * stride[1]) * cin
+        // Where each output pixel's patch starts: for a 1x1 kernel, the pixel itself; else
+        // found once for all panels (a division each, which the kernel's loop over panels
+        // would otherwise repeat for every row of every panel).
+        let starts: Option<Vec<usize>> = (!direct).then(|| (0..rows_total).map(|r| (r / wo * stride[0] * wp + r % wo * stride[1]) * cin).collect());
+        let start_of = |r: usize| match &starts {
+            Some(s) => s[r],
+            None => r * cin,
         };
         let panels = p.packed.panels();
         if rows_total < cout && panels > 1 && rayon::current_num_threads() > 1 {
             // Few pixels and many channels: each thread takes whole panels, so that each
-            // panel of weights is read once, into its own strip, copied back after.
+            // panel of weights is read once, and writes its channels of every pixel
+            // straight into the output (no strip to copy back on one thread).
             let groups = pieces(panels, 1);
             let per_group = panels.div_ceil(groups);
             let nr = p.packed.panel_width();
-            let group = |g: usize| (g * per_group).min(panels)..((g + 1) * per_group).min(panels);
-            // The strips come from this thread's pool and go back to it, so that the
-            // workers' pools do not grow, nor this one fill, run after run.
-            let mut strips: Vec<(usize, usize, Vec<f32>)> = (0..groups)
-                .map(|g| {
-                    let ps = group(g);
-                    let (c0, c1) = (ps.start * nr, (ps.end * nr).min(cout));
-                    (c0, c1 - c0, scratch(rows_total * (c1 - c0)))
-                })
-                .collect();
-            strips.par_iter_mut().enumerate().for_each(|(g, (c0, width, strip))| {
-                let (c0, width) = (*c0, *width);
-                if epi.accumulate {
-                    for (r, row) in strip.chunks_exact_mut(width.max(1)).enumerate() {
-                        row.copy_from_slice(&oi[r * cout + c0..r * cout + c0 + width]);
-                    }
-                }
-                gemm_panels(rows_total, src, &Rows { start: start_of, offsets: &offsets, run }, &p.packed, group(g), epi, strip, width);
+            let at = Columns(oi.as_mut_ptr());
+            (0..groups).into_par_iter().for_each(|g| {
+                let ps = (g * per_group).min(panels)..((g + 1) * per_group).min(panels);
+                let at = &at;
+                // SAFETY: `oi` holds `rows_total` rows of `cout`, and the groups' panels, so
+                // their channels, are disjoint: each value is this group's alone while the
+                // `oi` borrow is held by `at` until every group ends.
+                unsafe { gemm_panels_into(rows_total, src, &Rows { start: start_of, offsets: &offsets, run }, &p.packed, ps.clone(), epi, at.0.add(ps.start * nr), cout) };
             });
-            for (c0, width, strip) in strips {
-                if width > 0 {
-                    for (r, row) in strip.chunks_exact(width).enumerate() {
-                        oi[r * cout + c0..r * cout + c0 + width].copy_from_slice(row);
-                    }
-                }
-                give_back(strip);
-            }
             if let Some(b) = padded {
                 give_back(b);
             }

@@ -248,6 +248,19 @@ pub fn gemm_rows<F: Fn(usize) -> usize>(rows: usize, a: &[f32], rows_of: &Rows<F
 /// [`gemm_rows`] for the output channels of the panels `panels` only: `c`'s column 0 is
 /// the first channel of the first of them.
 pub fn gemm_panels<F: Fn(usize) -> usize>(rows: usize, a: &[f32], rows_of: &Rows<F>, w: &Packed, panels: std::ops::Range<usize>, epi: &Epilogue, c: &mut [f32], ldc: usize) {
+    let width = w.n.min(panels.end * w.level.panel()).saturating_sub(panels.start * w.level.panel());
+    assert!(rows == 0 || panels.is_empty() || (ldc >= width && c.len() >= (rows - 1) * ldc + width), "gemm: shapes disagree");
+    // SAFETY: `c` is borrowed whole, and holds every value written (just checked).
+    unsafe { gemm_panels_into(rows, a, rows_of, w, panels, epi, c.as_mut_ptr(), ldc) }
+}
+
+/// [`gemm_panels`] into `c` through a pointer, so that threads may fill disjoint columns of
+/// one output side by side: `c` is column 0 of row 0, rows `ldc` apart.
+///
+/// # Safety
+/// `c` must be valid for reads and writes of the `rows` rows (`ldc` apart) of the panels'
+/// channels, and nothing else may read or write those values while this runs.
+pub(crate) unsafe fn gemm_panels_into<F: Fn(usize) -> usize>(rows: usize, a: &[f32], rows_of: &Rows<F>, w: &Packed, panels: std::ops::Range<usize>, epi: &Epilogue, c: *mut f32, ldc: usize) {
     let nr = w.level.panel();
     if rows == 0 || panels.is_empty() {
         return;
@@ -255,7 +268,7 @@ pub fn gemm_panels<F: Fn(usize) -> usize>(rows: usize, a: &[f32], rows_of: &Rows
     assert!(panels.end <= w.panels(), "gemm: no such panel");
     let width = w.n.min(panels.end * nr) - panels.start * nr;
     let span = rows_of.offsets.iter().max().copied().unwrap_or(0) + rows_of.run;
-    assert!(rows_of.offsets.len() * rows_of.run == w.k && ldc >= width && c.len() >= (rows - 1) * ldc + width, "gemm: shapes disagree");
+    assert!(rows_of.offsets.len() * rows_of.run == w.k && ldc >= width, "gemm: shapes disagree");
     if let Some(al) = &epi.alpha {
         assert!(al.len() >= w.n.div_ceil(MAX_PANEL) * MAX_PANEL, "gemm: too few PReLU slopes");
     }
@@ -272,17 +285,19 @@ pub fn gemm_panels<F: Fn(usize) -> usize>(rows: usize, a: &[f32], rows_of: &Rows
                 // In bounds: just checked.
                 *q = a[start..].as_ptr();
             }
-            let cr = &mut c[r * ldc + (p - panels.start) * nr..];
+            // SAFETY: inside the caller's rows and columns (this function's contract).
+            let cr = unsafe { c.add(r * ldc + (p - panels.start) * nr) };
             let k = Kernel { rows: &ptrs[..m], offsets: rows_of.offsets, run: rows_of.run, panel, epi, ch0: p * nr, cols, ldc };
             match w.level {
                 // SAFETY: `w` was packed for a level this CPU runs (`Packed::new` clamps it),
                 // every row pointer has `span` values behind it (checked above) and `c` has
-                // `m` rows of `ldc` behind `cr`.
+                // `m` rows of `cols` values `ldc` apart behind `cr` (the contract).
                 #[cfg(target_arch = "x86_64")]
                 Level::Avx512 => unsafe { x86::gemm512(&k, cr) },
                 #[cfg(target_arch = "x86_64")]
                 Level::Avx2 => unsafe { x86::gemm256(&k, cr) },
-                _ => gemm_portable(&k, cr),
+                // SAFETY: as above.
+                _ => unsafe { gemm_portable(&k, cr) },
             }
             r += m;
         }
@@ -301,7 +316,10 @@ struct Kernel<'a> {
     ldc: usize,
 }
 
-fn gemm_portable(k: &Kernel, c: &mut [f32]) {
+/// # Safety
+/// `c` holds `k.rows.len()` rows of `k.cols` values, `k.ldc` apart, that no one else
+/// touches meanwhile; each row pointer has its runs behind it.
+unsafe fn gemm_portable(k: &Kernel, c: *mut f32) {
     const NR: usize = 16;
     let m = k.rows.len();
     let mut acc = [[0.0f32; NR]; MR];
@@ -309,7 +327,8 @@ fn gemm_portable(k: &Kernel, c: &mut [f32]) {
         row.copy_from_slice(&k.panel[..NR]);
         if k.epi.accumulate {
             for j in 0..k.cols {
-                row[j] += c[r * k.ldc + j];
+                // SAFETY: inside the rows and columns of the contract.
+                row[j] += unsafe { *c.add(r * k.ldc + j) };
             }
         }
     }
@@ -329,7 +348,8 @@ fn gemm_portable(k: &Kernel, c: &mut [f32]) {
     }
     for (r, row) in acc.iter().enumerate().take(m) {
         for j in 0..k.cols {
-            c[r * k.ldc + j] = k.epi.apply(row[j], k.ch0 + j);
+            // SAFETY: as above.
+            unsafe { *c.add(r * k.ldc + j) = k.epi.apply(row[j], k.ch0 + j) };
         }
     }
 }
@@ -457,13 +477,13 @@ mod x86 {
 
     /// Up to [`MR`] rows of one 16-channel panel (AVX2).
     #[target_feature(enable = "avx2,fma")]
-    pub(super) unsafe fn gemm256(k: &Kernel, c: &mut [f32]) {
+    pub(super) unsafe fn gemm256(k: &Kernel, c: *mut f32) {
         const _: () = assert!(MR == 6);
         unsafe { by_rows!(k.rows.len(), block256, k, c) }
     }
 
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn block256<const M: usize>(k: &Kernel, c: &mut [f32]) {
+    unsafe fn block256<const M: usize>(k: &Kernel, c: *mut f32) {
         unsafe {
             let wp = k.panel.as_ptr();
             let rp: [*const f32; M] = std::array::from_fn(|r| k.rows[r]);
@@ -472,7 +492,7 @@ mod x86 {
             if k.epi.accumulate {
                 for r in 0..M {
                     let mut tmp = [0.0f32; 16];
-                    tmp[..k.cols].copy_from_slice(&c[r * k.ldc..r * k.ldc + k.cols]);
+                    std::ptr::copy_nonoverlapping(c.add(r * k.ldc), tmp.as_mut_ptr(), k.cols);
                     c0[r] = _mm256_add_ps(c0[r], _mm256_loadu_ps(tmp.as_ptr()));
                     c1[r] = _mm256_add_ps(c1[r], _mm256_loadu_ps(tmp.as_ptr().add(8)));
                 }
@@ -494,7 +514,7 @@ mod x86 {
             for r in 0..M {
                 let v0 = finish256(c0[r], lo, hi, alpha);
                 let v1 = finish256(c1[r], lo, hi, alpha.map(|p| p.add(8)));
-                let dst = c.as_mut_ptr().add(r * k.ldc);
+                let dst = c.add(r * k.ldc);
                 if k.cols == 16 {
                     _mm256_storeu_ps(dst, v0);
                     _mm256_storeu_ps(dst.add(8), v1);
@@ -510,7 +530,7 @@ mod x86 {
 
     /// Up to [`MR`] rows of one 32-channel panel (AVX-512).
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn gemm512(k: &Kernel, c: &mut [f32]) {
+    pub(super) unsafe fn gemm512(k: &Kernel, c: *mut f32) {
         unsafe { by_rows!(k.rows.len(), block512, k, c) }
     }
 
@@ -521,7 +541,7 @@ mod x86 {
     }
 
     #[target_feature(enable = "avx512f")]
-    unsafe fn block512<const M: usize>(k: &Kernel, c: &mut [f32]) {
+    unsafe fn block512<const M: usize>(k: &Kernel, c: *mut f32) {
         unsafe {
             let wp = k.panel.as_ptr();
             let rp: [*const f32; M] = std::array::from_fn(|r| k.rows[r]);
@@ -530,7 +550,7 @@ mod x86 {
             let mut c1 = [_mm512_loadu_ps(wp.add(16)); M];
             if k.epi.accumulate {
                 for r in 0..M {
-                    let src = c.as_ptr().add(r * k.ldc);
+                    let src = c.add(r * k.ldc) as *const f32;
                     c0[r] = _mm512_add_ps(c0[r], _mm512_maskz_loadu_ps(m0, src));
                     c1[r] = _mm512_add_ps(c1[r], _mm512_maskz_loadu_ps(m1, src.add(16)));
                 }
@@ -550,7 +570,7 @@ mod x86 {
             let (lo, hi) = (_mm512_set1_ps(k.epi.lo), _mm512_set1_ps(k.epi.hi));
             let alpha = k.epi.alpha.as_ref().map(|v| v.as_ptr().add(k.ch0));
             for r in 0..M {
-                let dst = c.as_mut_ptr().add(r * k.ldc);
+                let dst = c.add(r * k.ldc);
                 _mm512_mask_storeu_ps(dst, m0, finish512(c0[r], lo, hi, alpha.map(|p| _mm512_loadu_ps(p))));
                 if m1 != 0 {
                     _mm512_mask_storeu_ps(dst.add(16), m1, finish512(c1[r], lo, hi, alpha.map(|p| _mm512_loadu_ps(p.add(16)))));

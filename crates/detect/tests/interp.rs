@@ -208,7 +208,15 @@ fn damaged_files_give_errors_not_panics() {
 /// every thread count.
 #[test]
 fn fused_residual_blocks_equal_their_operators_one_by_one() {
-    let (h, w, c) = (5, 7, 20);
+    // More pixels than channels (threads split the rows), and fewer pixels than channels
+    // over several panels of weights (threads split the panels, each writing its channels
+    // of every pixel into the one output, a residual already in it).
+    for (h, w, c) in [(5, 7, 20), (2, 3, 70)] {
+        fused_residual_blocks(h, w, c);
+    }
+}
+
+fn fused_residual_blocks(h: usize, w: usize, c: usize) {
     let x = rand(h * w * c, 11);
     let cw = rand(c * c, 12);
     let cb = rand(c, 13);
