@@ -1,5 +1,6 @@
 //! Palm detection plus landmarks per image (MediaPipe's single pass) on a reference photo,
-//! and each model alone. Needs the models (`wildhand detector fetch`).
+//! each model alone, and the sampling of each model's input. Needs the models
+//! (`wildhand detector fetch`).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -28,6 +29,9 @@ fn bench(c: &mut Criterion) {
     let lm_in = warp(&img, &region, 224);
     let mut g = c.benchmark_group("detect");
     g.sample_size(20);
+    // The sampling before each pass: the letterbox (its bars black) and a turned hand crop.
+    g.bench_function("letterbox warp (192 px)", |b| b.iter(|| black_box(warp(&img, &letterbox(&img), 192))));
+    g.bench_function("hand warp (224 px)", |b| b.iter(|| black_box(warp(&img, &region, 224))));
     g.bench_function("palm model (192 px)", |b| b.iter(|| black_box(det.run_palm(&palm_in).unwrap())));
     g.bench_function("landmark model full (224 px)", |b| b.iter(|| black_box(det.run_landmark(&lm_in).unwrap())));
     g.bench_function("palm + landmarks, 1920x1080 photo (warps included)", |b| b.iter(|| black_box(det.detect(&img).unwrap())));

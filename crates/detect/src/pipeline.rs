@@ -129,31 +129,57 @@ pub fn anchors() -> Vec<[f32; 2]> {
     out
 }
 
+/// A byte's value in [0, 1], as `b as f32 / 255.0` gives it.
+static UNIT: std::sync::LazyLock<[f32; 256]> = std::sync::LazyLock::new(|| std::array::from_fn(|b| b as f32 / 255.0));
+
 /// Bilinear sample of `img` at continuous pixel position (pixel centres at +0.5), zero
-/// outside; values in [0, 1].
-fn sample(img: &RgbImage, x: f64, y: f64, out: &mut [f32]) {
+/// outside; values in [0, 1]. `unit` maps a byte to its value.
+#[inline(always)]
+fn sample(img: &RgbImage, unit: &[f32; 256], x: f64, y: f64, out: &mut [f32]) {
     let (px, py) = (x - 0.5, y - 0.5);
+    let (w, h) = (img.width() as f64, img.height() as f64);
+    // All four taps inside: floor(px) + 1 < w is px < w - 1 for a whole w, and the floor of
+    // a non-negative value is its truncation.
+    if px >= 0.0 && py >= 0.0 && px < w - 1.0 && py < h - 1.0 {
+        // Under `w - 1`, so inside `i32`, whose conversion costs less than `usize`'s.
+        let (xi, yi) = (px as i32 as usize, py as i32 as usize);
+        let (fx, fy) = ((px - xi as f64) as f32, (py - yi as f64) as f32);
+        let stride = 3 * img.width() as usize;
+        let at = yi * stride + 3 * xi;
+        let raw = img.as_raw();
+        let (top, bottom) = (&raw[at..at + 6], &raw[at + stride..at + stride + 6]);
+        for k in 0..3 {
+            let (a, b, c, d) = (unit[top[k] as usize], unit[top[k + 3] as usize], unit[bottom[k] as usize], unit[bottom[k + 3] as usize]);
+            out[k] = (a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy;
+        }
+    } else {
+        sample_at_border(img, unit, px, py, out);
+    }
+}
+
+/// [`sample`] where a tap falls on or past the image's edge.
+#[cold]
+#[inline(never)]
+fn sample_at_border(img: &RgbImage, unit: &[f32; 256], px: f64, py: f64, out: &mut [f32]) {
+    let (w, h) = (img.width() as f64, img.height() as f64);
+    // Every tap black (both columns or both rows of them beyond the replicated border): the
+    // sum below would be 0 (a letterbox's bars).
+    if px < -2.0 || py < -2.0 || px >= w + 1.0 || py >= h + 1.0 {
+        out.fill(0.0);
+        return;
+    }
     let (x0, y0) = (px.floor(), py.floor());
     let (fx, fy) = ((px - x0) as f32, (py - y0) as f32);
-    let (w, h) = (img.width() as f64, img.height() as f64);
-    let unit = |p: &[u8]| [p[0] as f32 / 255.0, p[1] as f32 / 255.0, p[2] as f32 / 255.0];
     let get = |xx: f64, yy: f64| -> [f32; 3] {
         // Clamp to the border (replicate), as MediaPipe's image-to-tensor does inside the
         // image; points outside the image are black.
         if xx < -1.0 || yy < -1.0 || xx > w || yy > h {
             return [0.0; 3];
         }
-        unit(&img.get_pixel(xx.clamp(0.0, w - 1.0) as u32, yy.clamp(0.0, h - 1.0) as u32).0)
+        let p = img.get_pixel(xx.clamp(0.0, w - 1.0) as u32, yy.clamp(0.0, h - 1.0) as u32).0;
+        [unit[p[0] as usize], unit[p[1] as usize], unit[p[2] as usize]]
     };
-    let (a, b, c, d) = if x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w && y0 + 1.0 < h {
-        // All four inside (the clamps would change nothing): read the rows directly.
-        let stride = 3 * img.width() as usize;
-        let at = y0 as usize * stride + 3 * x0 as usize;
-        let raw = img.as_raw();
-        (unit(&raw[at..]), unit(&raw[at + 3..]), unit(&raw[at + stride..]), unit(&raw[at + stride + 3..]))
-    } else {
-        (get(x0, y0), get(x0 + 1.0, y0), get(x0, y0 + 1.0), get(x0 + 1.0, y0 + 1.0))
-    };
+    let (a, b, c, d) = (get(x0, y0), get(x0 + 1.0, y0), get(x0, y0 + 1.0), get(x0 + 1.0, y0 + 1.0));
     for k in 0..3 {
         out[k] = (a[k] * (1.0 - fx) + b[k] * fx) * (1.0 - fy) + (c[k] * (1.0 - fx) + d[k] * fx) * fy;
     }
@@ -164,12 +190,19 @@ pub fn warp(img: &RgbImage, r: &Region, size: usize) -> Value {
     // From this thread's buffer pool: a new allocation costs its page faults at every pass
     // (0.4-0.6 ms for a model input here). Every value is written below.
     let mut data = crate::interp::scratch(size * size * 3);
-    let to_image = r.mapping();
+    // `Region::mapping`'s arithmetic, its per-column and per-row terms computed once: the
+    // same operations in the same order, so the same values, without two divisions and
+    // four products at every pixel.
+    let (c, s) = (r.rotation.cos(), r.rotation.sin());
+    let unit_of = |i: usize| (i as f64 + 0.5) / size as f64 - 0.5;
+    let cols: Vec<(f64, f64)> = (0..size).map(|i| unit_of(i) * r.w).map(|x| (c * x, s * x)).collect();
+    let unit = &*UNIT;
     // Rows side by side: the sampling is a photo's one serial step before each model.
     data.par_chunks_mut(3 * size.max(1)).enumerate().for_each(|(j, row)| {
-        for (i, px) in row.chunks_exact_mut(3).enumerate() {
-            let p = to_image((i as f64 + 0.5) / size as f64, (j as f64 + 0.5) / size as f64);
-            sample(img, p[0], p[1], px);
+        let y = unit_of(j) * r.h;
+        let (sy, cy) = (s * y, c * y);
+        for (px, &(cx, sx)) in row.chunks_exact_mut(3).zip(&cols) {
+            sample(img, unit, r.cx + cx - sy, r.cy + sx + cy, px);
         }
     });
     Value { data, shape: vec![1, size, size, 3] }
@@ -596,15 +629,10 @@ mod tests {
     fn warp_samples_bilinearly_replicating_the_border_and_black_outside() {
         // A small photo of distinct values, and a turned region that reaches past its
         // edges: every output pixel against bilinear interpolation written out here, with
-        // pixel centres at +0.5, the border replicated up to a pixel out, black beyond.
+        // pixel centres at +0.5, the border replicated up to a pixel out, black beyond. Then
+        // a region far larger than the photo, most of whose pixels have every tap black.
         let (w, h) = (7u32, 5u32);
         let img = RgbImage::from_fn(w, h, |x, y| image::Rgb([(x * 30 + y) as u8, (y * 40 + x) as u8, ((x + y) * 17) as u8]));
-        let r = Region { cx: 3.0, cy: 2.5, w: 9.0, h: 7.0, rotation: 0.4 };
-        let size = 11;
-        // The output comes from this thread's buffer pool: one of NaNs waits there, so that
-        // a value the sampling skipped shows.
-        crate::interp::give_back(vec![f32::NAN; size * size * 3]);
-        let got = warp(&img, &r, size);
         let texel = |x: f64, y: f64, k: usize| -> f64 {
             if x < -1.0 || y < -1.0 || x > w as f64 || y > h as f64 {
                 return 0.0;
@@ -612,28 +640,39 @@ mod tests {
             let (xi, yi) = (x.clamp(0.0, w as f64 - 1.0) as u32, y.clamp(0.0, h as f64 - 1.0) as u32);
             img.get_pixel(xi, yi).0[k] as f64 / 255.0
         };
-        let (c, s) = (0.4f64.cos(), 0.4f64.sin());
-        let mut inside = 0;
-        for j in 0..size {
-            for i in 0..size {
-                let (u, v) = ((i as f64 + 0.5) / size as f64 - 0.5, (j as f64 + 0.5) / size as f64 - 0.5);
-                let (x, y) = (3.0 + c * u * 9.0 - s * v * 7.0 - 0.5, 2.5 + s * u * 9.0 + c * v * 7.0 - 0.5);
-                let (x0, y0) = (x.floor(), y.floor());
-                let (fx, fy) = (x - x0, y - y0);
-                if x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w as f64 && y0 + 1.0 < h as f64 {
-                    inside += 1;
-                }
-                for k in 0..3 {
-                    let top = texel(x0, y0, k) * (1.0 - fx) + texel(x0 + 1.0, y0, k) * fx;
-                    let bottom = texel(x0, y0 + 1.0, k) * (1.0 - fx) + texel(x0 + 1.0, y0 + 1.0, k) * fx;
-                    let want = top * (1.0 - fy) + bottom * fy;
-                    let at = (j * size + i) * 3 + k;
-                    assert!((got.data[at] as f64 - want).abs() < 1e-5, "pixel ({i}, {j}) channel {k}: {} against {want}", got.data[at]);
+        for (r, size) in [(Region { cx: 3.0, cy: 2.5, w: 9.0, h: 7.0, rotation: 0.4 }, 11), (Region { cx: 3.5, cy: 2.5, w: 30.0, h: 30.0, rotation: -0.2 }, 23)] {
+            // The output comes from this thread's buffer pool: one of NaNs waits there, so
+            // that a value the sampling skipped shows.
+            crate::interp::give_back(vec![f32::NAN; size * size * 3]);
+            let got = warp(&img, &r, size);
+            let (c, s) = (r.rotation.cos(), r.rotation.sin());
+            let (mut inside, mut black) = (0, 0);
+            for j in 0..size {
+                for i in 0..size {
+                    let (u, v) = ((i as f64 + 0.5) / size as f64 - 0.5, (j as f64 + 0.5) / size as f64 - 0.5);
+                    let (x, y) = (r.cx + c * u * r.w - s * v * r.h - 0.5, r.cy + s * u * r.w + c * v * r.h - 0.5);
+                    let (x0, y0) = (x.floor(), y.floor());
+                    let (fx, fy) = (x - x0, y - y0);
+                    if x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w as f64 && y0 + 1.0 < h as f64 {
+                        inside += 1;
+                    }
+                    if [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)].iter().all(|(dx, dy)| (0..3).all(|k| texel(x0 + dx, y0 + dy, k) == 0.0)) && x0 + 1.0 < -1.0 {
+                        black += 1;
+                    }
+                    for k in 0..3 {
+                        let top = texel(x0, y0, k) * (1.0 - fx) + texel(x0 + 1.0, y0, k) * fx;
+                        let bottom = texel(x0, y0 + 1.0, k) * (1.0 - fx) + texel(x0 + 1.0, y0 + 1.0, k) * fx;
+                        let want = top * (1.0 - fy) + bottom * fy;
+                        let at = (j * size + i) * 3 + k;
+                        assert!((got.data[at] as f64 - want).abs() < 1e-5, "pixel ({i}, {j}) channel {k}: {} against {want}", got.data[at]);
+                    }
                 }
             }
+            // Each of the sampler's paths ran: taps all inside, taps at or past the edge, and
+            // (in the large region) taps all beyond it.
+            assert!(inside > 10 && inside < size * size - 10, "{inside} of {} inside", size * size);
+            assert!(size < 20 || black > 20, "{black} of {} black", size * size);
         }
-        // Both of the sampler's paths ran: taps all inside, and taps at or past the edge.
-        assert!(inside > 10 && inside < size * size - 10, "{inside} of {} inside", size * size);
     }
 
     #[test]
