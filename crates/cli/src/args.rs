@@ -95,7 +95,11 @@ impl ModelsArg {
         // One hand is wanted: the search stops at the first it finds (it returns hands in the
         // order found, so this is the one a search for more would have put first too).
         det.options.max_hands = 1;
-        let hands = det.detect_searching(&img, self.tiles).map_err(|e| anyhow!("{}: detector: {e}", image.display()))?;
+        let hands = det.detect_searching(&img, self.tiles).map_err(|e| anyhow!("{}: detector: {e}", image.display()));
+        // Freeing the models' panels and the photo takes about 2 ms, which the caller's next
+        // step (the fit) need not wait for.
+        std::thread::spawn(move || drop((det, img)));
+        let hands = hands?;
         let h = hands.first().ok_or_else(|| anyhow!("{}: no hand found", image.display()))?;
         Ok(wildhand_pipeline::reconstruct::Found::from(h).keypoints)
     }
