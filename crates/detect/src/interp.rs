@@ -10,6 +10,7 @@
 use crate::kernels::{DwShape, Epilogue, MR, Packed, Rows, depthwise_row, gemm_panels_into, gemm_rows, level};
 use crate::tflite::{Act, Graph, Halves, Node, Op, Padding, TensorInfo, widen_f16};
 use rayon::prelude::*;
+use std::borrow::Cow;
 
 /// A value: data and shape.
 #[derive(Clone, Debug, PartialEq)]
@@ -917,7 +918,13 @@ impl Model {
     /// workers and then the caller, against about 1 us within the pool, and a model runs
     /// about a hundred of them.
     pub fn run(&self, inputs: &[Value]) -> Result<Vec<Value>, String> {
-        on_pool(|| self.run_inner(inputs, None))
+        on_pool(|| self.run_inner(inputs.iter().map(Cow::Borrowed).collect(), None))
+    }
+
+    /// [`Model::run`] on inputs it may keep: each one of the right size becomes its
+    /// tensor's buffer (no copy), and goes back to this thread's pool after its last use.
+    pub fn run_owned(&self, inputs: Vec<Value>) -> Result<Vec<Value>, String> {
+        on_pool(|| self.run_inner(inputs.into_iter().map(Cow::Owned).collect(), None))
     }
 
     /// [`Model::run`], also returning the seconds spent in each operator kind (a fused
@@ -925,11 +932,11 @@ impl Model {
     /// operator kind and input and output shape.
     pub fn run_profiled(&self, inputs: &[Value], by_shape: bool) -> Result<(Vec<Value>, std::collections::BTreeMap<String, f64>), String> {
         let mut prof = std::collections::BTreeMap::new();
-        let out = on_pool(|| self.run_inner(inputs, Some((&mut prof, by_shape))))?;
+        let out = on_pool(|| self.run_inner(inputs.iter().map(Cow::Borrowed).collect(), Some((&mut prof, by_shape))))?;
         Ok((out, prof))
     }
 
-    fn run_inner(&self, inputs: &[Value], mut prof: Option<(&mut std::collections::BTreeMap<String, f64>, bool)>) -> Result<Vec<Value>, String> {
+    fn run_inner(&self, inputs: Vec<Cow<'_, Value>>, mut prof: Option<(&mut std::collections::BTreeMap<String, f64>, bool)>) -> Result<Vec<Value>, String> {
         let g = &self.graph;
         if inputs.len() != g.inputs.len() {
             return Err(format!("the model takes {} inputs, got {}", g.inputs.len(), inputs.len()));
@@ -940,8 +947,14 @@ impl Model {
             if v.data.len() != want || v.data.len() != v.shape.iter().product::<usize>() {
                 return Err(format!("input {:?} needs shape {:?}, got {:?}", g.tensors[i].name, g.tensors[i].shape, v.shape));
             }
-            let mut data = scratch(want);
-            data.copy_from_slice(&v.data);
+            let data = match v {
+                Cow::Owned(v) => v.data,
+                Cow::Borrowed(v) => {
+                    let mut data = scratch(want);
+                    data.copy_from_slice(&v.data);
+                    data
+                }
+            };
             vals[i] = Some(Value { data, shape: g.tensors[i].shape.clone() });
         }
         for (s, step) in self.steps.iter().enumerate() {
@@ -1117,7 +1130,32 @@ pub fn run_profiled(g: &Graph, inputs: &[Value]) -> Result<(Vec<Value>, std::col
 
 #[cfg(test)]
 mod tests {
-    use super::{dots, give_back, scratch};
+    use super::{Model, Value, dots, give_back, scratch};
+    use crate::tflite::{Act, Graph, Node, Op, Padding, TensorInfo};
+
+    #[test]
+    fn a_model_keeps_an_input_it_is_given_and_frees_it_to_the_pool() {
+        // A 1x1 convolution of 4 x 4 pixels from 2 channels to 3.
+        let t = |name: &str, shape: &[usize], data: Option<Vec<f32>>| TensorInfo { name: name.into(), shape: shape.to_vec(), data, half: None, ints: None };
+        let w: Vec<f32> = (0..6).map(|i| i as f32 * 0.25 - 0.5).collect();
+        let tensors = vec![t("x", &[1, 4, 4, 2], None), t("w", &[3, 1, 1, 2], Some(w)), t("b", &[3], Some(vec![0.1, 0.2, 0.3])), t("y", &[1, 4, 4, 3], None)];
+        let node = Node { op: Op::Conv { pad: Padding::Same, stride: [1, 1], dilation: [1, 1], act: Act::None }, inputs: vec![0, 1, 2], outputs: vec![3] };
+        let m = Model::new(Graph { tensors, nodes: vec![node], inputs: vec![0], outputs: vec![3] }).unwrap();
+        let x = Value { data: (0..32).map(|i| (i as f32).sin()).collect(), shape: vec![1, 4, 4, 2] };
+        // A pool of its own: its one thread's buffer pool starts empty.
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        pool.install(|| {
+            let copy = x.clone();
+            let at = x.data.as_ptr();
+            let got = m.run_owned(vec![x]).unwrap();
+            // The input's own allocation went back to the pool after its last use: nothing
+            // copied it.
+            let b = scratch(32);
+            assert_eq!(b.as_ptr(), at, "the input's buffer is the next one the pool gives");
+            give_back(b);
+            assert_eq!(got, m.run(std::slice::from_ref(&copy)).unwrap(), "the same outputs as from a borrowed input");
+        });
+    }
 
     #[test]
     fn eight_rows_at_a_time_sum_as_one_running_sum_does() {

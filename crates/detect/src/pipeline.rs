@@ -208,13 +208,18 @@ pub fn warp(img: &RgbImage, r: &Region, size: usize) -> Value {
     Value { data, shape: vec![1, size, size, 3] }
 }
 
-/// `run` on the `size` px input of a region of `img`, whose buffer then goes back to this
-/// thread's pool for the next pass's input.
-fn on_input<T>(img: &RgbImage, r: &Region, size: usize, run: impl FnOnce(&Value) -> T) -> T {
-    let x = warp(img, r, size);
-    let out = run(&x);
-    crate::interp::give_back(x.data);
-    out
+/// The palm model's outputs, told apart by their last dimension: the regressors (18 per
+/// anchor) and the scores.
+fn palm_outputs(out: Vec<Value>) -> Result<(Vec<f32>, Vec<f32>), crate::Error> {
+    let (mut reg, mut sc) = (None, None);
+    for v in out {
+        match v.shape.last() {
+            Some(18) => reg = Some(v.data),
+            Some(1) => sc = Some(v.data),
+            _ => {}
+        }
+    }
+    Ok((reg.ok_or("palm model: no 18-value regressor output")?, sc.ok_or("palm model: no score output")?))
 }
 
 /// The letterbox region: the image's long side fits `size`, centred.
@@ -426,22 +431,17 @@ impl Detector {
 
     /// The palm model's raw outputs (regressors, scores) for an input.
     pub fn run_palm(&self, input: &Value) -> Result<(Vec<f32>, Vec<f32>), crate::Error> {
-        let out = self.palm.run(std::slice::from_ref(input))?;
-        let (mut reg, mut sc) = (None, None);
-        for v in out {
-            match v.shape.last() {
-                Some(18) => reg = Some(v.data),
-                Some(1) => sc = Some(v.data),
-                _ => {}
-            }
-        }
-        Ok((reg.ok_or("palm model: no 18-value regressor output")?, sc.ok_or("palm model: no score output")?))
+        palm_outputs(self.palm.run(std::slice::from_ref(input))?)
     }
 
     /// The landmark model's raw outputs for an input: 63 landmark values (224 px crop
     /// coordinates), presence, handedness.
     pub fn run_landmark(&self, input: &Value) -> Result<(Vec<f32>, f32, f32), crate::Error> {
-        let out = self.landmark.run(std::slice::from_ref(input))?;
+        self.landmark_outputs(self.landmark.run(std::slice::from_ref(input))?)
+    }
+
+    /// The landmark model's outputs by name.
+    fn landmark_outputs(&self, out: Vec<Value>) -> Result<(Vec<f32>, f32, f32), crate::Error> {
         let name = |n: &str| -> Result<Vec<f32>, String> {
             let i = self.landmark.graph().output_named(n).ok_or_else(|| format!("landmark model: no output {n:?}"))?;
             let k = self.landmark.graph().outputs.iter().position(|&o| o == i).unwrap_or(0);
@@ -480,7 +480,9 @@ impl Detector {
     /// The palm model's candidates in one region scoring at least `threshold`, in image
     /// pixels, unmerged.
     fn candidates(&self, img: &RgbImage, region: &Region, threshold: f32) -> Result<Vec<Palm>, crate::Error> {
-        let (reg, sc) = on_input(img, region, 192, |x| self.run_palm(x))?;
+        // The sampled input is the model's to keep: its buffer goes back to this thread's
+        // pool after the first layer, with no copy.
+        let (reg, sc) = palm_outputs(self.palm.run_owned(vec![warp(img, region, 192)])?)?;
         let mut local = vec![];
         decode_above(&reg, &sc, threshold, &mut local);
         let to = |u: f64, v: f64| region.to_image(u, v);
@@ -507,7 +509,7 @@ impl Detector {
 
     /// The hand in a region.
     pub fn landmarks(&self, img: &RgbImage, region: &Region, palm_score: f32) -> Result<Hand, crate::Error> {
-        let (lm, presence, handed) = on_input(img, region, 224, |x| self.run_landmark(x))?;
+        let (lm, presence, handed) = self.landmark_outputs(self.landmark.run_owned(vec![warp(img, region, 224)])?)?;
         let mut keypoints = [[0.0; 2]; 21];
         let mut depth = [0.0; 21];
         for k in 0..21 {
