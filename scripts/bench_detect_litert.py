@@ -7,7 +7,8 @@ delegate; an outside reference only), on the same machine, in one run.
 
 Each round times `wildhand bench detector` (1 and 2 threads) and then LiteRT on the same
 input tensors (dumped by `wildhand detect --dump`) with 1 and 2 threads, so that a busy
-machine slows both alike. It prints, per model, the medians over rounds of the per-round
+machine slows both alike. Within each, the 1- and 2-thread runs alternate, so that the
+machine's drift over a round does not fall on one thread count. It prints, per model, the medians over rounds of the per-round
 times and of the per-round ratios (ours / LiteRT), and each runtime's 2-thread speed-up."""
 import argparse, json, os, statistics, subprocess, sys, tempfile, time
 import numpy as np
@@ -15,17 +16,23 @@ from ai_edge_litert.interpreter import Interpreter
 
 
 def litert_ms(path, x, threads, reps):
-    it = Interpreter(model_path=path, num_threads=threads)
-    it.allocate_tensors()
-    it.set_tensor(it.get_input_details()[0]["index"], x.astype(np.float32))
-    for _ in range(2):
-        it.invoke()
-    ts = []
+    """Median milliseconds of one invoke on an interpreter of each thread count, their
+    invokes interleaved (as `wildhand bench detector` interleaves its pools)."""
+    its = []
+    for t in threads:
+        it = Interpreter(model_path=path, num_threads=t)
+        it.allocate_tensors()
+        it.set_tensor(it.get_input_details()[0]["index"], x.astype(np.float32))
+        for _ in range(2):
+            it.invoke()
+        its.append(it)
+    ts = [[] for _ in its]
     for _ in range(reps):
-        t = time.perf_counter()
-        it.invoke()
-        ts.append((time.perf_counter() - t) * 1e3)
-    return statistics.median(ts)
+        for it, m in zip(its, ts):
+            t = time.perf_counter()
+            it.invoke()
+            m.append((time.perf_counter() - t) * 1e3)
+    return [statistics.median(m) for m in ts]
 
 
 def main():
@@ -50,8 +57,8 @@ def main():
             ours[("palm", row["threads"])].append(row["palm_ms"])
             ours[("landmark", row["threads"])].append(row["landmark_ms"])
         for m in files:
-            for t in (1, 2):
-                theirs[(m, t)].append(litert_ms(files[m], inputs[m], t, a.reps))
+            for t, ms in zip((1, 2), litert_ms(files[m], inputs[m], (1, 2), a.reps)):
+                theirs[(m, t)].append(ms)
         print(f"round {r + 1}/{a.rounds} done", file=sys.stderr)
     med = statistics.median
     report = {}

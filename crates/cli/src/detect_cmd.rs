@@ -310,10 +310,7 @@ pub fn bench_detector(a: BenchDetectorArgs) -> Result<()> {
     }
     let det = a.detector.open()?;
     let img = image::open(&a.image).with_context(|| format!("{}: cannot read the image", a.image.display()))?.to_rgb8();
-    let mut rows = vec![];
-    for &t in &a.threads {
-        rows.push(wildhand_detect::timing::time_models(&det, &img, t, a.reps).map_err(|e| anyhow!("{}: {e}", a.image.display()))?);
-    }
+    let rows = wildhand_detect::timing::time_models(&det, &img, &a.threads, a.reps).map_err(|e| anyhow!("{}: {e}", a.image.display()))?;
     if a.json {
         println!("{}", serde_json::json!({ "image": a.image, "kernels": format!("{:?}", wildhand_detect::kernels::level()), "times": rows }));
         return Ok(());
