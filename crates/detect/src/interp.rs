@@ -197,6 +197,14 @@ fn conv(x: View, p: &ConvPrep, stride: [usize; 2], dil: [usize; 2], pad: Padding
         if dil[1] == 1 { ((0..kh).map(|ky| ky * dil[0] * wp * cin).collect(), kw * cin) } else { ((0..kh * kw).map(|t| ((t / kw) * dil[0] * wp + (t % kw) * dil[1]) * cin).collect(), cin) };
     let rows_total = ho * wo;
     let per = rows_total.div_ceil(pieces(rows_total, 2 * MR)).next_multiple_of(MR);
+    // Where each output pixel's patch starts: for a 1x1 kernel, the pixel itself; else
+    // found once for all panels (a division each, which the kernel's loop over panels
+    // would otherwise repeat for every row of every panel).
+    let starts: Option<Vec<usize>> = (!direct).then(|| (0..rows_total).map(|r| (r / wo * stride[0] * wp + r % wo * stride[1]) * cin).collect());
+    let start_of = |r: usize| match &starts {
+        Some(s) => s[r],
+        None => r * cin,
+    };
     for img in 0..n {
         let xi = &x.data[img * h * wd * cin..(img + 1) * h * wd * cin];
         let padded = (!direct).then(|| {
@@ -219,14 +227,6 @@ fn conv(x: View, p: &ConvPrep, stride: [usize; 2], dil: [usize; 2], pad: Padding
         });
         let src: &[f32] = padded.as_deref().unwrap_or(xi);
         let oi = &mut out[img * rows_total * cout..(img + 1) * rows_total * cout];
-        // Where each output pixel's patch starts: for a 1x1 kernel, the pixel itself; else
-        // found once for all panels (a division each, which the kernel's loop over panels
-        // would otherwise repeat for every row of every panel).
-        let starts: Option<Vec<usize>> = (!direct).then(|| (0..rows_total).map(|r| (r / wo * stride[0] * wp + r % wo * stride[1]) * cin).collect());
-        let start_of = |r: usize| match &starts {
-            Some(s) => s[r],
-            None => r * cin,
-        };
         let panels = p.packed.panels();
         if rows_total < cout && panels > 1 && rayon::current_num_threads() > 1 {
             // Few pixels and many channels: each thread takes whole panels, so that each
@@ -921,8 +921,8 @@ impl Model {
         on_pool(|| self.run_inner(inputs.iter().map(Cow::Borrowed).collect(), None))
     }
 
-    /// [`Model::run`] on inputs it may keep: each one of the right size becomes its
-    /// tensor's buffer (no copy), and goes back to this thread's pool after its last use.
+    /// [`Model::run`] on inputs it keeps: each becomes its tensor's buffer (no copy), and
+    /// goes back to this thread's pool after its last use.
     pub fn run_owned(&self, inputs: Vec<Value>) -> Result<Vec<Value>, String> {
         on_pool(|| self.run_inner(inputs.into_iter().map(Cow::Owned).collect(), None))
     }
