@@ -12,7 +12,7 @@ use wildhand_detect::timing::median;
 fn main() {
     // (side, channels, kernel): the landmark model's 7x7 and 14x14 layers, the palm model's
     // 12x12 ones, and two channel counts off the vector width.
-    for (h, ch, k) in [(7usize, 1152usize, 5usize), (14, 672, 5), (12, 256, 5), (9, 77, 3), (6, 35, 5)] {
+    for (h, ch, k) in [(96usize, 32usize, 5usize), (112, 24, 3), (56, 144, 3), (28, 240, 3), (7, 1152, 5), (14, 672, 5), (12, 256, 5), (9, 77, 3), (6, 35, 5)] {
         let pad = k / 2;
         let s = DwShape { h, w: h, ch, kh: k, kw: k, stride: [1, 1], dil: [1, 1], pad: [pad, pad], wo: h };
         let x: Vec<f32> = (0..h * h * ch).map(|i| ((i * 7919) % 1013) as f32 * 0.00123 - 0.6).collect();

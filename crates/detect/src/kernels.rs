@@ -273,36 +273,63 @@ pub(crate) unsafe fn gemm_panels_into<F: Fn(usize) -> usize>(rows: usize, a: &[f
         assert!(al.len() >= w.n.div_ceil(MAX_PANEL) * MAX_PANEL, "gemm: too few PReLU slopes");
     }
     let mut ptrs = [std::ptr::null::<f32>(); MR];
-    for p in panels.clone() {
-        let panel = w.panel(p);
+    // The rows `r..r + m`' pointers, each checked to have its runs inside `a`.
+    let mut gather = |r: usize, m: usize| {
+        for (i, q) in ptrs.iter_mut().enumerate().take(m) {
+            let start = (rows_of.start)(r + i);
+            assert!(start + span <= a.len(), "gemm: a row runs past its matrix");
+            // In bounds: just checked.
+            *q = a[start..].as_ptr();
+        }
+        ptrs
+    };
+    let call = |rows: &[*const f32], r: usize, p: usize| {
         let cols = nr.min(w.n - p * nr);
+        // SAFETY: inside the caller's rows and columns (this function's contract).
+        let cr = unsafe { c.add(r * ldc + (p - panels.start) * nr) };
+        let k = Kernel { rows, offsets: rows_of.offsets, run: rows_of.run, panel: w.panel(p), epi, ch0: p * nr, cols, ldc };
+        match w.level {
+            // SAFETY: `w` was packed for a level this CPU runs (`Packed::new` clamps it),
+            // every row pointer has `span` values behind it (checked by `gather`) and `c` has
+            // `rows.len()` rows of `cols` values `ldc` apart behind `cr` (the contract).
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512 => unsafe { x86::gemm512(&k, cr) },
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2 => unsafe { x86::gemm256(&k, cr) },
+            // SAFETY: as above.
+            _ => unsafe { gemm_portable(&k, cr) },
+        }
+    };
+    if (w.k + 1) * nr * panels.len() * 4 <= ROWS_OUTER_WEIGHTS {
+        // Few weights (few channels in and out, as on large images): every panel for one
+        // block of rows before the next block, so the rows are read once and each row's
+        // channels are written together, while the weights stay in the first-level cache.
         let mut r = 0;
         while r < rows {
             let m = MR.min(rows - r);
-            for (i, q) in ptrs.iter_mut().enumerate().take(m) {
-                let start = (rows_of.start)(r + i);
-                assert!(start + span <= a.len(), "gemm: a row runs past its matrix");
-                // In bounds: just checked.
-                *q = a[start..].as_ptr();
-            }
-            // SAFETY: inside the caller's rows and columns (this function's contract).
-            let cr = unsafe { c.add(r * ldc + (p - panels.start) * nr) };
-            let k = Kernel { rows: &ptrs[..m], offsets: rows_of.offsets, run: rows_of.run, panel, epi, ch0: p * nr, cols, ldc };
-            match w.level {
-                // SAFETY: `w` was packed for a level this CPU runs (`Packed::new` clamps it),
-                // every row pointer has `span` values behind it (checked above) and `c` has
-                // `m` rows of `cols` values `ldc` apart behind `cr` (the contract).
-                #[cfg(target_arch = "x86_64")]
-                Level::Avx512 => unsafe { x86::gemm512(&k, cr) },
-                #[cfg(target_arch = "x86_64")]
-                Level::Avx2 => unsafe { x86::gemm256(&k, cr) },
-                // SAFETY: as above.
-                _ => unsafe { gemm_portable(&k, cr) },
+            let ptrs = gather(r, m);
+            for p in panels.clone() {
+                call(&ptrs[..m], r, p);
             }
             r += m;
         }
+    } else {
+        // Many weights: one panel against every row, so each panel is read once.
+        for p in panels.clone() {
+            let mut r = 0;
+            while r < rows {
+                let m = MR.min(rows - r);
+                let ptrs = gather(r, m);
+                call(&ptrs[..m], r, p);
+                r += m;
+            }
+        }
     }
 }
+
+/// The most bytes of packed weights a GEMM runs with its rows outermost (every panel
+/// against one block of rows, then the next block): a share of a first-level data cache.
+const ROWS_OUTER_WEIGHTS: usize = 20 * 1024;
 
 /// One micro-kernel call: up to [`MR`] rows against one panel.
 struct Kernel<'a> {
@@ -491,10 +518,17 @@ mod x86 {
             let mut c1 = [_mm256_loadu_ps(wp.add(8)); M];
             if k.epi.accumulate {
                 for r in 0..M {
-                    let mut tmp = [0.0f32; 16];
-                    std::ptr::copy_nonoverlapping(c.add(r * k.ldc), tmp.as_mut_ptr(), k.cols);
-                    c0[r] = _mm256_add_ps(c0[r], _mm256_loadu_ps(tmp.as_ptr()));
-                    c1[r] = _mm256_add_ps(c1[r], _mm256_loadu_ps(tmp.as_ptr().add(8)));
+                    let src = c.add(r * k.ldc) as *const f32;
+                    let (a0, a1) = if k.cols == 16 {
+                        (_mm256_loadu_ps(src), _mm256_loadu_ps(src.add(8)))
+                    } else {
+                        // A part panel: only its channels are the caller's to read.
+                        let mut tmp = [0.0f32; 16];
+                        std::ptr::copy_nonoverlapping(src, tmp.as_mut_ptr(), k.cols);
+                        (_mm256_loadu_ps(tmp.as_ptr()), _mm256_loadu_ps(tmp.as_ptr().add(8)))
+                    };
+                    c0[r] = _mm256_add_ps(c0[r], a0);
+                    c1[r] = _mm256_add_ps(c1[r], a1);
                 }
             }
             let mut w = wp.add(16);
@@ -579,14 +613,129 @@ mod x86 {
         }
     }
 
-    /// One depthwise row, 8 channels at a time, the rest one by one (AVX2).
+    /// One depthwise row (AVX2). Where `P` neighbouring outputs have every tap inside the
+    /// row, each block of 8 channels is computed for them together: one loaded weight
+    /// serves all `P`, and their `P` chains of additions run at once. The other outputs
+    /// take the per-pixel path. Every channel sums its taps in the same order on both.
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn dw_row256(s: &DwShape, x: &[f32], wts: &[f32], bias: &[f32], epi: &Epilogue, ky: (usize, usize), iy0: isize, out: &mut [f32]) {
+        unsafe {
+            match (s.kw, s.stride[1], s.dil[1]) {
+                (3, 1, 1) => dw256::<3, 1>(s, x, wts, bias, epi, ky, iy0, out),
+                (3, 2, 1) => dw256::<3, 2>(s, x, wts, bias, epi, ky, iy0, out),
+                (5, 1, 1) => dw256::<5, 1>(s, x, wts, bias, epi, ky, iy0, out),
+                (5, 2, 1) => dw256::<5, 2>(s, x, wts, bias, epi, ky, iy0, out),
+                _ => dw256_pixels(s, x, wts, bias, epi, ky, iy0, 0..s.wo, out),
+            }
+        }
+    }
+
+    /// The blocked depthwise row of a `K`-wide kernel at stride `S` (AVX2): groups of 8
+    /// outputs, then of 4, where every tap lies inside the row; the per-pixel path for the
+    /// rest.
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn dw256<const K: usize, const S: usize>(s: &DwShape, x: &[f32], wts: &[f32], bias: &[f32], epi: &Epilogue, ky: (usize, usize), iy0: isize, out: &mut [f32]) {
+        unsafe {
+            // Outputs whose taps all lie inside the row: ox*S - pad >= 0 and
+            // ox*S - pad + K - 1 < w.
+            let first = s.pad[1].div_ceil(S).min(s.wo);
+            let last = if s.w + s.pad[1] >= K { ((s.w + s.pad[1] - K) / S + 1).min(s.wo) } else { 0 };
+            if last < first + 4 {
+                return dw256_pixels(s, x, wts, bias, epi, ky, iy0, 0..s.wo, out);
+            }
+            dw256_pixels(s, x, wts, bias, epi, ky, iy0, 0..first, out);
+            let mut ox = first;
+            while ox + 8 <= last {
+                dw256_group::<K, S, 8>(s, x, wts, bias, epi, ky, iy0, ox, out);
+                ox += 8;
+            }
+            if ox + 4 <= last {
+                dw256_group::<K, S, 4>(s, x, wts, bias, epi, ky, iy0, ox, out);
+                ox += 4;
+            }
+            dw256_pixels(s, x, wts, bias, epi, ky, iy0, ox..s.wo, out);
+        }
+    }
+
+    /// `P` neighbouring outputs from `ox`, every tap inside the row (AVX2): each block of 8
+    /// channels as `P` chains, each summing its taps in the per-pixel path's order; the
+    /// channels past the last whole block one by one.
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn dw256_group<const K: usize, const S: usize, const P: usize>(
+        s: &DwShape,
+        x: &[f32],
+        wts: &[f32],
+        bias: &[f32],
+        epi: &Epilogue,
+        ky: (usize, usize),
+        iy0: isize,
+        ox: usize,
+        out: &mut [f32],
+    ) {
+        unsafe {
+            let ch = s.ch;
+            let (lo, hi) = (_mm256_set1_ps(epi.lo), _mm256_set1_ps(epi.hi));
+            let (xp, wp, bp) = (x.as_ptr(), wts.as_ptr(), bias.as_ptr());
+            let ix0 = ox * S - s.pad[1];
+            let op = out.as_mut_ptr().add(ox * ch);
+            let mut c = 0;
+            while c + 8 <= ch {
+                let mut acc = [_mm256_loadu_ps(bp.add(c)); P];
+                for ky in ky.0..ky.1 {
+                    let row = xp.add((((iy0 + (ky * s.dil[0]) as isize) as usize) * s.w + ix0) * ch + c);
+                    let wrow = wp.add(ky * K * ch + c);
+                    for kx in 0..K {
+                        let wv = _mm256_loadu_ps(wrow.add(kx * ch));
+                        for (p, a) in acc.iter_mut().enumerate() {
+                            *a = _mm256_fmadd_ps(_mm256_loadu_ps(row.add((p * S + kx) * ch)), wv, *a);
+                        }
+                    }
+                }
+                let alpha = epi.alpha.as_ref().map(|v| v.as_ptr().add(c));
+                for (p, a) in acc.iter().enumerate() {
+                    _mm256_storeu_ps(op.add(p * ch + c), finish256(*a, lo, hi, alpha));
+                }
+                c += 8;
+            }
+            if c < ch {
+                for p in 0..P {
+                    dw_pixel_channels(s, x, wts, bias, epi, ky, iy0, ox + p, c, out);
+                }
+            }
+        }
+    }
+
+    /// Channels `c0..` of output `ox` one by one, any kernel.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn dw_pixel_channels(s: &DwShape, x: &[f32], wts: &[f32], bias: &[f32], epi: &Epilogue, ky: (usize, usize), iy0: isize, ox: usize, c0: usize, out: &mut [f32]) {
+        let ch = s.ch;
+        let kx = tap_range(ox, s.kw, s.stride[1], s.dil[1], s.pad[1], s.w);
+        let ix0 = (ox * s.stride[1]) as isize - s.pad[1] as isize;
+        for c in c0..ch {
+            let mut v = bias[c];
+            for ky in ky.0..ky.1 {
+                let iy = (iy0 + (ky * s.dil[0]) as isize) as usize;
+                for kx in kx.0..kx.1 {
+                    let ix = (ix0 + (kx * s.dil[1]) as isize) as usize;
+                    v += x[(iy * s.w + ix) * ch + c] * wts[(ky * s.kw + kx) * ch + c];
+                }
+            }
+            out[ox * ch + c] = epi.apply(v, c);
+        }
+    }
+
+    /// The outputs `range` of one depthwise row, one pixel at a time (AVX2): four blocks of
+    /// 8 channels at a time, then the blocks left together, then the channels left one by one.
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn dw256_pixels(s: &DwShape, x: &[f32], wts: &[f32], bias: &[f32], epi: &Epilogue, ky: (usize, usize), iy0: isize, range: std::ops::Range<usize>, out: &mut [f32]) {
         unsafe {
             let ch = s.ch;
             let (lo, hi) = (_mm256_set1_ps(epi.lo), _mm256_set1_ps(epi.hi));
             let (xp, wp) = (x.as_ptr(), wts.as_ptr());
-            for ox in 0..s.wo {
+            for ox in range {
                 let kx = tap_range(ox, s.kw, s.stride[1], s.dil[1], s.pad[1], s.w);
                 let ix0 = (ox * s.stride[1]) as isize - s.pad[1] as isize;
                 let op = out.as_mut_ptr().add(ox * ch);
@@ -617,21 +766,12 @@ mod x86 {
                     block(c, 4);
                     c += 32;
                 }
-                while c + 8 <= ch {
-                    block(c, 1);
-                    c += 8;
+                if c + 8 <= ch {
+                    let n = (ch - c) / 8;
+                    block(c, n);
+                    c += 8 * n;
                 }
-                for c in c..ch {
-                    let mut v = bias[c];
-                    for ky in ky.0..ky.1 {
-                        let iy = (iy0 + (ky * s.dil[0]) as isize) as usize;
-                        for kx in kx.0..kx.1 {
-                            let ix = (ix0 + (kx * s.dil[1]) as isize) as usize;
-                            v += x[(iy * s.w + ix) * ch + c] * wts[(ky * s.kw + kx) * ch + c];
-                        }
-                    }
-                    *op.add(c) = epi.apply(v, c);
-                }
+                dw_pixel_channels(s, x, wts, bias, epi, ky, iy0, ox, c, out);
             }
         }
     }
@@ -787,6 +927,12 @@ mod tests {
             .collect()
     }
 
+    /// How far an f32 sum of `k` products of values in [-1, 1] may stray from the f64 one:
+    /// 1e-5 up to 64 terms, in proportion beyond.
+    fn tolerance(k: usize) -> f64 {
+        1e-5 * (k as f64 / 64.0).max(1.0)
+    }
+
     fn epilogues(n: usize) -> Vec<(Epilogue, Vec<f32>)> {
         let alpha = rand(n, 4);
         vec![
@@ -808,7 +954,8 @@ mod tests {
     /// remainders, strided rows, each epilogue, at every level this CPU runs.
     #[test]
     fn gemm_matches_a_triple_loop_at_every_level() {
-        for (rows, k, n) in [(1, 1, 1), (7, 3, 16), (13, 27, 24), (12, 64, 33), (6, 5, 47), (20, 9, 70)] {
+        // The last two have more packed weights than the rows-outermost order takes.
+        for (rows, k, n) in [(1, 1, 1), (7, 3, 16), (13, 27, 24), (12, 64, 33), (6, 5, 47), (20, 9, 70), (13, 200, 40), (9, 350, 17)] {
             let (lda, ldc) = (k + 3, n + 2);
             let a = rand(rows * lda, 1);
             let w = rand(n * k, 2);
@@ -822,7 +969,7 @@ mod tests {
                         for o in 0..n {
                             let s = b[o] as f64 + (0..k).map(|i| a[r * lda + i] as f64 * w[o * k + i] as f64).sum::<f64>();
                             let v = finish(s, &epi, &alpha, o);
-                            assert!((c[r * ldc + o] as f64 - v).abs() < 1e-5, "{level:?} rows {rows} k {k} n {n} ({r},{o}): {} vs {v}", c[r * ldc + o]);
+                            assert!((c[r * ldc + o] as f64 - v).abs() < tolerance(k), "{level:?} rows {rows} k {k} n {n} ({r},{o}): {} vs {v}", c[r * ldc + o]);
                         }
                         // The gaps between rows are never written.
                         assert!(c[r * ldc + n..(r + 1) * ldc].iter().all(|v| v.is_nan()), "{level:?} wrote past a row");
@@ -833,10 +980,17 @@ mod tests {
     }
 
     /// Rows read as runs from a padded image (a 3x3 convolution's patches), a residual
-    /// accumulated, and a range of panels alone, against the definition in f64.
+    /// accumulated, and a range of panels alone, against the definition in f64: with few
+    /// input channels (the weights small enough for the rows-outermost order) and many.
     #[test]
     fn runs_residuals_and_panel_ranges_match_the_definition() {
-        let (wp, cin, kh, kw, cols_out, rows) = (9, 3, 3, 3, 7, 21);
+        for cin in [3, 40] {
+            runs_residuals_and_panel_ranges(cin);
+        }
+    }
+
+    fn runs_residuals_and_panel_ranges(cin: usize) {
+        let (wp, kh, kw, cols_out, rows) = (9, 3, 3, 7, 21);
         let img = rand(5 * wp * cin, 8);
         let (k, n) = (kh * kw * cin, 45);
         let w = rand(n * k, 9);
@@ -868,8 +1022,8 @@ mod tests {
             gemm_panels(rows, &img, &rows_of, &packed, 1..2, &epi, &mut strip, nr);
             for r in 0..rows {
                 for o in 0..n {
-                    assert!((c[r * n + o] as f64 - want(r, o, false)).abs() < 1e-5, "{level:?} ({r},{o})");
-                    assert!((acc[r * n + o] as f64 - want(r, o, true)).abs() < 1e-5, "{level:?} residual ({r},{o})");
+                    assert!((c[r * n + o] as f64 - want(r, o, false)).abs() < tolerance(k), "{level:?} cin {cin} ({r},{o})");
+                    assert!((acc[r * n + o] as f64 - want(r, o, true)).abs() < tolerance(k), "{level:?} cin {cin} residual ({r},{o})");
                 }
                 for j in 0..nr.min(n - nr) {
                     assert_eq!(strip[r * nr + j], c[r * n + nr + j], "{level:?} panel 1 ({r},{j})");
@@ -895,6 +1049,12 @@ mod tests {
             (5, 5, 1, 1, 2, 72, (7, 7)),
             (3, 3, 1, 1, 1, 136, (4, 5)),
             (5, 5, 2, 1, 2, 64, (7, 7)),
+            // Rows wide enough for the AVX2 path's groups of 8 and then 4 outputs, at both
+            // strides, with a channel tail (19) and without.
+            (3, 3, 1, 1, 1, 16, (3, 14)),
+            (5, 5, 1, 1, 2, 19, (5, 26)),
+            (3, 3, 2, 1, 1, 24, (3, 27)),
+            (5, 5, 2, 1, 2, 19, (5, 37)),
         ] {
             let wo = (w + 2 * pad - (dil * (kw - 1) + 1)) / stride + 1;
             let ho = (h + 2 * pad - (dil * (kh - 1) + 1)) / stride + 1;
