@@ -489,6 +489,29 @@ mod x86 {
         }
     }
 
+    /// The outputs `first..last` of a depthwise row whose taps all lie inside it, for a
+    /// `k`-wide undilated kernel at stride `stride`: `ox * stride - pad >= 0` and
+    /// `ox * stride - pad + k - 1 < w`.
+    fn interior(s: &DwShape, k: usize, stride: usize) -> (usize, usize) {
+        let first = s.pad[1].div_ceil(stride).min(s.wo);
+        let last = if s.w + s.pad[1] >= k { ((s.w + s.pad[1] - k) / stride + 1).min(s.wo) } else { 0 };
+        (first, last)
+    }
+
+    /// A depthwise row's blocked body `$f::<K, S>` for the 3x3 and 5x5 kernels at strides 1
+    /// and 2 (undilated), else `$other`.
+    macro_rules! by_kernel {
+        ($s:expr, $f:ident, $other:expr, $($arg:expr),*) => {
+            match ($s.kw, $s.stride[1], $s.dil[1]) {
+                (3, 1, 1) => $f::<3, 1>($($arg),*),
+                (3, 2, 1) => $f::<3, 2>($($arg),*),
+                (5, 1, 1) => $f::<5, 1>($($arg),*),
+                (5, 2, 1) => $f::<5, 2>($($arg),*),
+                _ => $other,
+            }
+        };
+    }
+
     macro_rules! by_rows {
         ($m:expr, $f:ident, $($arg:expr),*) => {
             match $m {
@@ -619,15 +642,7 @@ mod x86 {
     /// take the per-pixel path. Every channel sums its taps in the same order on both.
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn dw_row256(s: &DwShape, x: &[f32], wts: &[f32], bias: &[f32], epi: &Epilogue, ky: (usize, usize), iy0: isize, out: &mut [f32]) {
-        unsafe {
-            match (s.kw, s.stride[1], s.dil[1]) {
-                (3, 1, 1) => dw256::<3, 1>(s, x, wts, bias, epi, ky, iy0, out),
-                (3, 2, 1) => dw256::<3, 2>(s, x, wts, bias, epi, ky, iy0, out),
-                (5, 1, 1) => dw256::<5, 1>(s, x, wts, bias, epi, ky, iy0, out),
-                (5, 2, 1) => dw256::<5, 2>(s, x, wts, bias, epi, ky, iy0, out),
-                _ => dw256_pixels(s, x, wts, bias, epi, ky, iy0, 0..s.wo, out),
-            }
-        }
+        unsafe { by_kernel!(s, dw256, dw256_pixels(s, x, wts, bias, epi, ky, iy0, 0..s.wo, out), s, x, wts, bias, epi, ky, iy0, out) }
     }
 
     /// The blocked depthwise row of a `K`-wide kernel at stride `S` (AVX2): groups of 8
@@ -636,10 +651,7 @@ mod x86 {
     #[target_feature(enable = "avx2,fma")]
     unsafe fn dw256<const K: usize, const S: usize>(s: &DwShape, x: &[f32], wts: &[f32], bias: &[f32], epi: &Epilogue, ky: (usize, usize), iy0: isize, out: &mut [f32]) {
         unsafe {
-            // Outputs whose taps all lie inside the row: ox*S - pad >= 0 and
-            // ox*S - pad + K - 1 < w.
-            let first = s.pad[1].div_ceil(S).min(s.wo);
-            let last = if s.w + s.pad[1] >= K { ((s.w + s.pad[1] - K) / S + 1).min(s.wo) } else { 0 };
+            let (first, last) = interior(s, K, S);
             if last < first + 4 {
                 return dw256_pixels(s, x, wts, bias, epi, ky, iy0, 0..s.wo, out);
             }
@@ -782,17 +794,21 @@ mod x86 {
     #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn dw_row512(s: &DwShape, x: &[f32], wts: &[f32], bias: &[f32], epi: &Epilogue, ky: (usize, usize), iy0: isize, out: &mut [f32]) {
         unsafe {
-            match (s.kw, s.stride[1], s.dil[1]) {
-                (3, 1, 1) => dw512::<3, 1>(s, x, wts, bias, epi, ky, iy0, out),
-                (3, 2, 1) => dw512::<3, 2>(s, x, wts, bias, epi, ky, iy0, out),
-                (5, 1, 1) => dw512::<5, 1>(s, x, wts, bias, epi, ky, iy0, out),
-                (5, 2, 1) => dw512::<5, 2>(s, x, wts, bias, epi, ky, iy0, out),
-                _ => {
-                    for ox in 0..s.wo {
-                        dw512_pixel(s, x, wts, bias, epi, ky, iy0, ox, out);
-                    }
-                }
-            }
+            by_kernel!(
+                s,
+                dw512,
+                for ox in 0..s.wo {
+                    dw512_pixel(s, x, wts, bias, epi, ky, iy0, ox, out);
+                },
+                s,
+                x,
+                wts,
+                bias,
+                epi,
+                ky,
+                iy0,
+                out
+            )
         }
     }
 
@@ -873,10 +889,7 @@ mod x86 {
             let ch = s.ch;
             let (lo, hi) = (_mm512_set1_ps(epi.lo), _mm512_set1_ps(epi.hi));
             let (xp, wp, bp) = (x.as_ptr(), wts.as_ptr(), bias.as_ptr());
-            // Outputs whose taps all lie inside the row: ox*S - pad >= 0 and
-            // ox*S - pad + K - 1 < w.
-            let first = s.pad[1].div_ceil(S);
-            let last = if s.w + s.pad[1] >= K { ((s.w + s.pad[1] - K) / S + 1).min(s.wo) } else { 0 };
+            let (first, last) = interior(s, K, S);
             let mut ox = 0;
             while ox < s.wo {
                 if ox < first || ox + P > last {
