@@ -71,6 +71,36 @@ fn a_jpeg_is_turned_upright_by_its_orientation() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A photo read from a file gives exactly the pixels the image library decodes from its
+/// bytes, turned to RGB: an RGB JPEG large enough to span whole 2 MiB pages, a grey JPEG
+/// and an RGBA PNG (a faster decode path, as was tried, must keep this).
+#[test]
+fn photos_decode_to_the_image_librarys_own_pixels() {
+    let (w, h) = (1280u32, 720u32);
+    let rgb = image::RgbImage::from_fn(w, h, |x, y| image::Rgb([(x * 7 + y) as u8, (y * 3) as u8, ((x ^ y) * 5) as u8]));
+    let dir = std::env::temp_dir().join(format!("wildhand-decode-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut files = vec![];
+    let mut jpeg = vec![];
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 90).encode_image(&rgb).unwrap();
+    files.push(("rgb.jpg", jpeg));
+    let mut grey = vec![];
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut grey, 90).encode_image(&image::DynamicImage::ImageRgb8(rgb.clone()).to_luma8()).unwrap();
+    files.push(("grey.jpg", grey));
+    let mut png = std::io::Cursor::new(vec![]);
+    image::DynamicImage::ImageRgb8(rgb.clone()).to_rgba8().write_to(&mut png, image::ImageFormat::Png).unwrap();
+    files.push(("rgba.png", png.into_inner()));
+    for (name, bytes) in files {
+        let path = dir.join(name);
+        std::fs::write(&path, &bytes).unwrap();
+        let want = image::load_from_memory(&bytes).unwrap().to_rgb8();
+        let got = wildhand_render::load_rgb(&path).unwrap();
+        assert_eq!((got.width(), got.height()), (w, h), "{name}");
+        assert!(got.as_raw() == want.as_raw(), "{name}: pixels differ from the library's decode");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn labels_draw_their_glyphs() {
     // 'I' is a bar of 3 + 5 x 1 + 3 = 11 cells; at scale 2 that is 44 pixels.
