@@ -8,8 +8,9 @@ delegate; an outside reference only), on the same machine, in one run.
 Each round times `wildhand bench detector` (1 and 2 threads) and then LiteRT on the same
 input tensors (dumped by `wildhand detect --dump`) with 1 and 2 threads, so that a busy
 machine slows both alike. Within each, the 1- and 2-thread runs alternate, so that the
-machine's drift over a round does not fall on one thread count. It prints, per model, the medians over rounds of the per-round
-times and of the per-round ratios (ours / LiteRT), and each runtime's 2-thread speed-up."""
+machine's drift over a round does not fall on one thread count. It prints, per model, the
+medians over rounds of the per-round times and of the per-round ratios (ours / LiteRT), and
+each runtime's 2-thread speed-up."""
 import argparse, json, os, statistics, subprocess, sys, tempfile, time
 import numpy as np
 from ai_edge_litert.interpreter import Interpreter

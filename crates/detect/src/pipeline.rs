@@ -79,17 +79,9 @@ impl Region {
 
     /// The image point of a point `(u, v)` of the region's unit square.
     pub fn to_image(&self, u: f64, v: f64) -> [f64; 2] {
-        self.mapping()(u, v)
-    }
-
-    /// [`Region::to_image`] with the rotation's sine and cosine taken once, for mapping
-    /// many points.
-    pub fn mapping(&self) -> impl Fn(f64, f64) -> [f64; 2] + Sync + '_ {
         let (c, s) = (self.rotation.cos(), self.rotation.sin());
-        move |u, v| {
-            let (x, y) = ((u - 0.5) * self.w, (v - 0.5) * self.h);
-            [self.cx + c * x - s * y, self.cy + s * x + c * y]
-        }
+        let (x, y) = ((u - 0.5) * self.w, (v - 0.5) * self.h);
+        [self.cx + c * x - s * y, self.cy + s * x + c * y]
     }
 }
 
@@ -190,7 +182,7 @@ pub fn warp(img: &RgbImage, r: &Region, size: usize) -> Value {
     // From this thread's buffer pool: a new allocation costs its page faults at every pass
     // (0.4-0.6 ms for a model input here). Every value is written below.
     let mut data = crate::interp::scratch(size * size * 3);
-    // `Region::mapping`'s arithmetic, its per-column and per-row terms computed once: the
+    // `Region::to_image`'s arithmetic, its per-column and per-row terms computed once: the
     // same operations in the same order, so the same values, without two divisions and
     // four products at every pixel.
     let (c, s) = (r.rotation.cos(), r.rotation.sin());
