@@ -315,12 +315,17 @@ pub fn bench_detector(a: BenchDetectorArgs) -> Result<()> {
         println!("{}", serde_json::json!({ "image": a.image, "kernels": format!("{:?}", wildhand_detect::kernels::level()), "times": rows }));
         return Ok(());
     }
-    println!("{:>7} {:>9} {:>12} {:>10}   (median ms of {} runs, {:?} kernels)", "threads", "palm", "landmarks", "detect", a.reps, wildhand_detect::kernels::level());
+    println!("{:>7} {:>9} {:>12} {:>10} {:>13}   (median ms of {} runs, {:?} kernels)", "threads", "palm", "landmarks", "detect", "kernel GMAC/s", a.reps, wildhand_detect::kernels::level());
     for r in &rows {
-        println!("{:>7} {:>9.2} {:>12.2} {:>10.2}", r.threads, r.palm_ms, r.landmark_ms, r.detect_ms);
+        println!("{:>7} {:>9.2} {:>12.2} {:>10.2} {:>13.1}", r.threads, r.palm_ms, r.landmark_ms, r.detect_ms, r.kernel_gmacs);
     }
     if let (Some(one), Some(two)) = (rows.iter().find(|r| r.threads == 1), rows.iter().find(|r| r.threads == 2)) {
-        println!("2 threads against 1: palm {:.2}x, landmarks {:.2}x faster", one.palm_ms / two.palm_ms, one.landmark_ms / two.landmark_ms);
+        println!(
+            "2 threads against 1: palm {:.2}x, landmarks {:.2}x faster; the GEMM kernel alone on cache-resident data {:.2}x (this machine's ceiling meanwhile)",
+            one.palm_ms / two.palm_ms,
+            one.landmark_ms / two.landmark_ms,
+            two.kernel_gmacs / one.kernel_gmacs
+        );
     }
     Ok(())
 }

@@ -204,7 +204,7 @@ fn damaged_models_and_missing_files_are_named() {
 }
 
 /// `wildhand bench detector`'s timing: a row per thread count, in the order asked, each
-/// with its count and positive times; no thread count, or a count of 0, is an error.
+/// with its count, positive times and the kernel's positive rate; no thread count, or a count of 0, is an error.
 #[test]
 fn the_timing_gives_a_row_per_thread_count_in_order() {
     use wildhand_detect::timing::time_models;
@@ -212,7 +212,7 @@ fn the_timing_gives_a_row_per_thread_count_in_order() {
     let (img, _) = photo(1);
     let rows = time_models(&det, &img, &[2, 1], 1).unwrap();
     assert_eq!(rows.iter().map(|r| (r.threads, r.reps)).collect::<Vec<_>>(), [(2, 1), (1, 1)]);
-    assert!(rows.iter().all(|r| [r.palm_ms, r.landmark_ms, r.detect_ms].iter().all(|&t| t.is_finite() && t > 0.0)), "{rows:?}");
+    assert!(rows.iter().all(|r| [r.palm_ms, r.landmark_ms, r.detect_ms, r.kernel_gmacs].iter().all(|&t| t.is_finite() && t > 0.0)), "{rows:?}");
     assert!(time_models(&det, &img, &[], 1).is_err());
     assert!(time_models(&det, &img, &[1, 0], 1).is_err());
     assert!(time_models(&det, &img, &[1], 0).is_err());
