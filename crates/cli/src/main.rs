@@ -1,5 +1,16 @@
 //! `wildhand`: the command-line front end. Each subcommand is a thin layer over the crates.
 
+/// The process's allocator. On the 2-core KVM machine this project is measured on, a 4 KiB
+/// page fault costs 2.8-4 us, and the system allocator (glibc) gives large freed buffers
+/// back to the system and maps fresh ones, each page faulted in again: a photo's process
+/// faulted about 7,500 (`fit2d`) to 44,000 (`reconstruct`) times. mimalloc commits its
+/// arenas in large steps and keeps freed memory for reuse; the same processes fault about
+/// 800 times (39,700 for `reconstruct` with `MIMALLOC_ARENA_EAGER_COMMIT=0`). The README's
+/// Speed section has the timings and the memory it costs.
+#[cfg(feature = "mimalloc")]
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 mod args;
 mod batch;
 mod checks;
