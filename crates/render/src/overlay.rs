@@ -3,7 +3,7 @@
 
 use crate::draw;
 use crate::raster::Lambert;
-use crate::scene::{Projection, composite, render, to_image};
+use crate::scene::{Projection, composite, render, render_covered, to_image};
 use image::RgbImage;
 use wildhand_model::camera::WeakPerspective;
 use wildhand_model::keypoints::SKELETON;
@@ -40,7 +40,7 @@ pub fn skeleton(img: &mut RgbImage, points: &[[f64; 2]], visible: Option<&[bool]
 pub fn mesh_over(img: &mut RgbImage, vertices: &[[f64; 3]], faces: &[[u32; 3]], s: f64, t: [f64; 2], opacity: f32) {
     let proj = Projection::Weak(WeakPerspective { rot: [0.0; 3], t, s });
     let colors = vec![MESH_COLOR; vertices.len()];
-    let frame = render(img.width() as usize, img.height() as usize, 2, vertices, faces, &colors, &proj, &Lambert::default());
+    let frame = render_covered(img.width() as usize, img.height() as usize, 2, vertices, faces, &colors, &proj, &Lambert::default());
     composite(&frame, img, opacity);
 }
 

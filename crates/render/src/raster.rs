@@ -71,13 +71,17 @@ impl Shader for Unlit {
     }
 }
 
-/// A render target: samples (depth, colour) and the pixel-centre mask.
+/// A render target: samples (depth, colour) and the pixel-centre mask, for the whole image
+/// or for a window of it ([`Target::window`]).
 #[derive(Clone, Debug)]
 pub struct Target {
-    /// Width in pixels.
+    /// Width in pixels (of the window).
     pub width: usize,
-    /// Height in pixels.
+    /// Height in pixels (of the window).
     pub height: usize,
+    /// The image pixel at the window's top left (`[0, 0]` for a whole image). Vertices stay
+    /// in image coordinates; only the samples inside the window are kept.
+    pub origin: [usize; 2],
     /// Samples per pixel along each axis (1 = no anti-aliasing).
     pub ss: usize,
     /// Sample depths (`+inf` where empty), `(height * ss) x (width * ss)`.
@@ -97,10 +101,12 @@ pub struct Target {
 /// The result of resolving samples to pixels.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {
-    /// Width in pixels.
+    /// Width in pixels (of the target's window).
     pub width: usize,
-    /// Height in pixels.
+    /// Height in pixels (of the target's window).
     pub height: usize,
+    /// The image pixel at the frame's top left (the target's [`Target::origin`]).
+    pub origin: [usize; 2],
     /// Premultiplied RGB (the mean over a pixel's samples, empty samples counting as black).
     pub rgb: Vec<[f32; 3]>,
     /// Coverage in [0, 1].
@@ -112,9 +118,17 @@ pub struct Frame {
 impl Target {
     /// An empty target. `ss` must be 1, 2, 4 or 8.
     pub fn new(width: usize, height: usize, ss: usize) -> Target {
+        Target::window([0, 0], width, height, ss)
+    }
+
+    /// An empty target for the `width x height` pixels of an image whose top left is the
+    /// image's pixel `origin`: every sample and mask pixel in it comes out as the same one
+    /// of a whole-image target would (the edge functions are evaluated in the image's own
+    /// integer coordinates), at the cost of the window alone.
+    pub fn window(origin: [usize; 2], width: usize, height: usize, ss: usize) -> Target {
         let ss = if matches!(ss, 1 | 2 | 4 | 8) { ss } else { 1 };
         let n = width * height * ss * ss;
-        Target { width, height, ss, depth: vec![f32::INFINITY; n], color: vec![[0.0; 3]; n], face: vec![u32::MAX; n], mask: vec![0; width * height], cull_back_faces: false }
+        Target { width, height, origin, ss, depth: vec![f32::INFINITY; n], color: vec![[0.0; 3]; n], face: vec![u32::MAX; n], mask: vec![0; width * height], cull_back_faces: false }
     }
 
     /// Clears the target for reuse.
@@ -171,10 +185,12 @@ impl Target {
         let step = FIX as i64 / k;
         let off = FIX as i64 / (2 * k) - FIX as i64 / 2;
         let (sw, sh) = ((self.width * self.ss) as i64, (self.height * self.ss) as i64);
+        // The window's first sample along each axis, in the image's sample grid.
+        let (ox, oy) = (self.origin[0] as i64 * k, self.origin[1] as i64 * k);
         let first = |lo: i64| ((lo - off) as f64 / step as f64).ceil() as i64;
         let last = |hi: i64| ((hi - off) as f64 / step as f64).floor() as i64;
-        let (sx0, sx1) = (first(xmin).max(0), last(xmax).min(sw - 1));
-        let (sy0, sy1) = (first(ymin).max(0), last(ymax).min(sh - 1));
+        let (sx0, sx1) = (first(xmin).max(ox), last(xmax).min(ox + sw - 1));
+        let (sy0, sy1) = (first(ymin).max(oy), last(ymax).min(oy + sh - 1));
         let sy1 = if back && self.cull_back_faces { sy0 - 1 } else { sy1 };
         for sy in sy0..=sy1 {
             let py = sy * step + off;
@@ -190,7 +206,7 @@ impl Target {
                 let pw = [l[0] * v[0].inv_w, l[1] * v[1].inv_w, l[2] * v[2].inv_w];
                 let sum = pw[0] + pw[1] + pw[2];
                 let z = if perspective && sum > 0.0 { 1.0 / sum } else { l[0] * v[0].z + l[1] * v[1].z + l[2] * v[2].z };
-                let idx = (sy * sw + sx) as usize;
+                let idx = ((sy - oy) * sw + (sx - ox)) as usize;
                 if z as f32 >= self.depth[idx] {
                     continue;
                 }
@@ -212,15 +228,16 @@ impl Target {
         }
         // The mask at pixel centres (whole-number coordinates).
         let (w, h) = (self.width as i64, self.height as i64);
+        let (mx, my) = (self.origin[0] as i64, self.origin[1] as i64);
         let f = FIX as i64;
-        let (px0, px1) = ((xmin as f64 / FIX).ceil().max(0.0) as i64, ((xmax as f64 / FIX).floor() as i64).min(w - 1));
-        let (py0, py1) = ((ymin as f64 / FIX).ceil().max(0.0) as i64, ((ymax as f64 / FIX).floor() as i64).min(h - 1));
+        let (px0, px1) = (((xmin as f64 / FIX).ceil() as i64).max(mx), ((xmax as f64 / FIX).floor() as i64).min(mx + w - 1));
+        let (py0, py1) = (((ymin as f64 / FIX).ceil() as i64).max(my), ((ymax as f64 / FIX).floor() as i64).min(my + h - 1));
         for py in py0..=py1 {
             for px in px0..=px1 {
                 let q = (px * f, py * f);
                 let inside = edge(p[1], p[2], q) + biases[0] >= 0 && edge(p[2], p[0], q) + biases[1] >= 0 && edge(p[0], p[1], q) + biases[2] >= 0;
                 if inside {
-                    self.mask[(py * w + px) as usize] = 1;
+                    self.mask[((py - my) * w + (px - mx)) as usize] = 1;
                 }
             }
         }
@@ -250,7 +267,7 @@ impl Target {
                 alpha[y * w + x] = n as f32 * inv;
             }
         }
-        Frame { width: w, height: h, rgb, alpha, mask: self.mask.clone() }
+        Frame { width: w, height: h, origin: self.origin, rgb, alpha, mask: self.mask.clone() }
     }
 }
 

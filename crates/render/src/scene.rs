@@ -62,24 +62,68 @@ pub fn render(width: usize, height: usize, ss: usize, vertices: &[[f64; 3]], fac
     t.resolve()
 }
 
-/// Composites a frame over an image (same size), blending the mesh at `opacity`.
+/// [`render`] into the part of the image that the mesh's projection can cover: the frame
+/// holds that window only (its `origin` says where it lies), with the same samples and mask
+/// pixels as the whole-image frame there, and nothing lies outside it. The time and memory
+/// are the window's: a hand in a 1024-pixel overlay covers a few percent of it.
+pub fn render_covered(width: usize, height: usize, ss: usize, vertices: &[[f64; 3]], faces: &[[u32; 3]], colors: &[[f32; 3]], proj: &Projection, shader: &dyn Shader) -> Frame {
+    let normals = vertex_normals(vertices, faces);
+    let mut sv = Vec::with_capacity(vertices.len());
+    project(vertices, &normals, colors, proj, &mut sv);
+    let [x0, y0, x1, y1] = covered(&sv, width, height);
+    let mut t = Target::window([x0, y0], x1 - x0, y1 - y0, ss);
+    t.draw(&sv, faces, shader);
+    t.resolve()
+}
+
+/// The pixels `[x0, y0, x1, y1)` of a `width x height` image that triangles on `sv` can
+/// reach: the box of the vertices the rasteriser keeps (finite, within 1e7 pixels), one
+/// pixel wider on each side than any sample or pixel centre inside it, cut to the image;
+/// empty when no vertex is kept.
+fn covered(sv: &[ScreenVertex], width: usize, height: usize) -> [usize; 4] {
+    let kept = sv.iter().filter(|v| v.x.is_finite() && v.y.is_finite() && v.z.is_finite() && v.x.abs() <= 1e7 && v.y.abs() <= 1e7);
+    let (lo, hi) = kept.fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), v| ([lo[0].min(v.x), lo[1].min(v.y)], [hi[0].max(v.x), hi[1].max(v.y)]));
+    if lo[0] > hi[0] {
+        return [0, 0, 0, 0];
+    }
+    let span = |lo: f64, hi: f64, n: usize| -> (usize, usize) {
+        let a = (lo.floor() - 1.0).clamp(0.0, n as f64) as usize;
+        let b = (hi.floor() + 2.0).clamp(0.0, n as f64) as usize;
+        (a, b.max(a))
+    };
+    let ((x0, x1), (y0, y1)) = (span(lo[0], hi[0], width), span(lo[1], hi[1], height));
+    [x0, y0, x1, y1]
+}
+
+/// Composites a frame over an image at the frame's origin, blending the mesh at `opacity`;
+/// the part of the frame outside the image is left out.
 pub fn composite(frame: &Frame, under: &mut RgbImage, opacity: f32) {
-    for (i, p) in under.pixels_mut().enumerate() {
-        let a = frame.alpha[i] * opacity;
-        if a == 0.0 {
-            continue;
-        }
-        let c = frame.rgb[i];
-        for j in 0..3 {
-            // Float-to-integer casts saturate, so this clamps to 0..=255.
-            p.0[j] = (c[j] * opacity * 255.0 + (1.0 - a) * p.0[j] as f32 + 0.5) as u8;
+    composite_at(frame, under, frame.origin, opacity);
+}
+
+/// [`composite`] with the frame's top left at the image's pixel `[ox, oy]`.
+fn composite_at(frame: &Frame, under: &mut RgbImage, [ox, oy]: [usize; 2], opacity: f32) {
+    let (w, h) = (under.width() as usize, under.height() as usize);
+    for y in 0..frame.height.min(h.saturating_sub(oy)) {
+        for x in 0..frame.width.min(w.saturating_sub(ox)) {
+            let i = y * frame.width + x;
+            let a = frame.alpha[i] * opacity;
+            if a == 0.0 {
+                continue;
+            }
+            let c = frame.rgb[i];
+            let p = under.get_pixel_mut((ox + x) as u32, (oy + y) as u32);
+            for j in 0..3 {
+                // Float-to-integer casts saturate, so this clamps to 0..=255.
+                p.0[j] = (c[j] * opacity * 255.0 + (1.0 - a) * p.0[j] as f32 + 0.5) as u8;
+            }
         }
     }
 }
 
-/// A frame over a plain colour.
+/// A frame over a plain colour, as an image of the frame's own size.
 pub fn to_image(frame: &Frame, background: [u8; 3]) -> RgbImage {
     let mut img = RgbImage::from_pixel(frame.width as u32, frame.height as u32, image::Rgb(background));
-    composite(frame, &mut img, 1.0);
+    composite_at(frame, &mut img, [0, 0], 1.0);
     img
 }

@@ -160,3 +160,68 @@ fn pinhole_projection_and_perspective_correct_colours() {
     // The true depth (to the 1/256-px snapping of vertices), not the screen-linear one.
     assert!((t.depth[50 * 100 + 50] - 4.0).abs() < 1e-3, "depth {}", t.depth[50 * 100 + 50]);
 }
+
+/// A window of the image holds exactly the samples and mask pixels that a whole-image
+/// target holds there, for random triangles that cross the window's edges and the image's,
+/// at every supersampling factor.
+#[test]
+fn a_window_holds_the_whole_images_samples_there() {
+    let mut rng = SplitMix64::new(11);
+    let (w, h) = (23, 17);
+    let verts: Vec<ScreenVertex> = (0..60).map(|i| ScreenVertex { color: [rng.uniform() as f32, 0.5, 0.25], ..v(rng.range(-4.0, 26.0), rng.range(-4.0, 20.0), 1.0 + (i as f64) * 0.01) }).collect();
+    let faces: Vec<[u32; 3]> = (0..20).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    for ss in [1, 2, 4] {
+        let mut whole = Target::new(w, h, ss);
+        whole.draw(&verts, &faces, &Unlit);
+        for (origin, ww, wh) in [([0, 0], w, h), ([5, 3], 9, 8), ([14, 9], 9, 8), ([22, 16], 1, 1), ([0, 0], 0, 0)] {
+            let mut part = Target::window(origin, ww, wh, ss);
+            part.draw(&verts, &faces, &Unlit);
+            for y in 0..wh * ss {
+                for x in 0..ww * ss {
+                    let (i, j) = (y * ww * ss + x, (origin[1] * ss + y) * w * ss + origin[0] * ss + x);
+                    assert_eq!((part.face[i], part.depth[i].to_bits(), part.color[i]), (whole.face[j], whole.depth[j].to_bits(), whole.color[j]), "ss {ss}, window {origin:?}, sample ({x}, {y})");
+                }
+            }
+            for y in 0..wh {
+                for x in 0..ww {
+                    assert_eq!(part.mask[y * ww + x], whole.mask[(origin[1] + y) * w + origin[0] + x], "ss {ss}, window {origin:?}, pixel ({x}, {y})");
+                }
+            }
+            let f = part.resolve();
+            assert_eq!((f.origin, f.width, f.height), (origin, ww, wh));
+        }
+    }
+}
+
+/// A mesh rendered into the window it covers composites onto a photo exactly as the
+/// whole-image render does, under weak perspective and a pinhole camera, with the mesh
+/// running off the image and one vertex at infinity.
+#[test]
+fn a_mesh_drawn_in_its_window_composites_as_the_whole_image_render_does() {
+    use wildhand_model::camera::WeakPerspective;
+    use wildhand_render::raster::Lambert;
+    use wildhand_render::scene::{Projection, composite, render, render_covered};
+    let mut rng = SplitMix64::new(5);
+    let mut vertices: Vec<[f64; 3]> = (0..90).map(|_| [rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(2.0, 3.0)]).collect();
+    vertices[7] = [f64::INFINITY, 0.0, 2.5];
+    let faces: Vec<[u32; 3]> = (0..60).map(|_| [rng.next_u64() % 90, rng.next_u64() % 90, rng.next_u64() % 90].map(|i| i as u32)).collect();
+    let colors: Vec<[f32; 3]> = (0..90).map(|_| [rng.uniform() as f32, rng.uniform() as f32, 0.5]).collect();
+    let (w, h) = (64, 48);
+    let photo = image::RgbImage::from_fn(w as u32, h as u32, |x, y| image::Rgb([(x * 4) as u8, (y * 5) as u8, 90]));
+    for proj in [
+        Projection::Weak(WeakPerspective { rot: [0.3, -0.2, 0.1], t: [50.0, 14.0], s: 16.0 }),
+        Projection::Weak(WeakPerspective { rot: [0.0; 3], t: [-5.0, 40.0], s: 9.0 }),
+        Projection::Pinhole { fx: 30.0, fy: 30.0, cx: 20.0, cy: 24.0 },
+    ] {
+        for ss in [1, 2] {
+            let whole = render(w, h, ss, &vertices, &faces, &colors, &proj, &Lambert::default());
+            let part = render_covered(w, h, ss, &vertices, &faces, &colors, &proj, &Lambert::default());
+            assert!(part.width * part.height < w * h, "{proj:?}: the window {}x{} is the whole image", part.width, part.height);
+            let (mut a, mut b) = (photo.clone(), photo.clone());
+            composite(&whole, &mut a, 0.7);
+            composite(&part, &mut b, 0.7);
+            assert!(a != photo, "{proj:?}: the mesh must show");
+            assert_eq!(a, b, "{proj:?}, ss {ss}");
+        }
+    }
+}
