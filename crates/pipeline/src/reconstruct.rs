@@ -256,5 +256,5 @@ pub fn pictures(img: &image::RgbImage, scene: &Scene, model_faces: &[[u32; 3]], 
     let faces: Vec<Vec<[u32; 3]>> = scene.hands.iter().map(|h| h.faces(model_faces)).collect();
     let drawn: Vec<Drawn> =
         scene.hands.iter().zip(&faces).enumerate().map(|(k, (h, f))| Drawn { vertices: &h.vertices, faces: f, s: h.s, t: h.t, joints2d: &h.joints2d, label: label(k, h) }).collect();
-    (hands_overlay(img, &drawn, 0.3, size), hands_views(img, &drawn, (size / 2).max(64)))
+    rayon::join(|| hands_overlay(img, &drawn, 0.3, size), || hands_views(img, &drawn, (size / 2).max(64)))
 }

@@ -182,21 +182,32 @@ pub fn hands_overlay(img: &RgbImage, hands: &[Drawn], margin: f64, size: u32) ->
 /// then the mesh alone from the front (as the camera sees it), from behind and from the
 /// side, each panel labelled.
 pub fn hands_views(img: &RgbImage, hands: &[Drawn], size: u32) -> RgbImage {
+    use rayon::prelude::*;
     let scale = (size / 200).clamp(1, 4);
     let band = 12 * scale;
-    let mut rows = vec![];
-    for h in hands {
-        let bare = Drawn { label: String::new(), ..*h };
-        let over = hands_overlay(img, std::slice::from_ref(&bare), 0.25, size);
-        // Square panels: the photo's crop is cut short where the hand is near an edge.
-        let mut square = RgbImage::from_pixel(size, size, image::Rgb([245, 245, 245]));
-        image::imageops::replace(&mut square, &over, 0, 0);
-        let mut panels = vec![square];
-        for (angle, name) in [(0.0, "front"), (std::f64::consts::PI, "behind"), (std::f64::consts::FRAC_PI_2, "side")] {
+    // Every panel of every hand is drawn on its own (across the threads), then laid out.
+    let jobs: Vec<(usize, usize)> = (0..hands.len()).flat_map(|k| (0..4).map(move |p| (k, p))).collect();
+    let mut drawn: Vec<RgbImage> = jobs
+        .par_iter()
+        .map(|&(k, p)| {
+            let h = &hands[k];
+            if p == 0 {
+                let bare = Drawn { label: String::new(), ..*h };
+                let over = hands_overlay(img, std::slice::from_ref(&bare), 0.25, size);
+                // Square panels: the photo's crop is cut short where the hand is near an edge.
+                let mut square = RgbImage::from_pixel(size, size, image::Rgb([245, 245, 245]));
+                image::imageops::replace(&mut square, &over, 0, 0);
+                return square;
+            }
+            let (angle, name) = [(0.0, "front"), (std::f64::consts::PI, "behind"), (std::f64::consts::FRAC_PI_2, "side")][p - 1];
             let mut v = view(h.vertices, h.faces, angle, size as usize);
             label(&mut v, 0, 0, name, scale);
-            panels.push(v);
-        }
+            v
+        })
+        .collect();
+    let mut rows = vec![];
+    for h in hands {
+        let panels: Vec<RgbImage> = drawn.drain(..4).collect();
         let mut row = panel(&panels);
         label(&mut row, 0, 0, &format!("hand {}", h.label), scale);
         rows.push(row);
