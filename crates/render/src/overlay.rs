@@ -186,11 +186,10 @@ pub fn hands_views(img: &RgbImage, hands: &[Drawn], size: u32) -> RgbImage {
     let scale = (size / 200).clamp(1, 4);
     let band = 12 * scale;
     // Every panel of every hand is drawn on its own (across the threads), then laid out.
-    let jobs: Vec<(usize, usize)> = (0..hands.len()).flat_map(|k| (0..4).map(move |p| (k, p))).collect();
-    let mut drawn: Vec<RgbImage> = jobs
-        .par_iter()
-        .map(|&(k, p)| {
-            let h = &hands[k];
+    let drawn: Vec<RgbImage> = (0..4 * hands.len())
+        .into_par_iter()
+        .map(|j| {
+            let (h, p) = (&hands[j / 4], j % 4);
             if p == 0 {
                 let bare = Drawn { label: String::new(), ..*h };
                 let over = hands_overlay(img, std::slice::from_ref(&bare), 0.25, size);
@@ -205,13 +204,15 @@ pub fn hands_views(img: &RgbImage, hands: &[Drawn], size: u32) -> RgbImage {
             v
         })
         .collect();
-    let mut rows = vec![];
-    for h in hands {
-        let panels: Vec<RgbImage> = drawn.drain(..4).collect();
-        let mut row = panel(&panels);
-        label(&mut row, 0, 0, &format!("hand {}", h.label), scale);
-        rows.push(row);
-    }
+    let rows: Vec<RgbImage> = hands
+        .iter()
+        .zip(drawn.chunks(4))
+        .map(|(h, panels)| {
+            let mut row = panel(panels);
+            label(&mut row, 0, 0, &format!("hand {}", h.label), scale);
+            row
+        })
+        .collect();
     let w = rows.iter().map(|r| r.width()).max().unwrap_or(1);
     let total: u32 = rows.iter().map(|r| r.height() + band / 2).sum();
     let mut out = RgbImage::from_pixel(w.max(1), total.max(1), image::Rgb([255, 255, 255]));

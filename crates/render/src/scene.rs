@@ -54,11 +54,22 @@ pub fn project(vertices: &[[f64; 3]], normals: &[[f32; 3]], colors: &[[f32; 3]],
 
 /// Renders a mesh: `colors` per vertex (linear RGB in [0, 1]); `ss` samples per axis.
 pub fn render(width: usize, height: usize, ss: usize, vertices: &[[f64; 3]], faces: &[[u32; 3]], colors: &[[f32; 3]], proj: &Projection, shader: &dyn Shader) -> Frame {
+    let sv = screen(vertices, faces, colors, proj);
+    draw_in(&sv, faces, shader, [0, 0, width, height], ss)
+}
+
+/// The mesh's vertices on screen, with their normals and colours.
+fn screen(vertices: &[[f64; 3]], faces: &[[u32; 3]], colors: &[[f32; 3]], proj: &Projection) -> Vec<ScreenVertex> {
     let normals = vertex_normals(vertices, faces);
     let mut sv = Vec::with_capacity(vertices.len());
     project(vertices, &normals, colors, proj, &mut sv);
-    let mut t = Target::new(width, height, ss);
-    t.draw(&sv, faces, shader);
+    sv
+}
+
+/// The frame of the pixels `[x0, y0, x1, y1)` of the image, the triangles drawn in it.
+fn draw_in(sv: &[ScreenVertex], faces: &[[u32; 3]], shader: &dyn Shader, [x0, y0, x1, y1]: [usize; 4], ss: usize) -> Frame {
+    let mut t = Target::window([x0, y0], x1 - x0, y1 - y0, ss);
+    t.draw(sv, faces, shader);
     t.resolve()
 }
 
@@ -67,13 +78,8 @@ pub fn render(width: usize, height: usize, ss: usize, vertices: &[[f64; 3]], fac
 /// pixels as the whole-image frame there, and nothing lies outside it. The time and memory
 /// are the window's: a hand in a 1024-pixel overlay covers a few percent of it.
 pub fn render_covered(width: usize, height: usize, ss: usize, vertices: &[[f64; 3]], faces: &[[u32; 3]], colors: &[[f32; 3]], proj: &Projection, shader: &dyn Shader) -> Frame {
-    let normals = vertex_normals(vertices, faces);
-    let mut sv = Vec::with_capacity(vertices.len());
-    project(vertices, &normals, colors, proj, &mut sv);
-    let [x0, y0, x1, y1] = covered(&sv, width, height);
-    let mut t = Target::window([x0, y0], x1 - x0, y1 - y0, ss);
-    t.draw(&sv, faces, shader);
-    t.resolve()
+    let sv = screen(vertices, faces, colors, proj);
+    draw_in(&sv, faces, shader, covered(&sv, width, height), ss)
 }
 
 /// The pixels `[x0, y0, x1, y1)` of a `width x height` image that triangles on `sv` can
