@@ -192,11 +192,16 @@ impl Target {
         let (sx0, sx1) = (first(xmin).max(ox), last(xmax).min(ox + sw - 1));
         let (sy0, sy1) = (first(ymin).max(oy), last(ymax).min(oy + sh - 1));
         let sy1 = if back && self.cull_back_faces { sy0 - 1 } else { sy1 };
+        // Each edge function grows by a constant from one sample to the next along a row
+        // (exact in integers), so a row evaluates them once and then adds.
+        let dx = [(p[2].1 - p[1].1) * step, (p[0].1 - p[2].1) * step, (p[1].1 - p[0].1) * step];
         for sy in sy0..=sy1 {
             let py = sy * step + off;
+            let q0 = (sx0 * step + off, py);
+            let mut next = [edge(p[1], p[2], q0), edge(p[2], p[0], q0), edge(p[0], p[1], q0)];
             for sx in sx0..=sx1 {
-                let q = (sx * step + off, py);
-                let w = [edge(p[1], p[2], q), edge(p[2], p[0], q), edge(p[0], p[1], q)];
+                let w = next;
+                next = [w[0] + dx[0], w[1] + dx[1], w[2] + dx[2]];
                 if w[0] + biases[0] < 0 || w[1] + biases[1] < 0 || w[2] + biases[2] < 0 {
                     continue;
                 }
