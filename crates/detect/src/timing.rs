@@ -105,7 +105,7 @@ pub fn kernel_gmacs(pool: &rayon::ThreadPool, reps: usize) -> f64 {
     (threads * reps * rows * k * n) as f64 / secs / 1e9
 }
 
-/// [`kernel_gmacs`]'s median on each pool over `rounds` rounds, the pools in turn.
+/// [`kernel_gmacs`] on each pool, `rounds` times, the pools in turn.
 fn kernel_on(pools: &[rayon::ThreadPool], rounds: usize) -> Vec<Vec<f64>> {
     let mut g = vec![Vec::with_capacity(rounds); pools.len()];
     for _ in 0..rounds {

@@ -149,12 +149,7 @@ impl Target {
     }
 
     fn triangle(&mut self, fi: u32, a: &ScreenVertex, b: &ScreenVertex, c: &ScreenVertex, shader: &dyn Shader) {
-        let fix = |v: &ScreenVertex| -> Option<(i64, i64)> {
-            if !(v.x.is_finite() && v.y.is_finite() && v.z.is_finite()) || v.x.abs() > 1e7 || v.y.abs() > 1e7 {
-                return None;
-            }
-            Some(((v.x * FIX).round() as i64, (v.y * FIX).round() as i64))
-        };
+        let fix = |v: &ScreenVertex| -> Option<(i64, i64)> { drawable(v).then(|| ((v.x * FIX).round() as i64, (v.y * FIX).round() as i64)) };
         let (Some(pa), Some(pb), Some(pc)) = (fix(a), fix(b), fix(c)) else { return };
         let (mut v, mut p) = ([a, b, c], [pa, pb, pc]);
         let mut area = edge(p[0], p[1], p[2]);
@@ -274,6 +269,30 @@ impl Target {
         }
         Frame { width: w, height: h, origin: self.origin, rgb, alpha, mask: self.mask.clone() }
     }
+}
+
+/// Whether the rasteriser draws triangles on `v`: finite, and within 1e7 pixels of the
+/// origin (a triangle with any other vertex is skipped).
+fn drawable(v: &ScreenVertex) -> bool {
+    v.x.is_finite() && v.y.is_finite() && v.z.is_finite() && v.x.abs() <= 1e7 && v.y.abs() <= 1e7
+}
+
+/// The pixels `[x0, y0, x1, y1)` of a `width x height` image that triangles on `sv` can
+/// reach: the box of the [`drawable`] vertices, one pixel wider on each side than any
+/// sample or pixel centre inside it, cut to the image; empty when none is drawable. A
+/// [`Target::window`] of it keeps every sample those triangles cover.
+pub fn covered(sv: &[ScreenVertex], width: usize, height: usize) -> [usize; 4] {
+    let (lo, hi) = sv.iter().filter(|v| drawable(v)).fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), v| ([lo[0].min(v.x), lo[1].min(v.y)], [hi[0].max(v.x), hi[1].max(v.y)]));
+    if lo[0] > hi[0] {
+        return [0, 0, 0, 0];
+    }
+    let span = |lo: f64, hi: f64, n: usize| -> (usize, usize) {
+        let a = (lo.floor() - 1.0).clamp(0.0, n as f64) as usize;
+        let b = (hi.floor() + 2.0).clamp(0.0, n as f64) as usize;
+        (a, b.max(a))
+    };
+    let ((x0, x1), (y0, y1)) = (span(lo[0], hi[0], width), span(lo[1], hi[1], height));
+    [x0, y0, x1, y1]
 }
 
 /// Twice the signed area of (a, b, p); positive when p is on the inner side of a -> b for

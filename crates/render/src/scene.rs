@@ -79,26 +79,7 @@ fn draw_in(sv: &[ScreenVertex], faces: &[[u32; 3]], shader: &dyn Shader, [x0, y0
 /// are the window's: a hand in a 1024-pixel overlay covers a few percent of it.
 pub fn render_covered(width: usize, height: usize, ss: usize, vertices: &[[f64; 3]], faces: &[[u32; 3]], colors: &[[f32; 3]], proj: &Projection, shader: &dyn Shader) -> Frame {
     let sv = screen(vertices, faces, colors, proj);
-    draw_in(&sv, faces, shader, covered(&sv, width, height), ss)
-}
-
-/// The pixels `[x0, y0, x1, y1)` of a `width x height` image that triangles on `sv` can
-/// reach: the box of the vertices the rasteriser keeps (finite, within 1e7 pixels), one
-/// pixel wider on each side than any sample or pixel centre inside it, cut to the image;
-/// empty when no vertex is kept.
-fn covered(sv: &[ScreenVertex], width: usize, height: usize) -> [usize; 4] {
-    let kept = sv.iter().filter(|v| v.x.is_finite() && v.y.is_finite() && v.z.is_finite() && v.x.abs() <= 1e7 && v.y.abs() <= 1e7);
-    let (lo, hi) = kept.fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), v| ([lo[0].min(v.x), lo[1].min(v.y)], [hi[0].max(v.x), hi[1].max(v.y)]));
-    if lo[0] > hi[0] {
-        return [0, 0, 0, 0];
-    }
-    let span = |lo: f64, hi: f64, n: usize| -> (usize, usize) {
-        let a = (lo.floor() - 1.0).clamp(0.0, n as f64) as usize;
-        let b = (hi.floor() + 2.0).clamp(0.0, n as f64) as usize;
-        (a, b.max(a))
-    };
-    let ((x0, x1), (y0, y1)) = (span(lo[0], hi[0], width), span(lo[1], hi[1], height));
-    [x0, y0, x1, y1]
+    draw_in(&sv, faces, shader, crate::raster::covered(&sv, width, height), ss)
 }
 
 /// Composites a frame over an image at the frame's origin, blending the mesh at `opacity`;
