@@ -3,7 +3,7 @@
 
 use crate::draw;
 use crate::raster::Lambert;
-use crate::scene::{Projection, composite, render, render_covered, to_image};
+use crate::scene::{Projection, composite, render_covered};
 use image::RgbImage;
 use wildhand_model::camera::WeakPerspective;
 use wildhand_model::keypoints::SKELETON;
@@ -57,7 +57,10 @@ pub fn view(vertices: &[[f64; 3]], faces: &[[u32; 3]], angle: f64, size: usize) 
     let t = [size as f64 / 2.0 - s * (lo[0] + hi[0]) / 2.0, size as f64 / 2.0 - s * (lo[1] + hi[1]) / 2.0];
     let proj = Projection::Weak(WeakPerspective { rot: [0.0; 3], t, s });
     let colors = vec![MESH_COLOR; turned.len()];
-    to_image(&render(size, size, 2, &turned, faces, &colors, &proj, &Lambert::default()), [245, 245, 245])
+    // Drawn in the window the mesh covers (the same pixels as a whole-panel render).
+    let mut img = RgbImage::from_pixel(size as u32, size as u32, image::Rgb([245, 245, 245]));
+    composite(&render_covered(size, size, 2, &turned, faces, &colors, &proj, &Lambert::default()), &mut img, 1.0);
+    img
 }
 
 /// Images side by side, top-aligned, on white.
