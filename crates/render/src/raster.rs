@@ -10,6 +10,29 @@
 /// Sub-pixel precision: 2^8 steps per pixel.
 const FIX: f64 = 256.0;
 
+/// The mark on a sample's face index while its shading waits (see [`Target::draw`]).
+const DRAWN: u32 = 1 << 31;
+
+/// The samples `[x0, x1) x [y0, y1)` of a target (in its window) that a round of
+/// triangles looked at; empty at first.
+#[derive(Default)]
+struct Reach {
+    x0: usize,
+    y0: usize,
+    x1: usize,
+    y1: usize,
+}
+
+impl Reach {
+    fn take(&mut self, [x0, y0, x1, y1]: [usize; 4]) {
+        if self.x1 <= self.x0 || self.y1 <= self.y0 {
+            *self = Reach { x0, y0, x1, y1 };
+        } else {
+            *self = Reach { x0: self.x0.min(x0), y0: self.y0.min(y0), x1: self.x1.max(x1), y1: self.y1.max(y1) };
+        }
+    }
+}
+
 /// A projected vertex.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ScreenVertex {
@@ -28,6 +51,8 @@ pub struct ScreenVertex {
 }
 
 /// Per-sample shading: from the interpolated colour and (unit) normal to an RGB value.
+/// [`Target::draw`] calls it once for each sample a triangle of the draw shows in the end,
+/// after all of them are rasterised.
 pub trait Shader {
     /// The shaded colour.
     fn shade(&self, color: [f32; 3], normal: [f32; 3]) -> [f32; 3];
@@ -88,7 +113,9 @@ pub struct Target {
     pub depth: Vec<f32>,
     /// Sample colours.
     pub color: Vec<[f32; 3]>,
-    /// Which triangle each sample shows (`u32::MAX` where empty).
+    /// Which triangle each sample shows, its index in the faces of the draw that drew it
+    /// (`u32::MAX` where empty; indices are told apart up to 2^31, more triangles than a
+    /// mesh that fits in memory has).
     pub face: Vec<u32>,
     /// 1 where the mesh covers the pixel centre, `height x width`.
     pub mask: Vec<u8>,
@@ -140,21 +167,69 @@ impl Target {
 
     /// Draws triangles.
     pub fn draw(&mut self, verts: &[ScreenVertex], faces: &[[u32; 3]], shader: &dyn Shader) {
-        for (fi, f) in faces.iter().enumerate() {
-            let (Some(a), Some(b), Some(c)) = (verts.get(f[0] as usize), verts.get(f[1] as usize), verts.get(f[2] as usize)) else {
-                continue;
-            };
-            self.triangle(fi as u32, a, b, c, shader);
+        // Shading is deferred: the triangles first leave, in each sample they win, their
+        // perspective-correct weights (in `color`) and their index within this call, marked
+        // ([`DRAWN`]); then each marked sample is shaded once, by the triangle that won it,
+        // exactly as it would have been at the time. A sample a later triangle covers is
+        // not shaded for nothing: for the hands of `reconstruct`, a third to a half of
+        // the samples the triangles won at some point. Indices past the mark are drawn in
+        // further rounds.
+        for (round, part) in faces.chunks(DRAWN as usize - 1).enumerate() {
+            let base = round * (DRAWN as usize - 1);
+            // Each triangle's vertices in the order its weights are in (see `triangle`).
+            let mut order = vec![[0u32; 3]; part.len()];
+            let mut reach = Reach::default();
+            for (i, f) in part.iter().enumerate() {
+                let (Some(a), Some(b), Some(c)) = (verts.get(f[0] as usize), verts.get(f[1] as usize), verts.get(f[2] as usize)) else {
+                    continue;
+                };
+                if let Some(swapped) = self.triangle(i as u32, a, b, c, &mut reach) {
+                    order[i] = if swapped { [f[0], f[2], f[1]] } else { *f };
+                }
+            }
+            self.shade_drawn(verts, &order, base, &reach, shader);
         }
     }
 
-    fn triangle(&mut self, fi: u32, a: &ScreenVertex, b: &ScreenVertex, c: &ScreenVertex, shader: &dyn Shader) {
+    /// Shades the samples this round's triangles won (see [`Target::draw`]): the colour and
+    /// normal interpolated with the weights each left, the normal made unit length.
+    fn shade_drawn(&mut self, verts: &[ScreenVertex], order: &[[u32; 3]], base: usize, reach: &Reach, shader: &dyn Shader) {
+        let sw = self.width * self.ss;
+        for sy in reach.y0..reach.y1 {
+            for idx in sy * sw + reach.x0..sy * sw + reach.x1 {
+                let f = self.face[idx];
+                if f == u32::MAX || f & DRAWN == 0 {
+                    continue;
+                }
+                let local = (f & !DRAWN) as usize;
+                let v = order[local].map(|k| &verts[k as usize]);
+                let wt = self.color[idx];
+                let mut col = [0.0f32; 3];
+                let mut nrm = [0.0f32; 3];
+                for j in 0..3 {
+                    col[j] = wt[0] * v[0].color[j] + wt[1] * v[1].color[j] + wt[2] * v[2].color[j];
+                    nrm[j] = wt[0] * v[0].normal[j] + wt[1] * v[1].normal[j] + wt[2] * v[2].normal[j];
+                }
+                let nl = (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]).sqrt();
+                if nl > 0.0 {
+                    nrm = [nrm[0] / nl, nrm[1] / nl, nrm[2] / nl];
+                }
+                self.color[idx] = shader.shade(col, nrm);
+                self.face[idx] = (base + local) as u32;
+            }
+        }
+    }
+
+    /// Rasterises one triangle, leaving its weights in the samples it wins (marked with its
+    /// index `fi`) and widening `reach` to the samples it looked at; `Some(true)` when its
+    /// vertices were taken as (a, c, b) to face the camera, `None` when it drew nothing.
+    fn triangle(&mut self, fi: u32, a: &ScreenVertex, b: &ScreenVertex, c: &ScreenVertex, reach: &mut Reach) -> Option<bool> {
         let fix = |v: &ScreenVertex| -> Option<(i64, i64)> { drawable(v).then(|| ((v.x * FIX).round() as i64, (v.y * FIX).round() as i64)) };
-        let (Some(pa), Some(pb), Some(pc)) = (fix(a), fix(b), fix(c)) else { return };
+        let (Some(pa), Some(pb), Some(pc)) = (fix(a), fix(b), fix(c)) else { return None };
         let (mut v, mut p) = ([a, b, c], [pa, pb, pc]);
         let mut area = edge(p[0], p[1], p[2]);
         if area == 0 {
-            return;
+            return None;
         }
         // Outward-oriented triangles facing the camera have positive area here.
         let back = area < 0;
@@ -190,6 +265,9 @@ impl Target {
         // Each edge function grows by a constant from one sample to the next along a row
         // (exact in integers), so a row evaluates them once and then adds.
         let dx = [(p[2].1 - p[1].1) * step, (p[0].1 - p[2].1) * step, (p[1].1 - p[0].1) * step];
+        if sy0 <= sy1 && sx0 <= sx1 {
+            reach.take([(sx0 - ox) as usize, (sy0 - oy) as usize, (sx1 - ox) as usize + 1, (sy1 - oy) as usize + 1]);
+        }
         for sy in sy0..=sy1 {
             let py = sy * step + off;
             let q0 = (sx0 * step + off, py);
@@ -211,19 +289,9 @@ impl Target {
                     continue;
                 }
                 let wt = if sum != 0.0 { [pw[0] / sum, pw[1] / sum, pw[2] / sum] } else { l };
-                let mut col = [0.0f32; 3];
-                let mut nrm = [0.0f32; 3];
-                for j in 0..3 {
-                    col[j] = (wt[0] as f32) * v[0].color[j] + (wt[1] as f32) * v[1].color[j] + (wt[2] as f32) * v[2].color[j];
-                    nrm[j] = (wt[0] as f32) * v[0].normal[j] + (wt[1] as f32) * v[1].normal[j] + (wt[2] as f32) * v[2].normal[j];
-                }
-                let nl = (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]).sqrt();
-                if nl > 0.0 {
-                    nrm = [nrm[0] / nl, nrm[1] / nl, nrm[2] / nl];
-                }
                 self.depth[idx] = z as f32;
-                self.color[idx] = shader.shade(col, nrm);
-                self.face[idx] = fi;
+                self.color[idx] = [wt[0] as f32, wt[1] as f32, wt[2] as f32];
+                self.face[idx] = fi | DRAWN;
             }
         }
         // The mask at pixel centres (whole-number coordinates).
@@ -241,6 +309,7 @@ impl Target {
                 }
             }
         }
+        Some(back)
     }
 
     /// Averages each pixel's samples.

@@ -225,3 +225,83 @@ fn a_mesh_drawn_in_its_window_composites_as_the_whole_image_render_does() {
         }
     }
 }
+
+/// A shader that counts its calls and paints one flat colour.
+struct Counting {
+    paint: [f32; 3],
+    calls: std::cell::Cell<usize>,
+}
+
+impl wildhand_render::raster::Shader for Counting {
+    fn shade(&self, _c: [f32; 3], _n: [f32; 3]) -> [f32; 3] {
+        self.calls.set(self.calls.get() + 1);
+        self.paint
+    }
+}
+
+/// Each sample is shaded once, by the triangle that shows there, however many triangles
+/// covered it before: a far quad drawn first, then a near one over its left half (the
+/// samples left of x = 4), at 1 and 2x2 samples a pixel. Its colour is that triangle's interpolated colour (`Unlit`).
+#[test]
+fn a_sample_is_shaded_once_by_the_triangle_that_shows_there() {
+    for ss in [1, 2] {
+        // Both reach past the image, so that every sample (at -0.25 too) is inside.
+        let mut verts = vec![v(-1.0, -1.0, 2.0), v(9.0, -1.0, 2.0), v(9.0, 9.0, 2.0), v(-1.0, 9.0, 2.0)];
+        verts.extend([v(-1.0, -1.0, 1.0), v(4.0, -1.0, 1.0), v(4.0, 9.0, 1.0), v(-1.0, 9.0, 1.0)]);
+        for p in &mut verts[4..] {
+            p.color = [0.25, 0.5, 0.75];
+        }
+        let faces = [[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]];
+        let count = Counting { paint: [1.0, 0.0, 0.0], calls: 0.into() };
+        let mut t = Target::new(8, 8, ss);
+        t.draw(&verts, &faces, &count);
+        let covered = t.face.iter().filter(|&&f| f != u32::MAX).count();
+        assert_eq!(covered, 64 * ss * ss, "the far quad covers every sample");
+        assert_eq!(count.calls.get(), covered, "one shading per covered sample at {ss}x{ss}");
+        let mut u = Target::new(8, 8, ss);
+        u.draw(&verts, &faces, &Unlit);
+        let n = 8 * ss;
+        for sy in 0..n {
+            for sx in 0..n {
+                let i = sy * n + sx;
+                let near = (sx as f64 + 0.5) / (ss as f64) - 0.5 < 4.0 - 1e-9;
+                assert_eq!(u.face[i] >= 2, near, "sample ({sx}, {sy}) shows the near quad iff left of x = 4");
+                let want = if near { [0.25, 0.5, 0.75] } else { [1.0, 1.0, 1.0] };
+                assert!(u.color[i].iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-6), "sample ({sx}, {sy}): {:?}", u.color[i]);
+                assert_eq!(u.depth[i], if near { 1.0 } else { 2.0 });
+            }
+        }
+    }
+}
+
+/// A second draw into the same target shades only what it wins: samples the first draw
+/// keeps keep its shader's colour and face index; the second's show its own, numbered
+/// from 0 in its own list of faces.
+#[test]
+fn a_later_draw_leaves_the_samples_it_does_not_win_as_they_were() {
+    let far = [v(0.0, 0.0, 2.0), v(8.0, 0.0, 2.0), v(8.0, 8.0, 2.0), v(0.0, 8.0, 2.0)];
+    let near = [v(4.0, 0.0, 1.0), v(8.0, 0.0, 1.0), v(8.0, 8.0, 1.0), v(4.0, 8.0, 1.0)];
+    let quad = [[0, 1, 2], [0, 2, 3]];
+    let (red, green) = (Counting { paint: [1.0, 0.0, 0.0], calls: 0.into() }, Counting { paint: [0.0, 1.0, 0.0], calls: 0.into() });
+    let mut t = Target::new(8, 8, 1);
+    t.draw(&far, &quad, &red);
+    // Behind the far quad everywhere: wins nothing, shades nothing, changes nothing.
+    let behind: Vec<ScreenVertex> = far.iter().map(|p| ScreenVertex { z: 3.0, ..*p }).collect();
+    let before = (t.color.clone(), t.face.clone(), t.depth.clone());
+    t.draw(&behind, &quad, &green);
+    assert_eq!(green.calls.get(), 0);
+    assert!(before == (t.color.clone(), t.face.clone(), t.depth.clone()), "a draw that wins no sample changes none");
+    t.draw(&near, &quad, &green);
+    assert_eq!((red.calls.get(), green.calls.get()), (64, 32));
+    for y in 0..8 {
+        for x in 0..8 {
+            let i = y * 8 + x;
+            assert_eq!(t.color[i], if x >= 4 { [0.0, 1.0, 0.0] } else { [1.0, 0.0, 0.0] }, "pixel ({x}, {y})");
+            assert!(t.face[i] < 2, "pixel ({x}, {y}) face {}", t.face[i]);
+        }
+    }
+    // Each quad's diagonal splits its two faces, numbered alike in each draw: the near
+    // quad's pixels (6, 1) and (5, 6), the far quad's (1, 7) and (3, 1).
+    assert_eq!((t.face[8 + 6], t.face[6 * 8 + 5]), (0, 1));
+    assert_eq!((t.face[7 * 8 + 1], t.face[8 + 3]), (1, 0));
+}
