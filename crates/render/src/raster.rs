@@ -52,8 +52,9 @@ pub struct ScreenVertex {
 
 /// Per-sample shading: from the interpolated colour and (unit) normal to an RGB value.
 /// [`Target::draw`] calls it once for each sample a triangle of the draw shows in the end,
-/// after all of them are rasterised.
-pub trait Shader {
+/// after all of them are rasterised; a frame's bands share it across threads
+/// ([`crate::scene::render`]).
+pub trait Shader: Sync {
     /// The shaded colour.
     fn shade(&self, color: [f32; 3], normal: [f32; 3]) -> [f32; 3];
 }
@@ -342,7 +343,7 @@ impl Target {
 
 /// Whether the rasteriser draws triangles on `v`: finite, and within 1e7 pixels of the
 /// origin (a triangle with any other vertex is skipped).
-fn drawable(v: &ScreenVertex) -> bool {
+pub(crate) fn drawable(v: &ScreenVertex) -> bool {
     v.x.is_finite() && v.y.is_finite() && v.z.is_finite() && v.x.abs() <= 1e7 && v.y.abs() <= 1e7
 }
 

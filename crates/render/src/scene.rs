@@ -66,11 +66,45 @@ fn screen(vertices: &[[f64; 3]], faces: &[[u32; 3]], colors: &[[f32; 3]], proj: 
     sv
 }
 
-/// The frame of the pixels `[x0, y0, x1, y1)` of the image, the triangles drawn in it.
+/// Rows of pixels in each band [`draw_in`] draws on its own.
+const BAND: usize = 32;
+
+/// The frame of the pixels `[x0, y0, x1, y1)` of the image, the triangles drawn in it:
+/// in bands of [`BAND`] rows across the threads, each band a [`Target::window`] of its own
+/// holding the same samples as one target of the whole would, with the triangles that can
+/// reach it in their order. A band's samples (20 bytes each, 4 a pixel) stay a few MB
+/// where a whole 1024-pixel overlay's took 57.
 fn draw_in(sv: &[ScreenVertex], faces: &[[u32; 3]], shader: &dyn Shader, [x0, y0, x1, y1]: [usize; 4], ss: usize) -> Frame {
-    let mut t = Target::window([x0, y0], x1 - x0, y1 - y0, ss);
-    t.draw(sv, faces, shader);
-    t.resolve()
+    use rayon::prelude::*;
+    let (w, h) = (x1 - x0, y1 - y0);
+    // Each triangle's rows, with a pixel to spare on each side: its samples and mask
+    // pixels lie within its vertices' rows. Triangles the rasteriser skips reach none.
+    let rows: Vec<Option<(f64, f64)>> = faces
+        .iter()
+        .map(|f| {
+            let v = f.map(|k| sv.get(k as usize).filter(|v| crate::raster::drawable(v)));
+            let [Some(a), Some(b), Some(c)] = v else { return None };
+            Some((a.y.min(b.y).min(c.y) - 1.0, a.y.max(b.y).max(c.y) + 1.0))
+        })
+        .collect();
+    let bands: Vec<Frame> = (0..h.div_ceil(BAND))
+        .into_par_iter()
+        .map(|k| {
+            let (top, n) = (y0 + k * BAND, BAND.min(h - k * BAND));
+            let (lo, hi) = (top as f64, (top + n) as f64);
+            let mine: Vec<[u32; 3]> = faces.iter().zip(&rows).filter(|(_, r)| r.is_some_and(|(a, b)| a < hi && b >= lo)).map(|(f, _)| *f).collect();
+            let mut t = Target::window([x0, top], w, n, ss);
+            t.draw(sv, &mine, shader);
+            t.resolve()
+        })
+        .collect();
+    let mut frame = Frame { width: w, height: h, origin: [x0, y0], rgb: Vec::with_capacity(w * h), alpha: Vec::with_capacity(w * h), mask: Vec::with_capacity(w * h) };
+    for b in bands {
+        frame.rgb.extend(b.rgb);
+        frame.alpha.extend(b.alpha);
+        frame.mask.extend(b.mask);
+    }
+    frame
 }
 
 /// [`render`] into the part of the image that the mesh's projection can cover: the frame

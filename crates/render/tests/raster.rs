@@ -229,12 +229,12 @@ fn a_mesh_drawn_in_its_window_composites_as_the_whole_image_render_does() {
 /// A shader that counts its calls and paints one flat colour.
 struct Counting {
     paint: [f32; 3],
-    calls: std::cell::Cell<usize>,
+    calls: std::sync::atomic::AtomicUsize,
 }
 
 impl wildhand_render::raster::Shader for Counting {
     fn shade(&self, _c: [f32; 3], _n: [f32; 3]) -> [f32; 3] {
-        self.calls.set(self.calls.get() + 1);
+        self.calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         self.paint
     }
 }
@@ -257,7 +257,7 @@ fn a_sample_is_shaded_once_by_the_triangle_that_shows_there() {
         t.draw(&verts, &faces, &count);
         let covered = t.face.iter().filter(|&&f| f != u32::MAX).count();
         assert_eq!(covered, 64 * ss * ss, "the far quad covers every sample");
-        assert_eq!(count.calls.get(), covered, "one shading per covered sample at {ss}x{ss}");
+        assert_eq!(count.calls.load(std::sync::atomic::Ordering::Relaxed), covered, "one shading per covered sample at {ss}x{ss}");
         let mut u = Target::new(8, 8, ss);
         u.draw(&verts, &faces, &Unlit);
         let n = 8 * ss;
@@ -289,10 +289,10 @@ fn a_later_draw_leaves_the_samples_it_does_not_win_as_they_were() {
     let behind: Vec<ScreenVertex> = far.iter().map(|p| ScreenVertex { z: 3.0, ..*p }).collect();
     let before = (t.color.clone(), t.face.clone(), t.depth.clone());
     t.draw(&behind, &quad, &green);
-    assert_eq!(green.calls.get(), 0);
+    assert_eq!(green.calls.load(std::sync::atomic::Ordering::Relaxed), 0);
     assert!(before == (t.color.clone(), t.face.clone(), t.depth.clone()), "a draw that wins no sample changes none");
     t.draw(&near, &quad, &green);
-    assert_eq!((red.calls.get(), green.calls.get()), (64, 32));
+    assert_eq!((red.calls.load(std::sync::atomic::Ordering::Relaxed), green.calls.load(std::sync::atomic::Ordering::Relaxed)), (64, 32));
     for y in 0..8 {
         for x in 0..8 {
             let i = y * 8 + x;
@@ -304,4 +304,45 @@ fn a_later_draw_leaves_the_samples_it_does_not_win_as_they_were() {
     // quad's pixels (6, 1) and (5, 6), the far quad's (1, 7) and (3, 1).
     assert_eq!((t.face[8 + 6], t.face[6 * 8 + 5]), (0, 1));
     assert_eq!((t.face[7 * 8 + 1], t.face[8 + 3]), (1, 0));
+}
+
+/// `scene::render` draws an image in bands of rows across the threads; its frame is the
+/// one a single target of the whole image gives (samples resolved, mask), for random
+/// triangles that cross the bands' edges (some taller than a band, some thinner than a
+/// row, one with a vertex at infinity), at 1 and 2x2 samples a pixel, on 1 and 3 threads.
+#[test]
+fn a_frame_drawn_in_bands_is_the_one_a_single_target_gives() {
+    use wildhand_render::raster::Lambert;
+    use wildhand_render::scene::{Projection, project, render, vertex_normals};
+    let mut rng = SplitMix64::new(17);
+    let (w, h) = (40, 150);
+    let mut vertices: Vec<[f64; 3]> = (0..120).map(|_| [rng.range(-2.0, w as f64 + 2.0), rng.range(-2.0, h as f64 + 2.0), rng.range(1.0, 3.0)]).collect();
+    // Thin triangles along rows 31.5-32.5 and 63.9-64.1, at the edges of bands of 32
+    // rows; one whose flat top at 31.2 reaches band 0's last samples (31.25 at 2x2), one
+    // (beside it) whose flat bottom at 31.9, above band 1's first pixel row, reaches its
+    // first samples (31.75 at 2x2).
+    vertices.extend([[3.0, 31.5, 1.0], [30.0, 32.5, 1.0], [12.0, 32.0, 1.0], [2.0, 63.9, 0.5], [38.0, 64.1, 0.5], [20.0, 64.0, 0.5]]);
+    vertices.extend([[2.0, 31.2, 0.4], [18.0, 31.2, 0.4], [10.0, 40.0, 0.4], [22.0, 25.0, 0.4], [38.0, 31.9, 0.4], [22.0, 31.9, 0.4]]);
+    vertices.push([f64::INFINITY, 10.0, 1.0]);
+    let n = vertices.len() as u64;
+    let mut faces: Vec<[u32; 3]> = (0..80).map(|_| [rng.next_u64() % 120, rng.next_u64() % 120, rng.next_u64() % 120].map(|i| i as u32)).collect();
+    faces.extend([[120, 121, 122], [123, 124, 125], [126, 127, 128], [129, 130, 131], [0, 1, (n - 1) as u32]]);
+    let colors: Vec<[f32; 3]> = (0..n).map(|_| [rng.uniform() as f32, rng.uniform() as f32, 0.5]).collect();
+    let proj = Projection::Pinhole { fx: 1.0, fy: 1.0, cx: 0.0, cy: 0.0 };
+    // Pinhole with unit focal length on points at depth z: pixel (x / z, y / z). Scaling x
+    // and y by z keeps them where they were placed.
+    let vertices: Vec<[f64; 3]> = vertices.iter().map(|p| [p[0] * p[2], p[1] * p[2], p[2]]).collect();
+    for ss in [1, 2] {
+        let mut sv = vec![];
+        project(&vertices, &vertex_normals(&vertices, &faces), &colors, &proj, &mut sv);
+        let mut one = Target::new(w, h, ss);
+        one.draw(&sv, &faces, &Lambert::default());
+        let want = one.resolve();
+        assert!(want.mask.iter().filter(|&&m| m == 1).count() > 500, "the triangles must cover much of the image");
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let got = pool.install(|| render(w, h, ss, &vertices, &faces, &colors, &proj, &Lambert::default()));
+            assert!(got == want, "ss {ss}, {threads} threads: the banded frame differs");
+        }
+    }
 }
