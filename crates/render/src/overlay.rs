@@ -143,11 +143,76 @@ pub fn region_around(w: u32, h: u32, hands: &[Drawn], margin: f64) -> [u32; 4] {
 fn zoom(img: &RgbImage, r: [u32; 4], k: f64) -> (RgbImage, impl Fn([f64; 2]) -> [f64; 2]) {
     let crop = image::imageops::crop_imm(img, r[0], r[1], r[2] - r[0], r[3] - r[1]).to_image();
     let (cw, ch) = (((r[2] - r[0]) as f64 * k).round().max(1.0) as u32, ((r[3] - r[1]) as f64 * k).round().max(1.0) as u32);
-    let out = image::imageops::resize(&crop, cw, ch, image::imageops::FilterType::Triangle);
+    let out = if cw >= crop.width() && ch >= crop.height() { enlarge(&crop, cw, ch) } else { image::imageops::resize(&crop, cw, ch, image::imageops::FilterType::Triangle) };
     let (kx, ky) = (cw as f64 / (r[2] - r[0]) as f64, ch as f64 / (r[3] - r[1]) as f64);
     let (x0, y0) = (r[0] as f64, r[1] as f64);
     // Pixel centres at whole numbers on both sides: u' = (u - x0 + 0.5) k - 0.5.
     (out, move |p: [f64; 2]| [(p[0] - x0 + 0.5) * kx - 0.5, (p[1] - y0 + 0.5) * ky - 0.5])
+}
+
+/// For each of `m` output pixels along an axis of `n` source pixels (`m >= n >= 1`), the
+/// two source pixels the linear (triangle) filter reads and their weights. The output
+/// pixel's centre `o + 0.5` lies at `(o + 0.5) n / m` in the source, whose pixel `i` is
+/// centred at `i + 0.5`; a source pixel within one pixel of it weighs one less the
+/// distance, and the weights are normalised over those inside the image (at a border, a
+/// single pixel weighs 1 and the second tap 0). The arithmetic is f32, in the order of
+/// `image`'s triangle filter, so that the result is that filter's to the bit.
+fn linear_taps(n: u32, m: u32) -> Vec<([u32; 2], [f32; 2])> {
+    let ratio = n as f32 / m as f32;
+    (0..m)
+        .map(|o| {
+            let centre = (o as f32 + 0.5) * ratio;
+            let lo = ((centre - 1.0).floor() as i64).clamp(0, n as i64 - 1);
+            let hi = ((centre + 1.0).ceil() as i64).clamp(lo + 1, n as i64);
+            let c = centre - 0.5;
+            let (mut taps, mut w, mut k, mut sum) = ([lo as u32; 2], [0.0f32; 2], 0, 0.0f32);
+            for i in lo..hi {
+                let d = (i as f32 - c).abs();
+                let wi = if d < 1.0 { 1.0 - d } else { 0.0 };
+                sum += wi;
+                // Taps of weight 0 add nothing (0 * v = 0); at most two weigh more.
+                if wi > 0.0 && k < 2 {
+                    (taps[k], w[k]) = (i as u32, wi);
+                    k += 1;
+                }
+            }
+            if k == 1 {
+                taps[1] = taps[0];
+            }
+            (taps, w.map(|x| x / sum))
+        })
+        .collect()
+}
+
+/// `img` enlarged to `w x h` (neither smaller than it) by the linear filter: a vertical
+/// pass into f32, then a horizontal one rounded to bytes, each pixel reading two taps
+/// ([`linear_taps`]). The same bytes as `image::imageops::resize` with
+/// `FilterType::Triangle`, which reads all four channels of every tap in its window.
+fn enlarge(img: &RgbImage, w: u32, h: u32) -> RgbImage {
+    let (sw, sh) = img.dimensions();
+    if sw == 0 || sh == 0 {
+        return RgbImage::new(w, h);
+    }
+    let src = img.as_raw();
+    let (rows, cols) = (linear_taps(sh, h), linear_taps(sw, w));
+    let mut mid = vec![0.0f32; (sw * 3) as usize * h as usize];
+    for ((i, wt), out) in rows.iter().zip(mid.chunks_exact_mut((sw * 3) as usize)) {
+        let a = &src[(i[0] * sw * 3) as usize..][..(sw * 3) as usize];
+        let b = &src[(i[1] * sw * 3) as usize..][..(sw * 3) as usize];
+        for ((o, &x), &y) in out.iter_mut().zip(a).zip(b) {
+            *o = 0.0 + x as f32 * wt[0] + y as f32 * wt[1];
+        }
+    }
+    let mut out = RgbImage::new(w, h);
+    for (row, line) in mid.chunks_exact((sw * 3) as usize).zip(out.chunks_exact_mut((w * 3) as usize)) {
+        for ((i, wt), px) in cols.iter().zip(line.chunks_exact_mut(3)) {
+            for c in 0..3 {
+                let t = 0.0 + row[(i[0] * 3) as usize + c] * wt[0] + row[(i[1] * 3) as usize + c] * wt[1];
+                px[c] = t.clamp(0.0, 255.0).round() as u8;
+            }
+        }
+    }
+    out
 }
 
 /// A label on a dark band, top left at `(x, y)`.
@@ -225,4 +290,23 @@ pub fn hands_views(img: &RgbImage, hands: &[Drawn], size: u32) -> RgbImage {
         y += r.height() + band / 2;
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`enlarge`] gives the bytes of `image`'s own triangle filter (an outside
+    /// implementation) for random photos enlarged along both axes, along one, by whole
+    /// and fractional factors, and not at all.
+    #[test]
+    fn enlarging_gives_the_bytes_of_images_triangle_filter() {
+        let mut rng = wildhand_model::rng::SplitMix64::new(3);
+        for (sw, sh, w, h) in [(37, 23, 100, 71), (1, 1, 5, 3), (2, 9, 2, 40), (64, 48, 64, 48), (30, 20, 90, 60), (5, 7, 1024, 853), (300, 211, 1024, 720)] {
+            let img = RgbImage::from_fn(sw, sh, |_, _| image::Rgb([rng.next_u64() as u8, rng.next_u64() as u8, rng.next_u64() as u8]));
+            let want = image::imageops::resize(&img, w, h, image::imageops::FilterType::Triangle);
+            let got = enlarge(&img, w, h);
+            assert!(got == want, "{sw}x{sh} to {w}x{h}: {} of {} bytes differ", got.as_raw().iter().zip(want.as_raw()).filter(|(a, b)| a != b).count(), want.as_raw().len());
+        }
+    }
 }
