@@ -167,7 +167,7 @@ impl Target {
     }
 
     /// Draws triangles.
-    pub fn draw(&mut self, verts: &[ScreenVertex], faces: &[[u32; 3]], shader: &dyn Shader) {
+    pub fn draw<S: Shader + ?Sized>(&mut self, verts: &[ScreenVertex], faces: &[[u32; 3]], shader: &S) {
         // Shading is deferred: the triangles first leave, in each sample they win, their
         // perspective-correct weights (in `color`) and their index within this call, marked
         // ([`DRAWN`]); then each marked sample is shaded once, by the triangle that won it,
@@ -194,7 +194,7 @@ impl Target {
 
     /// Shades the samples this round's triangles won (see [`Target::draw`]): the colour and
     /// normal interpolated with the weights each left, the normal made unit length.
-    fn shade_drawn(&mut self, verts: &[ScreenVertex], order: &[[u32; 3]], base: usize, reach: &Reach, shader: &dyn Shader) {
+    fn shade_drawn<S: Shader + ?Sized>(&mut self, verts: &[ScreenVertex], order: &[[u32; 3]], base: usize, reach: &Reach, shader: &S) {
         let sw = self.width * self.ss;
         for sy in reach.y0..reach.y1 {
             for idx in sy * sw + reach.x0..sy * sw + reach.x1 {

@@ -53,7 +53,7 @@ pub fn project(vertices: &[[f64; 3]], normals: &[[f32; 3]], colors: &[[f32; 3]],
 }
 
 /// Renders a mesh: `colors` per vertex (linear RGB in [0, 1]); `ss` samples per axis.
-pub fn render(width: usize, height: usize, ss: usize, vertices: &[[f64; 3]], faces: &[[u32; 3]], colors: &[[f32; 3]], proj: &Projection, shader: &dyn Shader) -> Frame {
+pub fn render<S: Shader + ?Sized>(width: usize, height: usize, ss: usize, vertices: &[[f64; 3]], faces: &[[u32; 3]], colors: &[[f32; 3]], proj: &Projection, shader: &S) -> Frame {
     let sv = screen(vertices, faces, colors, proj);
     draw_in(&sv, faces, shader, [0, 0, width, height], ss)
 }
@@ -76,7 +76,7 @@ const BANDED: usize = 1 << 18;
 /// one target, or from [`BANDED`] pixels on (a 1024-pixel overlay) in bands of [`BAND`]
 /// rows across the threads ([`banded`]). Smaller frames (a clip's hand, a view's panel) lost
 /// 3% of `video`'s time to the bands.
-fn draw_in(sv: &[ScreenVertex], faces: &[[u32; 3]], shader: &dyn Shader, win: [usize; 4], ss: usize) -> Frame {
+fn draw_in<S: Shader + ?Sized>(sv: &[ScreenVertex], faces: &[[u32; 3]], shader: &S, win: [usize; 4], ss: usize) -> Frame {
     let [x0, y0, x1, y1] = win;
     if (x1 - x0) * (y1 - y0) < BANDED {
         let mut t = Target::window([x0, y0], x1 - x0, y1 - y0, ss);
@@ -90,7 +90,7 @@ fn draw_in(sv: &[ScreenVertex], faces: &[[u32; 3]], shader: &dyn Shader, win: [u
 /// of its own holding the same samples as one target of the whole would, with the
 /// triangles that can reach it in their order. A band's samples (20 bytes each, 4 a pixel)
 /// stay a few MB where a whole 1024-pixel overlay's took 57.
-fn banded(sv: &[ScreenVertex], faces: &[[u32; 3]], shader: &dyn Shader, [x0, y0, x1, y1]: [usize; 4], ss: usize, band: usize) -> Frame {
+fn banded<S: Shader + ?Sized>(sv: &[ScreenVertex], faces: &[[u32; 3]], shader: &S, [x0, y0, x1, y1]: [usize; 4], ss: usize, band: usize) -> Frame {
     use rayon::prelude::*;
     let (w, h) = (x1 - x0, y1 - y0);
     // Each triangle's rows, with a pixel to spare on each side: its samples and mask
@@ -128,7 +128,7 @@ fn banded(sv: &[ScreenVertex], faces: &[[u32; 3]], shader: &dyn Shader, [x0, y0,
 /// holds that window only (its `origin` says where it lies), with the same samples and mask
 /// pixels as the whole-image frame there, and nothing lies outside it. The time and memory
 /// are the window's: a hand in a 1024-pixel overlay covers a few percent of it.
-pub fn render_covered(width: usize, height: usize, ss: usize, vertices: &[[f64; 3]], faces: &[[u32; 3]], colors: &[[f32; 3]], proj: &Projection, shader: &dyn Shader) -> Frame {
+pub fn render_covered<S: Shader + ?Sized>(width: usize, height: usize, ss: usize, vertices: &[[f64; 3]], faces: &[[u32; 3]], colors: &[[f32; 3]], proj: &Projection, shader: &S) -> Frame {
     let sv = screen(vertices, faces, colors, proj);
     draw_in(&sv, faces, shader, crate::raster::covered(&sv, width, height), ss)
 }
