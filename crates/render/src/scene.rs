@@ -73,9 +73,9 @@ const BAND: usize = 32;
 const BANDED: usize = 1 << 18;
 
 /// The frame of the pixels `[x0, y0, x1, y1)` of the image, the triangles drawn in it: in
-/// one target, or from [`BANDED`] pixels on (a 1024-pixel overlay) in bands of [`BAND`]
-/// rows across the threads ([`banded`]). Smaller frames (a clip's hand, a view's panel) lost
-/// 3% of `video`'s time to the bands.
+/// one target, or from [`BANDED`] pixels on (a hand filling a large overlay) in bands of
+/// [`BAND`] rows across the threads ([`banded`]). Smaller frames (a clip's hand, a view's
+/// panel) lost 3% of `video`'s time to the bands.
 fn draw_in<S: Shader + ?Sized>(sv: &[ScreenVertex], faces: &[[u32; 3]], shader: &S, win: [usize; 4], ss: usize) -> Frame {
     let [x0, y0, x1, y1] = win;
     if (x1 - x0) * (y1 - y0) < BANDED {
@@ -89,7 +89,8 @@ fn draw_in<S: Shader + ?Sized>(sv: &[ScreenVertex], faces: &[[u32; 3]], shader: 
 /// [`draw_in`] in bands of `band` rows across the threads, each band a [`Target::window`]
 /// of its own holding the same samples as one target of the whole would, with the
 /// triangles that can reach it in their order. A band's samples (20 bytes each, 4 a pixel)
-/// stay a few MB where a whole 1024-pixel overlay's took 57.
+/// stay a few MB where a hand's window in a 4096-pixel overlay took hundreds (peak memory
+/// 379 against 595 MiB for `reconstruct crop_0.png --size 4096`).
 fn banded<S: Shader + ?Sized>(sv: &[ScreenVertex], faces: &[[u32; 3]], shader: &S, [x0, y0, x1, y1]: [usize; 4], ss: usize, band: usize) -> Frame {
     use rayon::prelude::*;
     let (w, h) = (x1 - x0, y1 - y0);
