@@ -86,20 +86,33 @@ pub(crate) fn on_pool<R: Send, F: FnOnce() -> R + Send>(f: F) -> R {
     if rayon::current_thread_index().is_some() { f() } else { rayon::scope(|_| f()) }
 }
 
-/// How many pieces to cut `total` units of work into on this pool: one per thread, twice
-/// over for balance, each at least `min` units.
+/// Pieces an operator is cut into for each thread of the pool (where it is large enough).
+///
+/// An operator ends when its last piece does, and a thread that the host (or another
+/// program) slows down or stops keeps the piece it is on; the free threads take the rest
+/// (see [`split_rows`]). With two pieces a thread, such a thread held a quarter of a
+/// 2-thread operator; with eight, a sixteenth. Against two, the models' 2-thread runs took
+/// 0.89-0.98x (palm) and 0.84-0.93x (landmarks) of the time in the host's slow stretches,
+/// and the same within the noise in fast ones (`prof`, the ways in turn in one process).
+const PIECES_PER_THREAD: usize = 8;
+
+/// How many pieces to cut `total` units of work into on this pool:
+/// [`PIECES_PER_THREAD`] for each thread, each at least `min` units.
 fn pieces(total: usize, min: usize) -> usize {
     let t = rayon::current_num_threads();
-    if t <= 1 { 1 } else { (2 * t).min(total.div_ceil(min.max(1))).max(1) }
+    if t <= 1 { 1 } else { (PIECES_PER_THREAD * t).min(total.div_ceil(min.max(1))).max(1) }
 }
 
 /// Runs `f` on each `chunk`-sized piece of `out` (with the piece's index): on this thread
-/// when there is one piece, else across rayon's threads.
+/// when there is one piece, else across rayon's threads, each piece a job of its own that
+/// a free thread can take. Left to itself, rayon runs neighbouring pieces as one job: of 16,
+/// the thread that starts the operator ran its first four in one, and a slowed thread held
+/// all four.
 fn split_rows<F: Fn(usize, &mut [f32]) + Sync + Send>(out: &mut [f32], chunk: usize, f: F) {
     if out.len() <= chunk {
         f(0, out);
     } else {
-        out.par_chunks_mut(chunk).enumerate().for_each(|(i, o)| f(i, o));
+        out.par_chunks_mut(chunk).enumerate().with_max_len(1).for_each(|(i, o)| f(i, o));
     }
 }
 
@@ -236,7 +249,7 @@ fn conv(x: View, p: &ConvPrep, stride: [usize; 2], dil: [usize; 2], pad: Padding
             let per_group = panels.div_ceil(groups);
             let nr = p.packed.panel_width();
             let at = Columns(oi.as_mut_ptr());
-            (0..groups).into_par_iter().for_each(|g| {
+            (0..groups).into_par_iter().with_max_len(1).for_each(|g| {
                 let ps = (g * per_group).min(panels)..((g + 1) * per_group).min(panels);
                 let at = &at;
                 // SAFETY: `oi` holds `rows_total` rows of `cout`, and the groups' panels, so
@@ -1130,8 +1143,45 @@ pub fn run_profiled(g: &Graph, inputs: &[Value]) -> Result<(Vec<Value>, std::col
 
 #[cfg(test)]
 mod tests {
-    use super::{Model, Value, dots, give_back, scratch};
+    use super::{Model, Value, dots, give_back, scratch, split_rows};
     use crate::tflite::{Act, Graph, Node, Op, Padding, TensorInfo};
+
+    /// A thread held up inside a piece keeps no piece but that one: the others go to the
+    /// threads that are free. Of two workers, the one that starts the operator (in a
+    /// model, the thread that runs every operator in turn) sleeps 200 ms in every piece it
+    /// runs and the other works 1 ms on each: of 16 pieces the held-up one runs one, and
+    /// every piece runs once. (When rayon ran neighbouring pieces as one job, the starter
+    /// ran its first four as one, and the held-up thread ran all four.)
+    #[test]
+    fn a_held_up_thread_keeps_no_piece_but_the_one_it_is_on() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let (pieces, len) = (16, 4);
+        let mut out = vec![0.0f32; pieces * len];
+        let (held_ran, runs) = (AtomicUsize::new(0), AtomicUsize::new(0));
+        pool.install(|| {
+            let starter = rayon::current_thread_index();
+            split_rows(&mut out, len, |i, part| {
+                runs.fetch_add(1, Ordering::Relaxed);
+                if rayon::current_thread_index() == starter {
+                    held_ran.fetch_add(1, Ordering::Relaxed);
+                    std::thread::sleep(std::time::Duration::from_millis(200));
+                } else {
+                    let t = std::time::Instant::now();
+                    while t.elapsed() < std::time::Duration::from_millis(1) {
+                        std::hint::spin_loop();
+                    }
+                }
+                part.fill(i as f32 + 1.0);
+            });
+        });
+        assert_eq!(runs.into_inner(), pieces, "every piece runs once");
+        for (i, part) in out.chunks(len).enumerate() {
+            assert!(part.iter().all(|&v| v == i as f32 + 1.0), "piece {i} holds {part:?}");
+        }
+        let held = held_ran.into_inner();
+        assert_eq!(held, 1, "the held-up worker ran {held} pieces");
+    }
 
     #[test]
     fn a_model_keeps_an_input_it_is_given_and_frees_it_to_the_pool() {
