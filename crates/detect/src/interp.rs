@@ -244,7 +244,8 @@ fn conv(x: View, p: &ConvPrep, stride: [usize; 2], dil: [usize; 2], pad: Padding
         if rows_total < cout && panels > 1 && rayon::current_num_threads() > 1 {
             // Few pixels and many channels: each thread takes whole panels, so that each
             // panel of weights is read once, and writes its channels of every pixel
-            // straight into the output (no strip to copy back on one thread).
+            // straight into the output (no strip to copy back on one thread). Each group
+            // is a job of its own, as `split_rows`'s pieces are, and for the same reason.
             let groups = pieces(panels, 1);
             let per_group = panels.div_ceil(groups);
             let nr = p.packed.panel_width();
