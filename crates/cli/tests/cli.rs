@@ -558,11 +558,26 @@ fn boxes_predictions_and_output_folders_as_users_give_them() {
     }
 }
 
-/// The README's usage lines, as a new user copies them: every `wildhand` command in its `sh`
-/// blocks exists, and every flag it shows is one that command's `--help` lists.
+/// The user's pages: README.md, then every `docs/*.md` in name order, each with its path.
+fn user_pages() -> Vec<(PathBuf, String)> {
+    let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
+    let mut docs: Vec<PathBuf> = std::fs::read_dir(root.join("docs")).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|x| x == "md")).collect();
+    docs.sort();
+    std::iter::once(root.join("README.md"))
+        .chain(docs)
+        .map(|p| {
+            let text = std::fs::read_to_string(&p).unwrap();
+            (p, text)
+        })
+        .collect()
+}
+
+/// The usage lines of the README and the docs, as a new user copies them: every `wildhand`
+/// command in their `sh` blocks exists, and every flag it shows is one that command's
+/// `--help` lists.
 #[test]
 fn the_readmes_usage_lines_name_real_commands_and_flags() {
-    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md")).unwrap();
+    let readme: String = user_pages().into_iter().map(|(_, text)| text + "\n").collect();
     let grouped = ["model", "bench", "net", "data", "detector"];
     let mut checked = 0;
     let mut problems = vec![];
@@ -613,6 +628,42 @@ fn the_readmes_usage_lines_name_real_commands_and_flags() {
             }
         }
     }
-    assert!(checked >= 40, "only {checked} usage lines found; has the README's layout changed?");
+    assert!(checked >= 40, "only {checked} usage lines found in README.md and docs/; has their layout changed?");
     assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
+/// Every relative link of the README and the docs (`[text](path)` and `![alt](path)`, outside
+/// code blocks; an `#anchor` stripped) names a file that exists beside the page that links it.
+#[test]
+fn the_readmes_and_docs_links_resolve() {
+    let mut checked = 0;
+    let mut broken = vec![];
+    for (page, text) in user_pages() {
+        let dir = page.parent().unwrap();
+        let mut in_code = false;
+        for line in text.lines() {
+            if line.trim_start().starts_with("```") {
+                in_code = !in_code;
+                continue;
+            }
+            if in_code {
+                continue;
+            }
+            for (k, _) in line.match_indices("](") {
+                let rest = &line[k + 2..];
+                let Some(end) = rest.find(')') else { continue };
+                let target = rest[..end].split_whitespace().next().unwrap_or("").trim_matches(|c| c == '<' || c == '>');
+                if target.starts_with("http://") || target.starts_with("https://") || target.starts_with("mailto:") {
+                    continue;
+                }
+                let path = target.split('#').next().unwrap_or("");
+                checked += 1;
+                if !path.is_empty() && !dir.join(path).exists() {
+                    broken.push(format!("{}: {target}", page.file_name().unwrap().to_string_lossy()));
+                }
+            }
+        }
+    }
+    assert!(checked > 0, "no relative links found in README.md and docs/");
+    assert!(broken.is_empty(), "links to files that do not exist:\n{}", broken.join("\n"));
 }
