@@ -652,7 +652,7 @@ fn the_readmes_and_docs_links_resolve() {
             for (k, _) in line.match_indices("](") {
                 let rest = &line[k + 2..];
                 let Some(end) = rest.find(')') else { continue };
-                let target = rest[..end].split_whitespace().next().unwrap_or("").trim_matches(|c| c == '<' || c == '>');
+                let target = rest[..end].split_whitespace().next().unwrap_or("").trim_matches(['<', '>']);
                 if target.starts_with("http://") || target.starts_with("https://") || target.starts_with("mailto:") {
                     continue;
                 }
