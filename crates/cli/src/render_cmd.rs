@@ -169,9 +169,14 @@ pub struct SynthArgs {
     /// Random seed (same seed, same bytes).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Image side, pixels.
-    #[arg(long, default_value_t = 320)]
-    size: usize,
+    /// Image side, pixels (320 by default; 384 with --photo-like).
+    #[arg(long)]
+    size: Option<usize>,
+    /// Photo-like renders with 3D truth instead (images/, labels.jsonl): natural poses, a
+    /// forearm, half of them left hands, nails and palm tone, a pinhole camera of focal
+    /// length --size; each line holds joints2d, joints3d_cam (metres, OpenCV axes) and K.
+    #[arg(long)]
+    photo_like: bool,
     /// A folder of background photos (PNG or JPEG); procedural textures without it.
     #[arg(long)]
     backgrounds: Option<PathBuf>,
@@ -190,8 +195,12 @@ pub struct SynthArgs {
 /// `wildhand synth`.
 pub fn synth(a: SynthArgs) -> Result<()> {
     let start = Instant::now();
-    if a.count == 0 || a.size < 16 {
-        bail!("--count must be at least 1 and --size at least 16");
+    let size = a.size.unwrap_or(if a.photo_like { 384 } else { 320 });
+    if a.count == 0 || !(16..=8192).contains(&size) {
+        bail!("--count must be at least 1 and --size from 16 to 8192");
+    }
+    if a.photo_like && a.occluders > 0.0 {
+        bail!("--occluders is not available with --photo-like");
     }
     if !(0.0..=1.0).contains(&a.occluders) {
         bail!("--occluders is a probability in [0, 1]");
@@ -204,16 +213,21 @@ pub fn synth(a: SynthArgs) -> Result<()> {
         Some(d) => Backgrounds::from_dir(d)?,
         None => Backgrounds::Procedural,
     };
-    let opt = SynthOptions { size: a.size, seed: a.seed, occluders: a.occluders, antialias: a.antialias, ..Default::default() };
     let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(a.count as u64) };
     bar.set_style(ProgressStyle::with_template("synth [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
-    write_dataset(&model, &bg, &opt, &a.out, a.count, &|n| bar.set_position(n as u64))?;
+    if a.photo_like {
+        let opt = wildhand_render::photo::PhotoOptions { antialias: a.antialias.min(4), ..wildhand_render::photo::PhotoOptions::photo_like(size) };
+        wildhand_render::photo::write_photo_dataset(&model, &bg, &opt, a.seed, &a.out, a.count, &|n| bar.set_position(n as u64))?;
+    } else {
+        let opt = SynthOptions { size, seed: a.seed, occluders: a.occluders, antialias: a.antialias, ..Default::default() };
+        write_dataset(&model, &bg, &opt, &a.out, a.count, &|n| bar.set_position(n as u64))?;
+    }
     bar.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
     if a.report.json {
         println!("{}", serde_json::json!({"out": a.out, "count": a.count, "seconds": secs, "images_per_s": a.count as f64 / secs}));
     } else if !a.report.quiet {
-        println!("synth: wrote {} images of {} px in {secs:.1} s ({:.0}/s) to {}", a.count, a.size, a.count as f64 / secs, a.out.display());
+        println!("synth: wrote {} images of {} px in {secs:.1} s ({:.0}/s) to {}", a.count, size, a.count as f64 / secs, a.out.display());
     }
     Ok(())
 }

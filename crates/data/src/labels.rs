@@ -3,7 +3,8 @@
 //! here only. Keys: `image` (relative to the folder; absent for keypoints alone), `mask`,
 //! `visible_mask`, `joints2d` (21 x [u, v] pixels), `visible` (21 flags or confidences),
 //! `joints3d` (21 x [x, y, z] metres), the hand's parameters and weak camera (`betas`,
-//! `pose`, `rot`, `t`, `s`), `is_left`, `intrinsics` ([fx, fy, cx, cy]), and, for crops, the
+//! `pose`, `rot`, `t`, `s`), `is_left`, `intrinsics` ([fx, fy, cx, cy]), for photo-like renders `joints3d_cam` (21 x [x, y, z]
+//! metres in the camera's frame) and `K` (3x3), and, for crops, the
 //! `source` sample and whether it was `mirrored`. Unknown keys are ignored, so a line may
 //! carry more (the held-out keypoint sets add `truth2d` and `natural`).
 
@@ -54,6 +55,13 @@ pub struct LabelLine {
     /// Pinhole intrinsics `[fx, fy, cx, cy]` of the image.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub intrinsics: Option<[f64; 4]>,
+    /// 21 keypoints in the camera's frame (metres, OpenCV axes: x right, y down, z
+    /// forward), whose pinhole projections are `joints2d`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joints3d_cam: Option<Vec<[f64; 3]>>,
+    /// The 3x3 intrinsic matrix of that camera (row-major).
+    #[serde(default, skip_serializing_if = "Option::is_none", rename = "K")]
+    pub k: Option<[[f64; 3]; 3]>,
     /// The sample a crop was cut from.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,

@@ -9,8 +9,10 @@ use crate::scene::{Projection, composite, project, vertex_normals};
 use crate::synth::{Backgrounds, skin_colors};
 use crate::{Error, Result};
 use image::RgbImage;
-use wildhand_model::camera::WeakPerspective;
+use std::path::Path;
+use wildhand_model::camera::{Pinhole, WeakPerspective};
 use wildhand_model::keypoints::NUM_KEYPOINTS;
+use wildhand_model::mesh_io::write_atomic;
 use wildhand_model::rng::SplitMix64;
 use wildhand_model::rotation::{Mat3, cross, log_map, mat_mul, mat_vec, norm, rodrigues, scale, sub};
 use wildhand_model::{HandModel, Params, PoseConfig};
@@ -30,11 +32,30 @@ pub struct PhotoOptions {
     pub shape_range: f64,
     /// Supersampling per axis.
     pub antialias: usize,
+    /// A pinhole camera of this focal length (pixels; principal point at the image's
+    /// centre) rather than the weak perspective: the hand's box centre lies on the ray
+    /// through the drawn pixel, at the depth that gives the drawn size.
+    pub focal: Option<f64>,
+    /// The share of photos mirrored about the principal point's column into left hands
+    /// (drawn from a stream of its own, so 0 leaves every other choice as it was).
+    pub left_share: f64,
+    /// Appearance that tells the palm from the back: nails on the fingertips' backs and a
+    /// lighter, pinker palm.
+    pub appearance: bool,
+}
+
+impl PhotoOptions {
+    /// The photo-like data set's settings (`wildhand synth --photo-like`): a pinhole camera
+    /// of the default focal length (the longer side; see the pipeline's camera), half the
+    /// hands left, nails and palm tone, on `size x size` images.
+    pub fn photo_like(size: usize) -> PhotoOptions {
+        PhotoOptions { width: size, height: size, focal: Some(size as f64), left_share: 0.5, appearance: true, ..Default::default() }
+    }
 }
 
 impl Default for PhotoOptions {
     fn default() -> Self {
-        PhotoOptions { width: 384, height: 384, hand_share: (0.25, 0.45), pose_sd: 0.8, shape_range: 0.03, antialias: 2 }
+        PhotoOptions { width: 384, height: 384, hand_share: (0.25, 0.45), pose_sd: 0.8, shape_range: 0.03, antialias: 2, focal: None, left_share: 0.0, appearance: false }
     }
 }
 
@@ -44,14 +65,33 @@ pub struct Photo {
     pub image: RgbImage,
     /// The 21 true keypoints (pixels, OpenPose order).
     pub joints2d: [[f64; 2]; NUM_KEYPOINTS],
-    /// `R J` (metres).
+    /// `R J` (metres; x-negated for a left hand).
     pub joints3d: [[f64; 3]; NUM_KEYPOINTS],
-    /// The weak-perspective camera of the hand (image pixels).
+    /// The weak-perspective camera of the hand (image pixels); under a pinhole camera, the
+    /// weak camera at the hand's depth (`s = f / T_z`), of the right hand before mirroring.
     pub camera: WeakPerspective,
+    /// Under a pinhole camera: the camera, and the hand in its frame.
+    pub pinhole: Option<PinholeTruth>,
+    /// Whether the photo shows a left hand: the right hand's render mirrored about the
+    /// principal point's column (`betas`, `pose` and `camera` are the right hand's).
+    pub is_left: bool,
     /// Shape.
     pub betas: Vec<f64>,
     /// The 10 PCA pose coefficients.
     pub pose: Vec<f64>,
+}
+
+/// The truth of a photo drawn through a pinhole camera: points in the camera's frame
+/// (metres, OpenCV axes: x right, y down, z forward), mirrored with the photo for a left
+/// hand.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PinholeTruth {
+    /// The camera.
+    pub camera: Pinhole,
+    /// The 21 keypoints, whose projections are the photo's `joints2d`.
+    pub joints: [[f64; 3]; NUM_KEYPOINTS],
+    /// The mesh's vertices.
+    pub vertices: Vec<[f64; 3]>,
 }
 
 fn unit(v: [f64; 3]) -> [f64; 3] {
@@ -151,16 +191,51 @@ pub fn hand_photo(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, 
     let cx = rng.range(margin.min(w / 2.0), (w - margin).max(w / 2.0));
     let cy = rng.range(margin.min(h / 2.0), (h - margin).max(h / 2.0));
     let t = [cx - s * (lo[0] + hi[0]) / 2.0, cy - s * (lo[1] + hi[1]) / 2.0];
-    let camera = WeakPerspective { rot, t, s };
+    let mut camera = WeakPerspective { rot, t, s };
     let mut joints2d = [[0.0; 2]; NUM_KEYPOINTS];
     let mut joints3d = [[0.0; 3]; NUM_KEYPOINTS];
     for i in 0..NUM_KEYPOINTS {
         joints3d[i] = kp[i];
         joints2d[i] = [s * kp[i][0] + t[0], s * kp[i][1] + t[1]];
     }
+    // Under a pinhole camera the hand's box centre (at depth 0 of `R J`) lies on the ray
+    // through (cx, cy), at the depth where the box is `side_px` wide: camera-frame points
+    // are `R J + shift`.
+    // Perspective enlarges the hand's nearer parts, so the drawn centre is moved inwards
+    // until the keypoints' box keeps its margin of a tenth of its side (a few steps).
+    let pin = opt.focal.map(|f| {
+        let cam = Pinhole::centred(f, opt.width as u32, opt.height as u32);
+        let tz = f / s;
+        let (mx, my) = ((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0);
+        let place = |c: [f64; 2]| [(c[0] - cam.principal[0]) * tz / f - mx, (c[1] - cam.principal[1]) * tz / f - my, tz];
+        let mut centre = [cx, cy];
+        for _ in 0..4 {
+            let shift = place(centre);
+            let pts: Vec<[f64; 2]> = kp.iter().filter_map(|p| cam.project(&[p[0] + shift[0], p[1] + shift[1], p[2] + shift[2]])).collect();
+            let (blo, bhi) = pts.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])]));
+            let m = 0.1 * (bhi[0] - blo[0]).max(bhi[1] - blo[1]);
+            let lim = [w - 1.0 - m, h - 1.0 - m];
+            let d = [0, 1].map(|k| (m - blo[k]).max(0.0) - (bhi[k] - lim[k]).max(0.0));
+            if d[0] == 0.0 && d[1] == 0.0 {
+                break;
+            }
+            centre = [centre[0] + d[0], centre[1] + d[1]];
+        }
+        (cam, place(centre))
+    });
+    let mut cam_joints = None;
+    if let Some((cam, shift)) = pin {
+        let mut cj = [[0.0; 3]; NUM_KEYPOINTS];
+        for i in 0..NUM_KEYPOINTS {
+            cj[i] = [kp[i][0] + shift[0], kp[i][1] + shift[1], kp[i][2] + shift[2]];
+            joints2d[i] = cam.project(&cj[i]).ok_or_else(|| Error::Invalid("a keypoint behind the camera".into()))?;
+        }
+        camera.t = [cam.principal[0] + cam.focal * shift[0] / shift[2], cam.principal[1] + cam.focal * shift[1] / shift[2]];
+        cam_joints = Some(PinholeTruth { camera: cam, joints: cj, vertices: vec![] });
+    }
     // Appearance: skin, light, background; the forearm in the hand's base tone.
     let rest_v: Vec<[f64; 3]> = model.data().v_template.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-    let colors = skin_colors(&rest_v, &mut rng);
+    let mut colors = skin_colors(&rest_v, &mut rng);
     let mean = colors.iter().fold([0.0f32; 3], |a, c| [a[0] + c[0], a[1] + c[1], a[2] + c[2]]).map(|x| x / colors.len().max(1) as f32);
     let d = {
         let v = [rng.normal(), rng.normal(), rng.normal()];
@@ -176,8 +251,25 @@ pub fn hand_photo(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, 
     // The forearm is built in the hand's frame (unrotated), then drawn through the camera.
     let kp_hand: Vec<[f64; 3]> = out.keypoints.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     let (arm_v, arm_f) = forearm(&kp_hand);
+    if opt.appearance {
+        palm_and_nails(model, &rest, &mut colors);
+    }
     let mut target = Target::new(opt.width, opt.height, opt.antialias.clamp(1, 4));
-    let proj = Projection::Weak(camera);
+    // Under the pinhole camera both meshes go into the camera's frame first.
+    let (proj, arm_v, verts) = match pin {
+        None => (Projection::Weak(camera), arm_v, verts),
+        Some((cam, shift)) => {
+            let to_cam = |p: &[f64; 3]| {
+                let q = mat_vec(&rm, p);
+                [q[0] + shift[0], q[1] + shift[1], q[2] + shift[2]]
+            };
+            let proj = Projection::Pinhole { fx: cam.focal, fy: cam.focal, cx: cam.principal[0], cy: cam.principal[1] };
+            (proj, arm_v.iter().map(to_cam).collect(), verts.iter().map(to_cam).collect::<Vec<_>>())
+        }
+    };
+    if let Some(t) = &mut cam_joints {
+        t.vertices = verts.clone();
+    }
     let mut sv = vec![];
     project(&arm_v, &vertex_normals(&arm_v, &arm_f), &vec![mean; arm_v.len()], &proj, &mut sv);
     target.cull_back_faces = false;
@@ -186,5 +278,111 @@ pub fn hand_photo(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, 
     target.cull_back_faces = true;
     target.draw(&sv, model.faces(), &light);
     composite(&target.resolve(), &mut image, 1.0);
-    Ok(Photo { image, joints2d, joints3d, camera, betas, pose })
+    // A left hand: the whole photo mirrored about the principal point's column, which in
+    // the camera's frame is x to -x (with the centred principal point, u to w - 1 - u).
+    let is_left = opt.left_share > 0.0 && SplitMix64::new(seed ^ LEFT_STREAM).uniform() < opt.left_share;
+    if is_left {
+        image::imageops::flip_horizontal_in_place(&mut image);
+        let w1 = w - 1.0;
+        for i in 0..NUM_KEYPOINTS {
+            joints2d[i][0] = w1 - joints2d[i][0];
+            joints3d[i][0] = -joints3d[i][0];
+        }
+        if let Some(t) = &mut cam_joints {
+            for p in t.joints.iter_mut().chain(t.vertices.iter_mut()) {
+                p[0] = -p[0];
+            }
+        }
+    }
+    Ok(Photo { image, joints2d, joints3d, camera, pinhole: cam_joints, is_left, betas, pose })
+}
+
+/// The seed of the stream that picks a photo's side (independent of every other choice).
+const LEFT_STREAM: u64 = 0x6c65_6674_6861_6e64;
+
+/// Colours that tell the palm from the back, on the rest hand's vertices: the palm side
+/// (normals towards the palm's normal) lighter and pinker, as real palms are for every
+/// skin tone, fading across the hand's sides; and a nail on the back of each fingertip:
+/// vertices within 9 mm of the tip vertex whose normal points away from the pad, pale
+/// pink with a whiter free edge at the tip.
+fn palm_and_nails(model: &HandModel<f64>, rest_kp: &[[f64; 3]], colors: &mut [[f32; 3]]) {
+    let rest_v: Vec<[f64; 3]> = model.data().v_template.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let normals = vertex_normals(&rest_v, model.faces());
+    let up = upright(rest_kp);
+    // The palm's outward normal in the rest frame: the direction `upright` turns to the camera (-z).
+    let palm = [-up[6], -up[7], -up[8]];
+    for (c, n) in colors.iter_mut().zip(&normals) {
+        let d = n[0] as f64 * palm[0] + n[1] as f64 * palm[1] + n[2] as f64 * palm[2];
+        let w = ((d + 0.2) / 0.6).clamp(0.0, 1.0) as f32;
+        let lit = [c[0] * 1.12 + 0.05, c[1] * 1.04 + 0.02, c[2] * 1.06 + 0.03];
+        for k in 0..3 {
+            c[k] = (c[k] * (1.0 - w) + lit[k].min(1.0) * w).clamp(0.0, 1.0);
+        }
+    }
+    // The fingertips in OpenPose order are 4, 8, 12, 16, 20; each finger's last bone runs
+    // from the keypoint before its tip.
+    let tips = model.data().tips;
+    for (f, &tip) in tips.iter().enumerate() {
+        let tip_p = rest_v[tip as usize];
+        let dip = rest_kp[4 * f + 3];
+        let along = unit(sub(&tip_p, &dip));
+        // The nail faces away from the pad: the back of the hand's normal, less its part
+        // along the finger.
+        let back = scale(&palm, -1.0);
+        let a = back[0] * along[0] + back[1] * along[1] + back[2] * along[2];
+        let dorsal = unit(sub(&back, &scale(&along, a)));
+        for (i, v) in rest_v.iter().enumerate() {
+            let r = sub(v, &tip_p);
+            let dist = norm(&r);
+            let n = normals[i];
+            let facing = n[0] as f64 * dorsal[0] + n[1] as f64 * dorsal[1] + n[2] as f64 * dorsal[2];
+            if dist < 0.009 && facing > 0.35 {
+                // The free edge: the last 2.5 mm towards the tip.
+                let edge = -(r[0] * along[0] + r[1] * along[1] + r[2] * along[2]) < 0.0025;
+                let nail: [f32; 3] = if edge { [0.96, 0.93, 0.9] } else { [0.93, 0.74, 0.72] };
+                let w = 0.8;
+                colors[i] = [0, 1, 2].map(|k| colors[i][k] * (1.0 - w) + nail[k] * w);
+            }
+        }
+    }
+}
+
+impl Photo {
+    /// The photo's line of `labels.jsonl` (its `image` left empty for the caller): the 2D
+    /// keypoints, `R J`, the parameters and weak camera, the side (a left hand is a
+    /// mirrored right one: `mirrored` is true and the parameters are the right hand's),
+    /// and under a pinhole camera `joints3d_cam` and `K`.
+    pub fn label(&self) -> wildhand_data::labels::LabelLine {
+        let (joints3d_cam, k, intrinsics) = match &self.pinhole {
+            Some(t) => (Some(t.joints.to_vec()), Some(t.camera.matrix()), Some([t.camera.focal, t.camera.focal, t.camera.principal[0], t.camera.principal[1]])),
+            None => (None, None, None),
+        };
+        wildhand_data::labels::LabelLine {
+            joints2d: Some(self.joints2d.to_vec()),
+            joints3d: Some(self.joints3d.to_vec()),
+            betas: Some(self.betas.clone()),
+            pose: Some(self.pose.clone()),
+            rot: Some(self.camera.rot),
+            t: Some(self.camera.t),
+            s: Some(self.camera.s),
+            is_left: self.is_left,
+            mirrored: Some(self.is_left),
+            joints3d_cam,
+            k,
+            intrinsics,
+            ..Default::default()
+        }
+    }
+}
+
+/// Writes `count` photos (`images/NNNNNN.png` and `labels.jsonl`) into `dir`, photo `i`
+/// drawn from `image_seed(seed, i)`, in parallel; the same seed gives the same bytes.
+pub fn write_photo_dataset(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, seed: u64, dir: &Path, count: usize, progress: &(dyn Fn(usize) + Sync)) -> Result<()> {
+    crate::synth::write_samples(dir, &["images"], count, progress, &|i| {
+        let p = hand_photo(model, bg, opt, crate::synth::image_seed(seed, i as u64))?;
+        let mut line = p.label();
+        line.image = format!("images/{i:06}.png");
+        write_atomic(&dir.join(&line.image), &crate::png_rgb(&p.image))?;
+        Ok(wildhand_data::labels::to_line(&line))
+    })
 }

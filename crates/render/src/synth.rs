@@ -383,13 +383,34 @@ fn occlude(img: &mut RgbImage, mask: &GrayImage, kp: &[[f64; 2]], bg: &Backgroun
 /// in parallel, in chunks so memory stays bounded; `progress` is called with the number
 /// done after each chunk. The labels file appears only when every image is written.
 pub fn write_dataset(model: &HandModel<f64>, bg: &Backgrounds, opt: &SynthOptions, dir: &Path, count: usize, progress: &(dyn Fn(usize) + Sync)) -> Result<()> {
+    write_samples(dir, &["images", "masks", "visible"], count, progress, &|i| {
+        let mut s = sample(model, bg, opt, i as u64)?;
+        let name = format!("{i:06}.png");
+        s.label.image = format!("images/{name}");
+        s.label.mask = format!("masks/{name}");
+        write_atomic(&dir.join(&s.label.image), &png_rgb(&s.image))?;
+        write_atomic(&dir.join(&s.label.mask), &png_gray(&s.mask))?;
+        if let Some(v) = &s.visible {
+            s.label.visible_mask = Some(format!("visible/{name}"));
+            write_atomic(&dir.join(format!("visible/{name}")), &png_gray(v))?;
+        }
+        Ok(wildhand_data::labels::to_line(&s.label.to_line()))
+    })
+}
+
+/// The one writer of a rendered data set's folder: clears `dir/labels.jsonl` and every
+/// `NNNNNN.png` of `subdirs` left by an earlier run, then makes sample `i`'s files and its
+/// label line with `sample(i)`, in parallel, in chunks of 256 so memory stays bounded, the
+/// lines in order; `progress` gets the number done after each chunk. The labels file
+/// appears (by a rename) only when every sample is written.
+pub fn write_samples(dir: &Path, subdirs: &[&str], count: usize, progress: &(dyn Fn(usize) + Sync), sample: &(dyn Fn(usize) -> Result<String> + Sync)) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, e))?;
     let labels_path = dir.join("labels.jsonl");
     // Until this run's labels land, the folder is not a data set.
     if labels_path.exists() {
         std::fs::remove_file(&labels_path).map_err(|e| Error::file(&labels_path, e))?;
     }
-    for sub in ["images", "masks", "visible"] {
+    for sub in subdirs {
         let d = dir.join(sub);
         std::fs::create_dir_all(&d).map_err(|e| Error::file(&d, e))?;
         // A re-run into an old folder leaves none of the old run's images behind: every
@@ -404,35 +425,17 @@ pub fn write_dataset(model: &HandModel<f64>, bg: &Backgrounds, opt: &SynthOption
     let partial = dir.join(".labels.jsonl.partial");
     let mut labels = std::io::BufWriter::new(std::fs::File::create(&partial).map_err(|e| Error::file(&partial, e))?);
     const CHUNK: usize = 256;
-    let mut done = 0;
     for start in (0..count).step_by(CHUNK) {
         let end = (start + CHUNK).min(count);
-        let lines: Vec<Result<String>> = (start..end)
-            .into_par_iter()
-            .map(|i| {
-                let mut s = sample(model, bg, opt, i as u64)?;
-                let name = format!("{i:06}.png");
-                s.label.image = format!("images/{name}");
-                s.label.mask = format!("masks/{name}");
-                write_atomic(&dir.join(&s.label.image), &png_rgb(&s.image))?;
-                write_atomic(&dir.join(&s.label.mask), &png_gray(&s.mask))?;
-                if let Some(v) = &s.visible {
-                    s.label.visible_mask = Some(format!("visible/{name}"));
-                    write_atomic(&dir.join(format!("visible/{name}")), &png_gray(v))?;
-                }
-                Ok(wildhand_data::labels::to_line(&s.label.to_line()))
-            })
-            .collect();
+        let lines: Vec<Result<String>> = (start..end).into_par_iter().map(sample).collect();
         for l in lines {
             writeln!(labels, "{}", l?).map_err(|e| Error::file(&partial, e))?;
         }
-        done = end;
-        progress(done);
+        progress(end);
     }
     labels.flush().map_err(|e| Error::file(&partial, e))?;
     drop(labels);
     std::fs::rename(&partial, &labels_path).map_err(|e| Error::file(&labels_path, e))?;
-    let _ = done;
     Ok(())
 }
 
