@@ -48,7 +48,7 @@ def main():
         for f in sorted(glob.glob(os.path.join(d, "landmark_input_*.npy"))):
             k = f.rsplit("_", 1)[1].split(".")[0]
             o = lm(np.load(f))
-            ref = np.concatenate([o["Identity"].ravel(), o["Identity_1"].ravel(), o["Identity_2"].ravel()])
+            ref = np.concatenate([o["Identity"].ravel(), o["Identity_1"].ravel(), o["Identity_2"].ravel(), o["Identity_3"].ravel()])
             ours = np.load(os.path.join(d, f"landmark_output_{k}.npy"))
             e = float(np.abs(ref - ours).max())
             worst = max(worst, e)

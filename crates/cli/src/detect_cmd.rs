@@ -65,6 +65,8 @@ pub fn hands_json(hands: &[Hand]) -> serde_json::Value {
         v["presence"] = serde_json::json!(h.presence);
         v["palm_score"] = serde_json::json!(h.palm_score);
         v["handedness"] = serde_json::json!(h.handedness);
+        v["depth"] = serde_json::json!(h.depth);
+        v["world"] = serde_json::json!(h.world);
         v["region"] = serde_json::json!({"cx": h.region.cx, "cy": h.region.cy, "size": h.region.w, "rotation": h.region.rotation});
         v
     };
@@ -101,11 +103,12 @@ fn detect_rgb(det: &Detector, img: &image::RgbImage, tiles: usize, dump: Option<
         for (k, p) in palms.iter().enumerate() {
             let r = regions[k];
             let li = wildhand_detect::pipeline::warp(img, &r, 224);
-            let (lm, pres, hand) = det.run_landmark(&li).map_err(|e| anyhow!(e))?;
+            let (lm, pres, hand, world) = det.run_landmark(&li).map_err(|e| anyhow!(e))?;
             npy(&d.join(format!("landmark_input_{k}.npy")), li.shape.clone(), &li.data)?;
             let mut out = lm.clone();
             out.extend([pres, hand]);
-            npy(&d.join(format!("landmark_output_{k}.npy")), vec![65], &out)?;
+            out.extend(world);
+            npy(&d.join(format!("landmark_output_{k}.npy")), vec![128], &out)?;
             let h = det.landmarks(img, &r, p.score).map_err(|e| anyhow!(e))?;
             if h.presence >= det.options.presence && hands.len() < det.options.max_hands {
                 hands.push(h);

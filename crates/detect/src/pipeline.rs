@@ -92,6 +92,10 @@ pub struct Hand {
     pub keypoints: [[f64; 2]; 21],
     /// Their relative depth (the model's z, in crop pixels scaled to the image).
     pub depth: [f64; 21],
+    /// The landmark model's world landmarks (its fourth output): the 21 keypoints in
+    /// metres about the hand's centre, turned from the region's axes into the image's
+    /// (x right, y down, z away from the camera), as MediaPipe's world landmarks are.
+    pub world: [[f64; 3]; 21],
     /// The landmark model's hand presence score.
     pub presence: f32,
     /// The palm detector's score.
@@ -103,6 +107,31 @@ pub struct Hand {
     /// The region the landmarks were read in.
     pub region: Region,
 }
+
+/// What the landmark model says of a hand beyond its 2D keypoints, as it says it: the
+/// record `detect`'s JSON, `hands.json` and `frames.jsonl` carry (`detector`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Evidence {
+    /// The handedness score (above 0.5: a right hand, as the photo shows it).
+    pub handedness: f32,
+    /// Each keypoint's relative depth (the model's z scaled to the image's pixels; smaller
+    /// is nearer the camera, the wrist near 0).
+    pub depth: Vec<f64>,
+    /// The world landmarks: metres about the hand's centre, the image's axes (x right,
+    /// y down, z away from the camera).
+    pub world: Vec<[f64; 3]>,
+}
+
+impl Hand {
+    /// The landmark model's evidence on the hand.
+    pub fn evidence(&self) -> Evidence {
+        Evidence { handedness: self.handedness, depth: self.depth.to_vec(), world: self.world.to_vec() }
+    }
+}
+
+/// The landmark model's raw outputs: 63 landmark values (224 px crop coordinates), the
+/// presence and handedness scores, and 63 world landmark values (metres, the crop's axes).
+pub type LandmarkOutputs = (Vec<f32>, f32, f32, Vec<f32>);
 
 /// SSD anchors of the palm model: 24x24x2 at stride 8 and 12x12x6 at stride 16 (2016),
 /// centres in [0, 1], unit size.
@@ -427,13 +456,14 @@ impl Detector {
     }
 
     /// The landmark model's raw outputs for an input: 63 landmark values (224 px crop
-    /// coordinates), presence, handedness.
-    pub fn run_landmark(&self, input: &Value) -> Result<(Vec<f32>, f32, f32), crate::Error> {
+    /// coordinates), presence, handedness, and 63 world landmark values (metres, the
+    /// crop's axes).
+    pub fn run_landmark(&self, input: &Value) -> Result<LandmarkOutputs, crate::Error> {
         self.landmark_outputs(self.landmark.run(std::slice::from_ref(input))?)
     }
 
     /// The landmark model's outputs by name.
-    fn landmark_outputs(&self, out: Vec<Value>) -> Result<(Vec<f32>, f32, f32), crate::Error> {
+    fn landmark_outputs(&self, out: Vec<Value>) -> Result<LandmarkOutputs, crate::Error> {
         let name = |n: &str| -> Result<Vec<f32>, String> {
             let i = self.landmark.graph().output_named(n).ok_or_else(|| format!("landmark model: no output {n:?}"))?;
             let k = self.landmark.graph().outputs.iter().position(|&o| o == i).unwrap_or(0);
@@ -442,10 +472,11 @@ impl Detector {
         let lm = name("Identity")?;
         let presence = *name("Identity_1")?.first().ok_or("empty presence")?;
         let handed = *name("Identity_2")?.first().ok_or("empty handedness")?;
-        if lm.len() != 63 {
-            return Err(format!("landmark model: {} landmark values, expected 63", lm.len()).into());
+        let world = name("Identity_3")?;
+        if lm.len() != 63 || world.len() != 63 {
+            return Err(format!("landmark model: {} landmark and {} world values, expected 63 each", lm.len(), world.len()).into());
         }
-        Ok((lm, presence, handed))
+        Ok((lm, presence, handed, world))
     }
 
     /// Palms in image pixels (the whole image, then the tiles of `options.tile_levels`),
@@ -501,17 +532,21 @@ impl Detector {
 
     /// The hand in a region.
     pub fn landmarks(&self, img: &RgbImage, region: &Region, palm_score: f32) -> Result<Hand, crate::Error> {
-        let (lm, presence, handed) = self.landmark_outputs(self.landmark.run_owned(vec![warp(img, region, 224)])?)?;
+        let (lm, presence, handed, wl) = self.landmark_outputs(self.landmark.run_owned(vec![warp(img, region, 224)])?)?;
         let mut keypoints = [[0.0; 2]; 21];
         let mut depth = [0.0; 21];
+        let mut world = [[0.0; 3]; 21];
+        let (c, s) = (region.rotation.cos(), region.rotation.sin());
         for k in 0..21 {
             keypoints[k] = region.to_image(lm[3 * k] as f64 / 224.0, lm[3 * k + 1] as f64 / 224.0);
             depth[k] = lm[3 * k + 2] as f64 / 224.0 * region.w;
+            let (x, y) = (wl[3 * k] as f64, wl[3 * k + 1] as f64);
+            world[k] = [c * x - s * y, s * x + c * y, wl[3 * k + 2] as f64];
         }
         // The handedness output scores a right hand as the photo shows it: both annotated
         // right hands of the reference photos score 0.67 and 0.87. (MediaPipe's labels
         // assume a mirrored selfie image and swap the names.)
-        Ok(Hand { keypoints, depth, presence, palm_score, is_left: handed < 0.5, handedness: handed, region: *region })
+        Ok(Hand { keypoints, depth, world, presence, palm_score, is_left: handed < 0.5, handedness: handed, region: *region })
     }
 
     /// MediaPipe's single pass first. While it finds fewer than `options.max_hands` hands
