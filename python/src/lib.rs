@@ -185,6 +185,7 @@ fn shared() -> PyResult<&'static Mutex<Shared>> {
         net: Some(net),
         fallback_rms: wildhand_pipeline::solve::FALLBACK_RMS,
         flip_margin: wildhand_pipeline::solve::FLIP_MARGIN,
+        side_agreement_min: wildhand_pipeline::reconstruct::SIDE_AGREEMENT_MIN,
     };
     Ok(S.get_or_init(|| Mutex::new(Shared { stages })))
 }
@@ -314,8 +315,8 @@ fn detector(models: Option<PathBuf>) -> PyResult<wildhand_detect::Detector> {
     wildhand_detect::Detector::open(&dir, false).map_err(|e| PyOSError::new_err(format!("{e} (run `wildhand detector fetch` once to fetch the hand detector's models)")))
 }
 
-/// Every hand the detector finds, as JSON: keypoints, depth, presence, palm_score,
-/// is_left, handedness.
+/// Every hand the detector finds, as JSON: keypoints, depth, world (the world landmarks,
+/// metres), presence, palm_score, is_left, handedness.
 #[pyfunction]
 #[pyo3(signature = (image, max_hands, tiles, models))]
 fn detect(py: Python<'_>, image: &Bound<'_, PyAny>, max_hands: usize, tiles: usize, models: Option<PathBuf>) -> PyResult<String> {
@@ -326,7 +327,7 @@ fn detect(py: Python<'_>, image: &Bound<'_, PyAny>, max_hands: usize, tiles: usi
         let hands = det.detect_searching(&img, tiles).map_err(value_err)?;
         let v: Vec<serde_json::Value> = hands
             .iter()
-            .map(|h| serde_json::json!({"keypoints": h.keypoints, "depth": h.depth, "presence": h.presence, "palm_score": h.palm_score, "is_left": h.is_left, "handedness": h.handedness}))
+            .map(|h| serde_json::json!({"keypoints": h.keypoints, "depth": h.depth, "world": h.world, "presence": h.presence, "palm_score": h.palm_score, "is_left": h.is_left, "handedness": h.handedness}))
             .collect();
         serde_json::to_string(&v).map_err(value_err)
     })

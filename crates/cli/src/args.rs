@@ -232,5 +232,6 @@ pub fn stages(model: &wildhand_model::HandModel<f64>, solver: wildhand_pipeline:
         net,
         fallback_rms: wildhand_pipeline::solve::FALLBACK_RMS,
         flip_margin: wildhand_pipeline::solve::FLIP_MARGIN,
+        side_agreement_min: wildhand_pipeline::reconstruct::SIDE_AGREEMENT_MIN,
     })
 }

@@ -21,6 +21,7 @@ mod fit_cmd;
 mod keypoints_cmd;
 mod mask_cmd;
 mod model_cmd;
+mod photos3d_cmd;
 mod predict_cmd;
 mod reconstruct_cmd;
 mod render_cmd;
@@ -118,6 +119,10 @@ enum BenchCommand {
     /// The 2D-input network (shipped, or a run) on held-out streamed hands: 3D errors and
     /// the time per hand.
     Net2d(keypoints_cmd::BenchNet2dArgs),
+    /// The whole photo path in 3D on photo-like renders with known 3D (both sides), per
+    /// solver, beside the landmark model's own world landmarks: detection and side rates,
+    /// root-aligned error in the camera's frame, PA-MPJPE, PA-MPVPE, F-scores, depth order.
+    Photos3d(photos3d_cmd::BenchPhotos3dArgs),
 }
 
 fn main() -> ExitCode {
@@ -145,6 +150,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::DetectorNoise(a)) => detect_cmd::bench_noise(a),
         Command::Bench(BenchCommand::Detector(a)) => detect_cmd::bench_detector(a),
         Command::Bench(BenchCommand::Net2d(a)) => keypoints_cmd::bench_net2d(a),
+        Command::Bench(BenchCommand::Photos3d(a)) => photos3d_cmd::bench_photos3d(a),
         Command::SynthKeypoints(a) => keypoints_cmd::synth_keypoints(a),
         Command::Net(keypoints_cmd::NetCommand::Export(a)) => keypoints_cmd::export(a),
         Command::Net(keypoints_cmd::NetCommand::Plot(a)) => keypoints_cmd::plot(a),

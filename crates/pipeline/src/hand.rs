@@ -255,6 +255,17 @@ pub struct HandRecord {
     /// The hand in a pinhole camera's frame.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera: Option<CameraFrame>,
+    /// What the hand detector's landmark model said beyond the keypoints: handedness,
+    /// relative depth and world landmarks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detector: Option<wildhand_detect::pipeline::Evidence>,
+    /// How the side and the depth reading were decided (see
+    /// [`crate::reconstruct::SideDecision`]), when the detector's evidence was there.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub side: Option<crate::reconstruct::SideDecision>,
+    /// The reading that lost, when both were solved: the other side, its depth mirrored.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub runner_up: Option<Box<HandRecord>>,
     /// The fit's own report, when a fit made the hand.
     #[serde(default, skip_serializing_if = "Option::is_none", flatten)]
     pub fit: Option<FitInfo>,
@@ -282,6 +293,9 @@ impl HandRecord {
             is_left,
             mirrored: map.mirrored,
             confidence: None,
+            detector: None,
+            side: None,
+            runner_up: None,
             betas: h.betas,
             pose,
             rot: [rot[0], rot[1], rot[2]],

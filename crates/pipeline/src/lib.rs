@@ -6,11 +6,13 @@
 //! record of a hand in it ([`hand`]), the hand's place in the camera's frame, the scene
 //! and its pictures ([`reconstruct`]); and the measurement of the hand detector's keypoint
 //! noise on renders and photos ([`noise`]); and the image networks on photos and data sets
-//! ([`predict`]).
+//! ([`predict`]); and the 3D benchmark of the whole photo path on photo-like renders
+//! ([`photos3d`]).
 #![deny(missing_docs)]
 
 pub mod hand;
 pub mod noise;
+pub mod photos3d;
 pub mod predict;
 pub mod reconstruct;
 pub mod solve;

@@ -40,6 +40,65 @@ pub struct Stages<'m> {
     pub fallback_rms: f64,
     /// The fit's flip margin (see [`crate::solve::FLIP_MARGIN`]).
     pub flip_margin: f64,
+    /// Below this agreement with the landmark model's depth the other side is solved too
+    /// (see [`SIDE_AGREEMENT_MIN`]; `-inf`: the detector's side always stands).
+    pub side_agreement_min: f64,
+}
+
+/// The agreement with the landmark model's depth under which a hand's other reading (the
+/// other side, its depth mirrored, which projects the same) is solved as well, and kept
+/// when it agrees better. A right hand seen from the back and a left hand seen from the
+/// palm cast the same keypoints; the landmark model's handedness and its depth are two
+/// readings of that choice, and they do not always fail together. Chosen on photo-like
+/// renders (`wildhand bench photos3d`, seeds 777 and 4242; both sides): solving the
+/// other side where the agreement was under 0 raised the side read right from 68% to 82%
+/// and from 61% to 75% of the hands found; every annotated hand of the reference photos
+/// agrees at 0.36 or more and keeps its side.
+pub const SIDE_AGREEMENT_MIN: f64 = 0.0;
+
+/// How a hand's side, and with it its depth reading, was decided.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SideDecision {
+    /// Which reading won: `detector` (the detector's side) or `depth` (the other side,
+    /// which the landmark model's depth agreed with better).
+    pub reading: String,
+    /// The side the detector's handedness gave.
+    pub detector_is_left: bool,
+    /// The detector's handedness score (above 0.5: a right hand).
+    pub handedness: f32,
+    /// The chosen reading's agreement with the landmark model's depth ([`depth_agreement`]).
+    pub agreement: f64,
+    /// The other reading's, when it was solved (the detector's reading agreed under
+    /// [`SIDE_AGREEMENT_MIN`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub other_agreement: Option<f64>,
+}
+
+/// Pearson's correlation of two series (0 when either is constant).
+fn correlation(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    if n < 2 {
+        return 0.0;
+    }
+    let (ma, mb) = (a[..n].iter().sum::<f64>() / n as f64, b[..n].iter().sum::<f64>() / n as f64);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        let (x, y) = (a[i] - ma, b[i] - mb);
+        sab += x * y;
+        saa += x * x;
+        sbb += y * y;
+    }
+    if saa <= 0.0 || sbb <= 0.0 { 0.0 } else { sab / (saa * sbb).sqrt() }
+}
+
+/// How well a solved hand's keypoint depths (the camera frame's z, else `R J`'s) follow
+/// the landmark model's: the mean of their correlations with its relative depth and with
+/// its world landmarks' z, in [-1, 1]. A hand read as its depth mirror scores about the
+/// negative of the true reading.
+pub fn depth_agreement(rec: &HandRecord, ev: &wildhand_detect::pipeline::Evidence) -> f64 {
+    let z: Vec<f64> = rec.camera.as_ref().map_or(&rec.joints3d, |c| &c.joints3d).iter().map(|p| p[2]).collect();
+    let wz: Vec<f64> = ev.world.iter().map(|p| p[2]).collect();
+    (correlation(&ev.depth, &z) + correlation(&wz, &z)) / 2.0
 }
 
 /// The fit that refits a hand under the pinhole camera to its own weak-perspective
@@ -57,11 +116,13 @@ pub struct Found {
     pub keypoints: Keypoints2d,
     /// The detector's confidence (its hand presence score), if a detector found it.
     pub confidence: Option<f64>,
+    /// The landmark model's evidence beyond the keypoints, if it found the hand.
+    pub evidence: Option<wildhand_detect::pipeline::Evidence>,
 }
 
 impl From<&wildhand_detect::Hand> for Found {
     fn from(h: &wildhand_detect::Hand) -> Found {
-        Found { keypoints: Keypoints2d { points: h.keypoints, confidence: [h.presence as f64; 21], is_left: h.is_left }, confidence: Some(h.presence as f64) }
+        Found { keypoints: Keypoints2d { points: h.keypoints, confidence: [h.presence as f64; 21], is_left: h.is_left }, confidence: Some(h.presence as f64), evidence: Some(h.evidence()) }
     }
 }
 
@@ -192,15 +253,38 @@ pub fn camera_for(w: u32, h: u32, focal: Option<f64>, principal: Option<[f64; 2]
 /// every pair. A hand that cannot be solved is an error naming it.
 pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera: Pinhole, focal_from: FocalFrom, image: String, size: (u32, u32)) -> Result<Scene> {
     use rayon::prelude::*;
+    let placed = |k: &Keypoints2d, i: usize| -> Result<HandRecord> {
+        let mut r = stages.solve(k, solver).map_err(|e| Error::Invalid(format!("hand {}: {e}", i + 1)))?;
+        // The scene's file is the same bytes for the same photo: no timings in it.
+        r.seconds = None;
+        r.place_refit(&stages.pinhole_fitter, camera, focal_from);
+        Ok(r)
+    };
     let hands: Vec<HandRecord> = found
         .par_iter()
         .enumerate()
         .map(|(i, f)| {
-            let mut r = stages.solve(&f.keypoints, solver).map_err(|e| Error::Invalid(format!("hand {}: {e}", i + 1)))?;
+            let mut r = placed(&f.keypoints, i)?;
+            if let Some(ev) = &f.evidence {
+                let a = depth_agreement(&r, ev);
+                let mut side = SideDecision { reading: "detector".into(), detector_is_left: f.keypoints.is_left, handedness: ev.handedness, agreement: a, other_agreement: None };
+                if a < stages.side_agreement_min {
+                    let other = placed(&Keypoints2d { is_left: !f.keypoints.is_left, ..f.keypoints.clone() }, i)?;
+                    let b = depth_agreement(&other, ev);
+                    side.other_agreement = Some(b);
+                    let loser = if b > a {
+                        side.reading = "depth".into();
+                        (side.agreement, side.other_agreement) = (b, Some(a));
+                        std::mem::replace(&mut r, other)
+                    } else {
+                        other
+                    };
+                    r.runner_up = Some(Box::new(loser));
+                }
+                r.side = Some(side);
+            }
             r.confidence = f.confidence;
-            // The scene's file is the same bytes for the same photo: no timings in it.
-            r.seconds = None;
-            r.place_refit(&stages.pinhole_fitter, camera, focal_from);
+            r.detector = f.evidence.clone();
             Ok(r)
         })
         .collect::<Result<_>>()?;

@@ -183,6 +183,7 @@ fn pinhole_reprojection_is_within_two_pixels_for_hands_under_a_third_of_the_fram
     for (share, rigid_max, refit_max) in [(1.0 / 12.0, 1.0, 0.5), (1.0 / 6.0, 2.5, 1.0), (1.0 / 3.0, 7.0, 2.0)] {
         let (_, rigid) = reprojection(share, false);
         let (_, refit) = reprojection(share, true);
+        eprintln!("share {share:.3}: mean RMS rigid {rigid:.2} px, refit {refit:.2} px");
         assert!(rigid < rigid_max && refit < refit_max && refit <= rigid, "share {share:.3}: rigid {rigid:.2} px, refit {refit:.2} px (mean RMS)");
     }
 }
@@ -202,7 +203,8 @@ fn focal_lengths_by_hand() {
 
 #[test]
 fn hands_are_picked_by_number_or_box() {
-    let hand = |u: f64| Found { keypoints: Keypoints2d { points: std::array::from_fn(|i| [u + i as f64, 100.0 + i as f64]), confidence: [1.0; 21], is_left: false }, confidence: Some(0.9) };
+    let hand =
+        |u: f64| Found { keypoints: Keypoints2d { points: std::array::from_fn(|i| [u + i as f64, 100.0 + i as f64]), confidence: [1.0; 21], is_left: false }, confidence: Some(0.9), evidence: None };
     let found = vec![hand(0.0), hand(500.0)];
     assert_eq!(pick(found.clone(), Pick::All).unwrap().len(), 2);
     assert_eq!(pick(found.clone(), Pick::Hand(2)).unwrap()[0].keypoints.points[0][0], 500.0);

@@ -352,6 +352,7 @@ impl<'a> Tracker<'a> {
         let mut rec = Solved { fit: shown, start, net: None }.record(tr.is_left, axis_angle);
         rec.check_finite().map_err(Error::Invalid)?;
         rec.confidence = Some(h.presence as f64);
+        rec.detector = Some(h.evidence());
         let t = Instant::now();
         rec.place_refit(&self.place_fitter, self.camera, self.focal_from);
         self.timing.place += t.elapsed().as_secs_f64();

@@ -1,0 +1,118 @@
+//! `wildhand bench photos3d`: the whole photo path scored in 3D on photo-like renders.
+
+use crate::args::{ModelArgs, ModelsArg, SolverArg};
+use anyhow::{Result, bail};
+use clap::Args;
+use std::path::PathBuf;
+use wildhand_model::mesh_io::write_atomic;
+
+/// `wildhand bench photos3d`.
+#[derive(Args)]
+pub struct BenchPhotos3dArgs {
+    /// Photo-like renders to run on.
+    #[arg(long, default_value_t = 100)]
+    count: usize,
+    /// Their seed (choose one no setting was tuned on).
+    #[arg(long, default_value_t = 2027)]
+    seed: u64,
+    /// Image side, pixels (the pinhole camera's focal length is the same, the default camera's).
+    #[arg(long, default_value_t = 384)]
+    size: usize,
+    /// Background photos for the renders (default: procedural textures).
+    #[arg(long)]
+    backgrounds: Option<PathBuf>,
+    /// The solvers to score, comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "net,net-fit,fit")]
+    solvers: Vec<SolverArg>,
+    /// The fit's flip margin (see `wildhand_pipeline::solve::FLIP_MARGIN`; `inf`: never
+    /// take the depth-mirrored reading).
+    #[arg(long, default_value_t = wildhand_pipeline::solve::FLIP_MARGIN)]
+    flip_margin: f64,
+    /// Keep the detector's side for every hand (no second reading from the depth evidence).
+    #[arg(long)]
+    detector_side: bool,
+    /// Write the report here (JSON).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    #[command(flatten)]
+    detector: ModelsArg,
+    #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
+    report: crate::args::Report,
+}
+
+/// `wildhand bench photos3d`.
+pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
+    if a.count == 0 || a.count > 100_000 {
+        bail!("--count must be 1 to 100000, not {}", a.count);
+    }
+    if !(64..=4096).contains(&a.size) {
+        bail!("--size must be 64 to 4096, not {}", a.size);
+    }
+    let model = wildhand_model::HandModel::<f64>::new(a.model.load()?)?;
+    let solvers: Vec<wildhand_pipeline::reconstruct::Solver> = a.solvers.iter().map(|&s| s.into()).collect();
+    if a.flip_margin.is_nan() || a.flip_margin < 0.0 {
+        bail!("--flip-margin must be 0 or more, not {}", a.flip_margin);
+    }
+    let (mut stages, det) = crate::args::stages_and_detector(&model, wildhand_pipeline::reconstruct::Solver::NetFit, &a.detector)?;
+    stages.flip_margin = a.flip_margin;
+    if a.detector_side {
+        stages.side_agreement_min = f64::NEG_INFINITY;
+    }
+    let bg = match &a.backgrounds {
+        Some(d) => wildhand_render::synth::Backgrounds::from_dir(d)?,
+        None => wildhand_render::synth::Backgrounds::Procedural,
+    };
+    let opt = wildhand_render::photo::PhotoOptions::photo_like(a.size);
+    let bar = if a.report.quiet || a.report.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(a.count as u64) };
+    bar.set_style(indicatif::ProgressStyle::with_template("photos3d [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
+    let t0 = std::time::Instant::now();
+    let r = wildhand_pipeline::photos3d::run(&stages, &det, &model, &bg, &opt, a.count, a.seed, &solvers, a.detector.tiles, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    if let Some(out) = &a.out {
+        write_atomic(out, (serde_json::to_string_pretty(&r)? + "\n").as_bytes())?;
+    }
+    if a.report.json {
+        println!("{}", serde_json::to_string(&r)?);
+        return Ok(());
+    }
+    if a.report.quiet {
+        return Ok(());
+    }
+    let opt_mm = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));
+    let opt_f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
+    println!(
+        "{:<15} {:>5} {:>6} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>6} {:>6} {:>7} {:>8}",
+        "way", "hands", "side", "root med", "side ok", "side bad", "root avg", "PA-MPJPE", "PA-MPVPE", "F@5", "F@15", "z order", "ms/hand"
+    );
+    for row in &r.rows {
+        println!(
+            "{:<15} {:>5} {:>6.3} {:>9.1} {:>9} {:>9} {:>9.1} {:>8.1} {:>8} {:>6} {:>6} {:>7.3} {:>8.1}",
+            row.name,
+            row.hands,
+            row.side_accuracy,
+            row.root_mm_median,
+            opt_mm(row.root_mm_median_side_right),
+            opt_mm(row.root_mm_median_side_wrong),
+            row.root_mm_mean,
+            row.pa_mpjpe_mm,
+            opt_mm(row.pa_mpvpe_mm),
+            opt_f(row.f5),
+            opt_f(row.f15),
+            row.depth_order,
+            row.ms_per_hand
+        );
+    }
+    println!(
+        "photos3d: found {} of {} renders ({} left); the detector's handedness right on {:.1}% (right hands {}, left {}); errors in mm, root-aligned in the camera's frame; {:.1} s",
+        r.found,
+        r.renders,
+        r.left,
+        100.0 * r.detector_side_accuracy,
+        opt_f(r.detector_side_accuracy_right),
+        opt_f(r.detector_side_accuracy_left),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

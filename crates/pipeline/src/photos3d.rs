@@ -1,0 +1,262 @@
+//! `wildhand bench photos3d`: the whole photo path on held-out photo-like renders with 3D
+//! truth ([`wildhand_render::photo`] through a pinhole camera, both sides), scored in 3D
+//! per solver, beside the landmark model's own world landmarks scored the same way.
+//!
+//! Every measure is taken in the camera's frame, where a hand read as its depth mirror is
+//! wrong: root-aligned error (the wrist subtracted, no rotation taken out) and the share of
+//! joint pairs whose depth order is right. PA-MPJPE, PA-MPVPE and the F-scores use
+//! FreiHAND's alignment ([`wildhand_eval::freihand::align_w_scale`], the keypoints and the
+//! mesh each by its own), which allows a
+//! reflection and so forgives a mirrored hand; they are reported beside, not instead.
+
+use crate::reconstruct::{Found, Solver, Stages, camera_for, reconstruct};
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use wildhand_data::noise::box_side;
+use wildhand_detect::Detector;
+use wildhand_eval::freihand::{align_w_scale, fscore};
+use wildhand_model::HandModel;
+use wildhand_model::keypoints::NUM_KEYPOINTS;
+use wildhand_render::photo::{Photo, PhotoOptions, hand_photo};
+use wildhand_render::synth::{Backgrounds, image_seed};
+
+type P3 = [f64; 3];
+
+/// Joint pairs count for the depth order when their true depths differ by at least this
+/// (metres): closer pairs have no order a photo shows.
+pub const DEPTH_ORDER_MIN: f64 = 0.005;
+
+/// A detected hand counts as the render's hand when its keypoints lie within this share of
+/// the true keypoint box's side of the truth, on average (as the detector-noise bench
+/// counts it).
+pub const FOUND_WITHIN: f64 = 0.3;
+
+/// One hand's scores (millimetres; shares in [0, 1]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HandScore {
+    /// Mean distance of the root-aligned keypoints in the camera's frame.
+    pub root_mm: f64,
+    /// PA-MPJPE (FreiHAND's alignment of the keypoints).
+    pub pa_mpjpe_mm: f64,
+    /// PA-MPVPE (the mesh aligned by its own transform), when there is a mesh.
+    pub pa_mpvpe_mm: Option<f64>,
+    /// F-score at 5 mm of the aligned mesh.
+    pub f5: Option<f64>,
+    /// F-score at 15 mm.
+    pub f15: Option<f64>,
+    /// Share of joint pairs (true depths at least [`DEPTH_ORDER_MIN`] apart) in the right
+    /// depth order.
+    pub depth_order: f64,
+}
+
+/// The scores of one keypoint set (or keypoints and mesh) against the truth, both in the
+/// camera's frame (metres).
+pub fn score(pred: &[P3], truth: &[P3], pred_mesh: Option<&[P3]>, truth_mesh: &[P3]) -> HandScore {
+    let n = truth.len().min(pred.len());
+    let d = |a: &P3, b: &P3| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    let root_mm = 1000.0
+        * (0..n)
+            .map(|k| {
+                let p = [pred[k][0] - pred[0][0], pred[k][1] - pred[0][1], pred[k][2] - pred[0][2]];
+                let g = [truth[k][0] - truth[0][0], truth[k][1] - truth[0][1], truth[k][2] - truth[0][2]];
+                d(&p, &g)
+            })
+            .sum::<f64>()
+        / n.max(1) as f64;
+    let (aligned, _) = align_w_scale(&truth[..n], &pred[..n]);
+    let pa_mpjpe_mm = 1000.0 * aligned.iter().zip(truth).map(|(a, b)| d(a, b)).sum::<f64>() / n.max(1) as f64;
+    let (mut pa_mpvpe_mm, mut f5, mut f15) = (None, None, None);
+    if let Some(mesh) = pred_mesh.filter(|m| m.len() == truth_mesh.len() && !m.is_empty()) {
+        // One mesh topology on both sides: FreiHAND aligns the mesh by its own transform.
+        let (am, _) = align_w_scale(truth_mesh, mesh);
+        pa_mpvpe_mm = Some(1000.0 * am.iter().zip(truth_mesh).map(|(a, b)| d(a, b)).sum::<f64>() / am.len() as f64);
+        f5 = Some(fscore(truth_mesh, &am, 0.005).0);
+        f15 = Some(fscore(truth_mesh, &am, 0.015).0);
+    }
+    let (mut right, mut pairs) = (0usize, 0usize);
+    for i in 0..n {
+        for j in i + 1..n {
+            let g = truth[i][2] - truth[j][2];
+            if g.abs() >= DEPTH_ORDER_MIN {
+                pairs += 1;
+                right += ((pred[i][2] - pred[j][2]) * g > 0.0) as usize;
+            }
+        }
+    }
+    HandScore { root_mm, pa_mpjpe_mm, pa_mpvpe_mm, f5, f15, depth_order: if pairs == 0 { 1.0 } else { right as f64 / pairs as f64 } }
+}
+
+/// What one way of getting 3D (a solver, or the landmark model's world landmarks) gave over
+/// the hands found.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    /// `net`, `net-fit`, `fit`, or `landmark-world` (the landmark model's world landmarks).
+    pub name: String,
+    /// Hands scored.
+    pub hands: usize,
+    /// Share of them whose side this way read right.
+    pub side_accuracy: f64,
+    /// Median root-aligned error in the camera's frame (mm).
+    pub root_mm_median: f64,
+    /// Its mean.
+    pub root_mm_mean: f64,
+    /// The median over the hands whose side this way read right.
+    pub root_mm_median_side_right: Option<f64>,
+    /// The median over the hands whose side this way read wrong.
+    pub root_mm_median_side_wrong: Option<f64>,
+    /// Mean PA-MPJPE (mm).
+    pub pa_mpjpe_mm: f64,
+    /// Mean PA-MPVPE (mm), when the way gives a mesh.
+    pub pa_mpvpe_mm: Option<f64>,
+    /// Mean F@5 mm.
+    pub f5: Option<f64>,
+    /// Mean F@15 mm.
+    pub f15: Option<f64>,
+    /// Mean share of joint pairs in the right depth order.
+    pub depth_order: f64,
+    /// Milliseconds a hand, the detector's time included (median).
+    pub ms_per_hand: f64,
+}
+
+/// The whole benchmark.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// Renders drawn.
+    pub renders: usize,
+    /// Of them, left hands.
+    pub left: usize,
+    /// Renders whose hand the detector found ([`FOUND_WITHIN`]).
+    pub found: usize,
+    /// Share of the found hands whose side the detector's handedness read right.
+    pub detector_side_accuracy: f64,
+    /// The same over the found right hands.
+    pub detector_side_accuracy_right: Option<f64>,
+    /// The same over the found left hands.
+    pub detector_side_accuracy_left: Option<f64>,
+    /// One row per way.
+    pub rows: Vec<Row>,
+}
+
+/// One found hand's results: whether the detector read its side right, then per way its
+/// scores, seconds, and whether that way's side is right.
+struct Scored {
+    detector_side_right: bool,
+    ways: Vec<(HandScore, f64, bool)>,
+}
+
+/// The detected hand nearest the truth's keypoints, if within [`FOUND_WITHIN`] box sides.
+pub fn nearest_hand<'a>(hands: &'a [wildhand_detect::Hand], truth: &[[f64; 2]; NUM_KEYPOINTS]) -> Option<&'a wildhand_detect::Hand> {
+    let side = box_side(truth).max(1e-9);
+    let dist = |h: &wildhand_detect::Hand| h.keypoints.iter().zip(truth).map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()).sum::<f64>() / NUM_KEYPOINTS as f64;
+    hands.iter().min_by(|a, b| dist(a).total_cmp(&dist(b))).filter(|h| dist(h) < FOUND_WITHIN * side)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { (v[n / 2 - 1] + v[n / 2]) / 2.0 }
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    (n > 0).then(|| s / n as f64)
+}
+
+fn one_photo(stages: &Stages<'_>, det: &Detector, p: &Photo, solvers: &[Solver], tiles: usize) -> Result<Option<Scored>> {
+    let truth = p.pinhole.as_ref().ok_or_else(|| Error::Invalid("photos3d needs renders through a pinhole camera".into()))?;
+    let t0 = std::time::Instant::now();
+    let hands = det.detect_searching(&p.image, tiles)?;
+    let det_secs = t0.elapsed().as_secs_f64() / hands.len().max(1) as f64;
+    let Some(h) = nearest_hand(&hands, &p.joints2d) else { return Ok(None) };
+    let (w, ht) = p.image.dimensions();
+    let (cam, from) = camera_for(w, ht, None, None, None);
+    let found = Found::from(h);
+    let mut ways = vec![];
+    for &solver in solvers {
+        let t = std::time::Instant::now();
+        let scene = reconstruct(stages, std::slice::from_ref(&found), solver, cam, from, String::new(), (w, ht))?;
+        let secs = det_secs + t.elapsed().as_secs_f64();
+        let rec = &scene.hands[0];
+        let (joints, mesh) = match &rec.camera {
+            Some(c) => (c.joints3d.clone(), c.vertices.clone()),
+            None => (rec.joints3d.clone(), rec.vertices.clone()),
+        };
+        ways.push((score(&joints, &truth.joints, Some(&mesh), &truth.vertices), secs, rec.is_left == p.is_left));
+    }
+    ways.push((score(&h.world, &truth.joints, None, &truth.vertices), det_secs, h.is_left == p.is_left));
+    Ok(Some(Scored { detector_side_right: h.is_left == p.is_left, ways }))
+}
+
+/// Draws `count` photo-like renders of `opt` (through a pinhole camera) from `seed`, finds
+/// each render's hand, solves it with every solver of `solvers` at the default camera, and
+/// scores every way against the truth; `progress` is called after each render.
+#[allow(clippy::too_many_arguments)]
+pub fn run(
+    stages: &Stages<'_>,
+    det: &Detector,
+    model: &HandModel<f64>,
+    bg: &Backgrounds,
+    opt: &PhotoOptions,
+    count: usize,
+    seed: u64,
+    solvers: &[Solver],
+    tiles: usize,
+    progress: &dyn Fn(),
+) -> Result<Report> {
+    if opt.focal.is_none() {
+        return Err(Error::Invalid("photos3d needs renders through a pinhole camera (a focal length)".into()));
+    }
+    let (mut scored, mut left) = (vec![], 0);
+    for i in 0..count as u64 {
+        let p = hand_photo(model, bg, opt, image_seed(seed, i))?;
+        left += p.is_left as usize;
+        if let Some(s) = one_photo(stages, det, &p, solvers, tiles)? {
+            scored.push((p.is_left, s));
+        }
+        progress();
+    }
+    let names: Vec<String> = solvers.iter().map(|s| serde_json::to_value(s).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()).chain(["landmark-world".to_string()]).collect();
+    let rows = names
+        .iter()
+        .enumerate()
+        .map(|(k, name)| {
+            let all: Vec<(bool, &HandScore, f64)> = scored.iter().map(|(_, s)| (s.ways[k].2, &s.ways[k].0, s.ways[k].1)).collect();
+            let roots = |keep: &dyn Fn(bool) -> bool| {
+                let mut v: Vec<f64> = all.iter().filter(|a| keep(a.0)).map(|a| a.1.root_mm).collect();
+                (!v.is_empty()).then(|| median(&mut v))
+            };
+            let mut ms: Vec<f64> = all.iter().map(|a| 1000.0 * a.2).collect();
+            Row {
+                name: name.clone(),
+                hands: all.len(),
+                side_accuracy: all.iter().filter(|a| a.0).count() as f64 / all.len().max(1) as f64,
+                root_mm_median: roots(&|_| true).unwrap_or(f64::NAN),
+                root_mm_mean: mean(all.iter().map(|a| a.1.root_mm)).unwrap_or(f64::NAN),
+                root_mm_median_side_right: roots(&|r| r),
+                root_mm_median_side_wrong: roots(&|r| !r),
+                pa_mpjpe_mm: mean(all.iter().map(|a| a.1.pa_mpjpe_mm)).unwrap_or(f64::NAN),
+                pa_mpvpe_mm: mean(all.iter().filter_map(|a| a.1.pa_mpvpe_mm)),
+                f5: mean(all.iter().filter_map(|a| a.1.f5)),
+                f15: mean(all.iter().filter_map(|a| a.1.f15)),
+                depth_order: mean(all.iter().map(|a| a.1.depth_order)).unwrap_or(f64::NAN),
+                ms_per_hand: median(&mut ms),
+            }
+        })
+        .collect();
+    let share = |side: Option<bool>| {
+        let v: Vec<bool> = scored.iter().filter(|(l, _)| side.is_none_or(|s| s == *l)).map(|(_, s)| s.detector_side_right).collect();
+        (!v.is_empty()).then(|| v.iter().filter(|&&b| b).count() as f64 / v.len() as f64)
+    };
+    Ok(Report {
+        renders: count,
+        left,
+        found: scored.len(),
+        detector_side_accuracy: share(None).unwrap_or(f64::NAN),
+        detector_side_accuracy_right: share(Some(false)),
+        detector_side_accuracy_left: share(Some(true)),
+        rows,
+    })
+}
