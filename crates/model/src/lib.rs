@@ -30,6 +30,8 @@ pub mod model;
 pub mod real;
 pub mod rng;
 pub mod rotation;
+#[doc(hidden)]
+pub mod testing;
 
 pub use data::{ManoData, Side};
 pub use error::{Error, Result};
