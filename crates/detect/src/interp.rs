@@ -1149,29 +1149,38 @@ mod tests {
 
     /// A thread held up inside a piece keeps no piece but that one: the others go to the
     /// threads that are free. Of two workers, the one that starts the operator (in a
-    /// model, the thread that runs every operator in turn) sleeps 200 ms in every piece it
-    /// runs and the other works 1 ms on each: of 16 pieces the held-up one runs one, and
-    /// every piece runs once. (When rayon ran neighbouring pieces as one job, the starter
-    /// ran its first four as one, and the held-up thread ran all four.)
+    /// model, the thread that runs every operator in turn) is held inside the first piece
+    /// it runs until the other worker has run all 15 other pieces of 16; so it runs one,
+    /// and every piece runs once. No sleeps: the hold is a condition variable the other
+    /// worker signals, so the outcome does not depend on how the host schedules them.
+    /// (When rayon ran neighbouring pieces as one job, the starter ran its first four as
+    /// one, the other worker could reach only 12 and the hold never ended: the wait's
+    /// limit below turns that deadlock into a failure. Planted by dropping
+    /// `.with_max_len(1)` from `split_rows`.)
     #[test]
     fn a_held_up_thread_keeps_no_piece_but_the_one_it_is_on() {
         use std::sync::atomic::{AtomicUsize, Ordering};
+        use std::sync::{Condvar, Mutex};
         let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
         let (pieces, len) = (16, 4);
         let mut out = vec![0.0f32; pieces * len];
         let (held_ran, runs) = (AtomicUsize::new(0), AtomicUsize::new(0));
+        // Pieces the other worker has run, and its signal.
+        let (others, signal) = (Mutex::new(0usize), Condvar::new());
         pool.install(|| {
             let starter = rayon::current_thread_index();
             split_rows(&mut out, len, |i, part| {
                 runs.fetch_add(1, Ordering::Relaxed);
                 if rayon::current_thread_index() == starter {
                     held_ran.fetch_add(1, Ordering::Relaxed);
-                    std::thread::sleep(std::time::Duration::from_millis(200));
+                    // Not a timing: a limit on a wait that, with the pieces split right,
+                    // ends as soon as the other worker is through.
+                    let limit = std::time::Duration::from_secs(60);
+                    let (n, timeout) = signal.wait_timeout_while(others.lock().unwrap(), limit, |n| *n < pieces - 1).unwrap();
+                    assert!(!timeout.timed_out(), "the held-up worker kept pieces: the other ran only {}", *n);
                 } else {
-                    let t = std::time::Instant::now();
-                    while t.elapsed() < std::time::Duration::from_millis(1) {
-                        std::hint::spin_loop();
-                    }
+                    *others.lock().unwrap() += 1;
+                    signal.notify_all();
                 }
                 part.fill(i as f32 + 1.0);
             });
