@@ -56,11 +56,7 @@ fn procrustes_removes_a_similarity_transform() {
 
 #[test]
 fn the_papers_stereo_curves_give_their_auc() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/pck/stereo");
-    if !dir.exists() {
-        eprintln!("skipped: {} is absent", dir.display());
-        return;
-    }
+    let Some(dir) = wildhand_model::testing::reference("pck/stereo") else { return };
     for m in ["rgb", "rgb+2d", "2d", "2dfit"] {
         let (t, p) = read_reference(&std::fs::read_to_string(dir.join(m)).unwrap(), 1.0).unwrap();
         assert_eq!(t.len(), 51);

@@ -162,11 +162,7 @@ mod lm {
 
 #[test]
 fn real_photos_fit_within_a_few_pixels() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/wild");
-    if !dir.exists() {
-        eprintln!("skipped: {} is absent", dir.display());
-        return;
-    }
+    let Some(dir) = wildhand_model::testing::reference("wild") else { return };
     let m = model();
     let f = Fitter::new(&m, FitOptions::default()).unwrap();
     for i in 0..2 {
@@ -183,6 +179,7 @@ fn the_depth_flip_projects_a_flat_hand_identically() {
     use wildhand_model::rotation::{mat_vec, rodrigues};
     // Points in a plane (the palm's: wrist, index base, little base and more), rotated.
     let mut rng = SplitMix64::new(8);
+    let mut flipped = 0;
     for _ in 0..20 {
         let rot = [rng.normal(), rng.normal(), rng.normal()];
         let r = rodrigues(&rot);
@@ -194,6 +191,7 @@ fn the_depth_flip_projects_a_flat_hand_identically() {
         let Some(flip) = wildhand_fit::depth_flip(&rot, &rotated) else {
             continue;
         };
+        flipped += 1;
         let q = rodrigues(&flip);
         let mut moved = 0.0f64;
         for p in &pts {
@@ -205,6 +203,10 @@ fn the_depth_flip_projects_a_flat_hand_identically() {
         }
         assert!(moved > 1e-4, "the flip should be another rotation");
     }
+    // Not vacuous: `depth_flip` answers `None` only for a palm whose normal is within 1e-3
+    // rad of the optical axis (|n x z| < 1e-3), a cap of the sphere holding about
+    // (1e-3)^2 / 4 = 2.5e-7 of random normals; so every one of the 20 has its flip.
+    assert_eq!(flipped, 20, "only {flipped} of 20 rotations had a flip");
 }
 
 #[test]

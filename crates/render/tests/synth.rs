@@ -63,14 +63,11 @@ fn labels_masks_and_determinism() {
 
 #[test]
 fn photo_backgrounds_and_bad_folders() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/backgrounds");
-    if dir.exists() {
+    if let Some(dir) = wildhand_model::testing::reference("backgrounds") {
         let bg = Backgrounds::from_dir(&dir).unwrap();
         let d = tmp("photos");
         write_dataset(&model(), &bg, &SynthOptions { size: 64, ..Default::default() }, &d, 2, &|_| {}).unwrap();
         assert_eq!(Dataset::open(&d).unwrap().len(), 2);
-    } else {
-        eprintln!("skipped the photo part: {} is absent", dir.display());
     }
     let empty = tmp("empty");
     std::fs::create_dir_all(&empty).unwrap();

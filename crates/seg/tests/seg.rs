@@ -121,11 +121,7 @@ fn grabcut_finds_a_disc_of_another_colour() {
 
 #[test]
 fn real_crops_match_the_papers_opencv_masks() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/wild");
-    if !dir.exists() {
-        eprintln!("skipped: {} is absent", dir.display());
-        return;
-    }
+    let Some(dir) = wildhand_model::testing::reference("wild") else { return };
     for i in 0..2 {
         let img = image::open(dir.join(format!("crop_{i}.png"))).unwrap().to_rgb8();
         let k = Keypoints2d::read(&dir.join(format!("crop_{i}.json"))).unwrap();
