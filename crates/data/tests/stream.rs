@@ -73,7 +73,10 @@ fn measure_recovers_the_parameters_that_drew_the_data() {
         }
     }
     assert!((m.outlier_rate - 0.02).abs() < 0.01, "outlier rate {}", m.outlier_rate);
-    assert_eq!(m.drop_rate, 0.1);
+    // The drop rate is not measured: the pairs hold only joints that were found, so the
+    // caller counts the misses and passes their rate in; an assertion that it came back
+    // out checked nothing. The drops' rate is checked where it acts, in
+    // zero_noise_is_the_truth_and_drops_follow_the_rate.
     assert!(m.validate().is_ok());
 }
 
