@@ -74,6 +74,22 @@ pub struct SideDecision {
     pub other_agreement: Option<f64>,
 }
 
+/// Under this margin between the two readings' agreements the decision is a close call:
+/// the views draw the runner-up beside the winner, and the page says so.
+pub const SIDE_CLOSE_MARGIN: f64 = 0.5;
+
+impl SideDecision {
+    /// The winner's agreement less the runner-up's, when both readings were solved.
+    pub fn margin(&self) -> Option<f64> {
+        self.other_agreement.map(|o| self.agreement - o)
+    }
+
+    /// Whether both readings were solved and the margin is under [`SIDE_CLOSE_MARGIN`].
+    pub fn close(&self) -> bool {
+        self.margin().is_some_and(|m| m < SIDE_CLOSE_MARGIN)
+    }
+}
+
 /// Pearson's correlation of two series (0 when either is constant).
 fn correlation(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
@@ -340,5 +356,15 @@ pub fn pictures(img: &image::RgbImage, scene: &Scene, model_faces: &[[u32; 3]], 
     let faces: Vec<Vec<[u32; 3]>> = scene.hands.iter().map(|h| h.faces(model_faces)).collect();
     let drawn: Vec<Drawn> =
         scene.hands.iter().zip(&faces).enumerate().map(|(k, (h, f))| Drawn { vertices: &h.vertices, faces: f, s: h.s, t: h.t, joints2d: &h.joints2d, label: label(k, h) }).collect();
-    rayon::join(|| hands_overlay(img, &drawn, 0.3, size), || hands_views(img, &drawn, (size / 2).max(64)))
+    // A close call's runner-up gets a row of its own in the views, under its winner's.
+    let runners: Vec<(usize, &HandRecord, Vec<[u32; 3]>)> =
+        scene.hands.iter().enumerate().filter(|(_, h)| h.side.as_ref().is_some_and(SideDecision::close)).filter_map(|(k, h)| h.runner_up.as_deref().map(|r| (k, r, r.faces(model_faces)))).collect();
+    let mut rows: Vec<Drawn> = vec![];
+    for (k, d) in drawn.iter().enumerate() {
+        rows.push(Drawn { label: d.label.clone(), ..*d });
+        for (_, r, f) in runners.iter().filter(|(j, _, _)| *j == k) {
+            rows.push(Drawn { vertices: &r.vertices, faces: f, s: r.s, t: r.t, joints2d: &r.joints2d, label: format!("{} runner-up", label(k, r)) });
+        }
+    }
+    rayon::join(|| hands_overlay(img, &drawn, 0.3, size), || hands_views(img, &rows, (size / 2).max(64)))
 }

@@ -125,3 +125,26 @@ fn scores_by_hand() {
     assert!(m.pa_mpjpe_mm < 1e-4, "FreiHAND's alignment forgives the mirror: {}", m.pa_mpjpe_mm);
     assert!(m.pa_mpvpe_mm.is_none() && m.f5.is_none());
 }
+
+/// A close call's runner-up gets its own row in the views, and a clear win does not.
+#[test]
+fn the_views_show_a_close_calls_runner_up() {
+    let model = HandModel::new(builtin(Side::Right)).unwrap();
+    let st = stages(&model);
+    let p = hand_photo(&model, &Backgrounds::Procedural, &PhotoOptions { left_share: 0.0, ..PhotoOptions::photo_like(256) }, 8).unwrap();
+    let (cam, from) = camera_for(256, 256, None, None, None);
+    let k = Keypoints2d { points: p.joints2d, confidence: [1.0; 21], is_left: false };
+    let mut scene = reconstruct(&st, &[Found { keypoints: k, confidence: None, evidence: None }], Solver::Net, cam, from, String::new(), (256, 256)).unwrap();
+    let rows = |scene: &wildhand_pipeline::reconstruct::Scene| wildhand_pipeline::reconstruct::pictures(&p.image, scene, model.faces(), 256).1.height();
+    let one = rows(&scene);
+    let runner = scene.hands[0].clone();
+    let decision =
+        |agreement: f64, other: f64| wildhand_pipeline::reconstruct::SideDecision { reading: "depth".into(), detector_is_left: true, handedness: 0.4, agreement, other_agreement: Some(other) };
+    scene.hands[0].runner_up = Some(Box::new(runner));
+    scene.hands[0].side = Some(decision(0.6, -0.5));
+    assert!(!scene.hands[0].side.as_ref().unwrap().close());
+    assert_eq!(rows(&scene), one, "a clear win draws no runner-up");
+    scene.hands[0].side = Some(decision(0.2, -0.1));
+    assert!(scene.hands[0].side.as_ref().unwrap().close());
+    assert_eq!(rows(&scene), 2 * one, "a close call draws its runner-up's row");
+}

@@ -117,6 +117,8 @@ pub struct PageHand {
     pub weak_placement: bool,
     /// The 2D keypoints (pixels).
     pub joints2d: Vec<[f64; 2]>,
+    /// Whether its side was a close call (see `SideDecision::close`): the page says so.
+    pub close_call: bool,
     /// The record, as `hands.json` has it, less its vertices (which the GLB holds).
     pub record: serde_json::Value,
 }
@@ -213,10 +215,16 @@ pub fn photo_page(scene: &Scene, photo: &RgbImage, faces: &[[u32; 3]]) -> Result
         h.check_finite().map_err(|e| Error::Invalid(format!("{} hand {}: {e}", scene.image, k + 1)))?;
         let (mesh, weak) = camera_frame_mesh(h, faces, &scene.camera);
         let mut record = serde_json::to_value(h)?;
-        if let Some(o) = record.as_object_mut() {
+        let strip = |o: &mut serde_json::Map<String, serde_json::Value>| {
             o.remove("vertices");
             if let Some(c) = o.get_mut("camera").and_then(|c| c.as_object_mut()) {
                 c.remove("vertices");
+            }
+        };
+        if let Some(o) = record.as_object_mut() {
+            strip(o);
+            if let Some(r) = o.get_mut("runner_up").and_then(|r| r.as_object_mut()) {
+                strip(r);
             }
         }
         hands.push(PageHand {
@@ -226,6 +234,7 @@ pub fn photo_page(scene: &Scene, photo: &RgbImage, faces: &[[u32; 3]]) -> Result
             obj: STANDARD.encode(mesh.to_obj()),
             weak_placement: weak,
             joints2d: h.joints2d.clone(),
+            close_call: h.side.as_ref().is_some_and(wildhand_pipeline::reconstruct::SideDecision::close),
             record,
         });
     }

@@ -279,12 +279,21 @@
         ['rotation (axis-angle)', fmt(rec.rot, 3)],
         ['weak-perspective scale, offset', `${fmt(rec.s, 1)} px/m, ${fmt(rec.t, 1)} px`],
       ];
+      const sd = rec.side, other = rec.is_left ? 'right' : 'left';
+      if (sd) {
+        rows.push(['side decided by', sd.reading === 'depth'
+          ? `the landmark model\u2019s depth: agreement ${fmt(sd.agreement, 2)} against ${fmt(sd.other_agreement, 2)} for the ${other} hand`
+          : `the detector\u2019s handedness (${fmt(sd.handedness, 2)}), depth agreement ${fmt(sd.agreement, 2)}`]);
+      }
       if (pl) {
         rows.push(['worst joint', `${pl.worst_joint.joint} ${pl.worst_joint.angle}`]);
         rows.push(['deepest overlap', `${fmt(pl.penetration_mm, 1)} mm${pl.penetration_between ? ` (${pl.penetration_between})` : ''}`]);
       }
       const warnings = [...((pl && pl.warnings) || [])];
       if (h.weak_placement) warnings.push('not placed by the pinhole fit: drawn at the weak-perspective camera\u2019s depth');
+      if (h.close_call) {
+        warnings.push(`a close call: the ${other} hand, its depth mirrored, agrees with the landmark model\u2019s depth nearly as well (${fmt(sd.other_agreement, 2)} against ${fmt(sd.agreement, 2)}); it is in hands.json as runner_up and in views.png`);
+      }
       const n = k + 1;
       const card = el('article', { class: 'hand', 'data-label': h.label },
         el('h2', {}, el('span', { class: 'swatch', style: `background:${h.colour}` }), `Hand ${h.label}`),
