@@ -86,11 +86,11 @@ pub fn load_photo(path: &std::path::Path) -> Result<LoadedPhoto> {
     use image::ImageDecoder;
     // Read once: the decoder works on these bytes.
     let bytes = std::fs::read(path).map_err(|e| Error::file(path, e))?;
-    let mut r = image::ImageReader::new(std::io::Cursor::new(bytes.as_slice())).with_guessed_format().map_err(|e| Error::file(path, e))?;
-    if r.format().is_none() {
-        // As `ImageReader::open` does: the extension names the format the content does not.
-        r.set_format(image::ImageFormat::from_path(path).map_err(|e| Error::file(path, format!("cannot decode the image: {e}")))?);
-    }
+    // The content decides, never the name: a file of other bytes (a text file named x.jpg)
+    // is said to be no image, not read as a broken JPEG.
+    let format = photo_format(&bytes).ok_or_else(|| Error::file(path, not_a_photo(&bytes)))?;
+    let mut r = image::ImageReader::new(std::io::Cursor::new(bytes.as_slice()));
+    r.set_format(format);
     // The JPEG decoder fills a cut-off file with grey rather than failing: a JPEG must end
     // with its end-of-image marker (a little trailing padding allowed).
     if r.format() == Some(image::ImageFormat::Jpeg) {
@@ -105,6 +105,32 @@ pub fn load_photo(path: &std::path::Path) -> Result<LoadedPhoto> {
     let mut img = image::DynamicImage::from_decoder(dec).map_err(|e| Error::file(path, format!("cannot decode the image: {e}")))?;
     img.apply_orientation(orientation);
     Ok(LoadedPhoto { image: img.into_rgb8(), focal_35mm: exif.as_deref().and_then(exif_focal_35mm) })
+}
+
+/// The photo format `bytes` start as: JPEG (`FF D8 FF`) or PNG (its 8-byte signature).
+pub fn photo_format(bytes: &[u8]) -> Option<image::ImageFormat> {
+    if bytes.starts_with(&[0xFF, 0xD8, 0xFF]) {
+        Some(image::ImageFormat::Jpeg)
+    } else if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
+        Some(image::ImageFormat::Png)
+    } else {
+        None
+    }
+}
+
+/// Why bytes that are neither JPEG nor PNG are no photo, in words: what they look like.
+fn not_a_photo(bytes: &[u8]) -> String {
+    let head = &bytes[..bytes.len().min(512)];
+    let what = if bytes.is_empty() {
+        "it is empty".to_string()
+    } else if let Ok(f) = image::guess_format(head) {
+        format!("it looks like {f:?}, which is not read")
+    } else if head.iter().all(|&b| matches!(b, b'\t' | b'\n' | b'\r') || b >= 0x20 && b != 0x7f) && std::str::from_utf8(head).map_or_else(|e| e.error_len().is_none(), |_| true) {
+        "it looks like text".to_string()
+    } else {
+        format!("it starts with bytes {}", head.iter().take(4).map(|b| format!("{b:02x}")).collect::<Vec<_>>().join(" "))
+    };
+    format!("not a JPEG or PNG image ({what}; only JPEG and PNG photos are read)")
 }
 
 /// EXIF FocalLengthIn35mmFilm (tag 0xA405, in the Exif IFD that IFD0's tag 0x8769 points
