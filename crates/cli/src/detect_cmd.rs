@@ -33,7 +33,8 @@ pub struct DetectArgs {
     /// A photo, or a folder of them (PNG or JPEG).
     #[arg(long)]
     image: PathBuf,
-    /// The keypoint JSON (one photo), or a folder (<name>.json per photo).
+    /// The keypoint JSON (one photo), or a folder (<name>.json per photo). A photo with no
+    /// hand gets `{"hands": []}`.
     #[arg(long)]
     out: PathBuf,
     /// At most this many hands per photo.
@@ -43,6 +44,10 @@ pub struct DetectArgs {
     /// (palms from the whole image and the level-1 tiles).
     #[arg(long)]
     dump: Option<PathBuf>,
+    /// Exit with status 1 when a photo has no hand, too (its file is still written); by
+    /// default only a photo that cannot be read fails the run.
+    #[arg(long)]
+    strict: bool,
     #[command(flatten)]
     models: ModelsArg,
     #[command(flatten)]
@@ -58,7 +63,7 @@ pub fn fetch(a: FetchArgs) -> Result<()> {
 }
 
 /// The CMU hand_labels-style JSON of the hands found: the first (most confident palm) at
-/// the top level, every hand under "hands".
+/// the top level, every hand under "hands" (`{"hands": []}` when none was found).
 pub fn hands_json(hands: &[Hand]) -> serde_json::Value {
     let one = |h: &Hand| {
         let mut v = wildhand_pipeline::reconstruct::Found::from(h).keypoints.to_json();
@@ -70,7 +75,7 @@ pub fn hands_json(hands: &[Hand]) -> serde_json::Value {
         v["region"] = serde_json::json!({"cx": h.region.cx, "cy": h.region.cy, "size": h.region.w, "rotation": h.region.rotation});
         v
     };
-    let mut v = one(&hands[0]);
+    let mut v = hands.first().map_or_else(|| serde_json::json!({}), one);
     v["hands"] = serde_json::Value::Array(hands.iter().map(one).collect());
     v
 }
@@ -139,14 +144,16 @@ pub fn detect(a: DetectArgs) -> Result<()> {
         let (mut det, img) = (det?, img?);
         det.options.max_hands = max_hands;
         let hands = detect_rgb(&det, &img, a.models.tiles, a.dump.as_deref())?;
-        if hands.is_empty() {
-            bail!("{}: no hand found", a.image.display());
-        }
         write_atomic(&a.out, (serde_json::to_string(&hands_json(&hands))? + "\n").as_bytes())?;
         if a.report.json {
             println!("{}", serde_json::json!({"out": a.out, "hands": hands.len(), "seconds": t0.elapsed().as_secs_f64()}));
+        } else if !a.report.quiet && hands.is_empty() {
+            println!("detect: no hand found in {} ({:.0} ms); wrote {} (no hands)", a.image.display(), t0.elapsed().as_secs_f64() * 1e3, a.out.display());
         } else if !a.report.quiet {
             println!("detect: {} hand(s) in {} ({:.0} ms); wrote {}", hands.len(), a.image.display(), t0.elapsed().as_secs_f64() * 1e3, a.out.display());
+        }
+        if a.strict && hands.is_empty() {
+            bail!("--strict: {}: no hand found", a.image.display());
         }
         return Ok(());
     }
@@ -161,20 +168,26 @@ pub fn detect(a: DetectArgs) -> Result<()> {
         |_, f| f.display().to_string(),
         |_, f| {
             let hands = detect_image(&det, f, a.models.tiles, None)?;
-            if hands.is_empty() {
-                bail!("no hand found");
-            }
             let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
             write_atomic(&a.out.join(format!("{stem}.json")), (serde_json::to_string(&hands_json(&hands))? + "\n").as_bytes())?;
             Ok(hands.len())
         },
     )?;
     let found: usize = results.iter().flatten().sum();
+    // Images read where no hand was found: answers (an empty "hands"), not failures.
+    let no_hand = results.iter().flatten().filter(|&&n| n == 0).count();
     let secs = t0.elapsed().as_secs_f64();
     if a.report.json {
-        println!("{}", serde_json::json!({"out": a.out, "images": files.len(), "hands": found, "failed": failed, "seconds": secs}));
+        println!("{}", serde_json::json!({"out": a.out, "images": files.len(), "hands": found, "no_hand": no_hand, "failed": failed, "seconds": secs}));
     } else if !a.report.quiet {
-        println!("detect: {found} hands in {} of {} images in {secs:.1} s; keypoints in {}", files.len() - failed, files.len(), a.out.display());
+        let none = if no_hand > 0 { format!(" ({no_hand} with no hand)") } else { String::new() };
+        println!("detect: {found} hands in {} of {} images{none} in {secs:.1} s; keypoints in {}", files.len() - failed - no_hand, files.len(), a.out.display());
+    }
+    if failed > 0 {
+        bail!("{failed} of {} images could not be read (listed above)", files.len());
+    }
+    if a.strict && no_hand > 0 {
+        bail!("--strict: {no_hand} of {} images have no hand", files.len());
     }
     Ok(())
 }

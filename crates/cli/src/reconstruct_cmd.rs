@@ -25,7 +25,8 @@ pub struct ReconstructArgs {
     #[arg(long, default_value = "test", requires = "dataset")]
     pub split: String,
     /// The output folder: hands.json, hand_K.obj, hand_K.glb, overlay.png, views.png (one
-    /// sub-folder per photo for a folder).
+    /// sub-folder per photo for a folder). A photo with no hand gets hands.json with no
+    /// hands and overlay.png (the photo, nothing drawn).
     #[arg(long, default_value = "out/reconstruct")]
     pub out: PathBuf,
     /// At most this many hands per photo.
@@ -55,6 +56,10 @@ pub struct ReconstructArgs {
     /// photo and an index.html linking them).
     #[arg(long)]
     pub html: bool,
+    /// Exit with status 1 when a photo has no hand, too (its files are still written); by
+    /// default only a photo that cannot be read or solved fails the run.
+    #[arg(long)]
+    pub strict: bool,
     #[command(flatten)]
     pub detector: crate::args::ModelsArg,
     #[command(flatten)]
@@ -113,7 +118,8 @@ fn one(path: &Path, dir: &Path, stages: &Stages<'_>, det: &wildhand_detect::Dete
 }
 
 /// Writes a scene's files into `dir`: hands.json, hand_K.obj and hand_K.glb (camera
-/// frame), overlay.png and views.png, and with `html` index.html.
+/// frame), overlay.png and views.png, and with `html` index.html. A scene with no hands
+/// gets no views.png (it would have no row).
 pub fn write_scene(img: &image::RgbImage, scene: &Scene, faces: &[[u32; 3]], dir: &Path, size: u32, html: bool) -> Result<Written> {
     // The page is made first: a scene it refuses leaves no file behind.
     let page = html.then(|| wildhand_report::photo_page(scene, img, faces)).transpose().with_context(|| format!("{}: index.html", dir.display()))?;
@@ -130,9 +136,13 @@ pub fn write_scene(img: &image::RgbImage, scene: &Scene, faces: &[[u32; 3]], dir
     }
     let (overlay, views) = pictures(img, scene, faces, size);
     wildhand_render::save_png(&overlay, &dir.join("overlay.png"))?;
-    wildhand_render::save_png(&views, &dir.join("views.png"))?;
+    files.push("overlay.png".into());
+    if !scene.hands.is_empty() {
+        wildhand_render::save_png(&views, &dir.join("views.png"))?;
+        files.push("views.png".into());
+    }
     write_atomic(&dir.join("hands.json"), (serde_json::to_string_pretty(scene)? + "\n").as_bytes())?;
-    files.extend(["overlay.png".into(), "views.png".into(), "hands.json".into()]);
+    files.push("hands.json".into());
     if let Some(page) = page {
         write_atomic(&dir.join("index.html"), page.as_bytes())?;
         files.push("index.html".into());
@@ -237,12 +247,16 @@ pub fn run(a: ReconstructArgs) -> Result<()> {
     }
     let done: Vec<&Written> = results.iter().flatten().collect();
     let hands: usize = done.iter().map(|w| w.scene.hands.len()).sum();
+    // Photos read and looked at, where the detector found no hand: answers, not failures.
+    let no_hand = done.iter().filter(|w| w.scene.hands.is_empty()).count();
     let secs = t0.elapsed().as_secs_f64();
     if a.report.json {
         let per: Vec<serde_json::Value> = done.iter().map(|w| serde_json::json!({"image": w.scene.image, "hands": w.scene.hands.len(), "files": w.files})).collect();
-        println!("{}", serde_json::json!({"out": a.out, "photos": photos.len(), "failed": failed, "hands": hands, "seconds": secs, "results": per}));
+        println!("{}", serde_json::json!({"out": a.out, "photos": photos.len(), "failed": failed, "no_hand": no_hand, "hands": hands, "seconds": secs, "results": per}));
     } else if !a.report.quiet {
-        if let (false, Some(w)) = (folder, done.first()) {
+        if let (false, Some(w)) = (folder, done.first().filter(|w| w.scene.hands.is_empty())) {
+            println!("reconstruct: no hand found in {}; {secs:.2} s; wrote {} (no hands) in {}", a.input.display(), w.files.join(", "), a.out.display());
+        } else if let (false, Some(w)) = (folder, done.first()) {
             let sides: Vec<String> = w
                 .scene
                 .hands
@@ -252,11 +266,21 @@ pub fn run(a: ReconstructArgs) -> Result<()> {
                 .collect();
             println!("reconstruct: {} hand(s) in {}: {}; {secs:.2} s; wrote {} in {}", w.scene.hands.len(), a.input.display(), sides.join(", "), w.files.join(", "), a.out.display());
         } else {
-            println!("reconstruct: {hands} hand(s) in {} of {} photos in {secs:.1} s; one folder per photo in {}", done.len(), photos.len(), a.out.display());
+            for w in done.iter().filter(|w| w.scene.hands.is_empty()) {
+                eprintln!("reconstruct: {}: no hand found", w.scene.image);
+            }
+            let none = if no_hand > 0 { format!(" ({no_hand} with no hand)") } else { String::new() };
+            println!("reconstruct: {hands} hand(s) in {} of {} photos{none} in {secs:.1} s; one folder per photo in {}", done.len() - no_hand, photos.len(), a.out.display());
         }
     }
     if failed > 0 {
         bail!("{failed} of {} photos could not be reconstructed (listed above)", photos.len());
+    }
+    if a.strict && no_hand > 0 {
+        if folder {
+            bail!("--strict: {no_hand} of {} photos have no hand", photos.len());
+        }
+        bail!("--strict: {}: the detector found no hand", a.input.display());
     }
     Ok(())
 }
