@@ -187,7 +187,8 @@ def _image(image: Any) -> Any:
 def detect(image: Any, max_hands: int = 2, tiles: int = 1, models: Any = None) -> List[Dict[str, Any]]:
     """Every hand the detector (MediaPipe's palm and landmark models, run in Rust) finds in
     a photo (a path or an (H, W, 3) uint8 array), most confident palm first: keypoints
-    (21, 2) pixels, depth, presence, palm_score, is_left, handedness."""
+    (21, 2) pixels, depth, presence, palm_score, is_left, handedness. A photo with no hand
+    gives an empty list; one that cannot be read raises."""
     return _arrays(json.loads(_wildhand.detect(_image(image), int(max_hands), int(tiles), _path(models))))
 
 
@@ -211,7 +212,9 @@ class Scene(list):
 def reconstruct(image: Any, focal: Optional[float] = None, principal: Optional[Sequence[float]] = None, max_hands: int = 2, solver: str = "net-fit", tiles: int = 1, models: Any = None) -> Scene:
     """Every hand in a photo (a path, turned upright by its EXIF, or an (H, W, 3) uint8
     array), each solved from its keypoints (net-fit, net or fit) and placed in the camera's
-    frame, as `wildhand reconstruct` does: the Scene of hands.json."""
+    frame, as `wildhand reconstruct` does: the Scene of hands.json. A photo with no hand
+    is an answer, not an error: a Scene with no hands (len 0); one that cannot be read
+    raises."""
     p = None if principal is None else [float(x) for x in _f64("principal", principal, 1)]
     if p is not None and len(p) != 2:
         raise ValueError("principal must be two numbers, cx and cy")
