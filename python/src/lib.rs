@@ -333,7 +333,8 @@ fn detect(py: Python<'_>, image: &Bound<'_, PyAny>, max_hands: usize, tiles: usi
     })
 }
 
-/// A photo's scene as `wildhand reconstruct` makes it, as hands.json's text.
+/// A photo's scene as `wildhand reconstruct` makes it, as hands.json's text (no hands when
+/// the detector finds none).
 #[pyfunction]
 #[pyo3(signature = (image, focal, principal, max_hands, solver, tiles, models))]
 #[allow(clippy::too_many_arguments)]

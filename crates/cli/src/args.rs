@@ -82,6 +82,17 @@ impl ModelsArg {
     /// the photo may still be decoding: a caller with other loading to do starts it then, so
     /// that the decode, the first step the detection waits on, keeps a core to itself.
     pub fn keypoints_for(&self, image: &std::path::Path, opened: impl FnOnce() + Send) -> Result<wildhand_model::keypoint_file::Keypoints2d> {
+        let mut hands = self.hands_for(image, 1, opened)?;
+        if hands.is_empty() {
+            return Err(anyhow!("{}: no hand found", image.display()));
+        }
+        Ok(hands.swap_remove(0))
+    }
+
+    /// The keypoints of at most `max_hands` hands the detector finds in a photo, most
+    /// confident palm first (as `wildhand reconstruct` numbers them); `opened` as in
+    /// [`ModelsArg::keypoints_for`].
+    pub fn hands_for(&self, image: &std::path::Path, max_hands: usize, opened: impl FnOnce() + Send) -> Result<Vec<wildhand_model::keypoint_file::Keypoints2d>> {
         // The photo is decoded while the models are read.
         let (det, img) = rayon::join(
             || {
@@ -92,16 +103,14 @@ impl ModelsArg {
             || wildhand_render::load_rgb(image),
         );
         let (mut det, img) = (det?, img?);
-        // One hand is wanted: the search stops at the first it finds (it returns hands in the
-        // order found, so this is the one a search for more would have put first too).
-        det.options.max_hands = 1;
+        // With one hand wanted the search stops at the first it finds (it returns hands in
+        // the order found, so this is the one a search for more would have put first too).
+        det.options.max_hands = max_hands;
         let hands = det.detect_searching(&img, self.tiles).map_err(|e| anyhow!("{}: detector: {e}", image.display()));
         // Freeing the models' panels and the photo takes about 2 ms, which the caller's next
         // step (the fit) need not wait for.
         std::thread::spawn(move || drop((det, img)));
-        let hands = hands?;
-        let h = hands.first().ok_or_else(|| anyhow!("{}: no hand found", image.display()))?;
-        Ok(wildhand_pipeline::reconstruct::Found::from(h).keypoints)
+        Ok(hands?.iter().map(|h| wildhand_pipeline::reconstruct::Found::from(h).keypoints).collect())
     }
 
     /// Opens the detector; when its models are missing from the default folder (no

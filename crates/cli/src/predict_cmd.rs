@@ -48,6 +48,14 @@ pub struct PredictArgs {
     /// detector finds the keypoints and the crop is 2.2x their box.
     #[arg(long, conflicts_with_all = ["keypoints", "bbox"])]
     whole: bool,
+    /// With --image and the detector: the K-th hand it finds (from 1, most confident palm
+    /// first, as `wildhand reconstruct --hand` numbers them with the same --max-hands).
+    /// Default: the first; the summary says how many were found.
+    #[arg(long, conflicts_with_all = ["keypoints", "bbox", "whole"])]
+    hand: Option<usize>,
+    /// With --image and the detector: at most this many hands are looked for (and numbered).
+    #[arg(long, default_value_t = 2, conflicts_with_all = ["keypoints", "bbox", "whole"])]
+    max_hands: usize,
     #[command(flatten)]
     detector: crate::args::ModelsArg,
     /// With --image: the output folder (prediction.json, mesh.obj, mesh.glb, overlay.png,
@@ -78,6 +86,25 @@ pub struct PredictArgs {
 pub fn open(run: &Path, model: &ModelArgs, device: &str) -> Result<Predictor> {
     let device = wildhand_net::device::by_name(device).map_err(|e| anyhow!(e))?;
     Predictor::open(run, &model.load()?, &device).map_err(|e| anyhow!(e))
+}
+
+/// Which of the detector's hands a photo's prediction took.
+#[derive(Clone, Copy)]
+struct Taken {
+    /// Its number, from 1.
+    k: usize,
+    /// How many the detector found.
+    found: usize,
+    /// Its side, as the detector read it.
+    is_left: bool,
+}
+
+impl Taken {
+    /// The summary line's words: which hand, of how many, and how to choose another.
+    fn words(&self) -> String {
+        let side = if self.is_left { "left" } else { "right" };
+        if self.found > 1 { format!("hand {} of {} found ({side}; --hand K, 1 to {}, takes another)", self.k, self.found, self.found) } else { format!("the one hand found ({side})") }
+    }
 }
 
 /// Predictions for every sample (crop per `crop`), in batches of 16, with a progress bar.
@@ -246,9 +273,31 @@ pub fn run(a: PredictArgs) -> Result<()> {
     let size = p.config.net.size as u32;
     let opt = CropOptions { size, ..CropOptions::default() };
     let detected = a.keypoints.is_none() && a.bbox.is_none() && !a.whole;
+    let mut taken = None;
     let kp = match &a.keypoints {
         Some(k) => Some(Keypoints2d::read(k)?),
-        None if detected => Some(a.detector.keypoints_for(path, || ())?),
+        None if detected => {
+            let max_hands = crate::checks::count("--max-hands", a.max_hands, 1, 16)?;
+            let k = match a.hand {
+                Some(0) => bail!("--hand counts from 1"),
+                Some(k) if k > max_hands => bail!("--hand {k}: at most --max-hands {max_hands} hands are looked for"),
+                Some(k) => k,
+                None => 1,
+            };
+            // Every hand reconstruct would find with the same --max-hands, so that the
+            // summary can say how many there are and --hand K is reconstruct's K-th.
+            let mut hands = a.detector.hands_for(path, max_hands, || ())?;
+            if hands.is_empty() {
+                bail!("{}: no hand found", path.display());
+            }
+            let found = hands.len();
+            if k > found {
+                bail!("--hand {k}: {} has {found} hand(s) (numbered from 1)", path.display());
+            }
+            let h = hands.swap_remove(k - 1);
+            taken = Some(Taken { k, found, is_left: h.is_left });
+            Some(h)
+        }
         None => None,
     };
     let vis: Vec<bool> = kp.as_ref().map(|k| k.confidence.iter().map(|&c| c > 0.0).collect()).unwrap_or_default();
@@ -281,7 +330,7 @@ pub fn run(a: PredictArgs) -> Result<()> {
             k.write(&a.out.join("keypoints.json"))?;
         }
         let rec: HandRecord = serde_json::from_value(v)?;
-        return pictures(&a, &img, &mesh.vertices, &mesh.faces, &rec.joints2d, rec.s, rec.t, path, t0);
+        return pictures(&a, &img, &mesh.vertices, &mesh.faces, &rec.joints2d, rec.s, rec.t, path, taken, t0);
     }
     let pts = kp.as_ref().map(|k| (&k.points[..], &vis[..]));
     let q = wildhand_pipeline::predict::predict_crop(&p, &img, w, pts, a.mean_hand).with_context(|| path.display().to_string())?;
@@ -298,11 +347,24 @@ pub fn run(a: PredictArgs) -> Result<()> {
     if let (true, Some(k)) = (detected, &kp) {
         k.write(&a.out.join("keypoints.json"))?;
     }
-    pictures(&a, &img, &q.vertices, &faces, &q.joints2d, q.s, q.t, path, t0)
+    pictures(&a, &img, &q.vertices, &faces, &q.joints2d, q.s, q.t, path, taken, t0)
 }
 
-/// Writes overlay.png and views.png of one photo's hand and prints the summary line.
-fn pictures(a: &PredictArgs, img: &image::RgbImage, verts: &[[f64; 3]], faces: &[[u32; 3]], j2: &[[f64; 2]], s: f64, t: [f64; 2], path: &Path, t0: std::time::Instant) -> Result<()> {
+/// Writes overlay.png and views.png of one photo's hand and prints the summary line (with
+/// which of the detector's hands was `taken`, when it chose).
+#[allow(clippy::too_many_arguments)]
+fn pictures(
+    a: &PredictArgs,
+    img: &image::RgbImage,
+    verts: &[[f64; 3]],
+    faces: &[[u32; 3]],
+    j2: &[[f64; 2]],
+    s: f64,
+    t: [f64; 2],
+    path: &Path,
+    taken: Option<Taken>,
+    t0: std::time::Instant,
+) -> Result<()> {
     let mut over = img.clone();
     wildhand_render::overlay::mesh_over(&mut over, verts, faces, s, t, 0.7);
     wildhand_render::overlay::skeleton(&mut over, j2, None, 2.0);
@@ -311,9 +373,16 @@ fn pictures(a: &PredictArgs, img: &image::RgbImage, verts: &[[f64; 3]], faces: &
     wildhand_render::save_png(&views, &a.out.join("views.png"))?;
     let secs = t0.elapsed().as_secs_f64();
     if a.report.json {
-        println!("{}", serde_json::json!({"out": a.out, "seconds": secs}));
+        let mut v = serde_json::json!({"out": a.out, "seconds": secs});
+        if let Some(h) = taken {
+            v["hand"] = serde_json::json!(h.k);
+            v["hands_found"] = serde_json::json!(h.found);
+            v["is_left"] = serde_json::json!(h.is_left);
+        }
+        println!("{v}");
     } else if !a.report.quiet {
-        println!("predict: {} in {secs:.2} s; wrote prediction.json, mesh.obj, mesh.glb, overlay.png, views.png to {}", path.display(), a.out.display());
+        let which = taken.map(|h| format!(": {}", h.words())).unwrap_or_default();
+        println!("predict: {}{which} in {secs:.2} s; wrote prediction.json, mesh.obj, mesh.glb, overlay.png, views.png to {}", path.display(), a.out.display());
     }
     Ok(())
 }

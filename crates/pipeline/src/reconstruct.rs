@@ -321,6 +321,8 @@ pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera:
 /// (searching `tiles` tiles when the whole frame finds none), those `which` keeps, solved
 /// by `solver` and placed by the camera of `focal`, `principal` and the photo's EXIF 35 mm
 /// focal length (see [`camera_for`]); `image` names the photo in errors and in the scene.
+/// A photo where the detector finds no hand is an answer, not an error: its scene has no
+/// hands (whatever `which` asks for).
 #[allow(clippy::too_many_arguments)]
 pub fn photo_scene(
     stages: &Stages<'_>,
@@ -335,10 +337,7 @@ pub fn photo_scene(
     image: String,
 ) -> Result<Scene> {
     let hands = det.detect_searching(img, tiles).map_err(|e| Error::Invalid(format!("{image}: detector: {e}")))?;
-    if hands.is_empty() {
-        return Err(Error::Invalid(format!("{image}: the detector found no hand")));
-    }
-    let found = pick(hands.iter().map(Found::from).collect(), which)?;
+    let found = if hands.is_empty() { vec![] } else { pick(hands.iter().map(Found::from).collect(), which)? };
     let (cam, from) = camera_for(img.width(), img.height(), focal, principal, exif_35mm);
     reconstruct(stages, &found, solver, cam, from, image, (img.width(), img.height()))
 }
