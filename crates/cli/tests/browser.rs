@@ -15,6 +15,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Whether the browser and its driver are here.
+#[track_caller]
 fn have_browser() -> bool {
     let chromium = std::env::var_os("CHROMIUM").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"));
     let driver = repo().join("tests/browser/node_modules/playwright-core");
@@ -27,12 +28,7 @@ fn have_browser() -> bool {
     .into_iter()
     .flatten()
     .collect();
-    if missing.is_empty() {
-        return true;
-    }
-    assert!(std::env::var_os("WILDHAND_REQUIRE_BROWSER").is_none(), "the browser test needs {}", missing.join(", "));
-    eprintln!("skipped: no {}", missing.join(", "));
-    false
+    wildhand_model::testing::require_or_skip(missing.is_empty(), wildhand_model::testing::BROWSER, &missing.join(", "))
 }
 
 /// Runs the page check: whether it passed, and its measurements.
@@ -75,11 +71,7 @@ fn the_demo_page_shows_its_hand_in_place_and_turns_it() {
 
 #[test]
 fn a_photo_with_two_hands_shows_both_each_in_its_place() {
-    let photo = repo().join("../shared/reference/wild/image_1.jpg");
-    if !photo.exists() {
-        eprintln!("skipped: no {}", photo.display());
-        return;
-    }
+    let Some(photo) = wildhand_model::testing::reference("wild/image_1.jpg") else { return };
     if !have_browser() || !have_models() {
         return;
     }

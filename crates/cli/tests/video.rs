@@ -15,28 +15,24 @@ use common::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// Skips (false), or fails under the environment variable `var`, for want of `what`.
-fn require(var: &str, what: &str) -> bool {
-    assert!(std::env::var_os(var).is_none(), "the video tests need {what} ({var} is set)");
-    eprintln!("skipped: no {what}");
-    false
-}
+use wildhand_model::testing::{BROWSER, FFMPEG, require_or_skip};
 
+#[track_caller]
 fn have_ffmpeg() -> bool {
-    Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success()) || require("WILDHAND_REQUIRE_FFMPEG", "ffmpeg (apt-get install ffmpeg)")
+    require_or_skip(Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success()), FFMPEG, "ffmpeg (apt-get install ffmpeg)")
 }
 
+#[track_caller]
 fn reference(name: &str) -> Option<PathBuf> {
-    let p = repo().join("../shared/reference/wild").join(name);
-    if p.exists() { Some(p) } else { require("WILDHAND_REQUIRE_ALL", &p.display().to_string()).then_some(p) }
+    wildhand_model::testing::reference(&format!("wild/{name}"))
 }
 
 /// Runs the glTF validator on `files` when it is installed: `None` when it is not.
+#[track_caller]
 fn validate_gltf(files: &[PathBuf]) -> Option<Vec<serde_json::Value>> {
     let script = repo().join("tests/browser/validate_gltf.mjs");
-    if !repo().join("tests/browser/node_modules/gltf-validator").exists() {
-        assert!(std::env::var_os("WILDHAND_REQUIRE_BROWSER").is_none(), "gltf-validator is not installed (npm ci --prefix tests/browser)");
-        eprintln!("note: no gltf-validator; the GLB's spec checks in wildhand-model's tests still ran");
+    // Without it the GLB's spec checks in wildhand-model's tests still ran.
+    if !require_or_skip(repo().join("tests/browser/node_modules/gltf-validator").exists(), BROWSER, "gltf-validator (npm ci --prefix tests/browser)") {
         return None;
     }
     let o = Command::new("node").arg(script).args(files).output().unwrap();
@@ -51,8 +47,9 @@ fn run_json(args: &[&str]) -> serde_json::Value {
 }
 
 /// Makes a 30-frame 320x240 clip of `photo`, runs it tracked and per frame, and checks the
-/// judged figures and the files.
-fn tracked_beats_per_frame(name: &str) {
+/// judged figures and the files; the tracked error against the clip's truth is also held
+/// under `max_px` (keypoints and model alike), beside its ratio to per-frame detection.
+fn tracked_beats_per_frame(name: &str, max_px: f64) {
     let (Some(photo), Some(ann)) = (reference(&format!("{name}.jpg")), reference(&format!("{name}.json"))) else { return };
     if !have_ffmpeg() || !have_models() {
         return;
@@ -74,6 +71,7 @@ fn tracked_beats_per_frame(name: &str) {
         let (at, ab) = (score(&tracked, set, "accel_px"), score(&base, set, "accel_px"));
         eprintln!("{name} {set}: error {et:.2} px tracked, {eb:.2} per frame; acceleration {at:.3} against {ab:.3} px/frame^2");
         assert!(et <= eb, "{name} {set}: tracked error {et} against per-frame {eb}");
+        assert!(et < max_px, "{name} {set}: tracked error {et:.2} px, over {max_px} px");
         assert!(at * 3.0 <= ab, "{name} {set}: tracked acceleration {at} is not 3x below per-frame {ab}");
     }
     assert_eq!(tracked["summary"]["scores"][0]["matched"], 30);
@@ -124,11 +122,12 @@ fn tracked_beats_per_frame(name: &str) {
 
 /// three.js's reading of a GLB (`tests/browser/check_glb.mjs` in headless Chromium), when
 /// the browser and its driver are here.
+#[track_caller]
 fn three_js_reads(glb: &Path) -> Option<serde_json::Value> {
     let chromium = std::env::var_os("CHROMIUM").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"));
-    if !chromium.exists() || !repo().join("tests/browser/node_modules/playwright-core").exists() {
-        assert!(std::env::var_os("WILDHAND_REQUIRE_BROWSER").is_none(), "the GLB check needs Chromium and playwright-core");
-        eprintln!("note: no Chromium or playwright-core; three.js's reading of the GLB is not checked");
+    // Without them three.js's reading of the GLB is not checked.
+    let driver = repo().join("tests/browser/node_modules/playwright-core");
+    if !require_or_skip(chromium.exists() && driver.exists(), BROWSER, &format!("{} and {} for the GLB check", chromium.display(), driver.display())) {
         return None;
     }
     let bundle = repo().join("crates/report/vendor/three/three-0.187.0.min.js");
@@ -139,12 +138,16 @@ fn three_js_reads(glb: &Path) -> Option<serde_json::Value> {
 
 #[test]
 fn a_clip_of_image_0_is_tracked_better_than_per_frame() {
-    tracked_beats_per_frame("image_0");
+    // Measured tracked errors (keypoints, model): 4.72 and 5.14 px, printed by
+    // `cargo test -p wildhand --test video -- --nocapture`; the bound leaves 40% over.
+    tracked_beats_per_frame("image_0", 7.2);
 }
 
 #[test]
 fn a_clip_of_image_1_is_tracked_better_than_per_frame() {
-    tracked_beats_per_frame("image_1");
+    // Measured tracked errors (keypoints, model): 9.86 and 9.95 px (as for image_0); the
+    // bound leaves 40% over.
+    tracked_beats_per_frame("image_1", 14.0);
 }
 
 #[test]

@@ -29,14 +29,12 @@ pub fn json(p: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
 }
 
-/// Whether the detector's models are here; their absence fails under
+/// Whether the detector's models are where the binary looks for them (`$WILDHAND_MODELS`,
+/// else the cache under `$XDG_CACHE_HOME` or `~/.cache`); their absence fails under
 /// WILDHAND_REQUIRE_MODELS (as `.ci/run` sets it) and skips the test otherwise.
+#[track_caller]
 pub fn have_models() -> bool {
-    let models = std::env::var_os("WILDHAND_MODELS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(std::env::var("HOME").unwrap_or_default()).join(".cache/wildhand/mediapipe-0.10.14"));
-    if !models.join("palm_detection_full.tflite").exists() {
-        assert!(std::env::var_os("WILDHAND_REQUIRE_MODELS").is_none(), "models required in {}", models.display());
-        eprintln!("skipped: no detector models in {}", models.display());
-        return false;
-    }
-    true
+    let models = wildhand_detect::models::default_dir();
+    let what = format!("detector models in {} (wildhand detector fetch)", models.display());
+    wildhand_model::testing::require_or_skip(models.join("palm_detection_full.tflite").exists(), wildhand_model::testing::MODELS, &what)
 }
