@@ -9,20 +9,32 @@ fn pts(v: &serde_json::Value) -> Vec<Vec<f64>> {
     serde_json::from_value(v.clone()).unwrap()
 }
 
-/// A hand's keypoints from a held-out file line, as CMU hand_labels JSON.
-fn keypoints(d: &std::path::Path) -> serde_json::Value {
+/// A right hand's keypoints from a held-out file line (the first right hand of seed 77,
+/// its line 1), as CMU hand_labels JSON, and its true 3D keypoints (metres).
+fn held_out_hand(d: &std::path::Path) -> (serde_json::Value, Vec<Vec<f64>>) {
     let heldout = d.join("held");
     let (ok, _, err) = wildhand(&["synth-keypoints", "--out", heldout.to_str().unwrap(), "--count", "12", "--seed", "77", "--quiet"]);
     assert!(ok, "{err}");
-    let line: serde_json::Value = serde_json::from_str(std::fs::read_to_string(heldout.join("labels.jsonl")).unwrap().lines().next().unwrap()).unwrap();
+    let labels = std::fs::read_to_string(heldout.join("labels.jsonl")).unwrap();
+    let line: serde_json::Value = labels.lines().map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()).find(|l| l["is_left"] == false).unwrap();
     let hp: Vec<[f64; 3]> = pts(&line["joints2d"]).iter().map(|p| [p[0], p[1], 1.0]).collect();
-    serde_json::json!({"hand_pts": hp, "is_left": 0})
+    (serde_json::json!({"hand_pts": hp, "is_left": 0}), pts(&line["joints3d"]))
+}
+
+fn keypoints(d: &std::path::Path) -> serde_json::Value {
+    held_out_hand(d).0
+}
+
+/// Mean distance over the 21 joints after moving both wrists to the origin, mm (eval's
+/// root-aligned EPE for one hand).
+fn root_aligned_mm(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| (0..3).map(|k| ((p[k] - a[0][k]) - (q[k] - b[0][k])).powi(2)).sum::<f64>().sqrt()).sum::<f64>() / a.len() as f64 * 1000.0
 }
 
 #[test]
 fn predict_on_keypoints_alone_keeps_the_camera_contract_for_both_sides() {
     let d = tmp("sides");
-    let right = keypoints(&d);
+    let (right, truth) = held_out_hand(&d);
     let mut left = right.clone();
     for p in left["hand_pts"].as_array_mut().unwrap() {
         p[0] = serde_json::json!(-p[0].as_f64().unwrap());
@@ -54,14 +66,25 @@ fn predict_on_keypoints_alone_keeps_the_camera_contract_for_both_sides() {
     for (a, b) in pts(&l["joints3d"]).iter().zip(pts(&r["joints3d"])) {
         assert!((a[0] + b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9 && (a[2] - b[2]).abs() < 1e-9);
     }
+    // And accurate, not only in its contract: against the hand's true 3D keypoints (the
+    // left against their mirror image). Measured 9.1 mm for this hand (the command above,
+    // then `wildhand predict --keypoints` on its line; 18.0 mm is the mean over 200
+    // held-out hands, see the test below); the mean hand is 145 mm off.
+    let mirrored: Vec<Vec<f64>> = truth.iter().map(|p| vec![-p[0], p[1], p[2]]).collect();
+    for (side, p, t) in [("right", &r, &truth), ("left", &l, &mirrored)] {
+        let e = root_aligned_mm(&pts(&p["joints3d"]), t);
+        assert!(e < 15.0, "{side}: root-aligned error {e:.1} mm (9.1 mm measured)");
+    }
 }
 
 #[test]
 fn held_out_sets_are_seeded_and_every_predictor_writes_what_eval_reads() {
     let d = tmp("eval");
     let (a, b) = (d.join("a"), d.join("b"));
+    // The held-out set of docs/network.md (seed 2002, which training never drew, at the
+    // detector's measured noise), its first 200 hands.
     for o in [&a, &b] {
-        let (ok, _, err) = wildhand(&["synth-keypoints", "--out", o.to_str().unwrap(), "--count", "8", "--seed", "5", "--quiet"]);
+        let (ok, _, err) = wildhand(&["synth-keypoints", "--out", o.to_str().unwrap(), "--count", "200", "--seed", "2002", "--quiet"]);
         assert!(ok, "{err}");
     }
     assert_eq!(std::fs::read(a.join("labels.jsonl")).unwrap(), std::fs::read(b.join("labels.jsonl")).unwrap());
@@ -70,19 +93,25 @@ fn held_out_sets_are_seeded_and_every_predictor_writes_what_eval_reads() {
     let (ok, _, err) = wildhand(&["predict", "--keypoints", labels.to_str().unwrap(), "--out", preds.to_str().unwrap(), "--quiet"]);
     assert!(ok, "{err}");
     let lines = std::fs::read_to_string(&preds).unwrap();
-    assert_eq!(lines.lines().count(), 8);
+    assert_eq!(lines.lines().count(), 200);
     let fits = d.join("fits");
     let (ok, _, err) = wildhand(&["fit2d", "--keypoints", labels.to_str().unwrap(), "--init", "net", "--out", fits.to_str().unwrap(), "--quiet"]);
     assert!(ok, "{err}");
     let f = json(&fits.join("000000.json"));
     assert!(["net", "net-flip", "search-fallback"].contains(&f["start"].as_str().unwrap()), "{}", f["start"]);
-    for p in [&preds, &fits] {
+    // Held near their measured figures. Measured on these 200 hands (the commands above
+    // by hand, then `wildhand eval --dataset synth`): the network 18.0 mm root-aligned and
+    // 7.9 mm PA-MPJPE, fit2d --init net 25.7 and 9.8 mm (on docs/network.md's 1,000: 18.9
+    // and 7.7, 25.8 and 9.8). The bounds leave about a third (a quarter for the fit) over
+    // them; the mean hand, 145.3 and 19.0 mm, is far outside.
+    for (p, epe_max, pa_max) in [(&preds, 25.0, 10.5), (&fits, 32.0, 12.5)] {
         let out = d.join(format!("m-{}", p.file_name().unwrap().to_string_lossy()));
         let (ok, _, err) = wildhand(&["eval", "--dataset", "synth", "--root", a.to_str().unwrap(), "--predictions", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
         assert!(ok, "{err}");
         let m = json(&out.join("metrics.json"));
-        assert_eq!(m["count"], 8);
-        assert!(m["epe3d_mm"].as_f64().unwrap() < 200.0);
+        assert_eq!(m["count"], 200);
+        let (epe, pa) = (m["epe3d_mm"].as_f64().unwrap(), m["pa_mpjpe_mm"].as_f64().unwrap());
+        assert!(epe < epe_max && pa < pa_max, "{}: root-aligned {epe:.1} mm, PA-MPJPE {pa:.1} mm", p.display());
     }
 }
 
