@@ -4,15 +4,19 @@ differences, and bad input that must raise ValueError or OSError, never crash or
 
 The command line is found at $WILDHAND_BIN, else target/release/wildhand, else
 target/debug/wildhand (`cargo build -p wildhand`); the reference photos at
-../shared/reference; the detector's models in ~/.cache/wildhand. A missing one skips its
-tests, unless WILDHAND_REQUIRE_ALL=1 (as .ci/run sets it).
+../shared/reference; the detector's models where the library looks ($WILDHAND_MODELS, else
+the cache under $XDG_CACHE_HOME or ~/.cache). A missing one skips its tests through `need`,
+which follows the Rust tests' helper (wildhand_model::testing): it fails instead under the
+dependency's WILDHAND_REQUIRE_* or WILDHAND_REQUIRE_ALL (as .ci/run sets it under CI=true),
+and appends its "skipped:" line to $WILDHAND_SKIP_LOG for .ci/run to count.
 """
+import faulthandler
 import json
 import os
 import pickle
 import subprocess
+import stat
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -22,21 +26,32 @@ import wildhand
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 FIXTURE = os.path.join(ROOT, "crates", "model", "tests", "fixtures", "smplx_reference.npz")
 REFERENCE = os.path.join(os.path.dirname(ROOT), "shared", "reference", "wild")
-MODELS = os.path.join(os.path.expanduser("~"), ".cache", "wildhand", "mediapipe-0.10.14")
+# As crates/detect/src/models.rs default_dir and wildhand_model::cache_root find them.
+MODELS = os.environ.get("WILDHAND_MODELS") or os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "wildhand", "mediapipe-0.10.14")
 
 
-def need(what, ok):
-    if not ok:
-        if os.environ.get("WILDHAND_REQUIRE_ALL"):
-            pytest.fail(f"required: {what}")
-        pytest.skip(f"no {what}")
+def _set(var):
+    return os.environ.get(var, "") not in ("", "0")
+
+
+def need(what, ok, var="WILDHAND_REQUIRE_REFERENCE"):
+    """Goes on when `ok`; else fails under `var` or WILDHAND_REQUIRE_ALL, or skips."""
+    if ok:
+        return
+    if _set(var) or _set("WILDHAND_REQUIRE_ALL"):
+        pytest.fail(f"{what} is required ({var} or WILDHAND_REQUIRE_ALL is set)")
+    line = f"skipped: python/tests: no {what}"
+    if os.environ.get("WILDHAND_SKIP_LOG"):
+        with open(os.environ["WILDHAND_SKIP_LOG"], "a") as f:
+            f.write(line + "\n")
+    pytest.skip(line)
 
 
 def cli():
     for p in (os.environ.get("WILDHAND_BIN"), os.path.join(ROOT, "target", "release", "wildhand"), os.path.join(ROOT, "target", "debug", "wildhand")):
         if p and os.path.exists(p):
             return p
-    need("wildhand binary (cargo build -p wildhand)", False)
+    need("wildhand binary (cargo build -p wildhand)", False, "WILDHAND_REQUIRE_BINARY")
 
 
 def reference(name):
@@ -200,7 +215,7 @@ def test_fit2d_bad_input_names_it():
 
 def test_reconstruct_and_render_are_the_command_lines(tmp_path):
     photo = reference("image_1.jpg")
-    need(f"detector models in {MODELS}", os.path.exists(os.path.join(MODELS, "palm_detection_full.tflite")))
+    need(f"detector models in {MODELS}", os.path.exists(os.path.join(MODELS, "palm_detection_full.tflite")), "WILDHAND_REQUIRE_MODELS")
     out = tmp_path / "r"
     subprocess.run([cli(), "reconstruct", photo, "--out", str(out), "--quiet"], check=True, stderr=subprocess.DEVNULL)
     want = json.load(open(out / "hands.json"))
@@ -208,6 +223,15 @@ def test_reconstruct_and_render_are_the_command_lines(tmp_path):
     assert len(scene) == 2 and (scene.width, scene.height) == (1920, 1080)
     close(json.loads(scene.json), want, 1e-9)
     assert scene[0]["vertices"].shape[1] == 3 and isinstance(scene[0]["is_left"], bool)
+    # Against the truth, not only the command line: image_1's annotated right hand is one
+    # of the two, as close as crates/cli/tests/reconstruct.rs holds the command line's
+    # (image_1_gives_both_hands_and_the_annotated_one_is_picked: under 12 px, the
+    # detector's mean error of about 5 px on this photo plus the fit's own; 10.1 px measured).
+    ann = json.load(open(reference("image_1.json")))
+    truth = np.asarray(ann["hand_pts"], dtype=float)[:, :2]
+    errs = [float(np.linalg.norm(h["joints2d"] - truth, axis=1).mean()) for h in scene]
+    k = int(np.argmin(errs))
+    assert ann["is_left"] == 0 and not scene[k]["is_left"] and errs[k] < 12.0, errs
     # The same photo as an array (decoded by Pillow, whose JPEG decoder rounds a little
     # differently): the same hands, within a pixel or two.
     from_array = wildhand.reconstruct(np.asarray(read_jpeg(photo)))
@@ -224,14 +248,21 @@ def test_reconstruct_and_render_are_the_command_lines(tmp_path):
     assert len(hands) == 2 and hands[0]["keypoints"].shape == (21, 2)
 
 
+def pil():
+    """Pillow (.ci/run installs it), or the skip."""
+    try:
+        import PIL.Image
+    except ImportError:
+        need("Pillow (pip install pillow)", False, "WILDHAND_REQUIRE_PILLOW")
+    return PIL.Image
+
+
 def read_png(path):
-    pil = pytest.importorskip("PIL.Image")
-    return np.asarray(pil.open(path).convert("RGB"))
+    return np.asarray(pil().open(path).convert("RGB"))
 
 
 def read_jpeg(path):
-    pil = pytest.importorskip("PIL.Image")
-    return pil.open(path).convert("RGB")
+    return pil().open(path).convert("RGB")
 
 
 def test_bad_images_raise():
@@ -245,22 +276,48 @@ def test_bad_images_raise():
         wildhand.reconstruct(np.zeros((8, 8, 3), dtype=np.uint8), focal=-1)
 
 
-def test_long_calls_release_the_gil():
-    pts, _ = crop_keypoints("crop_1.json")
-    wildhand.fit2d(pts, init="search", hypotheses=64)  # warm
-    ticks, done = [0], threading.Event()
+def test_a_photo_with_no_hand_is_an_answer(tmp_path):
+    """Issue #45: a photo where the detector finds no hand gives an empty Scene and an empty
+    list, not an error; the overlay of that Scene is the photo's, nothing drawn."""
+    need(f"detector models in {MODELS}", os.path.exists(os.path.join(MODELS, "palm_detection_full.tflite")), "WILDHAND_REQUIRE_MODELS")
+    grey = np.full((240, 320, 3), 128, dtype=np.uint8)
+    scene = wildhand.reconstruct(grey)
+    assert len(scene) == 0 and scene.relative == [] and (scene.width, scene.height) == (320, 240)
+    assert json.loads(scene.json)["hands"] == []
+    assert wildhand.detect(grey) == []
+    overlay = wildhand.render(grey, scene)
+    assert overlay.dtype == np.uint8 and overlay.shape[2] == 3 and (overlay == 128).all()
+
+
+def test_calls_release_the_gil_while_they_work(tmp_path):
+    """A call holds the GIL only to read its arguments: while it works, Python runs. Shown
+    with a handshake, not a rate: the model is read from a FIFO, so the call blocks inside
+    Rust until this thread, which needs the GIL to go on, writes it. Released, the call
+    gets the bytes and refuses them; held, both wait for ever, and the watchdog (a C
+    thread of faulthandler's, needing no GIL) ends the run as a failure. (The rate at which
+    Python runs beside a long fit2d is measured by python/benches/gil.py.)"""
+    fifo = tmp_path / "hand.npz"
+    os.mkfifo(fifo)
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+    got = {}
 
     def work():
-        wildhand.fit2d(pts, init="search", hypotheses=256)
-        done.set()
+        try:
+            wildhand.load_model(fifo)
+        except (ValueError, OSError) as e:
+            got["error"] = str(e)
 
-    t = threading.Thread(target=work)
-    start = time.perf_counter()
-    t.start()
-    while not done.is_set():
-        ticks[0] += 1
-    t.join()
-    elapsed = time.perf_counter() - start
-    # Held, the GIL would let this loop run only at the interpreter's switch points
-    # (every 5 ms); released, it spins freely through the whole fit.
-    assert ticks[0] > 10000 * elapsed, f"{ticks[0]} ticks in {elapsed:.3f} s"
+    # Not a timing: a limit that only a deadlock reaches.
+    faulthandler.dump_traceback_later(300, exit=True)
+    try:
+        t = threading.Thread(target=work)
+        t.start()
+        # Opens once the call opens it for reading, inside Rust; returning from it, and
+        # writing, needs the GIL.
+        fd = os.open(fifo, os.O_WRONLY)
+        os.write(fd, b"not a model")
+        os.close(fd)
+        t.join()
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+    assert "not a model file" in got.get("error", ""), got
