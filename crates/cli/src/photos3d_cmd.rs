@@ -83,12 +83,12 @@ pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
     let opt_mm = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));
     let opt_f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
     println!(
-        "{:<15} {:>5} {:>6} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>6} {:>6} {:>7} {:>8}",
-        "way", "hands", "side", "root med", "side ok", "side bad", "root avg", "PA-MPJPE", "PA-MPVPE", "F@5", "F@15", "z order", "ms/hand"
+        "{:<15} {:>5} {:>6} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>6} {:>6} {:>7} {:>7} {:>8}",
+        "way", "hands", "side", "root med", "side ok", "side bad", "root avg", "PA-MPJPE", "PA-MPVPE", "F@5", "F@15", "z order", "z mm", "ms/hand"
     );
     for row in &r.rows {
         println!(
-            "{:<15} {:>5} {:>6.3} {:>9.1} {:>9} {:>9} {:>9.1} {:>8.1} {:>8} {:>6} {:>6} {:>7.3} {:>8.1}",
+            "{:<15} {:>5} {:>6.3} {:>9.1} {:>9} {:>9} {:>9.1} {:>8.1} {:>8} {:>6} {:>6} {:>7.3} {:>7.1} {:>8.1}",
             row.name,
             row.hands,
             row.side_accuracy,
@@ -101,8 +101,12 @@ pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
             opt_f(row.f5),
             opt_f(row.f15),
             row.depth_order,
+            row.depth_mm,
             row.ms_per_hand
         );
+    }
+    if let (Some(d), Some(b)) = (r.relative_depth_mm, r.relative_depth_best_scale_mm) {
+        println!("the landmark model's relative depth: z error {d:.1} mm at the hand's scale, {b:.1} mm at each hand's best scale");
     }
     println!(
         "photos3d: found {} of {} renders ({} left); the detector's handedness right on {:.1}% (right hands {}, left {}); errors in mm, root-aligned in the camera's frame; {:.1} s",

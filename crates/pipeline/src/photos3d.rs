@@ -47,6 +47,14 @@ pub struct HandScore {
     /// Share of joint pairs (true depths at least [`DEPTH_ORDER_MIN`] apart) in the right
     /// depth order.
     pub depth_order: f64,
+    /// Mean error of each keypoint's depth relative to the wrist's (the camera's z).
+    pub depth_mm: f64,
+}
+
+/// Mean error (mm) of depths relative to the wrist's, `pred` against `truth` (metres).
+pub fn depth_error_mm(pred: &[f64], truth: &[f64]) -> f64 {
+    let n = pred.len().min(truth.len());
+    1000.0 * (0..n).map(|k| ((pred[k] - pred[0]) - (truth[k] - truth[0])).abs()).sum::<f64>() / n.max(1) as f64
 }
 
 /// The scores of one keypoint set (or keypoints and mesh) against the truth, both in the
@@ -83,7 +91,9 @@ pub fn score(pred: &[P3], truth: &[P3], pred_mesh: Option<&[P3]>, truth_mesh: &[
             }
         }
     }
-    HandScore { root_mm, pa_mpjpe_mm, pa_mpvpe_mm, f5, f15, depth_order: if pairs == 0 { 1.0 } else { right as f64 / pairs as f64 } }
+    let z = |v: &[P3]| v[..n].iter().map(|p| p[2]).collect::<Vec<f64>>();
+    let depth_mm = depth_error_mm(&z(pred), &z(truth));
+    HandScore { root_mm, pa_mpjpe_mm, pa_mpvpe_mm, f5, f15, depth_order: if pairs == 0 { 1.0 } else { right as f64 / pairs as f64 }, depth_mm }
 }
 
 /// What one way of getting 3D (a solver, or the landmark model's world landmarks) gave over
@@ -114,6 +124,8 @@ pub struct Row {
     pub f15: Option<f64>,
     /// Mean share of joint pairs in the right depth order.
     pub depth_order: f64,
+    /// Mean error of the depths relative to the wrist's (mm).
+    pub depth_mm: f64,
     /// Milliseconds a hand, the detector's time included (median).
     pub ms_per_hand: f64,
 }
@@ -135,13 +147,22 @@ pub struct Report {
     pub detector_side_accuracy_left: Option<f64>,
     /// One row per way.
     pub rows: Vec<Row>,
+    /// The landmark model's relative depth as a depth reading (when a solver ran): the mean
+    /// error of the keypoints' depths relative to the wrist's, at the first solver's scale
+    /// (mm).
+    pub relative_depth_mm: Option<f64>,
+    /// The same at each hand's own least-squares scale (what a perfectly calibrated depth
+    /// would give; the scale is fitted to the truth).
+    pub relative_depth_best_scale_mm: Option<f64>,
 }
 
 /// One found hand's results: whether the detector read its side right, then per way its
-/// scores, seconds, and whether that way's side is right.
+/// scores, seconds, and whether that way's side is right; and the depth error of the
+/// landmark model's relative depth at the first solver's scale and at its own best scale.
 struct Scored {
     detector_side_right: bool,
     ways: Vec<(HandScore, f64, bool)>,
+    relative_depth_mm: Option<(f64, f64)>,
 }
 
 /// The detected hand nearest the truth's keypoints, if within [`FOUND_WITHIN`] box sides.
@@ -175,6 +196,8 @@ fn one_photo(stages: &Stages<'_>, det: &Detector, p: &Photo, solvers: &[Solver],
     let (cam, from) = camera_for(w, ht, None, None, None);
     let found = Found::from(h);
     let mut ways = vec![];
+    let mut relative_depth_mm = None;
+    let tz: Vec<f64> = truth.joints.iter().map(|p| p[2]).collect();
     for &solver in solvers {
         let t = std::time::Instant::now();
         let scene = reconstruct(stages, std::slice::from_ref(&found), solver, cam, from, String::new(), (w, ht))?;
@@ -185,9 +208,18 @@ fn one_photo(stages: &Stages<'_>, det: &Detector, p: &Photo, solvers: &[Solver],
             None => (rec.joints3d.clone(), rec.vertices.clone()),
         };
         ways.push((score(&joints, &truth.joints, Some(&mesh), &truth.vertices), secs, rec.is_left == p.is_left));
+        if relative_depth_mm.is_none() {
+            // The relative depth is in the image's pixels: metres at the hand's scale (the
+            // solver's pixels per metre), and at the least-squares scale of its own.
+            let d: Vec<f64> = h.depth.iter().map(|v| (v - h.depth[0]) / rec.s.max(1e-9)).collect();
+            let g: Vec<f64> = tz.iter().map(|v| v - tz[0]).collect();
+            let k = d.iter().zip(&g).map(|(a, b)| a * b).sum::<f64>() / d.iter().map(|a| a * a).sum::<f64>().max(1e-18);
+            let best: Vec<f64> = d.iter().map(|a| k * a).collect();
+            relative_depth_mm = Some((depth_error_mm(&d, &g), depth_error_mm(&best, &g)));
+        }
     }
     ways.push((score(&h.world, &truth.joints, None, &truth.vertices), det_secs, h.is_left == p.is_left));
-    Ok(Some(Scored { detector_side_right: h.is_left == p.is_left, ways }))
+    Ok(Some(Scored { detector_side_right: h.is_left == p.is_left, ways, relative_depth_mm }))
 }
 
 /// Draws `count` photo-like renders of `opt` (through a pinhole camera) from `seed`, finds
@@ -242,6 +274,7 @@ pub fn run(
                 f5: mean(all.iter().filter_map(|a| a.1.f5)),
                 f15: mean(all.iter().filter_map(|a| a.1.f15)),
                 depth_order: mean(all.iter().map(|a| a.1.depth_order)).unwrap_or(f64::NAN),
+                depth_mm: mean(all.iter().map(|a| a.1.depth_mm)).unwrap_or(f64::NAN),
                 ms_per_hand: median(&mut ms),
             }
         })
@@ -258,5 +291,7 @@ pub fn run(
         detector_side_accuracy_right: share(Some(false)),
         detector_side_accuracy_left: share(Some(true)),
         rows,
+        relative_depth_mm: mean(scored.iter().filter_map(|(_, s)| s.relative_depth_mm.map(|d| d.0))),
+        relative_depth_best_scale_mm: mean(scored.iter().filter_map(|(_, s)| s.relative_depth_mm.map(|d| d.1))),
     })
 }

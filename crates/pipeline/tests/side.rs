@@ -121,6 +121,9 @@ fn scores_by_hand() {
     let m = score(&mirror, &truth, None, &truth);
     let want = 1000.0 * truth.iter().map(|p| 2.0 * (p[2] - truth[0][2]).abs()).sum::<f64>() / 21.0;
     assert!((m.root_mm - want).abs() < 1e-9, "{} against {want}", m.root_mm);
+    // Every error of the mirror is in depth.
+    assert!((m.depth_mm - want).abs() < 1e-9, "{} against {want}", m.depth_mm);
+    assert!(s.depth_mm.abs() < 1e-12);
     assert_eq!(m.depth_order, 0.0);
     assert!(m.pa_mpjpe_mm < 1e-4, "FreiHAND's alignment forgives the mirror: {}", m.pa_mpjpe_mm);
     assert!(m.pa_mpvpe_mm.is_none() && m.f5.is_none());
