@@ -95,13 +95,13 @@ pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
             row.root_mm_median,
             opt_mm(row.root_mm_median_side_right),
             opt_mm(row.root_mm_median_side_wrong),
-            row.root_mm_mean,
-            row.pa_mpjpe_mm,
-            opt_mm(row.pa_mpvpe_mm),
-            opt_f(row.f5),
-            opt_f(row.f15),
-            row.depth_order,
-            row.depth_mm,
+            row.mean.root_mm,
+            row.mean.pa_mpjpe_mm,
+            opt_mm(row.mean.pa_mpvpe_mm),
+            opt_f(row.mean.f5),
+            opt_f(row.mean.f15),
+            row.mean.depth_order,
+            row.mean.depth_mm,
             row.ms_per_hand
         );
     }

@@ -108,26 +108,32 @@ pub struct Row {
     pub side_accuracy: f64,
     /// Median root-aligned error in the camera's frame (mm).
     pub root_mm_median: f64,
-    /// Its mean.
-    pub root_mm_mean: f64,
     /// The median over the hands whose side this way read right.
     pub root_mm_median_side_right: Option<f64>,
     /// The median over the hands whose side this way read wrong.
     pub root_mm_median_side_wrong: Option<f64>,
-    /// Mean PA-MPJPE (mm).
-    pub pa_mpjpe_mm: f64,
-    /// Mean PA-MPVPE (mm), when the way gives a mesh.
-    pub pa_mpvpe_mm: Option<f64>,
-    /// Mean F@5 mm.
-    pub f5: Option<f64>,
-    /// Mean F@15 mm.
-    pub f15: Option<f64>,
-    /// Mean share of joint pairs in the right depth order.
-    pub depth_order: f64,
-    /// Mean error of the depths relative to the wrist's (mm).
-    pub depth_mm: f64,
+    /// Every score's mean over the hands (an optional one over the hands that have it).
+    #[serde(flatten)]
+    pub mean: HandScore,
     /// Milliseconds a hand, the detector's time included (median).
     pub ms_per_hand: f64,
+}
+
+impl HandScore {
+    /// Each score's mean over `scores` (NaN, or `None`, over none).
+    pub fn mean(scores: &[&HandScore]) -> HandScore {
+        let m = |f: &dyn Fn(&HandScore) -> f64| mean(scores.iter().map(|s| f(s))).unwrap_or(f64::NAN);
+        let o = |f: &dyn Fn(&HandScore) -> Option<f64>| mean(scores.iter().filter_map(|s| f(s)));
+        HandScore {
+            root_mm: m(&|s| s.root_mm),
+            pa_mpjpe_mm: m(&|s| s.pa_mpjpe_mm),
+            pa_mpvpe_mm: o(&|s| s.pa_mpvpe_mm),
+            f5: o(&|s| s.f5),
+            f15: o(&|s| s.f15),
+            depth_order: m(&|s| s.depth_order),
+            depth_mm: m(&|s| s.depth_mm),
+        }
+    }
 }
 
 /// The whole benchmark.
@@ -266,15 +272,9 @@ pub fn run(
                 hands: all.len(),
                 side_accuracy: all.iter().filter(|a| a.0).count() as f64 / all.len().max(1) as f64,
                 root_mm_median: roots(&|_| true).unwrap_or(f64::NAN),
-                root_mm_mean: mean(all.iter().map(|a| a.1.root_mm)).unwrap_or(f64::NAN),
                 root_mm_median_side_right: roots(&|r| r),
                 root_mm_median_side_wrong: roots(&|r| !r),
-                pa_mpjpe_mm: mean(all.iter().map(|a| a.1.pa_mpjpe_mm)).unwrap_or(f64::NAN),
-                pa_mpvpe_mm: mean(all.iter().filter_map(|a| a.1.pa_mpvpe_mm)),
-                f5: mean(all.iter().filter_map(|a| a.1.f5)),
-                f15: mean(all.iter().filter_map(|a| a.1.f15)),
-                depth_order: mean(all.iter().map(|a| a.1.depth_order)).unwrap_or(f64::NAN),
-                depth_mm: mean(all.iter().map(|a| a.1.depth_mm)).unwrap_or(f64::NAN),
+                mean: HandScore::mean(&all.iter().map(|a| a.1).collect::<Vec<_>>()),
                 ms_per_hand: median(&mut ms),
             }
         })
