@@ -352,6 +352,22 @@ fn train_resume_predict_and_eval() {
     }
     assert!((epe[0] - epe[1]).abs() < 1e-9, "{epe:?}");
     assert!(epe[2].is_finite() && epe[2] != epe[1]);
+    // --mean-hand is one hand for every input, whatever the network reads: its predictions
+    // are identical, and its EPE is theirs against the truth as computed here, apart from
+    // eval (root-aligned: both wrists to the origin, the mean over 21 joints and the 8
+    // hands; this reproduced eval's 142.5 mm to 1e-12 when it was written).
+    let mean = d.join("mean.jsonl");
+    let (ok, _, err) = wildhand(&["predict", "--checkpoint", r, "--dataset", "synth", "--root", data.to_str().unwrap(), "--mean-hand", "--out", mean.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{err}");
+    let joints = |f: &std::path::Path| -> Vec<Vec<[f64; 3]>> {
+        std::fs::read_to_string(f).unwrap().lines().map(|l| serde_json::from_value(serde_json::from_str::<serde_json::Value>(l).unwrap()["joints3d"].clone()).unwrap()).collect()
+    };
+    let (hands, truth) = (joints(&mean), joints(&data.join("labels.jsonl")));
+    assert_eq!((hands.len(), truth.len()), (8, 8));
+    assert!(hands.iter().all(|h| h == &hands[0]), "--mean-hand predicts one hand for all");
+    let root_aligned = |a: &[[f64; 3]], b: &[[f64; 3]]| a.iter().zip(b).map(|(p, q)| (0..3).map(|k| ((p[k] - a[0][k]) - (q[k] - b[0][k])).powi(2)).sum::<f64>().sqrt()).sum::<f64>() / 21.0;
+    let ours = hands.iter().zip(&truth).map(|(h, t)| root_aligned(h, t)).sum::<f64>() / 8.0 * 1000.0;
+    assert!((ours - epe[2]).abs() < 1e-9, "eval --mean-hand {} mm, computed here {ours} mm", epe[2]);
     // Missing run folder: one line naming it.
     let (ok, _, err) = wildhand(&["predict", "--checkpoint", d.join("nope").to_str().unwrap(), "--image", "x.png", "--out", d.join("o").to_str().unwrap()]);
     assert!(!ok && err.contains("nope") && err.trim().lines().count() == 1, "{err}");
@@ -383,8 +399,8 @@ fn detect_then_fit_mask_and_predict_from_a_photo() {
     if !have_models() {
         return;
     }
+    let Some(photo) = wildhand_model::testing::reference("wild/image_1.jpg") else { return };
     let d = tmp("detect");
-    let photo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/wild/image_1.jpg");
     let kp = d.join("kp.json");
     let (ok, stdout, err) = wildhand(&["detect", "--image", photo.to_str().unwrap(), "--out", kp.to_str().unwrap(), "--json"]);
     assert!(ok, "{err}");
@@ -395,8 +411,27 @@ fn detect_then_fit_mask_and_predict_from_a_photo() {
     // A photo with no hand.
     let grey = d.join("grey.png");
     image::RgbImage::from_pixel(200, 150, image::Rgb([90, 90, 90])).save(&grey).unwrap();
-    let (ok, _, err) = wildhand(&["detect", "--image", grey.to_str().unwrap(), "--out", d.join("none.json").to_str().unwrap()]);
-    assert!(!ok && err.contains("no hand found"), "{err}");
+    // A photo with no hand is an answer (issue #45): an empty "hands", said so, exit 0; with
+    // --strict, exit 1 (the file still written).
+    let none = d.join("none.json");
+    let (ok, stdout, err) = wildhand(&["detect", "--image", grey.to_str().unwrap(), "--out", none.to_str().unwrap()]);
+    assert!(ok && stdout.contains("no hand found"), "{stdout}{err}");
+    assert_eq!(json(&none)["hands"], serde_json::json!([]));
+    let (ok, _, err) = wildhand(&["detect", "--image", grey.to_str().unwrap(), "--out", none.to_str().unwrap(), "--strict"]);
+    assert!(!ok && err.contains("--strict") && err.contains("no hand found") && err.trim().lines().count() == 1, "{err}");
+    // A folder: the photo with no hand counted as such, not as a failure.
+    let folder = d.join("photos");
+    std::fs::create_dir_all(&folder).unwrap();
+    std::fs::copy(&photo, folder.join("a.jpg")).unwrap();
+    std::fs::copy(&grey, folder.join("b.png")).unwrap();
+    let kps = d.join("kps");
+    let (ok, stdout, err) = wildhand(&["detect", "--image", folder.to_str().unwrap(), "--out", kps.to_str().unwrap(), "--json"]);
+    assert!(ok, "{err}");
+    let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!((s["images"].as_u64(), s["no_hand"].as_u64(), s["failed"].as_u64()), (Some(2), Some(1), Some(0)), "{s}");
+    assert_eq!(json(&kps.join("b.json"))["hands"], serde_json::json!([]));
+    let (ok, _, err) = wildhand(&["detect", "--image", folder.to_str().unwrap(), "--out", kps.to_str().unwrap(), "--strict", "--quiet"]);
+    assert!(!ok && err.contains("1 of 2 images have no hand"), "{err}");
     // fit2d and mask from the photo alone.
     let fit = d.join("fit.json");
     let (ok, _, err) = wildhand(&["fit2d", "--image", photo.to_str().unwrap(), "--out", fit.to_str().unwrap(), "--hypotheses", "4", "--quiet"]);
@@ -523,6 +558,17 @@ fn folders_are_whole_or_not_data_sets() {
     let (ok, _, err) = wildhand(&["render", "--image", cut.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(!ok && err.contains("cut.jpg") && err.contains("truncated"), "{err}");
     let (ok, _, err) = wildhand(&["render", "--image", full.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    // A file that is no image, whatever its name, is told from its first bytes (issue #45:
+    // a text file named x.jpg was reported as a truncated JPEG), in one line naming it.
+    let text = d.join("x.jpg");
+    std::fs::write(&text, "these are notes, not a photo\n").unwrap();
+    let (ok, _, err) = wildhand(&["render", "--image", text.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!ok && err.contains("x.jpg") && err.contains("not a JPEG or PNG") && err.contains("text") && !err.contains("truncated") && err.trim().lines().count() == 1, "{err}");
+    // A PNG named .jpg is read by its content.
+    let png = d.join("png.jpg");
+    img.save_with_format(&png, image::ImageFormat::Png).unwrap();
+    let (ok, _, err) = wildhand(&["render", "--image", png.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(ok, "{err}");
 }
 

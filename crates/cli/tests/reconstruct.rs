@@ -7,14 +7,9 @@ use common::*;
 
 use std::path::{Path, PathBuf};
 
+#[track_caller]
 fn reference(name: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/wild").join(name);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("skipped: no {}", p.display());
-        None
-    }
+    wildhand_model::testing::reference(&format!("wild/{name}"))
 }
 
 fn pts2(v: &serde_json::Value) -> Vec<[f64; 2]> {
@@ -177,12 +172,108 @@ fn bad_input_is_named_before_any_work() {
     }
     let (ok, _, err) = wildhand(&["reconstruct", d.join("missing.jpg").to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(!ok && err.contains("missing.jpg") && err.trim().lines().count() == 1, "{err}");
+    // A file that is no photo is named in one line, and nothing is written.
+    let text = d.join("x.jpg");
+    std::fs::write(&text, "not a photo\n").unwrap();
     if have_models() {
-        // A photo with no hand says so, and writes nothing.
-        let (ok, _, err) = wildhand(&["reconstruct", photo.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-        assert!(!ok && err.contains("no hand") && err.trim().lines().count() == 1, "{err}");
+        let (ok, _, err) = wildhand(&["reconstruct", text.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert!(!ok && err.contains("x.jpg") && err.contains("not a JPEG or PNG") && err.trim().lines().count() == 1, "{err}");
         assert!(!out.exists());
     }
+}
+
+/// Issue #45: a photo with no hand is an answer, not an error. It gets a scene with no
+/// hands (hands.json with `hands: []` and overlay.png, the photo with nothing drawn; no
+/// meshes, no views.png), counts as "no hand" in a folder's summary, and the run exits 0;
+/// only a photo that cannot be read fails it, or --strict.
+#[test]
+fn photos_with_no_hand_are_answers_not_errors() {
+    let Some(photo) = reference("image_1.jpg") else { return };
+    if !have_models() {
+        return;
+    }
+    let d = tmp("nohand");
+    let dir = d.join("photos");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(&photo, dir.join("a.jpg")).unwrap();
+    image::RgbImage::from_pixel(320, 240, image::Rgb([128, 128, 128])).save(dir.join("grey.png")).unwrap();
+    let mut x = 12345u32;
+    let noise = image::RgbImage::from_fn(320, 240, |_, _| {
+        x = x.wrapping_mul(1664525).wrapping_add(1013904223);
+        let b = (x >> 24) as u8;
+        image::Rgb([b, b.wrapping_mul(3), b.wrapping_mul(7)])
+    });
+    noise.save(dir.join("noise.png")).unwrap();
+    let out = d.join("out");
+    let (ok, stdout, err) = wildhand(&["reconstruct", dir.to_str().unwrap(), "--out", out.to_str().unwrap(), "--solver", "net"]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("2 hand(s) in 1 of 3 photos (2 with no hand)"), "{stdout}");
+    assert!(err.contains("grey.png: no hand found") && err.contains("noise.png: no hand found") && !err.contains("could not"), "{err}");
+    for stem in ["grey", "noise"] {
+        let scene = json(&out.join(format!("{stem}/hands.json")));
+        assert_eq!((scene["hands"].clone(), scene["relative"].clone()), (serde_json::json!([]), serde_json::json!([])), "{stem}");
+        assert_eq!((scene["width"].as_u64(), scene["height"].as_u64()), (Some(320), Some(240)));
+        assert!(out.join(format!("{stem}/overlay.png")).exists());
+        assert!(!out.join(format!("{stem}/views.png")).exists() && !out.join(format!("{stem}/hand_1.obj")).exists());
+    }
+    assert_eq!(json(&out.join("a/hands.json"))["hands"].as_array().unwrap().len(), 2);
+    let (ok, stdout, err) = wildhand(&["reconstruct", dir.to_str().unwrap(), "--out", out.to_str().unwrap(), "--solver", "net", "--json"]);
+    assert!(ok, "{err}");
+    let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!((s["photos"].as_u64(), s["no_hand"].as_u64(), s["failed"].as_u64(), s["hands"].as_u64()), (Some(3), Some(2), Some(0), Some(2)), "{s}");
+    // --strict fails the run on them, with the files still written.
+    let strict = d.join("strict");
+    let (ok, _, err) = wildhand(&["reconstruct", dir.to_str().unwrap(), "--out", strict.to_str().unwrap(), "--solver", "net", "--strict", "--quiet"]);
+    assert!(!ok && err.contains("--strict: 2 of 3 photos have no hand"), "{err}");
+    assert!(strict.join("grey/hands.json").exists());
+    // A photo that cannot be read still fails the run, named; the others are still answered.
+    std::fs::write(dir.join("notes.jpg"), "not a photo\n").unwrap();
+    let (ok, stdout, err) = wildhand(&["reconstruct", dir.to_str().unwrap(), "--out", out.to_str().unwrap(), "--solver", "net"]);
+    assert!(!ok && err.contains("notes.jpg") && err.contains("1 of 4 photos could not be reconstructed"), "{err}");
+    assert!(stdout.contains("2 hand(s) in 1 of 4 photos (2 with no hand)"), "{stdout}");
+    // One photo with no hand: said so, exit 0; with --strict, exit 1.
+    let one = d.join("one");
+    let grey = dir.join("grey.png");
+    let (ok, stdout, err) = wildhand(&["reconstruct", grey.to_str().unwrap(), "--out", one.to_str().unwrap(), "--html"]);
+    assert!(ok, "{err}");
+    assert!(stdout.starts_with("reconstruct: no hand found in") && stdout.contains("hands.json"), "{stdout}");
+    assert_eq!(json(&one.join("hands.json"))["hands"], serde_json::json!([]));
+    assert!(one.join("overlay.png").exists() && one.join("index.html").exists());
+    let (ok, _, err) = wildhand(&["reconstruct", grey.to_str().unwrap(), "--out", one.to_str().unwrap(), "--strict"]);
+    assert!(!ok && err.contains("--strict") && err.contains("no hand") && err.trim().lines().count() == 1, "{err}");
+}
+
+/// Issue #45: `predict --image` on a photo with two hands says which it took, that there
+/// is another and how to choose it; `--hand K` takes reconstruct's K-th hand.
+#[test]
+fn predict_on_a_photo_of_two_hands_says_which_it_took() {
+    let (Some(photo), Some(ann)) = (reference("image_1.jpg"), reference("image_1.json")) else { return };
+    if !have_models() {
+        return;
+    }
+    let d = tmp("predict-hands");
+    let (truth, _) = annotation(&ann);
+    let (ok, stdout, err) = wildhand(&["predict", "--image", photo.to_str().unwrap(), "--out", d.join("p1").to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("hand 1 of 2 found") && stdout.contains("--hand K"), "{stdout}");
+    let mut errs = vec![];
+    for k in [1, 2] {
+        let out = d.join(format!("k{k}"));
+        let (ok, stdout, err) = wildhand(&["predict", "--image", photo.to_str().unwrap(), "--out", out.to_str().unwrap(), "--hand", &k.to_string(), "--json"]);
+        assert!(ok, "{err}");
+        let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        assert_eq!((s["hand"].as_u64(), s["hands_found"].as_u64()), (Some(k), Some(2)), "{s}");
+        let rec = json(&out.join("prediction.json"));
+        assert_eq!(rec["is_left"], s["is_left"]);
+        errs.push((mean_distance(&pts2(&rec["joints2d"]), &truth), rec["is_left"] == true));
+    }
+    // One of the two is the annotated right hand, the other the left one.
+    let right = errs.iter().find(|e| !e.1).expect("a right hand");
+    assert!(right.0 < 15.0 && errs.iter().any(|e| e.1), "{errs:?}");
+    let (ok, _, err) = wildhand(&["predict", "--image", photo.to_str().unwrap(), "--out", d.join("k3").to_str().unwrap(), "--hand", "3"]);
+    assert!(!ok && err.contains("--hand 3") && err.contains("--max-hands 2") && err.trim().lines().count() == 1, "{err}");
+    let (ok, _, err) = wildhand(&["predict", "--image", photo.to_str().unwrap(), "--out", d.join("k0").to_str().unwrap(), "--hand", "0"]);
+    assert!(!ok && err.contains("--hand"), "{err}");
 }
 
 #[test]
@@ -285,5 +376,52 @@ fn predict_on_a_freihand_folder_writes_pred_json_in_the_camera_frame() {
     }
     let bad = d.join("bad.json");
     let (ok, _, err) = wildhand(&["predict", "--dataset", "synth", "--root", d.to_str().unwrap(), "--out", bad.to_str().unwrap()]);
-    assert!(!ok, "{err}");
+    // Refused for the reason it has (a FreiHAND folder holds no synth labels.jsonl), in one
+    // line, not by a crash.
+    assert!(!ok && err.contains("labels.jsonl") && err.trim().lines().count() == 1 && !bad.exists(), "{err}");
+}
+
+/// `synth --photo-like` writes the 3D truth the issue names, and `bench photos3d` scores the
+/// whole photo path on such renders: a row per solver and one for the landmark model's
+/// world landmarks, each of them finite and far better than chance. The bounds come from
+/// `wildhand bench photos3d --count 150 --seed 4242 --solvers net,net-fit` on this code
+/// (net: PA-MPJPE 10.0 mm mean, root-aligned 30.4 mm median; world landmarks 20.9 and
+/// 50.3 mm), with room for a dozen renders' spread; every joint put at the wrist scores
+/// 75 to 109 mm root-aligned (least and median over 100 such renders' truths), over the
+/// 70 mm bound.
+#[test]
+fn photo_like_renders_and_their_3d_benchmark() {
+    let d = tmp("photos3d");
+    let data = d.join("set");
+    let (ok, _, err) = wildhand(&["synth", "--photo-like", "--out", data.to_str().unwrap(), "--count", "2", "--size", "128", "--seed", "3", "--quiet"]);
+    assert!(ok, "{err}");
+    let line: serde_json::Value = serde_json::from_str(std::fs::read_to_string(data.join("labels.jsonl")).unwrap().lines().next().unwrap()).unwrap();
+    assert_eq!(line["K"][0][0].as_f64(), Some(128.0));
+    assert_eq!(line["joints3d_cam"].as_array().map(Vec::len), Some(21));
+    let (ok, _, err) = wildhand(&["synth", "--photo-like", "--occluders", "0.5", "--out", data.to_str().unwrap(), "--count", "2"]);
+    assert!(!ok && err.contains("--occluders"), "{err}");
+    if !have_models() {
+        return;
+    }
+    let (ok, out, err) = wildhand(&["bench", "photos3d", "--count", "16", "--seed", "31", "--solvers", "net", "--json"]);
+    assert!(ok, "{err}");
+    let r: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let found = r["found"].as_u64().unwrap();
+    assert!(found >= 4, "found {found} of 16 renders (57-59% in the runs above)");
+    let rows = r["rows"].as_array().unwrap();
+    let names: Vec<&str> = rows.iter().map(|r| r["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["net", "landmark-world"]);
+    // The landmark model's world landmarks are Google's to improve: 50-72 mm root-aligned
+    // median and 20-22 mm PA-MPJPE on these renders (seeds 4242 and 31), so their bounds
+    // only hold them to a hand's frame (every joint at the wrist: 75 mm and more).
+    for (row, (root_max, pa_max)) in rows.iter().zip([(70.0, 30.0), (100.0, 35.0)]) {
+        assert_eq!(row["hands"].as_u64(), Some(found));
+        let (root, pa) = (row["root_mm_median"].as_f64().unwrap(), row["pa_mpjpe_mm"].as_f64().unwrap());
+        assert!(root > 0.0 && root < root_max && pa > 0.0 && pa < pa_max, "{}: root-aligned {root} mm, PA-MPJPE {pa} mm", row["name"]);
+        let order = row["depth_order"].as_f64().unwrap();
+        assert!(order > 0.5, "{}: depth order {order}, chance is 0.5", row["name"]);
+    }
+    assert!(rows[0]["pa_mpvpe_mm"].as_f64().is_some() && rows[1]["pa_mpvpe_mm"].is_null(), "only the solvers give a mesh");
+    let (ok, _, err) = wildhand(&["bench", "photos3d", "--count", "0"]);
+    assert!(!ok && err.contains("--count"), "{err}");
 }

@@ -8,13 +8,13 @@ use wildhand_detect::pipeline::{Region, letterbox, warp};
 use wildhand_detect::tflite::Graph;
 use wildhand_detect::{Detector, models};
 
+#[track_caller]
 fn detector() -> Option<Detector> {
     let dir = models::default_dir();
     match Detector::open(&dir, false) {
         Ok(d) => Some(d),
         Err(e) => {
-            assert!(std::env::var_os("WILDHAND_REQUIRE_MODELS").is_none(), "models required: {e}");
-            eprintln!("skipped: {e}");
+            wildhand_model::testing::require_or_skip(false, wildhand_model::testing::MODELS, &format!("detector models ({e})"));
             None
         }
     }
@@ -36,7 +36,7 @@ fn interpreter_matches_litert_to_1e_4_of_each_outputs_scale() {
     let mut worst = 0.0f64;
     // Each difference over its output's scale: the palm regressors are offsets in pixels of
     // the 192 px input, sums whose terms cancel, so they are held to 1e-4 of that size; the
-    // scores, landmarks, presence and handedness to 1e-4 as they are.
+    // scores, landmarks, presence, handedness and world landmarks to 1e-4 as they are.
     let mut worst_scaled = 0.0f64;
     let mut compared = 0;
     for n in 0..2 {
@@ -52,9 +52,11 @@ fn interpreter_matches_litert_to_1e_4_of_each_outputs_scale() {
         let regions = get(&format!("regions_{n}"));
         for (k, r) in regions.data.chunks(4).enumerate() {
             let region = Region { cx: r[0], cy: r[1], w: r[2], h: r[2], rotation: r[3] };
-            let (lm, pres, hand) = det.run_landmark(&warp(&img, &region, 224)).unwrap();
+            let (lm, pres, hand, world) = det.run_landmark(&warp(&img, &region, 224)).unwrap();
             let want = get(&format!("landmark_{n}_{k}"));
-            let ours: Vec<f32> = lm.into_iter().chain([pres, hand]).collect();
+            // The landmarks, presence, handedness, then the world landmarks (metres).
+            let ours: Vec<f32> = lm.into_iter().chain([pres, hand]).chain(world).collect();
+            assert_eq!(want.data.len(), ours.len(), "landmark_{n}_{k}: regenerate the fixture with scripts/detect_litert.py --write");
             worst = worst.max(want.data.iter().zip(&ours).map(|(a, b)| (a - *b as f64).abs()).fold(0.0, f64::max));
             worst_scaled = worst_scaled.max(want.data.iter().zip(&ours).map(|(a, b)| (a - *b as f64).abs()).fold(0.0, f64::max));
             compared += 1;
@@ -135,6 +137,9 @@ fn reference_photos_against_their_annotations() {
     let Some(mut det) = detector() else { return };
     det.options.tile_levels = 1;
     det.options.max_hands = 4;
+    // The limits: measured 5.4 px on image_0 and 9.0 px on image_1 (this test prints them:
+    // `cargo test -p wildhand-detect --test models -- --nocapture`), with half as much
+    // again over each, rounded up.
     for (i, limit) in [(0, 8.0), (1, 14.0)] {
         let (img, gt) = photo(i);
         let hands = det.detect(&img).unwrap();
@@ -157,7 +162,10 @@ fn the_search_finds_small_hands_from_the_single_passs_near_misses() {
     let Some(det) = detector() else { return };
     let err = |gt: &[[f64; 3]], h: &wildhand_detect::Hand| gt.iter().zip(&h.keypoints).map(|(g, p)| ((g[0] - p[0]).powi(2) + (g[1] - p[1]).powi(2)).sqrt()).sum::<f64>() / 21.0;
     let (img, gt) = photo(0);
-    assert!(det.detect_searching(&img, 0).unwrap().is_empty(), "the single pass alone now finds image_0's hand");
+    // What the single pass finds is reported, not asserted: it missing the hand is the
+    // reason for the search, and a single pass that found it would be no regression.
+    let single = det.detect_searching(&img, 0).unwrap();
+    eprintln!("image_0: the single pass alone finds {} hand(s), the annotated one at {:.1} px", single.len(), single.iter().map(|h| err(&gt, h)).fold(f64::INFINITY, f64::min));
     let (found, near) = det.first_pass(&img).unwrap();
     let looked: Vec<_> = found.iter().map(wildhand_detect::pipeline::hand_region).collect();
     let tiles = wildhand_detect::pipeline::zoom_regions(&near, &looked, det.options.zoom, det.options.zoom_tiles);
@@ -166,13 +174,17 @@ fn the_search_finds_small_hands_from_the_single_passs_near_misses() {
     let hands: Vec<_> = zoomed.iter().map(|p| det.landmarks(&img, &wildhand_detect::pipeline::hand_region(p), p.score).unwrap()).filter(|h| h.presence >= det.options.presence).collect();
     let best = hands.iter().map(|h| err(&gt, h)).fold(f64::INFINITY, f64::min);
     eprintln!("image_0: {} zoomed tiles, {} hands in them, the annotated one at {best:.1} px", tiles.len(), hands.len());
+    // Measured 5.6 px (printed above); the limit is the single pass's on image_0.
     assert!(best < 8.0, "the zoomed near-misses give image_0's hand at {best:.1} px");
+    // The limits: measured 5.2 and 10.1 px (printed below, as above), with 40-55% over.
     for (i, limit, count) in [(0, 8.0, 2), (1, 14.0, 2)] {
         let (img, gt) = photo(i);
         let hands = det.detect_searching(&img, 1).unwrap();
         let best = hands.iter().min_by(|a, b| err(&gt, a).total_cmp(&err(&gt, b))).expect("no hand found");
         eprintln!("image_{i}: {} hands by the search, the annotated one at {:.1} px", hands.len(), err(&gt, best));
-        assert_eq!(hands.len(), count, "image_{i}");
+        // At least the hands found when this was written (both of each photo's hands); a
+        // search that finds more is not worse for it.
+        assert!(hands.len() >= count, "image_{i}: {} hands", hands.len());
         assert!(err(&gt, best) < limit && !best.is_left, "image_{i}: {:.1} px", err(&gt, best));
     }
 }
@@ -216,4 +228,31 @@ fn the_timing_gives_a_row_per_thread_count_in_order() {
     assert!(time_models(&det, &img, &[], 1).is_err());
     assert!(time_models(&det, &img, &[1, 0], 1).is_err());
     assert!(time_models(&det, &img, &[1], 0).is_err());
+}
+
+/// The world landmarks, turned from the region's axes into the image's, point as the hand
+/// does in the photo: for every hand of both photos, the image direction of wrist to middle
+/// base (MCP) and of little base to index base agrees with the world landmarks' x-y
+/// direction, which a turn the wrong way round (or none) breaks for the rotated regions;
+/// and the hand is a hand's size (wrist to middle base 6 to 12 cm in adults).
+#[test]
+fn world_landmarks_point_as_the_photos_hand_does() {
+    let Some(det) = detector() else { return };
+    let mut turned = 0;
+    for i in 0..2 {
+        let (img, _) = photo(i);
+        for h in det.detect_searching(&img, 1).unwrap() {
+            for (a, b) in [(0, 9), (17, 5)] {
+                let d2 = [h.keypoints[b][0] - h.keypoints[a][0], h.keypoints[b][1] - h.keypoints[a][1]];
+                let d3 = [h.world[b][0] - h.world[a][0], h.world[b][1] - h.world[a][1]];
+                let cos = (d2[0] * d3[0] + d2[1] * d3[1]) / (d2[0].hypot(d2[1]) * d3[0].hypot(d3[1])).max(1e-12);
+                assert!(cos > 0.8, "image_{i}: {a}->{b} at {:.0} degrees from the photo's", cos.acos().to_degrees());
+            }
+            let len = (0..3).map(|k| (h.world[9][k] - h.world[0][k]).powi(2)).sum::<f64>().sqrt();
+            assert!((0.06..0.12).contains(&len), "image_{i}: wrist to middle base {len} m");
+            assert_eq!(h.evidence().world.len(), 21);
+            turned += (h.region.rotation.abs() > 0.3) as usize;
+        }
+    }
+    assert!(turned >= 1, "no region was turned enough for the check to mean anything");
 }

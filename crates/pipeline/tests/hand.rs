@@ -176,8 +176,11 @@ fn reprojection(share: f64, refit: bool) -> (f64, f64) {
 
 #[test]
 fn pinhole_reprojection_is_within_two_pixels_for_hands_under_a_third_of_the_frame() {
-    // Measured (seed 3, 200 hands each at the time; mean RMS px, rigid then refit): 1/12 of the
-    // height 0.71 / 0.25, 1/6 1.75 / 0.59, 1/3 5.42 / 1.76. The rigid error grows with
+    // Measured (seed 3, the 80 hands `reprojection` draws for each share; mean RMS px, rigid
+    // then refit, printed by `cargo test -p wildhand-pipeline --test hand pinhole --
+    // --nocapture`): 1/12 of the height 0.77 / 0.10, 1/6 1.87 / 0.34, 1/3 5.65 / 1.30. The
+    // rigid bounds leave about a third over those; the refit's are the 2 px this test
+    // claims, tightened where the hand is smaller. The rigid error grows with
     // the hand's image as perspective does; the refit keeps the mean within 2 px up to a
     // third of the frame, and never does worse than the rigid placement.
     for (share, rigid_max, refit_max) in [(1.0 / 12.0, 1.0, 0.5), (1.0 / 6.0, 2.5, 1.0), (1.0 / 3.0, 7.0, 2.0)] {
