@@ -3,8 +3,10 @@
 definitions, re-implemented here in numpy (scipy's orthogonal_procrustes when scipy is
 installed, else its formula: R = U V^T of svd(A^T B), scale = sum of singular values;
 open3d's nearest-neighbour distances by brute force). Random fixtures in FreiHAND's layout,
-with similarity-transformed and noisy predictions, a reflected one, and a run whose meshes
-are not MANO's 778 vertices. Prints the largest difference per key; exits 1 above 1e-6.
+with similarity-transformed and noisy predictions, a reflected one, a run whose predicted
+meshes have fewer vertices than the truth's (not MANO's shape: mesh errors -1), and one of
+the built-in hand's 804-vertex meshes on both sides (MANO's shape by the official rule,
+which compares the counts). Prints the largest difference per key; exits 1 above 1e-6.
 
     python3 scripts/freihand_eval_compare.py [--wildhand target/release/wildhand] [--samples 30]
 """
@@ -59,23 +61,26 @@ def measures(per_point, lo=0.0, hi=0.05, steps=100):
 def reference(xyz, verts, xyz_p, verts_p):
     n = len(xyz)
     k = [[] for _ in range(21)]; ka = [[] for _ in range(21)]
-    m = [[] for _ in range(778)]; ma = [[] for _ in range(778)]
+    m = [[] for _ in range(len(verts[0]))]; ma = [[] for _ in range(len(verts[0]))]
     f5, f15 = [], []
+    # The official rule: the shape is MANO's when the first predicted mesh has the ground
+    # truth's vertex count; otherwise the mesh errors are -1.
+    shape_is_mano = len(verts_p[0]) == len(verts[0])
     for i in range(n):
         x, v, xp, vp = map(np.array, (xyz[i], verts[i], xyz_p[i], verts_p[i]))
         for j, e in enumerate(np.linalg.norm(x - xp, axis=1)): k[j].append(e)
-        for j, e in enumerate(np.linalg.norm(v - vp[:len(v)], axis=1) if len(vp) >= len(v) else np.linalg.norm(v[:len(vp)] - vp, axis=1)): m[j].append(e)
         xa = align_w_scale(x, xp)
-        va = align_w_scale(v, vp) if vp.shape[0] == 778 else align_by_trafo(vp, align_w_scale(x, xp, True))
+        va = align_w_scale(v, vp) if shape_is_mano else align_by_trafo(vp, align_w_scale(x, xp, True))
         for j, e in enumerate(np.linalg.norm(x - xa, axis=1)): ka[j].append(e)
-        nv = min(len(v), len(va))
-        for j, e in enumerate(np.linalg.norm(v[:nv] - va[:nv], axis=1)): ma[j].append(e)
+        if shape_is_mano:
+            for j, e in enumerate(np.linalg.norm(v - vp, axis=1)): m[j].append(e)
+            for j, e in enumerate(np.linalg.norm(v - va, axis=1)): ma[j].append(e)
         f5.append(fscore(v, va, 0.005)); f15.append(fscore(v, va, 0.015))
-    m = [d for d in m if d]; ma = [d for d in ma if d]
-    (a, aa), (b, ba), (c, ca), (d, da) = measures(k), measures(ka), measures(m), measures(ma)
+    (a, aa), (b, ba) = measures(k), measures(ka)
+    (c, ca), (d, da) = (measures(m), measures(ma)) if shape_is_mano else ((-0.01, -1.0), (-0.01, -1.0))
     return {"xyz_mean3d_cm": a * 100, "xyz_auc3d": aa, "xyz_al_mean3d_cm": b * 100, "xyz_al_auc3d": ba,
             "mesh_mean3d_cm": c * 100, "mesh_auc3d": ca, "mesh_al_mean3d_cm": d * 100, "mesh_al_auc3d": da,
-            "f_score_5mm": np.mean(f5), "f_score_15mm": np.mean(f15), "pa_mpjpe_mm": b * 1000, "pa_mpvpe_mm": d * 1000}
+            "f_score_5mm": np.mean(f5), "f_score_15mm": np.mean(f15), "pa_mpjpe_mm": b * 1000, "pa_mpvpe_mm": d * 1000 if shape_is_mano else -1.0}
 
 
 def rotation(rng):
@@ -86,14 +91,14 @@ def rotation(rng):
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
-def fixture(n, seed, nverts, z):
-    """n random samples with z in `z` (metres): true keypoints and 778-vertex meshes, and
-    predictions that are each a similarity transform of the truth (every fifth a reflection)
-    plus 4 mm of noise, the meshes cut to `nverts` vertices."""
+def fixture(n, seed, nverts, z, true_verts=778):
+    """n random samples with z in `z` (metres): true keypoints and `true_verts`-vertex
+    meshes, and predictions that are each a similarity transform of the truth (every fifth
+    a reflection) plus 4 mm of noise, the meshes cut to `nverts` vertices."""
     rng = np.random.default_rng(seed)
     lo, hi = [-0.08, -0.08, z[0]], [0.08, 0.08, z[1]]
     xyz = [rng.uniform(lo, hi, size=(21, 3)) for _ in range(n)]
-    verts = [rng.uniform(lo, hi, size=(778, 3)) for _ in range(n)]
+    verts = [rng.uniform(lo, hi, size=(true_verts, 3)) for _ in range(n)]
     xyz_p, verts_p = [], []
     for i in range(n):
         r = rotation(rng)
@@ -101,7 +106,7 @@ def fixture(n, seed, nverts, z):
             r[0] = -r[0]  # a reflection
         s, t = rng.uniform(0.6, 1.4), rng.normal(scale=0.05, size=3)
         xyz_p.append((xyz[i] @ r.T) * s + t + rng.normal(scale=0.004, size=(21, 3)))
-        verts_p.append(((verts[i] @ r.T) * s + t + rng.normal(scale=0.004, size=(778, 3)))[:nverts])
+        verts_p.append(((verts[i] @ r.T) * s + t + rng.normal(scale=0.004, size=(true_verts, 3)))[:nverts])
     return xyz, verts, xyz_p, verts_p
 
 
@@ -111,9 +116,9 @@ def write_json(d, name, v):
     return os.path.join(d, name)
 
 
-def run(wildhand, n, seed, nverts):
+def run(wildhand, n, seed, nverts, true_verts=778):
     d = tempfile.mkdtemp(prefix="wildhand-freihand-")
-    xyz, verts, xyz_p, verts_p = fixture(n, seed, nverts, (0.4, 0.6))
+    xyz, verts, xyz_p, verts_p = fixture(n, seed, nverts, (0.4, 0.6), true_verts)
     K = [[[500.0, 0, 112], [0, 500.0, 112], [0, 0, 1]] for _ in range(n)]
     write_json(d, "training_K.json", K)
     write_json(d, "training_xyz.json", [x.tolist() for x in xyz])
@@ -126,17 +131,19 @@ def run(wildhand, n, seed, nverts):
 
 
 def compare(run):
-    """Runs `run(wildhand, samples, seed, nverts)` for MANO-sized and 700-vertex meshes,
-    prints each key's difference and exits 1 above 1e-6."""
+    """Runs `run(wildhand, samples, seed, nverts, true_verts)` for MANO-sized, 700-vertex and
+    804-vertex meshes, prints each key's difference and exits 1 above 1e-6."""
     ap = argparse.ArgumentParser()
     ap.add_argument("--wildhand", default="target/release/wildhand")
     ap.add_argument("--samples", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()
     worst = 0.0
-    for nverts in (778, 700):
-        ours, ref = run(a.wildhand, a.samples, a.seed + nverts, nverts)
-        print(f"meshes of {nverts} vertices, {a.samples} samples:")
+    # MANO's meshes, meshes cut short (not MANO's shape), and a data set of the built-in
+    # hand's 804-vertex meshes predicted with as many (MANO's shape by the official rule).
+    for nverts, true_verts in ((778, 778), (700, 778), (804, 804)):
+        ours, ref = run(a.wildhand, a.samples, a.seed + nverts, nverts, true_verts)
+        print(f"predicted meshes of {nverts} vertices against {true_verts}, {a.samples} samples:")
         for key, want in ref.items():
             diff = abs(ours[key] - want)
             worst = max(worst, diff)

@@ -57,10 +57,10 @@ def reference(xyz, verts, xyz_p, verts_p):
     return out
 
 
-def run(wildhand, n, seed, nverts):
+def run(wildhand, n, seed, nverts, true_verts=778):
     d = tempfile.mkdtemp(prefix="wildhand-ho3d-")
     # OpenGL's frame: in front of the camera, z < 0.
-    xyz, verts, xyz_p, verts_p = fixture(n, seed, nverts, (-0.6, -0.4))
+    xyz, verts, xyz_p, verts_p = fixture(n, seed, nverts, (-0.6, -0.4), true_verts)
     write_json(d, "evaluation_xyz.json", [x.tolist() for x in xyz])
     write_json(d, "evaluation_verts.json", [x.tolist() for x in verts])
     pred = write_json(d, "pred.json", [[x.tolist() for x in xyz_p], [x.tolist() for x in verts_p]])

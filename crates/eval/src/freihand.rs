@@ -6,8 +6,11 @@
 //!   Procrustes problem is solved with reflections allowed (as
 //!   `scipy.linalg.orthogonal_procrustes`: `R = U V^T` of `svd(A^T B)`, scale the sum of the
 //!   singular values); the prediction is rotated by `R^T`, scaled and mapped back into the
-//!   ground truth's units and place. Keypoints and mesh are aligned separately; a predicted
-//!   mesh that is not MANO's 778 vertices reuses the keypoints' transform, as the official
+//!   ground truth's units and place. Keypoints and mesh are aligned separately when the
+//!   shape "is MANO": as the official script decides it, once, from the first sample, when
+//!   the predicted mesh has the ground truth's vertex count (778 for MANO, 804 for a
+//!   data set of the built-in hand). Otherwise the mesh errors are reported as -1 and the
+//!   F-scores use the mesh moved by the keypoints' transform, as the official
 //!   `align_by_trafo` does (which centres the mesh on its own mean and does not divide by
 //!   the keypoints' norm: that quirk is kept, since it is what the published numbers used).
 //! - **Errors and curves** (`EvalUtil.get_measures(0, 0.05, 100)`): per keypoint (or
@@ -289,21 +292,33 @@ pub struct Scores {
     pub thresholds_m: Vec<f64>,
 }
 
+/// Whether the official evaluator treats the predicted shape as MANO's: the first
+/// sample's predicted mesh has the ground truth's vertex count.
+pub fn shape_is_mano(samples: &[Sample<'_>]) -> bool {
+    samples.first().is_some_and(|s| !s.verts.is_empty() && s.verts_pred.len() == s.verts.len())
+}
+
 /// Scores samples as the official evaluator does.
 pub fn score(samples: &[Sample<'_>]) -> Scores {
     let (mut xyz, mut xyz_al, mut mesh, mut mesh_al) = (Errors::default(), Errors::default(), Errors::default(), Errors::default());
     let (mut f5, mut f15) = (vec![], vec![]);
+    let mano = shape_is_mano(samples);
     for s in samples {
         xyz.feed(s.xyz, s.xyz_pred);
-        mesh.feed(s.verts, s.verts_pred);
         let (xyz_aligned, trafo) = align_w_scale(s.xyz, s.xyz_pred);
-        let verts_aligned = if s.verts_pred.len() == MANO_VERTICES { align_w_scale(s.verts, s.verts_pred).0 } else { align_by_trafo(s.verts_pred, &trafo) };
+        let verts_aligned = if mano { align_w_scale(s.verts, s.verts_pred).0 } else { align_by_trafo(s.verts_pred, &trafo) };
         xyz_al.feed(s.xyz, &xyz_aligned);
-        mesh_al.feed(s.verts, &verts_aligned);
+        if mano {
+            mesh.feed(s.verts, s.verts_pred);
+            mesh_al.feed(s.verts, &verts_aligned);
+        }
         f5.push(fscore(s.verts, &verts_aligned, 0.005).0);
         f15.push(fscore(s.verts, &verts_aligned, 0.015).0);
     }
-    let (a, b, c, d) = (xyz.measures(0.0, 0.05, 100), xyz_al.measures(0.0, 0.05, 100), mesh.measures(0.0, 0.05, 100), mesh_al.measures(0.0, 0.05, 100));
+    let (a, b) = (xyz.measures(0.0, 0.05, 100), xyz_al.measures(0.0, 0.05, 100));
+    // The official script's -1 for the mesh's errors when the shape is not MANO.
+    let unscored = Measures { mean: -0.01, median: -0.01, auc: -1.0, curve: vec![], thresholds: vec![] };
+    let (c, d) = if mano { (mesh.measures(0.0, 0.05, 100), mesh_al.measures(0.0, 0.05, 100)) } else { (unscored.clone(), unscored) };
     let avg = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
     Scores {
         count: samples.len(),
@@ -318,7 +333,7 @@ pub fn score(samples: &[Sample<'_>]) -> Scores {
         f_score_5mm: avg(&f5),
         f_score_15mm: avg(&f15),
         pa_mpjpe_mm: b.mean * 1000.0,
-        pa_mpvpe_mm: d.mean * 1000.0,
+        pa_mpvpe_mm: if mano { d.mean * 1000.0 } else { -1.0 },
         pck_al_curve: b.curve,
         thresholds_m: b.thresholds,
     }
