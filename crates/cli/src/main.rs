@@ -5,8 +5,8 @@
 /// back to the system and maps fresh ones, each page faulted in again: a photo's process
 /// faulted about 7,500 (`fit2d`) to 44,000 (`reconstruct`) times. mimalloc commits its
 /// arenas in large steps and keeps freed memory for reuse; the same processes fault about
-/// 800 times (39,700 for `reconstruct` with `MIMALLOC_ARENA_EAGER_COMMIT=0`). The README's
-/// Speed section has the timings and the memory it costs.
+/// 800 times (39,700 for `reconstruct` with `MIMALLOC_ARENA_EAGER_COMMIT=0`). docs/performance.md
+/// has the timings and the memory it costs.
 #[cfg(feature = "mimalloc")]
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;

@@ -77,7 +77,7 @@ impl Default for Settings {
 /// The 2D keypoints' filter (see [`smooth_keypoints`]): chosen on clips made from the two
 /// reference photos (`scripts/make_clip.sh`, the default path and a twice as fast one), where
 /// it gave a lower keypoint error than per-frame detection on all four and 4-6x less
-/// acceleration on the default path (README, "Video").
+/// acceleration on the default path (docs/video.md).
 pub const KEYPOINT_FILTER: OneEuroSettings = OneEuroSettings { min_cutoff: 1.0, beta: 10.0, d_cutoff: 1.0 };
 
 /// The parameters' filter (the hand's turn, shape and pose), chosen on the same clips.

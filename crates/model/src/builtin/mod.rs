@@ -6,7 +6,7 @@
 //! fingertip keypoint. Joints are defined by the regressor as centroids of the rings at the
 //! joints; skinning weights blend smoothly along each finger's chain; the ten shape
 //! components are displacement fields a person can name; the pose prior is the PCA of
-//! poses sampled within anatomical limits. See the README for the design and its figures.
+//! poses sampled within anatomical limits. docs/hand-model.md has the design and its figures.
 
 mod mesh;
 mod pose_prior;
