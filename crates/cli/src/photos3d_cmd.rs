@@ -31,6 +31,10 @@ pub struct BenchPhotos3dArgs {
     /// Keep the detector's side for every hand (no second reading from the depth evidence).
     #[arg(long)]
     detector_side: bool,
+    /// Annotated photos (image + keypoint JSON of the same name, e.g. ../shared/reference/wild):
+    /// the side of each annotated hand, by the detector and by the default solver.
+    #[arg(long)]
+    photos: Option<PathBuf>,
     /// Write the report here (JSON).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -68,8 +72,14 @@ pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
     let bar = if a.report.quiet || a.report.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(a.count as u64) };
     bar.set_style(indicatif::ProgressStyle::with_template("photos3d [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
     let t0 = std::time::Instant::now();
+    let annotated = match &a.photos {
+        Some(d) => wildhand_pipeline::noise::annotated_photos(d)?,
+        None => vec![],
+    };
+    let sides = wildhand_pipeline::photos3d::photo_sides(&stages, &det, &annotated, wildhand_pipeline::reconstruct::Solver::NetFit, a.detector.tiles)?;
     let r = wildhand_pipeline::photos3d::run(&stages, &det, &model, &bg, &opt, a.count, a.seed, &solvers, a.detector.tiles, &|| bar.inc(1))?;
     bar.finish_and_clear();
+    let r = wildhand_pipeline::photos3d::Report { photos: sides, ..r };
     if let Some(out) = &a.out {
         write_atomic(out, (serde_json::to_string_pretty(&r)? + "\n").as_bytes())?;
     }
@@ -103,6 +113,17 @@ pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
             row.mean.depth_order,
             row.mean.depth_mm,
             row.ms_per_hand
+        );
+    }
+    for p in &r.photos {
+        let yes = |b: Option<bool>| b.map_or("-", |b| if b { "right" } else { "wrong" });
+        println!(
+            "{}: annotated hand {}; side {} by the detector, {} by reconstruct ({})",
+            p.image,
+            if p.found { "found" } else { "not found" },
+            yes(p.detector_side_right),
+            yes(p.side_right),
+            p.reading.as_deref().unwrap_or("-")
         );
     }
     if let (Some(d), Some(b)) = (r.relative_depth_mm, r.relative_depth_best_scale_mm) {

@@ -424,4 +424,15 @@ fn photo_like_renders_and_their_3d_benchmark() {
     assert!(rows[0]["pa_mpvpe_mm"].as_f64().is_some() && rows[1]["pa_mpvpe_mm"].is_null(), "only the solvers give a mesh");
     let (ok, _, err) = wildhand(&["bench", "photos3d", "--count", "0"]);
     assert!(!ok && err.contains("--count"), "{err}");
+    // The reference photos' annotated hands keep their side (both right hands), by the
+    // detector and through the side decision.
+    let Some(photo) = reference("image_1.jpg") else { return };
+    let dir = photo.parent().unwrap().to_str().unwrap().to_string();
+    let (ok, out, err) = wildhand(&["bench", "photos3d", "--count", "1", "--solvers", "net", "--photos", &dir, "--json"]);
+    assert!(ok, "{err}");
+    let r: serde_json::Value = serde_json::from_str(&out).unwrap();
+    for name in ["image_0.jpg", "image_1.jpg"] {
+        let p = r["photos"].as_array().unwrap().iter().find(|p| p["image"].as_str().unwrap().ends_with(name)).unwrap_or_else(|| panic!("{name} not scored: {r}"));
+        assert_eq!((p["found"].as_bool(), p["detector_side_right"].as_bool(), p["side_right"].as_bool()), (Some(true), Some(true), Some(true)), "{name}: {p}");
+    }
 }

@@ -160,6 +160,9 @@ pub struct Report {
     /// The same at each hand's own least-squares scale (what a perfectly calibrated depth
     /// would give; the scale is fitted to the truth).
     pub relative_depth_best_scale_mm: Option<f64>,
+    /// The side on annotated photos, when the caller scored them too ([`photo_sides`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub photos: Vec<PhotoSide>,
 }
 
 /// One found hand's results: whether the detector read its side right, then per way its
@@ -228,6 +231,50 @@ fn one_photo(stages: &Stages<'_>, det: &Detector, p: &Photo, solvers: &[Solver],
     Ok(Some(Scored { detector_side_right: h.is_left == p.is_left, ways, relative_depth_mm }))
 }
 
+/// The side on annotated photos: per photo, whether the annotated hand was found (its
+/// keypoints within [`FOUND_WITHIN`] of the annotation's box) and whether the detector's
+/// handedness and the reconstruction (`solver`, the side decided with the depth evidence)
+/// give the annotation's side.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PhotoSide {
+    /// The photo.
+    pub image: String,
+    /// Whether the annotated hand was found.
+    pub found: bool,
+    /// The detector's side is the annotation's.
+    pub detector_side_right: Option<bool>,
+    /// The reconstruction's side is the annotation's.
+    pub side_right: Option<bool>,
+    /// How the reconstruction decided it (`detector` or `depth`).
+    pub reading: Option<String>,
+}
+
+/// The side of every annotated photo of `photos` (see [`PhotoSide`]), each at the default
+/// camera.
+pub fn photo_sides(stages: &Stages<'_>, det: &Detector, photos: &[(std::path::PathBuf, wildhand_model::keypoint_file::Keypoints2d)], solver: Solver, tiles: usize) -> Result<Vec<PhotoSide>> {
+    let mut out = vec![];
+    for (path, truth) in photos {
+        let img = wildhand_render::load_rgb(path)?;
+        let hands = det.detect_searching(&img, tiles)?;
+        let image = path.display().to_string();
+        let Some(h) = nearest_hand(&hands, &truth.points) else {
+            out.push(PhotoSide { image, found: false, detector_side_right: None, side_right: None, reading: None });
+            continue;
+        };
+        let (cam, from) = camera_for(img.width(), img.height(), None, None, None);
+        let scene = reconstruct(stages, &[Found::from(h)], solver, cam, from, image.clone(), img.dimensions())?;
+        let rec = &scene.hands[0];
+        out.push(PhotoSide {
+            image,
+            found: true,
+            detector_side_right: Some(h.is_left == truth.is_left),
+            side_right: Some(rec.is_left == truth.is_left),
+            reading: rec.side.as_ref().map(|s| s.reading.clone()),
+        });
+    }
+    Ok(out)
+}
+
 /// Draws `count` photo-like renders of `opt` (through a pinhole camera) from `seed`, finds
 /// each render's hand, solves it with every solver of `solvers` at the default camera, and
 /// scores every way against the truth; `progress` is called after each render.
@@ -293,5 +340,6 @@ pub fn run(
         rows,
         relative_depth_mm: mean(scored.iter().filter_map(|(_, s)| s.relative_depth_mm.map(|d| d.0))),
         relative_depth_best_scale_mm: mean(scored.iter().filter_map(|(_, s)| s.relative_depth_mm.map(|d| d.1))),
+        photos: vec![],
     })
 }
