@@ -185,9 +185,10 @@ pub struct Report {
     pub json: bool,
 }
 
-/// Prints a hand's plausibility warnings on stderr, each naming where the hand came from.
-pub fn warn_implausible(what: &str, rec: &wildhand_pipeline::hand::HandRecord) {
-    for w in rec.plausibility.iter().flat_map(|p| &p.warnings) {
+/// Prints a hand's warnings (plausibility, a close call on its side) on stderr, each naming
+/// where the hand came from.
+pub fn warn_hand(what: &str, rec: &wildhand_pipeline::hand::HandRecord) {
+    for w in rec.warnings() {
         eprintln!("warning: {what}: {w}");
     }
 }

@@ -172,7 +172,7 @@ fn fit_record(what: &str, solved: wildhand_pipeline::solve::Solved, is_left: boo
     let mut rec = solved.record(is_left, axis_angle);
     rec.seconds = Some(seconds);
     rec.check_finite().map_err(|e| anyhow::anyhow!(e))?;
-    crate::args::warn_implausible(what, &rec);
+    crate::args::warn_hand(what, &rec);
     let mesh = rec.mesh(faces);
     Ok((serde_json::to_value(&rec)?, mesh))
 }

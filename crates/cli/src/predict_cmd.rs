@@ -133,7 +133,7 @@ pub fn keypoint_record(p: &Predictor, k: &Keypoints2d) -> Result<(serde_json::Va
 pub fn record_of(q: Prediction, is_left: bool, p: &Predictor) -> Result<(serde_json::Value, Mesh)> {
     let r = HandRecord::from_frame(Solved::predicted(q, p), is_left, ToImage::as_right(is_left));
     r.check_finite().map_err(|e| anyhow!(e))?;
-    crate::args::warn_implausible("prediction", &r);
+    crate::args::warn_hand("prediction", &r);
     Ok((serde_json::to_value(&r)?, r.mesh(p.faces())))
 }
 

@@ -126,7 +126,7 @@ pub fn write_scene(img: &image::RgbImage, scene: &Scene, faces: &[[u32; 3]], dir
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the folder", dir.display()))?;
     let mut files = vec![];
     for (k, h) in scene.hands.iter().enumerate() {
-        crate::args::warn_implausible(&format!("{} hand {}", scene.image, k + 1), h);
+        crate::args::warn_hand(&format!("{} hand {}", scene.image, k + 1), h);
         let mesh = h.camera_mesh(faces).unwrap_or_else(|| h.mesh(faces));
         for ext in ["obj", "glb"] {
             let name = format!("hand_{}.{ext}", k + 1);

@@ -278,6 +278,22 @@ pub struct HandRecord {
 }
 
 impl HandRecord {
+    /// The hand's warnings: its plausibility report's, then a close call on its side.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out: Vec<String> = self.plausibility.iter().flat_map(|p| p.warnings.iter().cloned()).collect();
+        if let (Some(side), Some(other)) = (self.side.as_ref().filter(|s| s.close()), self.runner_up.as_deref()) {
+            let name = |left: bool| if left { "left" } else { "right" };
+            out.push(format!(
+                "its side was a close call: read as a {} hand (depth agreement {:.2}), the {} reading agrees at {:.2}; both are in hands.json (runner_up) and views.png",
+                name(self.is_left),
+                side.agreement,
+                name(other.is_left),
+                side.other_agreement.unwrap_or(f64::NAN)
+            ));
+        }
+        out
+    }
+
     /// A hand solved in a frame, taken into the image by `map`: `s` scaled, `t` and
     /// `joints2d` mapped as points, 3D points mirrored and `rot` through the model's
     /// mirror when the frame is mirrored.

@@ -151,3 +151,26 @@ fn the_views_show_a_close_calls_runner_up() {
     assert!(scene.hands[0].side.as_ref().unwrap().close());
     assert_eq!(rows(&scene), 2 * one, "a close call draws its runner-up's row");
 }
+
+/// A close call is a warning of the record's own; a clear win is not.
+#[test]
+fn a_close_call_is_a_warning() {
+    let model = HandModel::new(builtin(Side::Right)).unwrap();
+    let st = stages(&model);
+    let p = hand_photo(&model, &Backgrounds::Procedural, &PhotoOptions { left_share: 0.0, ..PhotoOptions::photo_like(256) }, 8).unwrap();
+    let (cam, from) = camera_for(256, 256, None, None, None);
+    let k = Keypoints2d { points: p.joints2d, confidence: [1.0; 21], is_left: false };
+    let mut h = reconstruct(&st, &[Found { keypoints: k, confidence: None, evidence: None }], Solver::Net, cam, from, String::new(), (256, 256)).unwrap().hands.remove(0);
+    let before = h.warnings().len();
+    let mut other = h.clone();
+    other.is_left = true;
+    h.runner_up = Some(Box::new(other));
+    let decision =
+        |agreement: f64, other: f64| wildhand_pipeline::reconstruct::SideDecision { reading: "detector".into(), detector_is_left: false, handedness: 0.6, agreement, other_agreement: Some(other) };
+    h.side = Some(decision(0.9, -0.8));
+    assert_eq!(h.warnings().len(), before);
+    h.side = Some(decision(0.3, 0.1));
+    let w = h.warnings();
+    assert_eq!(w.len(), before + 1);
+    assert!(w.last().unwrap().contains("close call") && w.last().unwrap().contains("right hand") && w.last().unwrap().contains("left reading"), "{w:?}");
+}
