@@ -119,6 +119,10 @@ pub struct PageHand {
     pub joints2d: Vec<[f64; 2]>,
     /// Whether its side was a close call (see `SideDecision::close`): the page says so.
     pub close_call: bool,
+    /// On a close call, the runner-up reading's GLB (base64, the camera's frame): the page
+    /// can show it in the hand's place.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub runner_up_glb: Option<String>,
     /// The record, as `hands.json` has it, less its vertices (which the GLB holds).
     pub record: serde_json::Value,
 }
@@ -214,6 +218,8 @@ pub fn photo_page(scene: &Scene, photo: &RgbImage, faces: &[[u32; 3]]) -> Result
     for (k, h) in scene.hands.iter().enumerate() {
         h.check_finite().map_err(|e| Error::Invalid(format!("{} hand {}: {e}", scene.image, k + 1)))?;
         let (mesh, weak) = camera_frame_mesh(h, faces, &scene.camera);
+        let close_call = h.side.as_ref().is_some_and(wildhand_pipeline::reconstruct::SideDecision::close);
+        let runner_up_glb = h.runner_up.as_deref().filter(|_| close_call).map(|r| STANDARD.encode(camera_frame_mesh(r, faces, &scene.camera).0.to_glb()));
         let mut record = serde_json::to_value(h)?;
         let strip = |o: &mut serde_json::Map<String, serde_json::Value>| {
             o.remove("vertices");
@@ -234,7 +240,8 @@ pub fn photo_page(scene: &Scene, photo: &RgbImage, faces: &[[u32; 3]]) -> Result
             obj: STANDARD.encode(mesh.to_obj()),
             weak_placement: weak,
             joints2d: h.joints2d.clone(),
-            close_call: h.side.as_ref().is_some_and(wildhand_pipeline::reconstruct::SideDecision::close),
+            close_call,
+            runner_up_glb,
             record,
         });
     }

@@ -187,21 +187,25 @@
     window.addEventListener('resize', draw);
 
     const loader = new THREE.GLTFLoader();
-    const loads = d.hands.map((h, k) => new Promise((resolve, reject) => {
-      const buf = bytes(h.glb);
-      loader.parse(buf.buffer, '', (gltf) => {
-        const material = new THREE.MeshStandardMaterial({ color: new THREE.Color(h.colour), roughness: 0.55, metalness: 0.0, side: THREE.DoubleSide });
-        gltf.scene.traverse((o) => { if (o.isMesh) o.material = material; });
-        const box = new THREE.Box3().setFromObject(gltf.scene);
-        const centre = box.getCenter(new THREE.Vector3());
-        const pivot = new THREE.Group();
-        pivot.position.copy(centre);
-        gltf.scene.position.copy(centre).negate();
-        pivot.add(gltf.scene);
-        world.add(pivot);
-        state.hands[k] = { label: h.label, pivot, centre, colour: h.colour };
-        resolve();
-      }, (e) => reject(new Error(`hand ${h.label}: ${e && e.message ? e.message : e}`)));
+    const parse = (b64, label) => new Promise((resolve, reject) => loader.parse(bytes(b64).buffer, '', resolve, (e) => reject(new Error(`hand ${label}: ${e && e.message ? e.message : e}`))));
+    const loads = d.hands.map((h, k) => Promise.all([parse(h.glb, h.label), h.runner_up_glb ? parse(h.runner_up_glb, `${h.label} (runner-up)`) : null]).then(([gltf, alt]) => {
+      const material = new THREE.MeshStandardMaterial({ color: new THREE.Color(h.colour), roughness: 0.55, metalness: 0.0, side: THREE.DoubleSide });
+      gltf.scene.traverse((o) => { if (o.isMesh) o.material = material; });
+      const box = new THREE.Box3().setFromObject(gltf.scene);
+      const centre = box.getCenter(new THREE.Vector3());
+      const pivot = new THREE.Group();
+      pivot.position.copy(centre);
+      gltf.scene.position.copy(centre).negate();
+      pivot.add(gltf.scene);
+      // A close call's runner-up turns with the hand, hidden until its card asks for it.
+      if (alt) {
+        alt.scene.traverse((o) => { if (o.isMesh) o.material = material; });
+        alt.scene.position.copy(centre).negate();
+        alt.scene.visible = false;
+        pivot.add(alt.scene);
+      }
+      world.add(pivot);
+      state.hands[k] = { label: h.label, pivot, centre, colour: h.colour, main: gltf.scene, alt: alt ? alt.scene : null };
     }));
 
     // The hand nearest the pointer on `view`, by its centre's place on the screen.
@@ -292,13 +296,24 @@
       const warnings = [...((pl && pl.warnings) || [])];
       if (h.weak_placement) warnings.push('not placed by the pinhole fit: drawn at the weak-perspective camera\u2019s depth');
       if (h.close_call) {
-        warnings.push(`a close call: the ${other} hand, its depth mirrored, agrees with the landmark model\u2019s depth nearly as well (${fmt(sd.other_agreement, 2)} against ${fmt(sd.agreement, 2)}); it is in hands.json as runner_up and in views.png`);
+        warnings.push(`a close call: the ${other} hand, its depth mirrored, agrees with the landmark model\u2019s depth nearly as well (${fmt(sd.other_agreement, 2)} against ${fmt(sd.agreement, 2)}); it is in hands.json as runner_up, in views.png, and below`);
       }
       const n = k + 1;
+      const swap = h.runner_up_glb ? el('label', { class: 'runner-up' }, el('input', { type: 'checkbox', id: `runner-up-${n}` }), ` show the runner-up instead (the ${other} hand, its depth mirrored)`) : null;
+      if (swap) {
+        swap.querySelector('input').addEventListener('change', (e) => {
+          const s = state.hands[k];
+          if (!s || !s.alt) return;
+          s.alt.visible = e.target.checked;
+          s.main.visible = !e.target.checked;
+          draw();
+        });
+      }
       const card = el('article', { class: 'hand', 'data-label': h.label },
         el('h2', {}, el('span', { class: 'swatch', style: `background:${h.colour}` }), `Hand ${h.label}`),
         closeup(h, k),
         warnings.length ? el('ul', { class: 'warnings' }, ...warnings.map((w) => el('li', { text: w }))) : el('p', { class: 'ok', text: 'No warning: every joint within its range, no overlap.' }),
+        ...(swap ? [swap] : []),
         table(rows),
         el('p', { class: 'downloads' },
           el('a', { href: `data:model/gltf-binary;base64,${h.glb}`, download: `hand_${n}.glb`, text: `hand_${n}.glb` }), ' ',
