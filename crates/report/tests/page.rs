@@ -275,3 +275,32 @@ fn the_folder_index_links_each_page_and_escapes_names() {
     assert!(html.contains("<a href=\"a&lt;b&gt;/index.html\">a&lt;b&gt;.jpg</a>: 2 hands"));
     assert!(html.contains("<li>c.jpg: failed</li>"));
 }
+
+/// A close call's runner-up is embedded, its mesh the runner-up's own in the camera's
+/// frame; a clear win's is not, and the records drop the runner-up's vertices.
+#[test]
+fn a_close_calls_runner_up_is_embedded_and_a_clear_wins_is_not() {
+    let m = model();
+    let mut s = scene(&m, "close.png");
+    let mut other = s.hands[1].clone();
+    other.is_left = true;
+    let decision =
+        |agreement: f64, other: f64| wildhand_pipeline::reconstruct::SideDecision { reading: "depth".into(), detector_is_left: true, handedness: 0.4, agreement, other_agreement: Some(other) };
+    s.hands[0].runner_up = Some(Box::new(other.clone()));
+    s.hands[0].side = Some(decision(0.3, 0.1));
+    s.hands[1].runner_up = Some(Box::new(other.clone()));
+    s.hands[1].side = Some(decision(0.9, -0.9));
+    let d = photo_data(&photo_page(&s, &photo(), m.faces()).unwrap());
+    assert!(d.hands[0].close_call && !d.hands[1].close_call);
+    assert!(d.hands[1].runner_up_glb.is_none());
+    let glb = decode(d.hands[0].runner_up_glb.as_deref().unwrap()).unwrap();
+    let (pos, _) = read_glb(&glb);
+    let want = camera_frame_mesh(&other, m.faces(), &s.camera).0.vertices;
+    assert_eq!(pos.len(), want.len());
+    for (a, b) in pos.iter().zip(&want) {
+        assert!((0..3).all(|k| (a[k] as f64 - b[k]).abs() < 1e-6), "{a:?} against {b:?}");
+    }
+    for h in &d.hands {
+        assert!(h.record["runner_up"].get("vertices").is_none() && h.record["runner_up"]["camera"].get("vertices").is_none());
+    }
+}
