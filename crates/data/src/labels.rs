@@ -65,7 +65,8 @@ pub struct LabelLine {
     /// The sample a crop was cut from.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,
-    /// Whether a crop was mirrored.
+    /// Whether a crop was mirrored, or a photo-like render is its hand's render mirrored
+    /// (its parameters and weak camera are then the unmirrored hand's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mirrored: Option<bool>,
 }

@@ -72,9 +72,13 @@ pub struct Photo {
     pub camera: WeakPerspective,
     /// Under a pinhole camera: the camera, and the hand in its frame.
     pub pinhole: Option<PinholeTruth>,
-    /// Whether the photo shows a left hand: the right hand's render mirrored about the
-    /// principal point's column (`betas`, `pose` and `camera` are the right hand's).
+    /// Whether the photo shows a left hand (a right model's render mirrored, or a left
+    /// model's not).
     pub is_left: bool,
+    /// Whether the render was mirrored about the principal point's column: `betas`, `pose`
+    /// and `camera` are then the unmirrored hand's, and the truth's vertices wind the other
+    /// way round.
+    pub mirrored: bool,
     /// Shape.
     pub betas: Vec<f64>,
     /// The 10 PCA pose coefficients.
@@ -82,8 +86,8 @@ pub struct Photo {
 }
 
 /// The truth of a photo drawn through a pinhole camera: points in the camera's frame
-/// (metres, OpenCV axes: x right, y down, z forward), mirrored with the photo for a left
-/// hand.
+/// (metres, OpenCV axes: x right, y down, z forward), mirrored with the photo when it is
+/// (the vertices then wind the model's faces the other way round).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PinholeTruth {
     /// The camera.
@@ -98,9 +102,10 @@ fn unit(v: [f64; 3]) -> [f64; 3] {
     scale(&v, 1.0 / norm(&v).max(1e-12))
 }
 
-/// The rotation that shows the rest hand upright (fingers up the image), palm to the
-/// camera, from the rest keypoints (OpenPose order): wrist 0, index base 5, middle base 9,
-/// little base 17.
+/// The rotation that shows the rest hand upright (fingers up the image), from the rest
+/// keypoints (OpenPose order): wrist 0, index base 5, middle base 9, little base 17. It turns
+/// `(middle base - wrist) x (index base - little base)` to the camera, which for a right hand
+/// is the back's outward normal: the back faces the camera.
 pub fn upright(rest: &[[f64; 3]]) -> Mat3<f64> {
     let f = unit(sub(&rest[9], &rest[0]));
     let across = unit(sub(&rest[5], &rest[17]));
@@ -171,7 +176,8 @@ pub fn hand_photo(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, 
     let pose: Vec<f64> = (0..10).map(|_| (opt.pose_sd * rng.normal()).clamp(-2.5, 2.5)).collect();
     let rest = model.keypoints(&cfg, &Params { betas: &vec![0.0; nb], pose: &[0.0; 10], global_orient: &[0.0; 3] })?;
     let rest: Vec<[f64; 3]> = rest.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-    // Upright, then the back of the hand half the time, then a yaw, tilt and roll.
+    // Upright (the back to the camera), then turned to show the palm half the time, then a
+    // yaw, tilt and roll.
     let back = if rng.uniform() < 0.5 { rodrigues(&[0.0, std::f64::consts::PI, 0.0]) } else { wildhand_model::rotation::identity() };
     let deg = std::f64::consts::PI / 180.0;
     let yaw = rodrigues(&[0.0, rng.range(-40.0, 40.0) * deg, 0.0]);
@@ -252,7 +258,7 @@ pub fn hand_photo(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, 
     let kp_hand: Vec<[f64; 3]> = out.keypoints.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     let (arm_v, arm_f) = forearm(&kp_hand);
     if opt.appearance {
-        palm_and_nails(model, &rest, &mut colors);
+        palm_and_nails(model, &mut colors)?;
     }
     let mut target = Target::new(opt.width, opt.height, opt.antialias.clamp(1, 4));
     // Under the pinhole camera both meshes go into the camera's frame first.
@@ -280,8 +286,10 @@ pub fn hand_photo(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, 
     composite(&target.resolve(), &mut image, 1.0);
     // A left hand: the whole photo mirrored about the principal point's column, which in
     // the camera's frame is x to -x (with the centred principal point, u to w - 1 - u).
-    let is_left = opt.left_share > 0.0 && SplitMix64::new(seed ^ LEFT_STREAM).uniform() < opt.left_share;
-    if is_left {
+    let mirrored = opt.left_share > 0.0 && SplitMix64::new(seed ^ LEFT_STREAM).uniform() < opt.left_share;
+    // A left model's hand is a left hand; mirrored, a right one.
+    let is_left = mirrored != (model.data().side == wildhand_model::Side::Left);
+    if mirrored {
         image::imageops::flip_horizontal_in_place(&mut image);
         let w1 = w - 1.0;
         for i in 0..NUM_KEYPOINTS {
@@ -294,26 +302,36 @@ pub fn hand_photo(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, 
             }
         }
     }
-    Ok(Photo { image, joints2d, joints3d, camera, pinhole: cam_joints, is_left, betas, pose })
+    Ok(Photo { image, joints2d, joints3d, camera, pinhole: cam_joints, is_left, mirrored, betas, pose })
 }
 
 /// The seed of the stream that picks a photo's side (independent of every other choice).
 const LEFT_STREAM: u64 = 0x6c65_6674_6861_6e64;
 
-/// Colours that tell the palm from the back, on the rest hand's vertices: the palm side
-/// (normals towards the palm's normal) lighter and pinker, as real palms are for every
-/// skin tone, fading across the hand's sides; and a nail on the back of each fingertip:
-/// vertices within 9 mm of the tip vertex whose normal points away from the pad, pale
-/// pink with a whiter free edge at the tip.
-fn palm_and_nails(model: &HandModel<f64>, rest_kp: &[[f64; 3]], colors: &mut [[f32; 3]]) {
+/// Colours that tell the palm from the back, on the template's vertices (the flat hand
+/// the colours are painted on): the palm side (normals towards the palm's normal) lighter
+/// and pinker, as real palms are for every skin tone, fading across the hand's sides; and a
+/// nail on the back of each fingertip: vertices within 9 mm of the tip vertex whose normal
+/// points away from the pad, pale pink with a whiter free edge at the tip. A finger's pad
+/// is the side it flexes towards, from the flat hand to the model's mean pose (which every
+/// natural pose bends about), so the thumb's nail faces its own way.
+pub(crate) fn palm_and_nails(model: &HandModel<f64>, colors: &mut [[f32; 3]]) -> Result<()> {
+    let nb = model.num_betas();
+    let zero = vec![0.0; nb];
+    let at = |flat: bool| -> Result<Vec<[f64; 3]>> {
+        let cfg = PoseConfig { flat_hand_mean: flat, ..PoseConfig::default() };
+        Ok(model.keypoints(&cfg, &Params { betas: &zero, pose: &[0.0; 10], global_orient: &[0.0; 3] })?.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
+    };
+    let (flat, mean) = (at(true)?, at(false)?);
     let rest_v: Vec<[f64; 3]> = model.data().v_template.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     let normals = vertex_normals(&rest_v, model.faces());
-    let up = upright(rest_kp);
-    // The palm's outward normal in the rest frame: the direction `upright` turns to the camera (-z).
-    let palm = [-up[6], -up[7], -up[8]];
+    let up = upright(&flat);
+    // The back's outward normal in the rest frame is the direction `upright` turns to the
+    // camera (-z), `-row 3`; the palm's is its opposite.
+    let palm = [up[6], up[7], up[8]];
+    let dot3 = |a: &[f64; 3], n: &[f32; 3]| a[0] * n[0] as f64 + a[1] * n[1] as f64 + a[2] * n[2] as f64;
     for (c, n) in colors.iter_mut().zip(&normals) {
-        let d = n[0] as f64 * palm[0] + n[1] as f64 * palm[1] + n[2] as f64 * palm[2];
-        let w = ((d + 0.2) / 0.6).clamp(0.0, 1.0) as f32;
+        let w = ((dot3(&palm, n) + 0.2) / 0.6).clamp(0.0, 1.0) as f32;
         let lit = [c[0] * 1.12 + 0.05, c[1] * 1.04 + 0.02, c[2] * 1.06 + 0.03];
         for k in 0..3 {
             c[k] = (c[k] * (1.0 - w) + lit[k].min(1.0) * w).clamp(0.0, 1.0);
@@ -321,22 +339,16 @@ fn palm_and_nails(model: &HandModel<f64>, rest_kp: &[[f64; 3]], colors: &mut [[f
     }
     // The fingertips in OpenPose order are 4, 8, 12, 16, 20; each finger's last bone runs
     // from the keypoint before its tip.
-    let tips = model.data().tips;
-    for (f, &tip) in tips.iter().enumerate() {
+    for (f, &tip) in model.data().tips.iter().enumerate() {
         let tip_p = rest_v[tip as usize];
-        let dip = rest_kp[4 * f + 3];
-        let along = unit(sub(&tip_p, &dip));
-        // The nail faces away from the pad: the back of the hand's normal, less its part
-        // along the finger.
-        let back = scale(&palm, -1.0);
-        let a = back[0] * along[0] + back[1] * along[1] + back[2] * along[2];
-        let dorsal = unit(sub(&back, &scale(&along, a)));
+        let along = unit(sub(&tip_p, &flat[4 * f + 3]));
+        // The pad: where the tip moves as the finger flexes, less its part along the finger.
+        let flex = sub(&mean[4 * f + 4], &flat[4 * f + 4]);
+        let a = flex[0] * along[0] + flex[1] * along[1] + flex[2] * along[2];
+        let dorsal = scale(&unit(sub(&flex, &scale(&along, a))), -1.0);
         for (i, v) in rest_v.iter().enumerate() {
             let r = sub(v, &tip_p);
-            let dist = norm(&r);
-            let n = normals[i];
-            let facing = n[0] as f64 * dorsal[0] + n[1] as f64 * dorsal[1] + n[2] as f64 * dorsal[2];
-            if dist < 0.009 && facing > 0.35 {
+            if norm(&r) < 0.009 && dot3(&dorsal, &normals[i]) > 0.35 {
                 // The free edge: the last 2.5 mm towards the tip.
                 let edge = -(r[0] * along[0] + r[1] * along[1] + r[2] * along[2]) < 0.0025;
                 let nail: [f32; 3] = if edge { [0.96, 0.93, 0.9] } else { [0.93, 0.74, 0.72] };
@@ -345,13 +357,14 @@ fn palm_and_nails(model: &HandModel<f64>, rest_kp: &[[f64; 3]], colors: &mut [[f
             }
         }
     }
+    Ok(())
 }
 
 impl Photo {
     /// The photo's line of `labels.jsonl` (its `image` left empty for the caller): the 2D
-    /// keypoints, `R J`, the parameters and weak camera, the side (a left hand is a
-    /// mirrored right one: `mirrored` is true and the parameters are the right hand's),
-    /// and under a pinhole camera `joints3d_cam` and `K`.
+    /// keypoints, `R J`, the parameters and weak camera, the side and `mirrored` (when true,
+    /// the parameters and weak camera are the unmirrored hand's: `joints2d` and the 3D
+    /// points are theirs mirrored), and under a pinhole camera `joints3d_cam` and `K`.
     pub fn label(&self) -> wildhand_data::labels::LabelLine {
         let (joints3d_cam, k, intrinsics) = match &self.pinhole {
             Some(t) => (Some(t.joints.to_vec()), Some(t.camera.matrix()), Some([t.camera.focal, t.camera.focal, t.camera.principal[0], t.camera.principal[1]])),
@@ -366,7 +379,7 @@ impl Photo {
             t: Some(self.camera.t),
             s: Some(self.camera.s),
             is_left: self.is_left,
-            mirrored: Some(self.is_left),
+            mirrored: Some(self.mirrored),
             joints3d_cam,
             k,
             intrinsics,
@@ -385,4 +398,44 @@ pub fn write_photo_dataset(model: &HandModel<f64>, bg: &Backgrounds, opt: &Photo
         write_atomic(&dir.join(&line.image), &crate::png_rgb(&p.image))?;
         Ok(wildhand_data::labels::to_line(&line))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The built-in right hand's rest frame has y out of the back of the hand (its mesh's own
+    /// axes): the palm's tone goes on the vertices facing -y, the nails on the fingertips'
+    /// +y side.
+    #[test]
+    fn the_palm_tone_and_the_nails_go_on_their_own_sides() {
+        let model = HandModel::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right)).unwrap();
+        let v: Vec<[f64; 3]> = model.data().v_template.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        let normals = vertex_normals(&v, model.faces());
+        let grey = [0.5f32, 0.4, 0.35];
+        let mut colors = vec![grey; v.len()];
+        palm_and_nails(&model, &mut colors).unwrap();
+        let (mut palm, mut back, mut np, mut nb_) = (0.0, 0.0, 0, 0);
+        for (c, n) in colors.iter().zip(&normals) {
+            let lift = c[0] - grey[0];
+            if n[1] < -0.7 {
+                palm += lift;
+                np += 1;
+            } else if n[1] > 0.7 {
+                back += lift;
+                nb_ += 1;
+            }
+        }
+        let (palm, back) = (palm / np as f32, back / nb_ as f32);
+        assert!(palm > 0.05 && palm > 4.0 * back.max(0.0), "palm lifted {palm}, back {back}");
+        // Each nail (the recoloured vertices near a tip) sits on the tip's +y side.
+        for (f, &tip) in model.data().tips.iter().enumerate() {
+            let t = v[tip as usize];
+            let nail: Vec<&[f64; 3]> =
+                v.iter().zip(&colors).filter(|(p, c)| sub(p, &t).iter().map(|d| d * d).sum::<f64>() < 0.009f64.powi(2) && (c[2] - grey[2]).abs() > 0.2).map(|(p, _)| p).collect();
+            assert!(!nail.is_empty(), "finger {f}: no nail");
+            let y = nail.iter().map(|p| p[1] - t[1]).sum::<f64>() / nail.len() as f64;
+            assert!(y > 0.0, "finger {f}: the nail is {y} m along y from the tip (the back is +y)");
+        }
+    }
 }

@@ -74,6 +74,18 @@ fn a_left_hand_is_the_right_hands_photo_mirrored() {
     }
 }
 
+/// A left model's photo shows a left hand unless it is mirrored.
+#[test]
+fn a_left_models_photo_is_a_left_hand() {
+    let m = HandModel::new(builtin(Side::Left)).unwrap();
+    let bg = Backgrounds::Procedural;
+    for (share, left) in [(0.0, true), (1.0, false)] {
+        let p = hand_photo(&m, &bg, &PhotoOptions { left_share: share, ..PhotoOptions::photo_like(128) }, 3).unwrap();
+        assert_eq!((p.is_left, p.mirrored), (left, share > 0.0));
+        assert_eq!(p.label().is_left, left);
+    }
+}
+
 #[test]
 fn appearance_changes_colours_only() {
     let m = model();
@@ -124,7 +136,7 @@ fn the_data_set_is_the_same_bytes_for_a_seed_and_its_labels_read_back() {
         assert!(close(l.joints2d.as_deref().unwrap().as_flattened(), p.joints2d.as_flattened()), "sample {i}: joints2d");
         assert_eq!(l.k, Some(t.camera.matrix()));
         assert_eq!(l.is_left, p.is_left);
-        assert_eq!(l.mirrored, Some(p.is_left));
+        assert_eq!(l.mirrored, Some(p.is_left), "a right model's photo is left when mirrored");
         lefts += l.is_left as usize;
         let img = image::open(dirs[0].join(&l.image)).unwrap().to_rgb8();
         assert_eq!(img, p.image);
