@@ -176,8 +176,10 @@ fn on_dataset(a: &ReconstructArgs, st: &Settings, name: &str, t0: Instant) -> Re
             let img = wildhand_render::load_photo(&s.image)?.image;
             let hands = det.detect_searching(&img, a.detector.tiles).map_err(|e| anyhow::anyhow!("{}: detector: {e}", s.image.display()))?;
             let mut found = wildhand_pipeline::reconstruct::Found::from(hands.first().with_context(|| format!("{}: the detector found no hand", s.image.display()))?);
-            // The data set knows the hand's side; the detector's guess does not decide it.
+            // The data set knows the hand's side; neither the detector's guess nor the side
+            // decision (which needs the evidence) overrules it.
             found.keypoints.is_left = s.is_left;
+            found.evidence = None;
             let cam = wildhand_model::camera::Pinhole { focal: (fx + fy) / 2.0, principal: [cx, cy] };
             let scene = wildhand_pipeline::reconstruct::reconstruct(&stages, &[found], st.solver, cam, wildhand_pipeline::hand::FocalFrom::Flag, s.id.clone(), (img.width(), img.height()))?;
             let c = scene.hands.first().and_then(|h| h.camera.clone()).with_context(|| format!("{}: the hand could not be placed", s.id))?;

@@ -51,9 +51,9 @@ pub struct Stages<'m> {
 /// palm cast the same keypoints; the landmark model's handedness and its depth are two
 /// readings of that choice, and they do not always fail together. Chosen on photo-like
 /// renders (`wildhand bench photos3d`, seeds 777 and 4242; both sides): solving the
-/// other side where the agreement was under 0 raised the side read right from 68% to 82%
-/// and from 61% to 75% of the hands found; every annotated hand of the reference photos
-/// agrees at 0.36 or more and keeps its side.
+/// other side where the agreement was under 0 raised the side read right (`net-fit`) from
+/// 66% to 80% and from 68% to 77% of the hands found; every annotated hand of the
+/// reference photos agrees at 0.36 or more and keeps its side.
 pub const SIDE_AGREEMENT_MIN: f64 = 0.0;
 
 /// How a hand's side, and with it its depth reading, was decided.
@@ -284,8 +284,9 @@ pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera:
             if let Some(ev) = &f.evidence {
                 let a = depth_agreement(&r, ev);
                 let mut side = SideDecision { reading: "detector".into(), detector_is_left: f.keypoints.is_left, handedness: ev.handedness, agreement: a, other_agreement: None };
-                if a < stages.side_agreement_min {
-                    let other = placed(&Keypoints2d { is_left: !f.keypoints.is_left, ..f.keypoints.clone() }, i)?;
+                // The other reading is a second opinion: if it cannot be solved, the
+                // detector's reading stands.
+                if let Some(other) = (a < stages.side_agreement_min).then(|| placed(&Keypoints2d { is_left: !f.keypoints.is_left, ..f.keypoints.clone() }, i).ok()).flatten() {
                     let b = depth_agreement(&other, ev);
                     side.other_agreement = Some(b);
                     let loser = if b > a {
