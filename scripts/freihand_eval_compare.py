@@ -77,10 +77,10 @@ def reference(xyz, verts, xyz_p, verts_p):
             for j, e in enumerate(np.linalg.norm(v - va, axis=1)): ma[j].append(e)
         f5.append(fscore(v, va, 0.005)); f15.append(fscore(v, va, 0.015))
     (a, aa), (b, ba) = measures(k), measures(ka)
-    (c, ca), (d, da) = (measures(m), measures(ma)) if shape_is_mano else ((-0.01, -1.0), (-0.01, -1.0))
+    (c, ca), (d, da) = (measures(m), measures(ma)) if shape_is_mano else ((-1.0, -1.0), (-1.0, -1.0))
     return {"xyz_mean3d_cm": a * 100, "xyz_auc3d": aa, "xyz_al_mean3d_cm": b * 100, "xyz_al_auc3d": ba,
             "mesh_mean3d_cm": c * 100, "mesh_auc3d": ca, "mesh_al_mean3d_cm": d * 100, "mesh_al_auc3d": da,
-            "f_score_5mm": np.mean(f5), "f_score_15mm": np.mean(f15), "pa_mpjpe_mm": b * 1000, "pa_mpvpe_mm": d * 1000 if shape_is_mano else -1.0}
+            "f_score_5mm": np.mean(f5), "f_score_15mm": np.mean(f15), "pa_mpjpe_mm": b * 1000, "pa_mpvpe_mm": d * 1000 if shape_is_mano else None}
 
 
 def rotation(rng):
@@ -145,6 +145,11 @@ def compare(run):
         ours, ref = run(a.wildhand, a.samples, a.seed + nverts, nverts, true_verts)
         print(f"predicted meshes of {nverts} vertices against {true_verts}, {a.samples} samples:")
         for key, want in ref.items():
+            if want is None or ours[key] is None:
+                diff = 0.0 if want is None and ours[key] is None else float("inf")
+                print(f"  {key:26s} ours {ours[key]}  numpy {want}")
+                worst = max(worst, diff)
+                continue
             diff = abs(ours[key] - want)
             worst = max(worst, diff)
             print(f"  {key:26s} ours {ours[key]:.9f}  numpy {want:.9f}  |diff| {diff:.2e}")

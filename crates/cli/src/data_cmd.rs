@@ -470,8 +470,13 @@ pub fn eval(a: EvalArgs) -> Result<()> {
             write_atomic(&a.out.join("freihand.json"), (serde_json::to_string_pretty(&scores)? + "\n").as_bytes())?;
             if !a.json {
                 println!(
-                    "eval: FreiHAND (official definitions), {} samples: PA-MPJPE {:.2} mm, PA-MPVPE {:.2} mm, F@5 {:.3}, F@15 {:.3}, aligned AUC {:.3}",
-                    scores.count, scores.pa_mpjpe_mm, scores.pa_mpvpe_mm, scores.f_score_5mm, scores.f_score_15mm, scores.xyz_al_auc3d
+                    "eval: FreiHAND (official definitions), {} samples: PA-MPJPE {:.2} mm, PA-MPVPE {}, F@5 {:.3}, F@15 {:.3}, aligned AUC {:.3}",
+                    scores.count,
+                    scores.pa_mpjpe_mm,
+                    scores.pa_mpvpe_mm.map_or("not scored (the mesh is not the truth's size)".to_string(), |v| format!("{v:.2} mm")),
+                    scores.f_score_5mm,
+                    scores.f_score_15mm,
+                    scores.xyz_al_auc3d
                 );
             }
         }

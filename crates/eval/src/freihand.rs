@@ -9,7 +9,8 @@
 //!   ground truth's units and place. Keypoints and mesh are aligned separately when the
 //!   shape "is MANO": as the official script decides it, once, from the first sample, when
 //!   the predicted mesh has the ground truth's vertex count (778 for MANO, 804 for a
-//!   data set of the built-in hand). Otherwise the mesh errors are reported as -1 and the
+//!   data set of the built-in hand). Otherwise the mesh errors are reported as the official
+//!   -1.0, written -100 in cm (its `*= 100`), and the
 //!   F-scores use the mesh moved by the keypoints' transform, as the official
 //!   `align_by_trafo` does (which centres the mesh on its own mean and does not divide by
 //!   the keypoints' norm: that quirk is kept, since it is what the published numbers used).
@@ -173,7 +174,8 @@ pub fn align_by_trafo(mesh: &[P3], t: &Trafo) -> Vec<P3> {
         .collect()
 }
 
-/// MANO's vertex count: a predicted mesh of another size reuses the keypoints' transform.
+/// MANO's vertex count (FreiHAND's ground-truth meshes have it; whether a prediction's
+/// shape is MANO's is decided against the ground truth's count, see [`shape_is_mano`]).
 pub const MANO_VERTICES: usize = 778;
 
 /// Per point, distances over samples: `EvalUtil`'s store.
@@ -284,8 +286,12 @@ pub struct Scores {
     pub f_score_15mm: f64,
     /// `xyz_al_mean3d` in mm: PA-MPJPE as papers report it.
     pub pa_mpjpe_mm: f64,
-    /// `mesh_al_mean3d` in mm: PA-MPVPE.
-    pub pa_mpvpe_mm: f64,
+    /// `mesh_al_mean3d` in mm: PA-MPVPE (none when the mesh is not scored).
+    pub pa_mpvpe_mm: Option<f64>,
+    /// Whether the mesh was scored: the shape is MANO's by the official rule
+    /// ([`shape_is_mano`]); otherwise the mesh's mean errors are the official -100 and its
+    /// AUCs -1.
+    pub shape_is_mano: bool,
     /// The aligned keypoints' PCK curve (0 to 5 cm, 100 thresholds).
     pub pck_al_curve: Vec<f64>,
     /// Its thresholds, metres.
@@ -316,8 +322,9 @@ pub fn score(samples: &[Sample<'_>]) -> Scores {
         f15.push(fscore(s.verts, &verts_aligned, 0.015).0);
     }
     let (a, b) = (xyz.measures(0.0, 0.05, 100), xyz_al.measures(0.0, 0.05, 100));
-    // The official script's -1 for the mesh's errors when the shape is not MANO.
-    let unscored = Measures { mean: -0.01, median: -0.01, auc: -1.0, curve: vec![], thresholds: vec![] };
+    // The official script's -1.0 for the mesh's errors when the shape is not MANO, which
+    // its `*= 100` writes as -100 (cm).
+    let unscored = Measures { mean: -1.0, median: -1.0, auc: -1.0, curve: vec![], thresholds: vec![] };
     let (c, d) = if mano { (mesh.measures(0.0, 0.05, 100), mesh_al.measures(0.0, 0.05, 100)) } else { (unscored.clone(), unscored) };
     let avg = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
     Scores {
@@ -333,7 +340,8 @@ pub fn score(samples: &[Sample<'_>]) -> Scores {
         f_score_5mm: avg(&f5),
         f_score_15mm: avg(&f15),
         pa_mpjpe_mm: b.mean * 1000.0,
-        pa_mpvpe_mm: if mano { d.mean * 1000.0 } else { -1.0 },
+        pa_mpvpe_mm: mano.then_some(d.mean * 1000.0),
+        shape_is_mano: mano,
         pck_al_curve: b.curve,
         thresholds_m: b.thresholds,
     }

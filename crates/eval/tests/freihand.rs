@@ -101,7 +101,7 @@ fn a_perfect_prediction_scores_perfectly() {
     let verts = cloud(&mut rng, 778);
     let s = score(&[wildhand_eval::freihand::Sample { xyz: &xyz, verts: &verts, xyz_pred: &xyz, verts_pred: &verts }]);
     // The official 1e-8 added to each norm leaves the scale 1e-7 short: nanometres.
-    assert!(s.pa_mpjpe_mm < 1e-4 && s.pa_mpvpe_mm < 1e-4 && s.xyz_mean3d_cm == 0.0, "{} {} {}", s.pa_mpjpe_mm, s.pa_mpvpe_mm, s.xyz_mean3d_cm);
+    assert!(s.pa_mpjpe_mm < 1e-4 && s.pa_mpvpe_mm.unwrap() < 1e-4 && s.xyz_mean3d_cm == 0.0, "{} {:?} {}", s.pa_mpjpe_mm, s.pa_mpvpe_mm, s.xyz_mean3d_cm);
     assert_eq!((s.f_score_5mm, s.f_score_15mm), (1.0, 1.0));
     // (Those nanometres miss the threshold 0, so the first of 100 PCK values is 0.)
     assert!(s.xyz_al_auc3d > 0.99 && (s.xyz_auc3d - 1.0).abs() < 1e-12, "{} {}", s.xyz_al_auc3d, s.xyz_auc3d);
@@ -110,7 +110,7 @@ fn a_perfect_prediction_scores_perfectly() {
 /// The official rule for "the shape is MANO": the first predicted mesh has the ground
 /// truth's vertex count, whatever that count is. A data set of the built-in hand (804
 /// vertices) scored with 804-vertex predictions aligns each mesh by its own transform; a
-/// prediction with another count gets -1 for every mesh error and F-scores from the
+/// prediction with another count gets the official -1 (-100 in cm) for every mesh error and F-scores from the
 /// keypoints' transform, as the official script gives.
 #[test]
 fn the_shape_is_manos_when_the_counts_match_the_ground_truths() {
@@ -121,13 +121,15 @@ fn the_shape_is_manos_when_the_counts_match_the_ground_truths() {
     let turn = |p: &[f64; 3]| [0.8 * p[2] + 0.1, 0.8 * p[0] - 0.05, 0.8 * p[1] + 0.3];
     let (xyz_p, verts_p): (Vec<_>, Vec<_>) = (xyz.iter().map(turn).collect(), verts.iter().map(turn).collect());
     let s = score(&[wildhand_eval::freihand::Sample { xyz: &xyz, verts: &verts, xyz_pred: &xyz_p, verts_pred: &verts_p }]);
-    assert!(s.pa_mpvpe_mm >= 0.0 && s.pa_mpvpe_mm < 1e-4, "{}", s.pa_mpvpe_mm);
+    assert!(s.shape_is_mano && s.pa_mpvpe_mm.is_some_and(|v| (0.0..1e-4).contains(&v)), "{:?}", s.pa_mpvpe_mm);
     assert!(s.mesh_mean3d_cm > 0.0, "{}", s.mesh_mean3d_cm);
     assert_eq!((s.f_score_5mm, s.f_score_15mm), (1.0, 1.0));
     // 778 predicted vertices against 804 true ones: not MANO's shape.
     let cut = &verts_p[..778];
     let s = score(&[wildhand_eval::freihand::Sample { xyz: &xyz, verts: &verts, xyz_pred: &xyz_p, verts_pred: cut }]);
-    assert_eq!((s.mesh_mean3d_cm, s.mesh_auc3d, s.mesh_al_mean3d_cm, s.mesh_al_auc3d, s.pa_mpvpe_mm), (-1.0, -1.0, -1.0, -1.0, -1.0));
+    // The official -1.0, times its 100 for centimetres.
+    assert!(!s.shape_is_mano && s.pa_mpvpe_mm.is_none());
+    assert_eq!((s.mesh_mean3d_cm, s.mesh_auc3d, s.mesh_al_mean3d_cm, s.mesh_al_auc3d), (-100.0, -1.0, -100.0, -1.0));
     let (_, trafo) = align_w_scale(&xyz, &xyz_p);
     let moved = align_by_trafo(cut, &trafo);
     assert_eq!(s.f_score_5mm, fscore(&verts, &moved, 0.005).0);
