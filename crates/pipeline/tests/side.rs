@@ -79,14 +79,21 @@ fn the_depth_evidence_decides_between_the_two_readings() {
     assert!(kept >= 4 && flipped >= 4, "kept {kept}, flipped {flipped} of 6");
 }
 
-#[test]
-fn agreement_is_the_correlation_of_depths() {
-    let model = HandModel::new(builtin(Side::Right)).unwrap();
-    let st = stages(&model);
-    let p = hand_photo(&model, &Backgrounds::Procedural, &PhotoOptions { left_share: 0.0, ..PhotoOptions::photo_like(256) }, 4).unwrap();
+/// A right hand's photo-like render (256 px, seed `seed`) and its scene, solved by the
+/// network from the exact keypoints with no detector evidence.
+fn solved_render(model: &HandModel<f64>, seed: u64) -> (wildhand_render::photo::Photo, wildhand_pipeline::reconstruct::Scene) {
+    let st = stages(model);
+    let p = hand_photo(model, &Backgrounds::Procedural, &PhotoOptions { left_share: 0.0, ..PhotoOptions::photo_like(256) }, seed).unwrap();
     let (cam, from) = camera_for(256, 256, None, None, None);
     let k = Keypoints2d { points: p.joints2d, confidence: [1.0; 21], is_left: false };
     let scene = reconstruct(&st, &[Found { keypoints: k, confidence: None, evidence: None }], Solver::Net, cam, from, String::new(), (256, 256)).unwrap();
+    (p, scene)
+}
+
+#[test]
+fn agreement_is_the_correlation_of_depths() {
+    let model = HandModel::new(builtin(Side::Right)).unwrap();
+    let (_, scene) = solved_render(&model, 4);
     let h = &scene.hands[0];
     assert!(h.side.is_none(), "no evidence, no decision");
     let z: Vec<[f64; 3]> = h.camera.as_ref().unwrap().joints3d.clone();
@@ -133,11 +140,7 @@ fn scores_by_hand() {
 #[test]
 fn the_views_show_a_close_calls_runner_up() {
     let model = HandModel::new(builtin(Side::Right)).unwrap();
-    let st = stages(&model);
-    let p = hand_photo(&model, &Backgrounds::Procedural, &PhotoOptions { left_share: 0.0, ..PhotoOptions::photo_like(256) }, 8).unwrap();
-    let (cam, from) = camera_for(256, 256, None, None, None);
-    let k = Keypoints2d { points: p.joints2d, confidence: [1.0; 21], is_left: false };
-    let mut scene = reconstruct(&st, &[Found { keypoints: k, confidence: None, evidence: None }], Solver::Net, cam, from, String::new(), (256, 256)).unwrap();
+    let (p, mut scene) = solved_render(&model, 8);
     let rows = |scene: &wildhand_pipeline::reconstruct::Scene| wildhand_pipeline::reconstruct::pictures(&p.image, scene, model.faces(), 256).1.height();
     let one = rows(&scene);
     let runner = scene.hands[0].clone();
@@ -156,11 +159,7 @@ fn the_views_show_a_close_calls_runner_up() {
 #[test]
 fn a_close_call_is_a_warning() {
     let model = HandModel::new(builtin(Side::Right)).unwrap();
-    let st = stages(&model);
-    let p = hand_photo(&model, &Backgrounds::Procedural, &PhotoOptions { left_share: 0.0, ..PhotoOptions::photo_like(256) }, 8).unwrap();
-    let (cam, from) = camera_for(256, 256, None, None, None);
-    let k = Keypoints2d { points: p.joints2d, confidence: [1.0; 21], is_left: false };
-    let mut h = reconstruct(&st, &[Found { keypoints: k, confidence: None, evidence: None }], Solver::Net, cam, from, String::new(), (256, 256)).unwrap().hands.remove(0);
+    let mut h = solved_render(&model, 8).1.hands.remove(0);
     let before = h.warnings().len();
     let mut other = h.clone();
     other.is_left = true;
