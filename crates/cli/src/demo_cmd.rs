@@ -80,10 +80,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
     bar.inc(1);
     // 2. Synthetic photos with exact labels and masks.
     bar.set_message("rendering synthetic images");
-    let bg = match &a.backgrounds {
-        Some(d) => Backgrounds::from_dir(d)?,
-        None => Backgrounds::Procedural,
-    };
+    let bg = Backgrounds::from_option(a.backgrounds.as_deref())?;
     let synth_dir = a.out.join("synth");
     write_dataset(&model, &bg, &SynthOptions { seed: a.seed, ..Default::default() }, &synth_dir, a.count, &|_| {})?;
     let ds = Dataset::open(&synth_dir)?;
@@ -186,10 +183,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
 fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
     use wildhand_pipeline::reconstruct::{Found, Solver, camera_for, reconstruct};
     let det = a.detector.open_or_fetch(a.report.quiet || a.report.json)?;
-    let bg = match &a.backgrounds {
-        Some(d) => Backgrounds::from_dir(d)?,
-        None => Backgrounds::Procedural,
-    };
+    let bg = Backgrounds::from_option(a.backgrounds.as_deref())?;
     let opt = wildhand_render::photo::PhotoOptions { width: 960, height: 640, hand_share: (0.3, 0.42), ..Default::default() };
     let near = |h: &wildhand_detect::Hand, truth: &[[f64; 2]; 21]| {
         let side = truth.iter().fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])]);

@@ -235,10 +235,7 @@ pub fn bench_noise(a: BenchNoiseArgs) -> Result<()> {
     }
     let det = a.detector.open()?;
     let model = wildhand_model::HandModel::<f64>::new(a.model.load()?)?;
-    let bg = match &a.backgrounds {
-        Some(d) => wildhand_render::synth::Backgrounds::from_dir(d)?,
-        None => wildhand_render::synth::Backgrounds::Procedural,
-    };
+    let bg = wildhand_render::synth::Backgrounds::from_option(a.backgrounds.as_deref())?;
     let photos = match &a.photos {
         Some(d) => wildhand_pipeline::noise::annotated_photos(d)?,
         None => vec![],

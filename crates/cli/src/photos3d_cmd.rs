@@ -64,10 +64,7 @@ pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
     if a.detector_side {
         stages.side_agreement_min = f64::NEG_INFINITY;
     }
-    let bg = match &a.backgrounds {
-        Some(d) => wildhand_render::synth::Backgrounds::from_dir(d)?,
-        None => wildhand_render::synth::Backgrounds::Procedural,
-    };
+    let bg = wildhand_render::synth::Backgrounds::from_option(a.backgrounds.as_deref())?;
     let opt = wildhand_render::photo::PhotoOptions::photo_like(a.size);
     let bar = if a.report.quiet || a.report.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(a.count as u64) };
     bar.set_style(indicatif::ProgressStyle::with_template("photos3d [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));

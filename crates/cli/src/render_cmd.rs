@@ -209,10 +209,7 @@ pub fn synth(a: SynthArgs) -> Result<()> {
         bail!("--antialias must be 1, 2, 4 or 8");
     }
     let model = HandModel::<f64>::new(a.model.load()?)?;
-    let bg = match &a.backgrounds {
-        Some(d) => Backgrounds::from_dir(d)?,
-        None => Backgrounds::Procedural,
-    };
+    let bg = Backgrounds::from_option(a.backgrounds.as_deref())?;
     let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(a.count as u64) };
     bar.set_style(ProgressStyle::with_template("synth [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
     if a.photo_like {

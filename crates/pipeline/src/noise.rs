@@ -50,12 +50,22 @@ pub struct NoiseReport {
     pub model: KeypointNoise,
 }
 
-/// The detected hand nearest `truth` (mean keypoint distance), if within 0.3 box sides.
-pub fn nearest(det: &Detector, img: &image::RgbImage, truth: &[[f64; 2]; K], tiles: usize) -> Result<Option<[[f64; 2]; K]>> {
-    let hands = det.detect_searching(img, tiles)?;
+/// A detected hand counts as the true one when its keypoints lie within this share of the
+/// true keypoint box's side of the truth, on average.
+pub const FOUND_WITHIN: f64 = 0.3;
+
+/// Of `hands`, the one nearest `truth` (mean keypoint distance), if within
+/// [`FOUND_WITHIN`] box sides.
+pub fn nearest_hand<'a>(hands: &'a [wildhand_detect::Hand], truth: &[[f64; 2]; K]) -> Option<&'a wildhand_detect::Hand> {
     let side = box_side(truth).max(1e-9);
-    let dist = |h: &[[f64; 2]; K]| h.iter().zip(truth).map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()).sum::<f64>() / K as f64;
-    Ok(hands.iter().map(|h| h.keypoints).min_by(|a, b| dist(a).total_cmp(&dist(b))).filter(|h| dist(h) < 0.3 * side))
+    let dist = |h: &wildhand_detect::Hand| h.keypoints.iter().zip(truth).map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()).sum::<f64>() / K as f64;
+    hands.iter().min_by(|a, b| dist(a).total_cmp(&dist(b))).filter(|h| dist(h) < FOUND_WITHIN * side)
+}
+
+/// The keypoints of the hand `det` finds nearest `truth` in `img`, if within
+/// [`FOUND_WITHIN`] box sides.
+pub fn nearest(det: &Detector, img: &image::RgbImage, truth: &[[f64; 2]; K], tiles: usize) -> Result<Option<[[f64; 2]; K]>> {
+    Ok(nearest_hand(&det.detect_searching(img, tiles)?, truth).map(|h| h.keypoints))
 }
 
 fn report(images: usize, pairs: &[([[f64; 2]; K], [[f64; 2]; K])], drop_rate: f64) -> SetReport {

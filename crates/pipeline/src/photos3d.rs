@@ -9,14 +9,13 @@
 //! mesh each by its own), which allows a
 //! reflection and so forgives a mirrored hand; they are reported beside, not instead.
 
+use crate::noise::nearest_hand;
 use crate::reconstruct::{Found, Solver, Stages, camera_for, reconstruct};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
-use wildhand_data::noise::box_side;
 use wildhand_detect::Detector;
 use wildhand_eval::freihand::{align_w_scale, fscore};
 use wildhand_model::HandModel;
-use wildhand_model::keypoints::NUM_KEYPOINTS;
 use wildhand_render::photo::{Photo, PhotoOptions, hand_photo};
 use wildhand_render::synth::{Backgrounds, image_seed};
 
@@ -25,11 +24,6 @@ type P3 = [f64; 3];
 /// Joint pairs count for the depth order when their true depths differ by at least this
 /// (metres): closer pairs have no order a photo shows.
 pub const DEPTH_ORDER_MIN: f64 = 0.005;
-
-/// A detected hand counts as the render's hand when its keypoints lie within this share of
-/// the true keypoint box's side of the truth, on average (as the detector-noise bench
-/// counts it).
-pub const FOUND_WITHIN: f64 = 0.3;
 
 /// One hand's scores (millimetres; shares in [0, 1]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -143,7 +137,7 @@ pub struct Report {
     pub renders: usize,
     /// Of them, left hands.
     pub left: usize,
-    /// Renders whose hand the detector found ([`FOUND_WITHIN`]).
+    /// Renders whose hand the detector found ([`FOUND_WITHIN`](crate::noise::FOUND_WITHIN)).
     pub found: usize,
     /// Share of the found hands whose side the detector's handedness read right.
     pub detector_side_accuracy: f64,
@@ -174,13 +168,6 @@ struct Scored {
     relative_depth_mm: Option<(f64, f64)>,
 }
 
-/// The detected hand nearest the truth's keypoints, if within [`FOUND_WITHIN`] box sides.
-pub fn nearest_hand<'a>(hands: &'a [wildhand_detect::Hand], truth: &[[f64; 2]; NUM_KEYPOINTS]) -> Option<&'a wildhand_detect::Hand> {
-    let side = box_side(truth).max(1e-9);
-    let dist = |h: &wildhand_detect::Hand| h.keypoints.iter().zip(truth).map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()).sum::<f64>() / NUM_KEYPOINTS as f64;
-    hands.iter().min_by(|a, b| dist(a).total_cmp(&dist(b))).filter(|h| dist(h) < FOUND_WITHIN * side)
-}
-
 fn median(v: &mut [f64]) -> f64 {
     if v.is_empty() {
         return f64::NAN;
@@ -205,8 +192,8 @@ fn one_photo(stages: &Stages<'_>, det: &Detector, p: &Photo, solvers: &[Solver],
     let (cam, from) = camera_for(w, ht, None, None, None);
     let found = Found::from(h);
     let mut ways = vec![];
-    let mut relative_depth_mm = None;
-    let tz: Vec<f64> = truth.joints.iter().map(|p| p[2]).collect();
+    // The first solver's pixels per metre: the hand's scale for the relative depth below.
+    let mut scale = None;
     for &solver in solvers {
         let t = std::time::Instant::now();
         let scene = reconstruct(stages, std::slice::from_ref(&found), solver, cam, from, String::new(), (w, ht))?;
@@ -217,22 +204,23 @@ fn one_photo(stages: &Stages<'_>, det: &Detector, p: &Photo, solvers: &[Solver],
             None => (rec.joints3d.clone(), rec.vertices.clone()),
         };
         ways.push((score(&joints, &truth.joints, Some(&mesh), &truth.vertices), secs, rec.is_left == p.is_left));
-        if relative_depth_mm.is_none() {
-            // The relative depth is in the image's pixels: metres at the hand's scale (the
-            // solver's pixels per metre), and at the least-squares scale of its own.
-            let d: Vec<f64> = h.depth.iter().map(|v| (v - h.depth[0]) / rec.s.max(1e-9)).collect();
-            let g: Vec<f64> = tz.iter().map(|v| v - tz[0]).collect();
-            let k = d.iter().zip(&g).map(|(a, b)| a * b).sum::<f64>() / d.iter().map(|a| a * a).sum::<f64>().max(1e-18);
-            let best: Vec<f64> = d.iter().map(|a| k * a).collect();
-            relative_depth_mm = Some((depth_error_mm(&d, &g), depth_error_mm(&best, &g)));
-        }
+        scale.get_or_insert(rec.s);
     }
+    // The relative depth is in the image's pixels: metres at the hand's scale, and at the
+    // least-squares scale of its own (both relative to the wrist).
+    let relative_depth_mm = scale.map(|s| {
+        let d: Vec<f64> = h.depth.iter().map(|v| (v - h.depth[0]) / s.max(1e-9)).collect();
+        let g: Vec<f64> = truth.joints.iter().map(|p| p[2] - truth.joints[0][2]).collect();
+        let k = d.iter().zip(&g).map(|(a, b)| a * b).sum::<f64>() / d.iter().map(|a| a * a).sum::<f64>().max(1e-18);
+        let best: Vec<f64> = d.iter().map(|a| k * a).collect();
+        (depth_error_mm(&d, &g), depth_error_mm(&best, &g))
+    });
     ways.push((score(&h.world, &truth.joints, None, &truth.vertices), det_secs, h.is_left == p.is_left));
     Ok(Some(Scored { detector_side_right: h.is_left == p.is_left, ways, relative_depth_mm }))
 }
 
 /// The side on annotated photos: per photo, whether the annotated hand was found (its
-/// keypoints within [`FOUND_WITHIN`] of the annotation's box) and whether the detector's
+/// keypoints within [`FOUND_WITHIN`](crate::noise::FOUND_WITHIN) of the annotation's box) and whether the detector's
 /// handedness and the reconstruction (`solver`, the side decided with the depth evidence)
 /// give the annotation's side.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -118,6 +118,11 @@ pub enum Backgrounds {
 }
 
 impl Backgrounds {
+    /// The photos of `dir` when given ([`Backgrounds::from_dir`]), else procedural textures.
+    pub fn from_option(dir: Option<&Path>) -> Result<Backgrounds> {
+        dir.map_or(Ok(Backgrounds::Procedural), Backgrounds::from_dir)
+    }
+
     /// Loads every PNG or JPEG in a folder.
     pub fn from_dir(dir: &Path) -> Result<Backgrounds> {
         let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
