@@ -22,6 +22,15 @@ use wildhand_pipeline::reconstruct::{Pick, Scene, Solver, Stages, photo_scene, p
 fn model_err(e: wildhand_model::Error) -> PyErr {
     match e {
         wildhand_model::Error::Io { .. } => PyOSError::new_err(e.to_string()),
+        wildhand_model::Error::File(f) => io_err(f),
+        other => PyValueError::new_err(other.to_string()),
+    }
+}
+
+/// An I/O error: the operating system's refusals are OSError, bad content ValueError.
+fn io_err(e: wildhand_io::Error) -> PyErr {
+    match e {
+        wildhand_io::Error::Io { .. } => PyOSError::new_err(e.to_string()),
         other => PyValueError::new_err(other.to_string()),
     }
 }
@@ -35,6 +44,7 @@ fn pipeline_err(e: wildhand_pipeline::Error) -> PyErr {
     match e {
         wildhand_pipeline::Error::Model(m) => model_err(m),
         wildhand_pipeline::Error::Render(wildhand_render::Error::Model(m)) => model_err(m),
+        wildhand_pipeline::Error::Io(f) | wildhand_pipeline::Error::Render(wildhand_render::Error::Io(f)) => io_err(f),
         other => value_err(other),
     }
 }
@@ -295,10 +305,7 @@ fn fit2d(
 /// (H, W, 3) uint8 array.
 fn photo(image: &Bound<'_, PyAny>) -> PyResult<(image::RgbImage, Option<f64>, String)> {
     if let Ok(path) = image.extract::<PathBuf>() {
-        let p = wildhand_render::load_photo(&path).map_err(|e| match e {
-            wildhand_render::Error::Model(m) => model_err(m),
-            other => value_err(other),
-        })?;
+        let p = wildhand_io::photo::load_photo(&path).map_err(io_err)?;
         return Ok((p.image, p.focal_35mm, path.display().to_string()));
     }
     let a: PyReadonlyArray3<'_, u8> = image.extract().map_err(|_| PyValueError::new_err("image must be a path or an (H, W, 3) uint8 array"))?;

@@ -100,7 +100,7 @@ impl ModelsArg {
                 opened();
                 det
             },
-            || wildhand_render::load_rgb(image),
+            || wildhand_io::photo::load_rgb(image),
         );
         let (mut det, img) = (det?, img?);
         // With one hand wanted the search stops at the first it finds (it returns hands in

@@ -1,9 +1,9 @@
 //! Batch runs shared by the commands that work over a folder or a labels file.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use wildhand_model::keypoint_file::Keypoints2d;
 
 /// Runs `f` over `items` in parallel with a progress bar (unless `hidden`), names each
@@ -50,24 +50,10 @@ pub struct Input {
     pub keypoints: Result<Keypoints2d, String>,
 }
 
-/// The files in `dir` whose extension is one of `exts` (any case), sorted by name.
-pub fn files_in(dir: &Path, exts: &[&str]) -> Result<Vec<PathBuf>> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("{}: cannot list the folder", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().and_then(|e| e.to_str()).is_some_and(|e| exts.iter().any(|x| x.eq_ignore_ascii_case(e))))
-        .collect();
-    v.sort();
-    Ok(v)
-}
-
-/// The photo extensions every command reads.
-pub const PHOTOS: &[&str] = &["png", "jpg", "jpeg"];
-
 /// Keypoint inputs: a keypoint JSON file, a folder of them, or a labels.jsonl.
 pub fn read_inputs(path: &Path) -> Result<Vec<Input>> {
     if path.is_dir() {
-        let files = files_in(path, &["json"])?;
+        let files = wildhand_io::list_files(path, &["json"])?;
         if files.is_empty() {
             bail!("{}: no .json keypoint files in the folder", path.display());
         }

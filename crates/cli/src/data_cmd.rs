@@ -8,7 +8,7 @@ use wildhand_data::crop::{CropOptions, CropWindow};
 use wildhand_data::{DatasetName, Root, Sample};
 use wildhand_eval::plot::{Series, curve_csv, pck_plot};
 use wildhand_eval::{Align, EvalOptions, Pair, evaluate, read_reference};
-use wildhand_model::mesh_io::write_atomic;
+use wildhand_io::write_atomic;
 
 use crate::args::{ModelArgs, OptionalSet, SetArgs};
 use wildhand_data::labels::LabelLine;
@@ -81,9 +81,9 @@ pub fn crop(a: CropArgs) -> Result<()> {
         |_, s| s.id.clone(),
         |i, s| {
             let w = CropWindow::around(s, &opt).context("fewer than two visible 2D keypoints")?;
-            let img = wildhand_render::load_rgb(&s.image)?;
+            let img = wildhand_io::photo::load_rgb(&s.image)?;
             let name = format!("images/{i:06}.png");
-            wildhand_render::save_png(&w.apply(&img), &a.out.join(&name))?;
+            wildhand_io::photo::save_png(&w.apply(&img), &a.out.join(&name))?;
             let c = w.sample(s);
             Ok(LabelLine {
                 image: name,
@@ -317,7 +317,7 @@ fn worst_cases(samples: &[Sample], preds: &std::collections::HashMap<String, Pre
                 id: s.id.clone(),
                 error,
                 unit: unit.into(),
-                image: wildhand_render::load_photo(&s.image).ok().map(|p| p.image),
+                image: wildhand_io::photo::load_photo(&s.image).ok().map(|p| p.image),
                 gt2d: s.joints2d.clone(),
                 pred2d: p.j2.clone(),
                 visible: s.visible.clone(),
@@ -367,7 +367,7 @@ fn ho3d_eval(a: &EvalArgs) -> Result<()> {
     let scores = wildhand_eval::ho3d::score(&samples);
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
     write_atomic(&a.out.join("scores.txt"), scores.scores_txt().as_bytes())?;
-    write_atomic(&a.out.join("ho3d.json"), (serde_json::to_string_pretty(&scores)? + "\n").as_bytes())?;
+    wildhand_io::write_json(&a.out.join("ho3d.json"), &scores)?;
     if a.json {
         println!("{}", serde_json::json!({"ho3d": scores}));
     } else {
@@ -467,7 +467,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         // FreiHAND with its own prediction file: the official evaluator's scores too.
         if let Some(scores) = freihand {
             metrics_json["freihand"] = serde_json::to_value(&scores)?;
-            write_atomic(&a.out.join("freihand.json"), (serde_json::to_string_pretty(&scores)? + "\n").as_bytes())?;
+            wildhand_io::write_json(&a.out.join("freihand.json"), &scores)?;
             if !a.json {
                 println!(
                     "eval: FreiHAND (official definitions), {} samples: PA-MPJPE {:.2} mm, PA-MPVPE {}, F@5 {:.3}, F@15 {:.3}, aligned AUC {:.3}",
@@ -480,7 +480,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
                 );
             }
         }
-        write_atomic(&a.out.join("metrics.json"), (serde_json::to_string_pretty(&m)? + "\n").as_bytes())?;
+        wildhand_io::write_json(&a.out.join("metrics.json"), &m)?;
         title = format!("3D PCK, {ds} {}", a.set.split);
     }
     let mut aucs = vec![];

@@ -12,8 +12,9 @@ use rayon::prelude::*;
 use std::path::PathBuf;
 use std::time::Instant;
 use wildhand_fit::{FitOptions, Fitter};
+use wildhand_io::write_atomic;
 use wildhand_model::keypoint_file::Keypoints2d;
-use wildhand_model::mesh_io::{Mesh, write_atomic};
+use wildhand_model::mesh_io::Mesh;
 use wildhand_model::rng::SplitMix64;
 use wildhand_model::{HandModel, Params, PoseConfig};
 use wildhand_render::synth::{Backgrounds, Dataset, SynthOptions, write_dataset};
@@ -105,7 +106,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
             let inter = ours.iter().zip(&truth).filter(|(a, b)| **a && **b).count() as f64;
             let union = ours.iter().zip(&truth).filter(|(a, b)| **a || **b).count().max(1) as f64;
             let gray = image::GrayImage::from_raw(w as u32, h as u32, ours.iter().map(|&x| if x { 255 } else { 0 }).collect()).context("mask size")?;
-            write_atomic(&a.out.join(format!("masks/{i:06}.png")), &wildhand_render::png_gray(&gray))?;
+            write_atomic(&a.out.join(format!("masks/{i:06}.png")), &wildhand_io::photo::png_gray(&gray))?;
             let fit = fitter.fit(&kp)?;
             let (objective, iterations, hypothesis) = (fit.objective, fit.iterations, fit.hypothesis);
             let mut rec = wildhand_pipeline::hand::HandRecord::from_frame(fit.into(), false, wildhand_pipeline::hand::ToImage::IDENTITY);
@@ -117,7 +118,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
             write_atomic(&a.out.join(format!("fits/{i:06}.json")), (serde_json::to_string(&fit)? + "\n").as_bytes())?;
             if i == 0 {
                 let panel = wildhand_render::overlay::three_views(&img, &fit.vertices, model.faces(), fit.s, fit.t);
-                wildhand_render::save_png(&panel, &a.out.join("fit_views_000000.png"))?;
+                wildhand_io::photo::save_png(&panel, &a.out.join("fit_views_000000.png"))?;
             }
             Ok((inter / union, px, mm))
         })
@@ -138,7 +139,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         "files": {"page": if a.no_html { None } else { Some("index.html") }, "photo": "photo.png", "hands": "hands.json", "overlay": "overlay.png", "views": "views.png", "meshes": "meshes/", "images": "synth/images/", "exact masks": "synth/masks/", "grabcut masks": "masks/", "fits": "fits/", "fit_views": "fit_views_000000.png"},
     });
     let summary_path = a.out.join("summary.json");
-    write_atomic(&summary_path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    wildhand_io::write_json(&summary_path, &summary)?;
     bar.inc(1);
     bar.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
@@ -192,7 +193,7 @@ fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
     };
     let mut chosen = None;
     for k in 0..64u64 {
-        let seed = wildhand_render::synth::image_seed(a.seed, k);
+        let seed = wildhand_model::rng::image_seed(a.seed, k);
         let photo = wildhand_render::photo::hand_photo(model, &bg, &opt, seed)?;
         let hands = det.detect_searching(&photo.image, 1).map_err(|e| anyhow::anyhow!("detector: {e}"))?;
         if let Some(h) = hands.iter().find(|h| near(h, &photo.joints2d)) {
@@ -202,7 +203,7 @@ fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
     }
     let (tries, photo, hand) = chosen.context("the detector found the hand in none of 64 rendered photos")?;
     let photo_path = a.out.join("photo.png");
-    wildhand_render::save_png(&photo.image, &photo_path)?;
+    wildhand_io::photo::save_png(&photo.image, &photo_path)?;
     let builtin_right = a.model.model.is_none() && model.data().side == wildhand_model::Side::Right;
     let solver = if builtin_right { Solver::NetFit } else { Solver::Fit };
     let stages = crate::args::stages(model, solver)?;

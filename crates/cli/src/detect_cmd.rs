@@ -5,8 +5,8 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand};
 use std::path::{Path, PathBuf};
 use wildhand_detect::{Detector, Hand, models};
+use wildhand_io::write_atomic;
 use wildhand_model::io::npy::{Array, DType, to_npy};
-use wildhand_model::mesh_io::write_atomic;
 
 /// `wildhand detector ...`.
 #[derive(Subcommand)]
@@ -87,7 +87,7 @@ fn npy(path: &Path, shape: Vec<usize>, data: &[f32]) -> Result<()> {
 
 /// Detects hands in one image (dumping the models' tensors when asked).
 pub fn detect_image(det: &Detector, path: &Path, tiles: usize, dump: Option<&Path>) -> Result<Vec<Hand>> {
-    detect_rgb(det, &wildhand_render::load_rgb(path)?, tiles, dump)
+    detect_rgb(det, &wildhand_io::photo::load_rgb(path)?, tiles, dump)
 }
 
 /// [`detect_image`] on a photo already decoded.
@@ -127,7 +127,7 @@ fn detect_rgb(det: &Detector, img: &image::RgbImage, tiles: usize, dump: Option<
 }
 
 fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
-    let v = crate::batch::files_in(dir, crate::batch::PHOTOS)?;
+    let v = wildhand_io::list_files(dir, wildhand_io::PHOTO_EXTENSIONS)?;
     if v.is_empty() {
         bail!("{}: no PNG or JPEG images in the folder", dir.display());
     }
@@ -140,7 +140,7 @@ pub fn detect(a: DetectArgs) -> Result<()> {
     let max_hands = crate::checks::count("--max-hands", a.max_hands, 1, 16)?;
     if !a.image.is_dir() {
         // One photo: it is decoded while the models are read.
-        let (det, img) = rayon::join(|| a.models.open(), || wildhand_render::load_rgb(&a.image));
+        let (det, img) = rayon::join(|| a.models.open(), || wildhand_io::photo::load_rgb(&a.image));
         let (mut det, img) = (det?, img?);
         det.options.max_hands = max_hands;
         let hands = detect_rgb(&det, &img, a.models.tiles, a.dump.as_deref())?;
@@ -244,7 +244,7 @@ pub fn bench_noise(a: BenchNoiseArgs) -> Result<()> {
     if let Some(dir) = &a.samples {
         std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the folder", dir.display()))?;
         for i in 0..8u64 {
-            let p = wildhand_render::photo::hand_photo(&model, &bg, &opt, wildhand_render::synth::image_seed(a.seed, i))?;
+            let p = wildhand_render::photo::hand_photo(&model, &bg, &opt, wildhand_model::rng::image_seed(a.seed, i))?;
             let mut img = p.image.clone();
             wildhand_render::overlay::skeleton(&mut img, &p.joints2d, None, 1.5);
             if let Some(h) = wildhand_pipeline::noise::nearest(&det, &p.image, &p.joints2d, a.detector.tiles)? {
@@ -252,7 +252,7 @@ pub fn bench_noise(a: BenchNoiseArgs) -> Result<()> {
                     wildhand_render::draw::disc(&mut img, *q, 2.0, [255, 40, 40]);
                 }
             }
-            wildhand_render::save_png(&img, &dir.join(format!("render_{i}.png")))?;
+            wildhand_io::photo::save_png(&img, &dir.join(format!("render_{i}.png")))?;
         }
     }
     let bar = if a.report.quiet || a.report.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(a.count as u64) };
@@ -271,7 +271,7 @@ pub fn bench_noise(a: BenchNoiseArgs) -> Result<()> {
     );
     m.measured = Some(serde_json::json!({"command": command, "renders": r.renders, "photos": r.photos, "gain": r.gain}));
     if let Some(out) = &a.out {
-        write_atomic(out, (serde_json::to_string_pretty(&m)? + "\n").as_bytes())?;
+        wildhand_io::write_json(out, &m)?;
     }
     if a.report.json {
         println!("{}", serde_json::to_string(&r)?);

@@ -8,8 +8,9 @@ use std::time::Instant;
 use wildhand_fit::settings::{Objective, Settings};
 use wildhand_fit::synthetic::{CaseOptions, case, case_error};
 use wildhand_fit::{FitOptions, Fitter, Observation};
+use wildhand_io::write_atomic;
 use wildhand_model::keypoint_file::Keypoints2d;
-use wildhand_model::mesh_io::{Mesh, write_atomic};
+use wildhand_model::mesh_io::Mesh;
 use wildhand_model::rng::SplitMix64;
 use wildhand_model::{HandModel, PoseConfig, PoseSpace};
 

@@ -7,7 +7,7 @@ use rayon::prelude::*;
 use std::path::PathBuf;
 use std::time::Instant;
 use wildhand_data::stream::{HeldOutLine, StreamOptions, view_sample};
-use wildhand_model::mesh_io::write_atomic;
+use wildhand_io::write_atomic;
 
 use crate::args::ModelArgs;
 
@@ -214,7 +214,7 @@ fn photo_rows(p: &wildhand_net::predict::Predictor, dir: &std::path::Path, model
     let det = models.open()?;
     let mut rows = vec![];
     for (path, ann) in wildhand_pipeline::noise::annotated_photos(dir)? {
-        let img = wildhand_render::load_rgb(&path)?;
+        let img = wildhand_io::photo::load_rgb(&path)?;
         let hands = det.detect_searching(&img, models.tiles).map_err(|e| anyhow!(e))?;
         let Some(h) = hands.iter().min_by(|a, b| mean_px(&a.keypoints, &ann).total_cmp(&mean_px(&b.keypoints, &ann))) else {
             rows.push(serde_json::json!({"photo": path, "found": false}));

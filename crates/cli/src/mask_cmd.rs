@@ -5,8 +5,8 @@ use clap::{Args, ValueEnum};
 use image::GrayImage;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use wildhand_io::write_atomic;
 use wildhand_model::keypoint_file::Keypoints2d;
-use wildhand_model::mesh_io::write_atomic;
 use wildhand_seg::grabcut::is_foreground;
 use wildhand_seg::{GrabCutOptions, SeedMode, grabcut, seed_mask};
 
@@ -62,13 +62,13 @@ struct Job {
 
 fn png_gray(path: &Path, w: u32, h: u32, data: Vec<u8>) -> Result<()> {
     let img = GrayImage::from_raw(w, h, data).context("mask size")?;
-    write_atomic(path, &wildhand_render::png_gray(&img))?;
+    write_atomic(path, &wildhand_io::photo::png_gray(&img))?;
     Ok(())
 }
 
 fn run_one(job: &Job, a: &MaskArgs, out: &Path, seeds: Option<&Path>) -> Result<usize> {
     let k = job.keypoints.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
-    let img = wildhand_render::load_rgb(&job.image)?;
+    let img = wildhand_io::photo::load_rgb(&job.image)?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     let mode = match a.mode {
         ModeArg::Release => SeedMode::Release,
@@ -98,7 +98,7 @@ fn dataset_jobs(dir: &Path) -> Result<Vec<Job>> {
             })
             .collect());
     }
-    let files = crate::batch::files_in(dir, &["json"])?;
+    let files = wildhand_io::list_files(dir, &["json"])?;
     if files.is_empty() {
         bail!("{}: neither labels.jsonl nor .json keypoint files", dir.display());
     }

@@ -4,7 +4,6 @@ use crate::args::{ModelArgs, ModelsArg, SolverArg};
 use anyhow::{Result, bail};
 use clap::Args;
 use std::path::PathBuf;
-use wildhand_model::mesh_io::write_atomic;
 
 /// `wildhand bench photos3d`.
 #[derive(Args)]
@@ -78,7 +77,7 @@ pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
     bar.finish_and_clear();
     let r = wildhand_pipeline::photos3d::Report { photos: sides, ..r };
     if let Some(out) = &a.out {
-        write_atomic(out, (serde_json::to_string_pretty(&r)? + "\n").as_bytes())?;
+        wildhand_io::write_json(out, &r)?;
     }
     if a.report.json {
         println!("{}", serde_json::to_string(&r)?);

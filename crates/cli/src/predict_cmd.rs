@@ -7,8 +7,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use wildhand_data::crop::{CropOptions, CropWindow};
 use wildhand_data::{DatasetName, Sample};
+use wildhand_io::write_atomic;
 use wildhand_model::keypoint_file::Keypoints2d;
-use wildhand_model::mesh_io::{Mesh, write_atomic};
+use wildhand_model::mesh_io::Mesh;
 use wildhand_net::predict::{Prediction, Predictor};
 use wildhand_pipeline::hand::{HandRecord, Solved, ToImage};
 use wildhand_pipeline::predict::Crop;
@@ -167,10 +168,10 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
         let observed: Vec<[f64; 2]> = k.points.iter().map(|q| w.map(*q)).collect();
         wildhand_render::overlay::mesh_over(&mut canvas, &mesh.vertices, &mesh.faces, s, t, 0.7);
         wildhand_render::overlay::skeleton(&mut canvas, &observed, Some(&k.confidence.map(|c| c > 0.0)), 2.0);
-        wildhand_render::save_png(&canvas, &a.out.join("overlay.png"))?;
+        wildhand_io::photo::save_png(&canvas, &a.out.join("overlay.png"))?;
         let blank = image::RgbImage::from_pixel(320, 320, image::Rgb([255, 255, 255]));
         let views = wildhand_render::overlay::three_views(&blank, &mesh.vertices, &mesh.faces, s, t);
-        wildhand_render::save_png(&views, &a.out.join("views.png"))?;
+        wildhand_io::photo::save_png(&views, &a.out.join("views.png"))?;
         if a.report.json {
             println!("{}", serde_json::json!({"out": a.out, "seconds": secs}));
         } else if !a.report.quiet {
@@ -269,7 +270,7 @@ pub fn run(a: PredictArgs) -> Result<()> {
         return Ok(());
     }
     let path = a.image.as_ref().context("give --image (one photo) or --dataset and --root")?;
-    let img = wildhand_render::load_rgb(path)?;
+    let img = wildhand_io::photo::load_rgb(path)?;
     let size = p.config.net.size as u32;
     let opt = CropOptions { size, ..CropOptions::default() };
     let detected = a.keypoints.is_none() && a.bbox.is_none() && !a.whole;
@@ -368,9 +369,9 @@ fn pictures(
     let mut over = img.clone();
     wildhand_render::overlay::mesh_over(&mut over, verts, faces, s, t, 0.7);
     wildhand_render::overlay::skeleton(&mut over, j2, None, 2.0);
-    wildhand_render::save_png(&over, &a.out.join("overlay.png"))?;
+    wildhand_io::photo::save_png(&over, &a.out.join("overlay.png"))?;
     let views = wildhand_render::overlay::three_views(img, verts, faces, s, t);
-    wildhand_render::save_png(&views, &a.out.join("views.png"))?;
+    wildhand_io::photo::save_png(&views, &a.out.join("views.png"))?;
     let secs = t0.elapsed().as_secs_f64();
     if a.report.json {
         let mut v = serde_json::json!({"out": a.out, "seconds": secs});

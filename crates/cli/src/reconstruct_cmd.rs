@@ -7,8 +7,8 @@ use clap::Args;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wildhand_eval::freihand::Benchmark;
+use wildhand_io::write_atomic;
 use wildhand_model::HandModel;
-use wildhand_model::mesh_io::write_atomic;
 use wildhand_pipeline::reconstruct::{Pick, Scene, Solver, Stages, photo_scene, pictures};
 
 /// `wildhand reconstruct`.
@@ -112,7 +112,7 @@ fn settings(a: &ReconstructArgs) -> Result<Settings> {
 
 /// Reconstructs one photo into `dir` (created), with the stages and detector given.
 fn one(path: &Path, dir: &Path, stages: &Stages<'_>, det: &wildhand_detect::Detector, tiles: usize, st: &Settings, size: u32, html: bool) -> Result<Written> {
-    let photo = wildhand_render::load_photo(path)?;
+    let photo = wildhand_io::photo::load_photo(path)?;
     let scene = photo_scene(stages, det, &photo.image, tiles, st.pick, st.solver, st.focal, st.principal, photo.focal_35mm, path.display().to_string())?;
     write_scene(&photo.image, &scene, stages.model.faces(), dir, size, html)
 }
@@ -135,13 +135,13 @@ pub fn write_scene(img: &image::RgbImage, scene: &Scene, faces: &[[u32; 3]], dir
         }
     }
     let (overlay, views) = pictures(img, scene, faces, size);
-    wildhand_render::save_png(&overlay, &dir.join("overlay.png"))?;
+    wildhand_io::photo::save_png(&overlay, &dir.join("overlay.png"))?;
     files.push("overlay.png".into());
     if !scene.hands.is_empty() {
-        wildhand_render::save_png(&views, &dir.join("views.png"))?;
+        wildhand_io::photo::save_png(&views, &dir.join("views.png"))?;
         files.push("views.png".into());
     }
-    write_atomic(&dir.join("hands.json"), (serde_json::to_string_pretty(scene)? + "\n").as_bytes())?;
+    wildhand_io::write_json(&dir.join("hands.json"), scene)?;
     files.push("hands.json".into());
     if let Some(page) = page {
         write_atomic(&dir.join("index.html"), page.as_bytes())?;
@@ -173,7 +173,7 @@ fn on_dataset(a: &ReconstructArgs, st: &Settings, name: &str, t0: Instant) -> Re
         |_, s| s.id.clone(),
         |_, s| {
             let [fx, fy, cx, cy] = s.intrinsics.with_context(|| format!("{}: no intrinsics", s.id))?;
-            let img = wildhand_render::load_photo(&s.image)?.image;
+            let img = wildhand_io::photo::load_photo(&s.image)?.image;
             let hands = det.detect_searching(&img, a.detector.tiles).map_err(|e| anyhow::anyhow!("{}: detector: {e}", s.image.display()))?;
             let mut found = wildhand_pipeline::reconstruct::Found::from(hands.first().with_context(|| format!("{}: the detector found no hand", s.image.display()))?);
             // The data set knows the hand's side; neither the detector's guess nor the side
@@ -208,7 +208,7 @@ pub fn run(a: ReconstructArgs) -> Result<()> {
         return on_dataset(&a, &st, name, t0);
     }
     let photos: Vec<PathBuf> = if a.input.is_dir() {
-        let v = crate::batch::files_in(&a.input, crate::batch::PHOTOS)?;
+        let v = wildhand_io::list_files(&a.input, wildhand_io::PHOTO_EXTENSIONS)?;
         if v.is_empty() {
             bail!("{}: no .png, .jpg or .jpeg photos in the folder", a.input.display());
         }

@@ -72,7 +72,7 @@ pub fn render(a: RenderArgs) -> Result<()> {
     crate::checks::values("--rot", &a.rot, 100.0)?;
     let model = HandModel::<f64>::new(a.model.load()?)?;
     let mut img = match &a.image {
-        Some(p) => wildhand_render::load_rgb(p)?,
+        Some(p) => wildhand_io::photo::load_rgb(p)?,
         None => image::RgbImage::from_pixel(a.size, a.size, image::Rgb([235, 235, 235])),
     };
     let (w, h) = (img.width() as f64, img.height() as f64);
@@ -144,7 +144,7 @@ pub fn render(a: RenderArgs) -> Result<()> {
         skeleton(&mut first, &pts, Some(&vis), (hand / 60.0).clamp(1.0, 6.0));
         image::imageops::replace(&mut result, &first, 0, 0);
     }
-    wildhand_render::save_png(&result, &a.out)?;
+    wildhand_io::photo::save_png(&result, &a.out)?;
     println!("wrote {}", a.out.display());
     Ok(())
 }

@@ -163,7 +163,7 @@ pub fn video(a: VideoArgs) -> Result<()> {
     bar.finish_and_clear();
     let json = serde_json::json!({"input": a.input, "out": a.out, "width": info.width, "height": info.height, "settings": st, "summary": summary});
     if a.report.json {
-        wildhand_model::mesh_io::write_atomic(&a.out.join("summary.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
+        wildhand_io::write_json(&a.out.join("summary.json"), &json)?;
         println!("{json}");
     } else if !a.report.quiet {
         print_scores(&summary);
@@ -239,7 +239,7 @@ pub fn clip(a: ClipArgs) -> Result<()> {
         phases,
     };
     path.check()?;
-    let photo = wildhand_render::load_rgb(&a.photo)?;
+    let photo = wildhand_io::photo::load_rgb(&a.photo)?;
     let hands: Vec<Keypoints2d> = a.keypoints.iter().map(|p| Keypoints2d::read(p)).collect::<Result<_, _>>()?;
     let truth_path = a.truth.clone().unwrap_or_else(|| a.out.with_file_name("truth.jsonl"));
     let to_png = a.out.extension().is_none_or(|e| !e.eq_ignore_ascii_case("mp4"));
@@ -256,7 +256,7 @@ pub fn clip(a: ClipArgs) -> Result<()> {
         let (img, truth): (_, TruthFrame) = wildhand_video::clip::frame(&photo, &hands, &path, k)?;
         match sink.as_mut() {
             Some(s) => s.push(&img)?,
-            None => img.save(a.out.join(format!("{k:06}.png"))).with_context(|| format!("{}: cannot write frame {k}", a.out.display()))?,
+            None => wildhand_io::photo::save_png(&img, &a.out.join(format!("{k:06}.png")))?,
         }
         lines.push_str(&serde_json::to_string(&truth)?);
         lines.push('\n');
@@ -267,7 +267,7 @@ pub fn clip(a: ClipArgs) -> Result<()> {
         Some(s) => s.finish()?,
         None => a.out.clone(),
     };
-    wildhand_model::mesh_io::write_atomic(&truth_path, lines.as_bytes())?;
+    wildhand_io::write_atomic(&truth_path, lines.as_bytes())?;
     let json = serde_json::json!({"clip": written, "truth": truth_path, "path": path});
     if a.report.json {
         println!("{json}");

@@ -174,5 +174,5 @@ pub fn to_line(l: &LabelLine) -> String {
 /// Writes the lines atomically (a temporary file, then a rename).
 pub fn write(path: &Path, lines: &[LabelLine]) -> Result<()> {
     let body: String = lines.iter().map(|l| to_line(l) + "\n").collect();
-    Ok(wildhand_model::mesh_io::write_atomic(path, body.as_bytes())?)
+    Ok(wildhand_io::write_atomic(path, body.as_bytes())?)
 }

@@ -72,6 +72,9 @@ pub enum Error {
     /// From the hand model (writing files).
     #[error(transparent)]
     Model(#[from] wildhand_model::Error),
+    /// From the I/O crate (a file that cannot be read or written, a photo that does not decode).
+    #[error(transparent)]
+    Io(#[from] wildhand_io::Error),
 }
 
 impl Error {

@@ -28,6 +28,9 @@ pub enum Error {
     /// The models could not be fetched.
     #[error("cannot fetch the detector's models: {0}")]
     Fetch(String),
+    /// From the I/O crate (a file that cannot be read or written, a photo that does not decode).
+    #[error(transparent)]
+    Io(#[from] wildhand_io::Error),
 }
 
 impl From<String> for Error {

@@ -60,7 +60,7 @@ pub fn extract_wheel(wheel: &Path, dir: &Path, expected: Option<&str>) -> Result
         let mut bytes = vec![];
         e.read_to_end(&mut bytes).map_err(|err| format!("{}: {inside}: {err}", wheel.display()))?;
         let path = dir.join(name);
-        wildhand_model::mesh_io::write_atomic(&path, &bytes).map_err(|e| e.to_string())?;
+        wildhand_io::write_atomic(&path, &bytes).map_err(|e| e.to_string())?;
         out.push(path);
     }
     Ok(out)

@@ -135,6 +135,6 @@ impl PackCache {
         if let Some(dir) = self.path.parent() {
             std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         }
-        wildhand_model::mesh_io::write_atomic(&self.path, &out).map_err(|e| e.to_string())
+        wildhand_io::write_atomic(&self.path, &out).map_err(|e| e.to_string())
     }
 }

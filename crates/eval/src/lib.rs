@@ -29,6 +29,9 @@ pub enum Error {
     /// From the model crate (writing files).
     #[error(transparent)]
     Model(#[from] wildhand_model::Error),
+    /// From the I/O crate (a file that cannot be read or written, a photo that does not decode).
+    #[error(transparent)]
+    Io(#[from] wildhand_io::Error),
 }
 
 /// This crate's result type.

@@ -128,14 +128,14 @@ fn plot(stem: &Path, ax: &Axes, series: &[Series]) -> crate::Result<Option<Strin
     let svg = stem.with_extension("svg");
     let mut text = String::new();
     draw(SVGBackend::with_string(&mut text, (720, 540)).into_drawing_area(), ax, series, text_ok).map_err(crate::Error::Plot)?;
-    wildhand_model::mesh_io::write_atomic(&svg, text.as_bytes())?;
+    wildhand_io::write_atomic(&svg, text.as_bytes())?;
     let (w, h) = (720u32, 540u32);
     let mut buf = vec![255u8; (w * h * 3) as usize];
     draw(BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area(), ax, series, text_ok).map_err(crate::Error::Plot)?;
     let img = image::RgbImage::from_raw(w, h, buf).ok_or_else(|| crate::Error::Plot("bitmap size".into()))?;
     let mut png = vec![];
     img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png).map_err(|e| crate::Error::Plot(e.to_string()))?;
-    wildhand_model::mesh_io::write_atomic(&stem.with_extension("png"), &png)?;
+    wildhand_io::write_atomic(&stem.with_extension("png"), &png)?;
     Ok((!text_ok).then(|| format!("no TrueType font found (looked for {}); the plots have no text: install fonts-dejavu-core", FONTS[0])))
 }
 

@@ -28,6 +28,9 @@ pub enum Error {
     /// An argument to the forward function or a writer is wrong (a count, a shape, NaN).
     #[error("invalid input: {0}")]
     InvalidInput(String),
+    /// A file could not be written (from the I/O crate).
+    #[error(transparent)]
+    File(#[from] wildhand_io::Error),
 }
 
 impl Error {

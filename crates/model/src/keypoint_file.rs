@@ -59,7 +59,7 @@ impl Keypoints2d {
 
     /// Writes [`Keypoints2d::to_json`] to a file, atomically.
     pub fn write(&self, path: &Path) -> Result<()> {
-        crate::mesh_io::write_atomic(path, (self.to_json().to_string() + "\n").as_bytes())
+        Ok(wildhand_io::write_atomic(path, (self.to_json().to_string() + "\n").as_bytes())?)
     }
 
     /// Reads either format from parsed JSON.

@@ -4,7 +4,6 @@
 
 use crate::error::{Error, Result};
 use crate::rotation::{add, cross, norm, scale, sub};
-use std::io::Write;
 use std::path::Path;
 
 /// A triangle mesh with optional 21 keypoints, in metres.
@@ -181,7 +180,7 @@ impl Mesh {
                 return Err(Error::InvalidInput(format!("{}: unknown mesh format; use .obj, .ply, .glb or .json", path.display())));
             }
         };
-        write_atomic(path, &bytes)
+        Ok(wildhand_io::write_atomic(path, &bytes)?)
     }
 }
 
@@ -352,26 +351,6 @@ impl AnimatedMesh {
     /// Writes the animation as `.glb` (atomically).
     pub fn write(&self, path: &Path) -> Result<()> {
         let bytes = self.to_glb()?;
-        write_atomic(path, &bytes)
+        Ok(wildhand_io::write_atomic(path, &bytes)?)
     }
-}
-
-/// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so that
-/// readers never see a partial file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().ok_or_else(|| Error::InvalidInput(format!("{}: not a file path", path.display())))?;
-    let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
-    // An output in a folder that does not exist yet gets the folder.
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(path, e)
-    })
 }

@@ -1,6 +1,14 @@
 //! A small seeded random number generator (SplitMix64), so that every random choice in the
 //! model crate takes a seed and the same seed gives the same numbers on every run.
 
+/// The seed of item `index` (an image, a hand, a frame) of a set drawn with `seed`: each item
+/// has a generator of its own, so that items can be drawn in parallel and in any order, and
+/// the same seed gives the same set.
+pub fn image_seed(seed: u64, index: u64) -> u64 {
+    let mut r = SplitMix64::new(seed ^ index.wrapping_mul(0xD134_2543_DE82_EF95));
+    r.next_u64()
+}
+
 /// SplitMix64 (Steele, Lea and Flood 2014): 64-bit state, full period, good statistics for
 /// sampling; not cryptographic.
 #[derive(Clone, Debug)]

@@ -263,7 +263,7 @@ struct One {
 fn load_one(item: &Item, cfg: &TrainConfig, seed: u64) -> Result<One, String> {
     let n = &cfg.net;
     let size = n.size as u32;
-    let img = wildhand_render::load_rgb(&item.image).map_err(|e| e.to_string())?;
+    let img = wildhand_io::photo::load_rgb(&item.image).map_err(|e| e.to_string())?;
     let mut rng = SplitMix64::new(seed);
     let a = Affine::random(img.width(), img.height(), size, &cfg.augment, item.is_left, &mut rng);
     let mut crop = a.warp_rgb(&img, size);
@@ -272,7 +272,7 @@ fn load_one(item: &Item, cfg: &TrainConfig, seed: u64) -> Result<One, String> {
     let input = input_planes(Some(&crop), &j2, &item.visible, n.encoder().input, n.size, n.heatmap_sigma);
     let mask = match &item.mask {
         Some(m) => {
-            let gray = wildhand_render::load_gray(m).map_err(|e| e.to_string())?;
+            let gray = wildhand_io::photo::load_gray(m).map_err(|e| e.to_string())?;
             let warped = a.warp_gray(&gray, size);
             let bin: Vec<u8> = warped.pixels().map(|p| (p.0[0] >= 128) as u8).collect();
             Some(wildhand_seg::soft::soft_mask(&bin, n.size, n.size, cfg.loss.mask_sigma))
@@ -327,7 +327,7 @@ pub fn build_batch(source: &Source, cfg: &TrainConfig, step: u64) -> Result<Host
 
 /// The seed of streamed sample `index` of a run seeded `seed`.
 pub fn stream_seed(seed: u64, index: u64) -> u64 {
-    wildhand_render::synth::image_seed(seed ^ 0x57EA_4D00, index)
+    wildhand_model::rng::image_seed(seed ^ 0x57EA_4D00, index)
 }
 
 /// The network input of keypoints in crop pixels (heat maps or features, by mode).
@@ -380,7 +380,7 @@ pub fn folder_batch(set: &TrainSet, cfg: &TrainConfig, step: u64) -> Result<Host
     let b = cfg.optim.batch;
     let idx = indices(set.len(), b, cfg.optim.seed, step);
     let ones: Vec<One> =
-        idx.par_iter().enumerate().map(|(k, &i)| load_one(&set.items[i], cfg, wildhand_render::synth::image_seed(cfg.optim.seed ^ 0xA116, step * b as u64 + k as u64))).collect::<Result<_, _>>()?;
+        idx.par_iter().enumerate().map(|(k, &i)| load_one(&set.items[i], cfg, wildhand_model::rng::image_seed(cfg.optim.seed ^ 0xA116, step * b as u64 + k as u64))).collect::<Result<_, _>>()?;
     let n = &cfg.net;
     let ss = n.size * n.size;
     let np = 16 + n.pose_components;

@@ -37,6 +37,9 @@ pub enum Error {
     /// From the data crate.
     #[error(transparent)]
     Data(#[from] wildhand_data::Error),
+    /// From the I/O crate (a file that cannot be read or written, a photo that does not decode).
+    #[error(transparent)]
+    Io(#[from] wildhand_io::Error),
 }
 
 impl From<String> for Error {

@@ -78,7 +78,7 @@ fn trim_log(path: &Path, step: u64) -> Result<(), String> {
         return Ok(());
     };
     let kept: String = text.lines().filter(|l| serde_json::from_str::<serde_json::Value>(l).ok().and_then(|v| v["step"].as_u64()).is_some_and(|s| s < step)).map(|l| format!("{l}\n")).collect();
-    wildhand_model::mesh_io::write_atomic(path, kept.as_bytes()).map_err(|e| e.to_string())
+    wildhand_io::write_atomic(path, kept.as_bytes()).map_err(|e| e.to_string())
 }
 
 /// Trains on `set` into `out`, resuming from `out/checkpoint.bin` when `resume` and it
@@ -109,7 +109,7 @@ pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resum
             .into());
         }
     }
-    wildhand_model::mesh_io::write_atomic(&data_path, (data.to_string() + "\n").as_bytes())?;
+    wildhand_io::write_atomic(&data_path, (data.to_string() + "\n").as_bytes())?;
     if resume && ckpt.exists() {
         let text = std::fs::read_to_string(&cfg_path).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
         let saved: TrainConfig = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
@@ -118,7 +118,7 @@ pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resum
         }
     }
     let json = serde_json::to_string_pretty(cfg).map_err(|e| e.to_string())? + "\n";
-    wildhand_model::mesh_io::write_atomic(&cfg_path, json.as_bytes()).map_err(|e| e.to_string())?;
+    wildhand_io::write_atomic(&cfg_path, json.as_bytes()).map_err(|e| e.to_string())?;
     let mut trainer = Trainer::new(model, &cfg.net.encoder(), device, cfg.optim.seed);
     trainer.set_weight_decay(cfg.optim.weight_decay);
     trainer.lr = cfg.optim.lr;
@@ -179,6 +179,6 @@ pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resum
         stopped: stopped.into(),
     };
     let sj = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n";
-    wildhand_model::mesh_io::write_atomic(&out.join("summary.json"), sj.as_bytes()).map_err(|e| e.to_string())?;
+    wildhand_io::write_atomic(&out.join("summary.json"), sj.as_bytes()).map_err(|e| e.to_string())?;
     Ok(summary)
 }

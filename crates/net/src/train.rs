@@ -151,7 +151,7 @@ impl Trainer {
             out.extend_from_slice(&(part.len() as u64).to_le_bytes());
             out.extend_from_slice(part);
         }
-        Ok(wildhand_model::mesh_io::write_atomic(path, &out)?)
+        Ok(wildhand_io::write_atomic(path, &out)?)
     }
 
     /// Restores a checkpoint written by [`Trainer::save_checkpoint`] into this trainer (same

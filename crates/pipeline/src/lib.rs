@@ -41,6 +41,9 @@ pub enum Error {
     /// Bad input.
     #[error("{0}")]
     Invalid(String),
+    /// From the I/O crate (a file that cannot be read or written, a photo that does not decode).
+    #[error(transparent)]
+    Io(#[from] wildhand_io::Error),
 }
 
 /// This crate's result type.

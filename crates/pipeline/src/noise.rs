@@ -123,7 +123,7 @@ pub fn measure_detector(
     let found: Vec<Option<([[f64; 2]; K], [[f64; 2]; K])>> = (0..count as u64)
         .into_par_iter()
         .map(|i| {
-            let p = hand_photo(model, bg, photo, wildhand_render::synth::image_seed(seed, i))?;
+            let p = hand_photo(model, bg, photo, wildhand_model::rng::image_seed(seed, i))?;
             let r = nearest(det, &p.image, &p.joints2d, tiles)?.map(|h| (p.joints2d, h));
             progress();
             Ok(r)
@@ -135,7 +135,7 @@ pub fn measure_detector(
         if kp.confidence.iter().any(|&c| c <= 0.0) {
             continue;
         }
-        let img = wildhand_render::load_rgb(path)?;
+        let img = wildhand_io::photo::load_rgb(path)?;
         if let Some(h) = nearest(det, &img, &kp.points, tiles)? {
             photo_pairs.push((kp.points, h));
         }

@@ -16,8 +16,9 @@ use serde::{Deserialize, Serialize};
 use wildhand_detect::Detector;
 use wildhand_eval::freihand::{align_w_scale, fscore};
 use wildhand_model::HandModel;
+use wildhand_model::rng::image_seed;
 use wildhand_render::photo::{Photo, PhotoOptions, hand_photo};
-use wildhand_render::synth::{Backgrounds, image_seed};
+use wildhand_render::synth::Backgrounds;
 
 type P3 = [f64; 3];
 
@@ -242,7 +243,7 @@ pub struct PhotoSide {
 pub fn photo_sides(stages: &Stages<'_>, det: &Detector, photos: &[(std::path::PathBuf, wildhand_model::keypoint_file::Keypoints2d)], solver: Solver, tiles: usize) -> Result<Vec<PhotoSide>> {
     let mut out = vec![];
     for (path, truth) in photos {
-        let img = wildhand_render::load_rgb(path)?;
+        let img = wildhand_io::photo::load_rgb(path)?;
         let hands = det.detect_searching(&img, tiles)?;
         let image = path.display().to_string();
         let Some(h) = nearest_hand(&hands, &truth.points) else {

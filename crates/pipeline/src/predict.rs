@@ -54,7 +54,7 @@ pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: Crop, mean_hand:
         let prepared: Vec<(CropWindow, Vec<f32>)> = chunk
             .par_iter()
             .map(|s| -> Result<(CropWindow, Vec<f32>)> {
-                let img = wildhand_render::load_rgb(&s.image)?;
+                let img = wildhand_io::photo::load_rgb(&s.image)?;
                 let w = match crop {
                     Crop::Whole => CropWindow::whole(img.width(), img.height(), size),
                     Crop::Keypoints => CropWindow::around(s, &opt).ok_or_else(|| Error::Invalid(format!("{}: fewer than two labelled keypoints to crop around", s.id)))?,

@@ -5,11 +5,12 @@
 use wildhand_detect::pipeline::Evidence;
 use wildhand_model::builtin::builtin;
 use wildhand_model::keypoint_file::Keypoints2d;
+use wildhand_model::rng::image_seed;
 use wildhand_model::{HandModel, Side};
 use wildhand_pipeline::photos3d::score;
 use wildhand_pipeline::reconstruct::{Found, SIDE_AGREEMENT_MIN, Solver, Stages, camera_for, depth_agreement, pinhole_fitter, reconstruct};
 use wildhand_render::photo::{PhotoOptions, hand_photo};
-use wildhand_render::synth::{Backgrounds, image_seed};
+use wildhand_render::synth::Backgrounds;
 
 fn stages(model: &HandModel<f64>) -> Stages<'_> {
     Stages {

@@ -4,9 +4,9 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rayon::prelude::*;
 use std::hint::black_box;
+use wildhand_io::photo::{png_gray, png_rgb};
 use wildhand_model::{HandModel, builtin};
 use wildhand_render::synth::{Backgrounds, SynthOptions, sample};
-use wildhand_render::{png_gray, png_rgb};
 
 fn benches(c: &mut Criterion) {
     let model = HandModel::<f64>::new(builtin::builtin_right().clone()).unwrap();

@@ -10,9 +10,9 @@ use crate::synth::{Backgrounds, skin_colors};
 use crate::{Error, Result};
 use image::RgbImage;
 use std::path::Path;
+use wildhand_io::write_atomic;
 use wildhand_model::camera::{Pinhole, WeakPerspective};
 use wildhand_model::keypoints::NUM_KEYPOINTS;
-use wildhand_model::mesh_io::write_atomic;
 use wildhand_model::rng::SplitMix64;
 use wildhand_model::rotation::{Mat3, cross, log_map, mat_mul, mat_vec, norm, rodrigues, scale, sub};
 use wildhand_model::{HandModel, Params, PoseConfig};
@@ -392,10 +392,10 @@ impl Photo {
 /// drawn from `image_seed(seed, i)`, in parallel; the same seed gives the same bytes.
 pub fn write_photo_dataset(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, seed: u64, dir: &Path, count: usize, progress: &(dyn Fn(usize) + Sync)) -> Result<()> {
     crate::synth::write_samples(dir, &["images"], count, progress, &|i| {
-        let p = hand_photo(model, bg, opt, crate::synth::image_seed(seed, i as u64))?;
+        let p = hand_photo(model, bg, opt, wildhand_model::rng::image_seed(seed, i as u64))?;
         let mut line = p.label();
         line.image = format!("images/{i:06}.png");
-        write_atomic(&dir.join(&line.image), &crate::png_rgb(&p.image))?;
+        write_atomic(&dir.join(&line.image), &wildhand_io::photo::png_rgb(&p.image))?;
         Ok(wildhand_data::labels::to_line(&line))
     })
 }

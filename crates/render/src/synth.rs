@@ -8,15 +8,15 @@
 
 use crate::raster::{Lambert, Target};
 use crate::scene::{Projection, project, vertex_normals};
-use crate::{Error, Result, png_gray, png_rgb};
+use crate::{Error, Result};
 use image::{GrayImage, RgbImage};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::io::Write;
 use std::path::{Path, PathBuf};
+use wildhand_io::photo::{png_gray, png_rgb};
+use wildhand_io::write_atomic;
 use wildhand_model::camera::{WeakPerspective, frame_in_crop, uniform_rotation};
-use wildhand_model::mesh_io::write_atomic;
-use wildhand_model::rng::SplitMix64;
+use wildhand_model::rng::{SplitMix64, image_seed};
 use wildhand_model::rotation::mat_vec;
 use wildhand_model::{HandModel, Params, PoseConfig};
 
@@ -134,7 +134,7 @@ impl Backgrounds {
         if files.is_empty() {
             return Err(Error::file(dir, "no PNG or JPEG background images in the folder"));
         }
-        Ok(Backgrounds::Photos(files.iter().map(|f| crate::load_rgb(f)).collect::<Result<_>>()?))
+        Ok(Backgrounds::Photos(files.iter().map(|f| wildhand_io::photo::load_rgb(f)).collect::<Result<_, _>>()?))
     }
 
     /// A background image of `size` pixels.
@@ -291,12 +291,6 @@ thread_local! {
     static TARGET: std::cell::RefCell<Option<Target>> = const { std::cell::RefCell::new(None) };
 }
 
-/// The seed of image `index`.
-pub fn image_seed(seed: u64, index: u64) -> u64 {
-    let mut r = SplitMix64::new(seed ^ index.wrapping_mul(0xD134_2543_DE82_EF95));
-    r.next_u64()
-}
-
 /// Renders sample `index`.
 pub fn sample(model: &HandModel<f64>, bg: &Backgrounds, opt: &SynthOptions, index: u64) -> Result<Sample> {
     let mut rng = SplitMix64::new(image_seed(opt.seed, index));
@@ -427,20 +421,18 @@ pub fn write_samples(dir: &Path, subdirs: &[&str], count: usize, progress: &(dyn
             }
         }
     }
-    let partial = dir.join(".labels.jsonl.partial");
-    let mut labels = std::io::BufWriter::new(std::fs::File::create(&partial).map_err(|e| Error::file(&partial, e))?);
+    // labels.jsonl appears only once every image is written: an error on the way leaves none.
+    let mut labels = wildhand_io::StreamFile::create(&labels_path)?;
     const CHUNK: usize = 256;
     for start in (0..count).step_by(CHUNK) {
         let end = (start + CHUNK).min(count);
         let lines: Vec<Result<String>> = (start..end).into_par_iter().map(sample).collect();
         for l in lines {
-            writeln!(labels, "{}", l?).map_err(|e| Error::file(&partial, e))?;
+            labels.line(&l?)?;
         }
         progress(end);
     }
-    labels.flush().map_err(|e| Error::file(&partial, e))?;
-    drop(labels);
-    std::fs::rename(&partial, &labels_path).map_err(|e| Error::file(&labels_path, e))?;
+    labels.commit()?;
     Ok(())
 }
 
@@ -478,10 +470,10 @@ impl Dataset {
     }
     /// The image of sample `i`.
     pub fn image(&self, i: usize) -> Result<RgbImage> {
-        crate::load_rgb(&self.dir.join(&self.labels[i].image))
+        Ok(wildhand_io::photo::load_rgb(&self.dir.join(&self.labels[i].image))?)
     }
     /// The full (occlusion-aware) mask of sample `i`.
     pub fn mask(&self, i: usize) -> Result<GrayImage> {
-        crate::load_gray(&self.dir.join(&self.labels[i].mask))
+        Ok(wildhand_io::photo::load_gray(&self.dir.join(&self.labels[i].mask))?)
     }
 }

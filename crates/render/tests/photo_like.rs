@@ -3,10 +3,11 @@
 //! set's bytes for a seed, and its labels read back.
 
 use wildhand_model::builtin::builtin;
+use wildhand_model::rng::image_seed;
 use wildhand_model::rotation::{cross, sub};
 use wildhand_model::{HandModel, Side};
 use wildhand_render::photo::{PhotoOptions, hand_photo, write_photo_dataset};
-use wildhand_render::synth::{Backgrounds, image_seed};
+use wildhand_render::synth::Backgrounds;
 
 fn tmp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("wildhand-photo-like-{}-{name}", std::process::id()));

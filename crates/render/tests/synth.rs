@@ -53,7 +53,7 @@ fn labels_masks_and_determinism() {
         assert!(got.iter().filter(|&&x| x == 1).count() > 500, "hand too small in image {i}");
         if let Some(v) = &l.visible_mask {
             occluded += 1;
-            let vis = wildhand_render::load_gray(&a.join(v)).unwrap();
+            let vis = wildhand_io::photo::load_gray(&a.join(v)).unwrap();
             assert!(vis.pixels().zip(mask.pixels()).all(|(v, m)| v.0[0] <= m.0[0]), "visible pixels outside the hand");
         }
         assert_eq!(ds.image(i).unwrap().dimensions(), (96, 96));

@@ -64,6 +64,9 @@ pub enum Error {
     /// Bad input.
     #[error("{0}")]
     Invalid(String),
+    /// From the I/O crate (a file that cannot be read or written, a photo that does not decode).
+    #[error(transparent)]
+    Io(#[from] wildhand_io::Error),
 }
 
 /// The crate's result type.
@@ -179,9 +182,7 @@ pub fn data_url(mime: &str, bytes: &[u8]) -> String {
 
 /// An image as JPEG bytes at [`JPEG_QUALITY`].
 pub fn jpeg(img: &RgbImage) -> Result<Vec<u8>> {
-    let mut out = vec![];
-    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, JPEG_QUALITY).encode_image(img)?;
-    Ok(out)
+    Ok(wildhand_io::photo::jpeg(img, JPEG_QUALITY))
 }
 
 /// The photo as the page embeds it: scaled so its longer side is at most [`PHOTO_SIDE`].

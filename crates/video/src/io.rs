@@ -244,7 +244,7 @@ impl Sink {
         match &mut self.kind {
             SinkKind::Png { dir } => {
                 let p = dir.join(format!("{:06}.png", self.count));
-                img.save(&p).map_err(|e| Error::Invalid(format!("{}: {e}", p.display())))?;
+                wildhand_io::photo::save_png(img, &p)?;
             }
             SinkKind::Mp4 { stdin, size, .. } => {
                 if img.dimensions() != *size {

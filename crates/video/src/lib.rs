@@ -18,7 +18,6 @@ pub mod track;
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wildhand_detect::Detector;
@@ -43,6 +42,9 @@ pub enum Error {
     /// Bad input, or a program that failed (the message names the file or flag).
     #[error("{0}")]
     Invalid(String),
+    /// From the I/O crate (a file that cannot be read or written, a photo that does not decode).
+    #[error(transparent)]
+    Io(#[from] wildhand_io::Error),
 }
 
 /// This crate's result type.
@@ -157,20 +159,19 @@ pub fn process(
     std::fs::create_dir_all(out).map_err(|e| Error::Invalid(format!("{}: {e}", out.display())))?;
     let mut tracker = run::Tracker::new(stages, det, settings.clone(), info.width, info.height)?;
     let jsonl = out.join("frames.jsonl");
-    let tmp = out.join(format!(".frames.jsonl.tmp{}", std::process::id()));
     let faces = stages.model.data().faces.clone();
     // The writer: JSON lines, and the overlay drawn and encoded, on a thread of its own.
     let (tx, rx) = std::sync::mpsc::sync_channel::<(RgbImage, run::FrameRecord)>(4);
     let sink = if outputs.overlay { Some(io::Sink::create(&out.join("overlay.mp4"), info.width, info.height, info.fps)?) } else { None };
-    let file = std::fs::File::create(&tmp).map_err(|e| Error::Invalid(format!("{}: {e}", tmp.display())))?;
+    // frames.jsonl appears only once the whole clip is written: an error on the way leaves none.
+    let mut w = wildhand_io::StreamFile::create(&jsonl)?;
     let wfaces = faces.clone();
-    let writer = std::thread::spawn(move || -> Result<(Option<PathBuf>, f64)> {
-        let mut w = std::io::BufWriter::new(file);
+    let writer = std::thread::spawn(move || -> Result<(wildhand_io::StreamFile, Option<PathBuf>, f64)> {
         let mut sink = sink;
         let mut overlay_s = 0.0;
         for (mut img, rec) in rx {
             let line = serde_json::to_string(&rec).map_err(|e| Error::Invalid(e.to_string()))?;
-            writeln!(w, "{line}").map_err(|e| Error::Invalid(format!("frames.jsonl: {e}")))?;
+            w.line(&line)?;
             if let Some(s) = sink.as_mut() {
                 let t = Instant::now();
                 draw_frame(&mut img, &rec, &wfaces);
@@ -178,10 +179,9 @@ pub fn process(
                 overlay_s += t.elapsed().as_secs_f64();
             }
         }
-        w.flush().map_err(|e| Error::Invalid(format!("frames.jsonl: {e}")))?;
         let t = Instant::now();
         let written = sink.map(|s| s.finish()).transpose()?;
-        Ok((written, overlay_s + t.elapsed().as_secs_f64()))
+        Ok((w, written, overlay_s + t.elapsed().as_secs_f64()))
     });
     let t0 = Instant::now();
     let mut decode_wait = 0.0;
@@ -227,25 +227,13 @@ pub fn process(
     })();
     drop(tx);
     let written = writer.join().map_err(|_| Error::Invalid("the writer thread failed".into()))?;
-    let cleanup = || {
-        let _ = std::fs::remove_file(&tmp);
-    };
-    if let Err(e) = result {
-        cleanup();
-        return Err(e);
-    }
-    let (overlay, overlay_seconds) = match written {
-        Ok(w) => w,
-        Err(e) => {
-            cleanup();
-            return Err(e);
-        }
-    };
+    // Dropping the uncommitted frames.jsonl (on any error below) removes it.
+    result?;
+    let (w, overlay, overlay_seconds) = written?;
     if n == 0 {
-        cleanup();
         return Err(Error::Invalid("the clip has no frames".into()));
     }
-    std::fs::rename(&tmp, &jsonl).map_err(|e| Error::Invalid(format!("{}: {e}", jsonl.display())))?;
+    w.commit()?;
     let seconds = t0.elapsed().as_secs_f64();
     let mut files = vec!["frames.jsonl".to_string()];
     if let Some(p) = overlay {

@@ -294,7 +294,7 @@ pub fn write_npz(path: &Path, arrays: &[(&str, Array)]) -> Result<()> {
         }
         zip.finish().map_err(|e| Error::format(path, e.to_string()))?;
     }
-    crate::mesh_io::write_atomic(path, &buf.into_inner())
+    Ok(wildhand_io::write_atomic(path, &buf.into_inner())?)
 }
 
 #[cfg(test)]
