@@ -15,7 +15,8 @@ use wildhand_fit::settings::Settings;
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::{HandModel, ManoData, Params, PoseConfig, PoseSpace, Side};
 use wildhand_net::predict::Predictor;
-use wildhand_pipeline::reconstruct::{Pick, Scene, Solver, Stages, photo_scene, pictures, pinhole_fitter};
+use wildhand_pipeline::photo::PhotoOptions;
+use wildhand_pipeline::reconstruct::{Scene, Solver, Stages, pictures};
 
 /// An error as Python sees it: a file the system could not read is an OSError, anything
 /// else a ValueError, with the message the command line prints.
@@ -186,17 +187,7 @@ fn shared() -> PyResult<&'static Mutex<Shared>> {
     if let Some(s) = S.get() {
         return Ok(s);
     }
-    let model: &'static HandModel<f64> = Box::leak(Box::new(HandModel::<f64>::new(wildhand_model::builtin::builtin(Side::Right)).map_err(model_err)?));
-    let net = Predictor::shipped(model.data()).map_err(value_err)?;
-    let stages = Stages {
-        model,
-        fitter: Fitter::new(model, wildhand_fit::FitOptions::default()).map_err(value_err)?,
-        pinhole_fitter: pinhole_fitter(model).map_err(pipeline_err)?,
-        net: Some(net),
-        fallback_rms: wildhand_pipeline::solve::FALLBACK_RMS,
-        flip_margin: wildhand_pipeline::solve::FLIP_MARGIN,
-        side_agreement_min: wildhand_pipeline::reconstruct::SIDE_AGREEMENT_MIN,
-    };
+    let stages = Stages::shipped(Solver::NetFit).map_err(pipeline_err)?;
     Ok(S.get_or_init(|| Mutex::new(Shared { stages })))
 }
 
@@ -346,28 +337,30 @@ fn detect(py: Python<'_>, image: &Bound<'_, PyAny>, max_hands: usize, tiles: usi
 #[pyo3(signature = (image, focal, principal, max_hands, solver, tiles, models))]
 #[allow(clippy::too_many_arguments)]
 fn reconstruct(py: Python<'_>, image: &Bound<'_, PyAny>, focal: Option<f64>, principal: Option<[f64; 2]>, max_hands: usize, solver: &str, tiles: usize, models: Option<PathBuf>) -> PyResult<String> {
-    if let Some(f) = focal
-        && !(f.is_finite() && f > 0.0 && f < 1e6)
-    {
-        return Err(PyValueError::new_err(format!("--focal must be a positive number of pixels below 1e6, not {f}")));
-    }
-    if !(1..=16).contains(&max_hands) {
-        return Err(PyValueError::new_err(format!("--max-hands must be 1 to 16, not {max_hands}")));
-    }
-    let solver = match solver {
-        "net" => Solver::Net,
-        "fit" => Solver::Fit,
-        "net-fit" => Solver::NetFit,
-        _ => return Err(PyValueError::new_err(format!("solver must be \"net-fit\", \"net\" or \"fit\", not {solver:?}"))),
-    };
+    let solver: Solver =
+        serde_json::from_value(serde_json::Value::String(solver.into())).map_err(|_| PyValueError::new_err(format!("solver must be \"net-fit\", \"net\" or \"fit\", not {solver:?}")))?;
+    let options = PhotoOptions { focal, principal, max_hands, solver, tiles, ..PhotoOptions::default() };
+    options.check().map_err(value_err)?;
     let (img, exif, name) = photo(image)?;
     let mut det = detector(models)?;
     det.options.max_hands = max_hands;
     py.detach(|| {
         let s = shared()?.lock().map_err(|_| value_err("a previous call panicked"))?;
-        let scene = photo_scene(&s.stages, &det, &img, tiles, Pick::All, solver, focal, principal, exif, name).map_err(pipeline_err)?;
+        let scene = wildhand_pipeline::photo::scene(&s.stages, &det, &options, &img, exif, name).map_err(pipeline_err)?;
         serde_json::to_string(&scene).map_err(value_err)
     })
+}
+
+/// The pipeline's defaults, as JSON: `photo` (reconstruct's options) and `fit` (fit2d's
+/// hypotheses, fallback_rms and flip_margin); the Python signatures take theirs from here.
+#[pyfunction]
+fn defaults() -> PyResult<String> {
+    let fit = wildhand_fit::settings::Settings::default();
+    let v = serde_json::json!({
+        "photo": PhotoOptions::default(),
+        "fit": {"hypotheses": fit.hypotheses, "fallback_rms": wildhand_pipeline::solve::FALLBACK_RMS, "flip_margin": wildhand_pipeline::solve::FLIP_MARGIN},
+    });
+    serde_json::to_string(&v).map_err(value_err)
 }
 
 /// The overlay `wildhand reconstruct` draws (the meshes over the photo, cropped around the
@@ -408,6 +401,7 @@ fn _wildhand(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit2d, m)?)?;
     m.add_function(wrap_pyfunction!(detect, m)?)?;
     m.add_function(wrap_pyfunction!(reconstruct, m)?)?;
+    m.add_function(wrap_pyfunction!(defaults, m)?)?;
     m.add_function(wrap_pyfunction!(render, m)?)?;
     m.add_function(wrap_pyfunction!(inspect, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

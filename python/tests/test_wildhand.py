@@ -272,7 +272,7 @@ def test_bad_images_raise():
         wildhand.reconstruct(np.zeros((10, 10), dtype=np.uint8))
     with pytest.raises((OSError, ValueError), match="nope.jpg"):
         wildhand.reconstruct("/nope.jpg")
-    with pytest.raises(ValueError, match="--focal"):
+    with pytest.raises(ValueError, match="focal must be a positive number"):
         wildhand.reconstruct(np.zeros((8, 8, 3), dtype=np.uint8), focal=-1)
 
 
@@ -321,3 +321,31 @@ def test_calls_release_the_gil_while_they_work(tmp_path):
     finally:
         faulthandler.cancel_dump_traceback_later()
     assert "not a model file" in got.get("error", ""), got
+
+
+def test_defaults_are_the_command_lines():
+    """The package takes its defaults from the library (one owner), so they are the ones
+    the command line's --help prints, and the signatures show them."""
+    import inspect
+    import re
+    import subprocess
+    exe = cli()
+    helps = {c: subprocess.run([exe, *c.split(), "--help"], capture_output=True, text=True, check=True).stdout for c in ("reconstruct", "fit2d")}
+
+    def shown(cmd, flag):
+        m = re.search(r"--" + flag + r" <[A-Z_]+>\n(?:.*\n)*?\s+\[default: ([^\]]+)\]", helps[cmd])
+        assert m, f"{cmd} --{flag}: no default in its help"
+        return m.group(1)
+
+    photo, fit = wildhand.DEFAULTS["photo"], wildhand.DEFAULTS["fit"]
+    assert str(photo["max_hands"]) == shown("reconstruct", "max-hands")
+    assert str(photo["size"]) == shown("reconstruct", "size")
+    assert str(photo["tiles"]) == shown("reconstruct", "tiles")
+    assert photo["solver"] == shown("reconstruct", "solver")
+    assert str(fit["hypotheses"]) == shown("fit2d", "hypotheses")
+    assert float(fit["fallback_rms"]) == float(shown("fit2d", "fallback-rms"))
+    assert float(fit["flip_margin"]) == float(shown("fit2d", "flip-margin"))
+    sig = inspect.signature(wildhand.reconstruct).parameters
+    assert (sig["max_hands"].default, sig["solver"].default, sig["tiles"].default) == (photo["max_hands"], photo["solver"], photo["tiles"])
+    assert inspect.signature(wildhand.fit2d).parameters["hypotheses"].default == fit["hypotheses"]
+    assert inspect.signature(wildhand.render).parameters["size"].default == photo["size"]

@@ -22,7 +22,11 @@ import numpy as np
 from . import _wildhand
 
 __version__ = _wildhand.__version__
-__all__ = ["HandModel", "HandOutput", "Scene", "load_model", "fit2d", "detect", "reconstruct", "render"]
+#: The pipeline's own defaults (`photo`: reconstruct's options; `fit`: fit2d's), read from
+#: the Rust library that the command line uses too; the signatures below take theirs here.
+DEFAULTS: Dict[str, Dict[str, Any]] = json.loads(_wildhand.defaults())
+_PHOTO, _FIT = DEFAULTS["photo"], DEFAULTS["fit"]
+__all__ = ["DEFAULTS", "HandModel", "HandOutput", "Scene", "load_model", "fit2d", "detect", "reconstruct", "render"]
 
 
 def _f64(name: str, x: Any, ndim: Optional[int] = None) -> np.ndarray:
@@ -147,7 +151,7 @@ def fit2d(
     side: str = "right",
     init: Optional[str] = None,
     objective: str = "plausible",
-    hypotheses: int = 32,
+    hypotheses: int = _FIT["hypotheses"],
     pose_space: str = "pca",
     ncomps: Optional[int] = None,
     shape_weight: Optional[float] = None,
@@ -158,8 +162,8 @@ def fit2d(
     proportion_weight: Optional[float] = None,
     pose_bound: Optional[float] = None,
     pose_bound_weight: Optional[float] = None,
-    fallback_rms: float = 0.2,
-    flip_margin: float = 0.5,
+    fallback_rms: float = _FIT["fallback_rms"],
+    flip_margin: float = _FIT["flip_margin"],
 ) -> Dict[str, Any]:
     """Fits the hand model and a weak-perspective camera to one hand's 21 keypoints (pixels,
     OpenPose order), as `wildhand fit2d` does with the same settings (its flags, as keyword
@@ -184,7 +188,7 @@ def _image(image: Any) -> Any:
     return np.ascontiguousarray(a)
 
 
-def detect(image: Any, max_hands: int = 2, tiles: int = 1, models: Any = None) -> List[Dict[str, Any]]:
+def detect(image: Any, max_hands: int = _PHOTO["max_hands"], tiles: int = _PHOTO["tiles"], models: Any = None) -> List[Dict[str, Any]]:
     """Every hand the detector (MediaPipe's palm and landmark models, run in Rust) finds in
     a photo (a path or an (H, W, 3) uint8 array), most confident palm first: keypoints
     (21, 2) pixels, depth, presence, palm_score, is_left, handedness. A photo with no hand
@@ -209,7 +213,7 @@ class Scene(list):
         self.relative = _arrays(d["relative"])
 
 
-def reconstruct(image: Any, focal: Optional[float] = None, principal: Optional[Sequence[float]] = None, max_hands: int = 2, solver: str = "net-fit", tiles: int = 1, models: Any = None) -> Scene:
+def reconstruct(image: Any, focal: Optional[float] = None, principal: Optional[Sequence[float]] = None, max_hands: int = _PHOTO["max_hands"], solver: str = _PHOTO["solver"], tiles: int = _PHOTO["tiles"], models: Any = None) -> Scene:
     """Every hand in a photo (a path, turned upright by its EXIF, or an (H, W, 3) uint8
     array), each solved from its keypoints (net-fit, net or fit) and placed in the camera's
     frame, as `wildhand reconstruct` does: the Scene of hands.json. A photo with no hand
@@ -222,7 +226,7 @@ def reconstruct(image: Any, focal: Optional[float] = None, principal: Optional[S
     return Scene(_wildhand.reconstruct(_image(image), f, p, int(max_hands), solver, int(tiles), _path(models)))
 
 
-def render(image: Any, scene: Union[Scene, str, os.PathLike], size: int = 1024) -> np.ndarray:
+def render(image: Any, scene: Union[Scene, str, os.PathLike], size: int = _PHOTO["size"]) -> np.ndarray:
     """The overlay `wildhand reconstruct` writes (overlay.png: the meshes over the photo,
     cropped around the hands, `size` px on the longer side), as an (H, W, 3) uint8 array, for
     a Scene or a hands.json file."""

@@ -6,6 +6,7 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+DEFAULTS: Dict[str, Dict[str, Any]]
 ArrayLike = npt.ArrayLike
 Image = Union[str, os.PathLike, npt.NDArray[np.uint8]]
 
@@ -39,7 +40,7 @@ def fit2d(
     side: str = "right",
     init: Optional[str] = None,
     objective: str = "plausible",
-    hypotheses: int = 32,
+    hypotheses: int = ...,
     pose_space: str = "pca",
     ncomps: Optional[int] = None,
     shape_weight: Optional[float] = None,
@@ -50,10 +51,10 @@ def fit2d(
     proportion_weight: Optional[float] = None,
     pose_bound: Optional[float] = None,
     pose_bound_weight: Optional[float] = None,
-    fallback_rms: float = 0.2,
-    flip_margin: float = 0.5,
+    fallback_rms: float = ...,
+    flip_margin: float = ...,
 ) -> Dict[str, Any]: ...
-def detect(image: Image, max_hands: int = 2, tiles: int = 1, models: Optional[Union[str, os.PathLike]] = None) -> List[Dict[str, Any]]: ...
+def detect(image: Image, max_hands: int = ..., tiles: int = ..., models: Optional[Union[str, os.PathLike]] = None) -> List[Dict[str, Any]]: ...
 
 class Scene(List[Dict[str, Any]]):
     json: str
@@ -66,5 +67,5 @@ class Scene(List[Dict[str, Any]]):
     relative: List[Dict[str, Any]]
     def __init__(self, text: str) -> None: ...
 
-def reconstruct(image: Image, focal: Optional[float] = None, principal: Optional[Sequence[float]] = None, max_hands: int = 2, solver: str = "net-fit", tiles: int = 1, models: Optional[Union[str, os.PathLike]] = None) -> Scene: ...
-def render(image: Image, scene: Union[Scene, str, os.PathLike], size: int = 1024) -> npt.NDArray[np.uint8]: ...
+def reconstruct(image: Image, focal: Optional[float] = None, principal: Optional[Sequence[float]] = None, max_hands: int = ..., solver: str = ..., tiles: int = ..., models: Optional[Union[str, os.PathLike]] = None) -> Scene: ...
+def render(image: Image, scene: Union[Scene, str, os.PathLike], size: int = ...) -> npt.NDArray[np.uint8]: ...

@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use wildhand_data::{DatasetName, Sample, Split};
 use wildhand_detect::{Detector, models};
 use wildhand_model::{ManoData, Side, builtin};
+use wildhand_pipeline::reconstruct::{Solver, Stages};
 
 /// Which hand to use when no model file is given.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -65,7 +66,7 @@ pub struct ModelsArg {
     /// again, zoomed in, at its near-misses (small hands score low there, in the right
     /// place); when that finds none either, search overlapping tiles up to this level (1:
     /// squares of the short side; 2: and of half that). 0: the single pass only.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = wildhand_pipeline::photo::PhotoOptions::default().tiles)]
     pub tiles: usize,
 }
 
@@ -204,9 +205,18 @@ pub enum SolverArg {
     NetFit,
 }
 
-impl From<SolverArg> for wildhand_pipeline::reconstruct::Solver {
+impl From<Solver> for SolverArg {
+    fn from(s: Solver) -> Self {
+        match s {
+            Solver::Net => SolverArg::Net,
+            Solver::Fit => SolverArg::Fit,
+            Solver::NetFit => SolverArg::NetFit,
+        }
+    }
+}
+
+impl From<SolverArg> for Solver {
     fn from(s: SolverArg) -> Self {
-        use wildhand_pipeline::reconstruct::Solver;
         match s {
             SolverArg::Net => Solver::Net,
             SolverArg::Fit => Solver::Fit,
@@ -215,33 +225,23 @@ impl From<SolverArg> for wildhand_pipeline::reconstruct::Solver {
     }
 }
 
-/// [`stages`] and the opened detector, its models read on a thread of their own while the
-/// network loads.
-pub fn stages_and_detector<'a>(
-    model: &'a wildhand_model::HandModel<f64>,
-    solver: wildhand_pipeline::reconstruct::Solver,
-    detector: &ModelsArg,
-) -> Result<(wildhand_pipeline::reconstruct::Stages<'a>, Detector)> {
+/// The shipped stages for `model` and the opened detector, its models read
+/// on a thread of their own while the network loads.
+pub fn stages_and_detector<'m>(model: &'m wildhand_model::HandModel<f64>, solver: Solver, detector: &ModelsArg) -> Result<(Stages<'m>, Detector)> {
     let (stages, det) = std::thread::scope(|s| {
         let det = s.spawn(|| detector.open());
-        (stages(model, solver), det.join())
+        (Stages::new(model, solver), det.join())
     });
     Ok((stages?, det.map_err(|_| anyhow!("the detector's thread stopped"))??))
 }
 
-/// The stages for the built-in right hand: the fit, and the shipped network.
-pub fn stages(model: &wildhand_model::HandModel<f64>, solver: wildhand_pipeline::reconstruct::Solver) -> Result<wildhand_pipeline::reconstruct::Stages<'_>> {
-    let net = match solver {
-        wildhand_pipeline::reconstruct::Solver::Fit => None,
-        _ => Some(wildhand_net::predict::Predictor::shipped(model.data()).map_err(|e| anyhow::anyhow!(e))?),
-    };
-    Ok(wildhand_pipeline::reconstruct::Stages {
-        model,
-        fitter: wildhand_fit::Fitter::new(model, wildhand_fit::FitOptions::default())?,
-        pinhole_fitter: wildhand_pipeline::reconstruct::pinhole_fitter(model)?,
-        net,
-        fallback_rms: wildhand_pipeline::solve::FALLBACK_RMS,
-        flip_margin: wildhand_pipeline::solve::FLIP_MARGIN,
-        side_agreement_min: wildhand_pipeline::reconstruct::SIDE_AGREEMENT_MIN,
-    })
+/// A library's message about a setting, with the setting's name (`max_hands`, at the
+/// start) given as this command line's flag (`--max-hands`).
+pub fn flagged(e: wildhand_pipeline::Error) -> anyhow::Error {
+    let m = e.to_string();
+    let end = m.find(|c: char| !(c.is_ascii_lowercase() || c == '_')).unwrap_or(m.len());
+    if end > 0 && m[end..].starts_with([' ', ':']) {
+        return anyhow!("--{}{}", m[..end].replace('_', "-"), &m[end..]);
+    }
+    anyhow!(m)
 }

@@ -206,11 +206,16 @@ fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
     wildhand_io::photo::save_png(&photo.image, &photo_path)?;
     let builtin_right = a.model.model.is_none() && model.data().side == wildhand_model::Side::Right;
     let solver = if builtin_right { Solver::NetFit } else { Solver::Fit };
-    let stages = crate::args::stages(model, solver)?;
+    let stages = wildhand_pipeline::reconstruct::Stages::new(model, solver)?;
     let (w, h) = (photo.image.width(), photo.image.height());
     let (cam, from) = camera_for(w, h, None, None, None);
     let scene = reconstruct(&stages, &[Found::from(&hand)], solver, cam, from, "photo.png".into(), (w, h))?;
-    crate::reconstruct_cmd::write_scene(&photo.image, &scene, model.faces(), &a.out, 1024, !a.no_html)?;
+    let out = wildhand_pipeline::photo::PhotoOutput { image: photo.image.clone(), scene: scene.clone(), faces: model.faces() };
+    let page: Option<&wildhand_pipeline::photo::PageMaker> = if a.no_html { None } else { Some(&wildhand_report::photo_page_maker) };
+    out.write(&a.out, wildhand_pipeline::photo::PhotoOptions::default().size, page)?;
+    for (k, h) in scene.hands.iter().enumerate() {
+        crate::args::warn_hand(&format!("{} hand {}", scene.image, k + 1), h);
+    }
     let r = scene.hands.first().context("no hand reconstructed")?;
     let px = r.joints2d.iter().zip(&photo.joints2d).map(|(p, q)| dist(p, q)).sum::<f64>() / 21.0;
     let (ro, to) = (r.joints3d[0], photo.joints3d[0]);

@@ -49,7 +49,7 @@ pub struct FitArgs {
     #[arg(long, default_value_t = wildhand_pipeline::solve::FLIP_MARGIN)]
     flip_margin: f64,
     /// Rotation hypotheses spread over SO(3) (1 = start from the identity only).
-    #[arg(long, default_value_t = 32)]
+    #[arg(long, default_value_t = wildhand_fit::settings::Settings::default().hypotheses)]
     hypotheses: usize,
     /// How the pose is fitted: PCA coefficients or 45 axis-angle values.
     #[arg(long, value_enum, default_value = "pca")]

@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wildhand_eval::freihand::Benchmark;
 use wildhand_io::write_atomic;
-use wildhand_model::HandModel;
-use wildhand_pipeline::reconstruct::{Pick, Scene, Solver, Stages, photo_scene, pictures};
+use wildhand_pipeline::photo::{PageMaker, PhotoJob, PhotoOptions, folder_for, photo_inputs};
+use wildhand_pipeline::reconstruct::{Pick, Scene};
 
 /// `wildhand reconstruct`.
 #[derive(Args)]
@@ -30,7 +30,7 @@ pub struct ReconstructArgs {
     #[arg(long, default_value = "out/reconstruct")]
     pub out: PathBuf,
     /// At most this many hands per photo.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = PhotoOptions::default().max_hands)]
     pub max_hands: usize,
     /// Only the K-th hand found (from 1, most confident palm first).
     #[arg(long, conflicts_with = "bbox")]
@@ -39,7 +39,7 @@ pub struct ReconstructArgs {
     #[arg(long = "box", allow_hyphen_values = true)]
     pub bbox: Option<String>,
     /// How each hand is solved from its keypoints.
-    #[arg(long, value_enum, default_value = "net-fit")]
+    #[arg(long, value_enum, default_value_t = PhotoOptions::default().solver.into())]
     pub solver: crate::args::SolverArg,
     /// The camera's focal length in pixels (else the photo's EXIF 35 mm equivalent, else a
     /// 53.13-degree field of view across the longer side: the focal length is that side).
@@ -49,7 +49,7 @@ pub struct ReconstructArgs {
     #[arg(long, allow_hyphen_values = true)]
     pub principal: Option<String>,
     /// The longer side of overlay.png (views.png panels are half this).
-    #[arg(long, default_value_t = 1024)]
+    #[arg(long, default_value_t = PhotoOptions::default().size)]
     pub size: u32,
     /// Also write index.html: one self-contained page with the photo and its hands in 3D
     /// over it, to turn and zoom in a browser, and each hand's record (for a folder, one per
@@ -66,94 +66,44 @@ pub struct ReconstructArgs {
     pub report: crate::args::Report,
 }
 
-/// One photo's outputs, written into `dir`.
-pub struct Written {
+/// One photo's outputs, written into its folder.
+struct Written {
     /// The scene.
-    pub scene: Scene,
-    /// The files, relative to `dir`.
-    pub files: Vec<String>,
+    scene: Scene,
+    /// The files, relative to the folder.
+    files: Vec<String>,
 }
 
-/// The checked settings of a run.
-struct Settings {
-    pick: Pick,
-    solver: Solver,
-    focal: Option<f64>,
-    principal: Option<[f64; 2]>,
-}
-
-fn settings(a: &ReconstructArgs) -> Result<Settings> {
-    if a.max_hands == 0 || a.max_hands > 16 {
-        bail!("--max-hands must be 1 to 16, not {}", a.max_hands);
-    }
-    if !(64..=8192).contains(&a.size) {
-        bail!("--size must be 64 to 8192 pixels, not {}", a.size);
-    }
+/// The job's options from the flags; errors name the flag.
+fn options(a: &ReconstructArgs) -> Result<PhotoOptions> {
     let pick = match (a.hand, &a.bbox) {
-        (Some(0), _) => bail!("--hand counts from 1"),
         (Some(k), _) => Pick::Hand(k),
         (None, Some(b)) => {
             let v = crate::checks::numbers("--box", b, 4)?;
-            if v[2] <= v[0] || v[3] <= v[1] {
-                bail!("--box: X1 must exceed X0 and Y1 exceed Y0 in {b:?}");
-            }
             Pick::Box([v[0], v[1], v[2], v[3]])
         }
         (None, None) => Pick::All,
     };
-    if let Some(f) = a.focal
-        && !(f.is_finite() && f > 0.0 && f < 1e6)
-    {
-        bail!("--focal must be a positive number of pixels below 1e6, not {f}");
-    }
     let principal = a.principal.as_deref().map(|p| crate::checks::numbers("--principal", p, 2)).transpose()?.map(|v| [v[0], v[1]]);
-    Ok(Settings { pick, solver: a.solver.into(), focal: a.focal, principal })
+    let o = PhotoOptions { max_hands: a.max_hands, pick, solver: a.solver.into(), focal: a.focal, principal, tiles: a.detector.tiles, size: a.size };
+    o.check().map_err(crate::args::flagged)?;
+    Ok(o)
 }
 
-/// Reconstructs one photo into `dir` (created), with the stages and detector given.
-fn one(path: &Path, dir: &Path, stages: &Stages<'_>, det: &wildhand_detect::Detector, tiles: usize, st: &Settings, size: u32, html: bool) -> Result<Written> {
-    let photo = wildhand_io::photo::load_photo(path)?;
-    let scene = photo_scene(stages, det, &photo.image, tiles, st.pick, st.solver, st.focal, st.principal, photo.focal_35mm, path.display().to_string())?;
-    write_scene(&photo.image, &scene, stages.model.faces(), dir, size, html)
-}
-
-/// Writes a scene's files into `dir`: hands.json, hand_K.obj and hand_K.glb (camera
-/// frame), overlay.png and views.png, and with `html` index.html. A scene with no hands
-/// gets no views.png (it would have no row).
-pub fn write_scene(img: &image::RgbImage, scene: &Scene, faces: &[[u32; 3]], dir: &Path, size: u32, html: bool) -> Result<Written> {
-    // The page is made first: a scene it refuses leaves no file behind.
-    let page = html.then(|| wildhand_report::photo_page(scene, img, faces)).transpose().with_context(|| format!("{}: index.html", dir.display()))?;
-    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the folder", dir.display()))?;
-    let mut files = vec![];
+/// Reconstructs one photo into `dir`, printing its hands' warnings.
+fn one(job: &PhotoJob, path: &Path, dir: &Path, html: bool) -> Result<Written> {
+    let page: Option<&PageMaker> = if html { Some(&wildhand_report::photo_page_maker) } else { None };
+    let (scene, files) = job.reconstruct_into(path, dir, page)?;
     for (k, h) in scene.hands.iter().enumerate() {
         crate::args::warn_hand(&format!("{} hand {}", scene.image, k + 1), h);
-        let mesh = h.camera_mesh(faces).unwrap_or_else(|| h.mesh(faces));
-        for ext in ["obj", "glb"] {
-            let name = format!("hand_{}.{ext}", k + 1);
-            mesh.write(&dir.join(&name))?;
-            files.push(name);
-        }
     }
-    let (overlay, views) = pictures(img, scene, faces, size);
-    wildhand_io::photo::save_png(&overlay, &dir.join("overlay.png"))?;
-    files.push("overlay.png".into());
-    if !scene.hands.is_empty() {
-        wildhand_io::photo::save_png(&views, &dir.join("views.png"))?;
-        files.push("views.png".into());
-    }
-    wildhand_io::write_json(&dir.join("hands.json"), scene)?;
-    files.push("hands.json".into());
-    if let Some(page) = page {
-        write_atomic(&dir.join("index.html"), page.as_bytes())?;
-        files.push("index.html".into());
-    }
-    Ok(Written { scene: scene.clone(), files })
+    Ok(Written { scene, files })
 }
 
 /// `wildhand reconstruct --dataset freihand|ho3d`: every sample's hand, by the sample's
 /// intrinsics, into the benchmark's `pred.json` (one entry per sample, in the set's order; a
 /// sample whose hand is not found gets zeros, as the evaluator needs an entry for each).
-fn on_dataset(a: &ReconstructArgs, st: &Settings, name: &str, t0: Instant) -> Result<()> {
+fn on_dataset(a: &ReconstructArgs, st: &PhotoOptions, name: &str, t0: Instant) -> Result<()> {
     use wildhand_data::DatasetName;
     let set: DatasetName = name.parse()?;
     if !matches!(set, DatasetName::FreiHand | DatasetName::Ho3d) {
@@ -163,9 +113,9 @@ fn on_dataset(a: &ReconstructArgs, st: &Settings, name: &str, t0: Instant) -> Re
     if samples.is_empty() {
         bail!("{}: no samples in the {name} {} split", a.input.display(), a.split);
     }
-    let model = HandModel::<f64>::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right))?;
-    let (stages, mut det) = crate::args::stages_and_detector(&model, st.solver, &a.detector)?;
+    let (stages, mut det) = crate::args::stages_and_detector(wildhand_pipeline::reconstruct::builtin_right()?, st.solver, &a.detector)?;
     det.options.max_hands = 1;
+    let model = stages.model;
     let (results, failed) = crate::batch::run(
         "reconstruct",
         &samples,
@@ -203,35 +153,17 @@ fn on_dataset(a: &ReconstructArgs, st: &Settings, name: &str, t0: Instant) -> Re
 /// `wildhand reconstruct`.
 pub fn run(a: ReconstructArgs) -> Result<()> {
     let t0 = Instant::now();
-    let st = settings(&a)?;
+    let st = options(&a)?;
     if let Some(name) = &a.dataset {
         return on_dataset(&a, &st, name, t0);
     }
-    let photos: Vec<PathBuf> = if a.input.is_dir() {
-        let v = wildhand_io::list_files(&a.input, wildhand_io::PHOTO_EXTENSIONS)?;
-        if v.is_empty() {
-            bail!("{}: no .png, .jpg or .jpeg photos in the folder", a.input.display());
-        }
-        v
-    } else if a.input.is_file() {
-        vec![a.input.clone()]
-    } else {
-        bail!("{}: no such photo or folder", a.input.display());
-    };
-    let model = HandModel::<f64>::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right))?;
-    let (stages, mut det) = crate::args::stages_and_detector(&model, st.solver, &a.detector)?;
-    det.options.max_hands = a.max_hands;
-    let folder = a.input.is_dir();
+    let (photos, folder) = photo_inputs(&a.input)?;
+    let (stages, det) = crate::args::stages_and_detector(wildhand_pipeline::reconstruct::builtin_right()?, st.solver, &a.detector)?;
+    let job = PhotoJob::with(stages, det, st);
     let results: Vec<Option<Written>>;
     let mut failed = 0;
     if folder {
-        (results, failed) = crate::batch::run(
-            "reconstruct",
-            &photos,
-            a.report.quiet || a.report.json,
-            |_, p| p.display().to_string(),
-            |_, p| one(p, &a.out.join(p.file_stem().unwrap_or_default()), &stages, &det, a.detector.tiles, &st, a.size, a.html),
-        )?;
+        (results, failed) = crate::batch::run("reconstruct", &photos, a.report.quiet || a.report.json, |_, p| p.display().to_string(), |_, p| one(&job, p, &folder_for(&a.out, p), a.html))?;
         if a.html {
             let entries: Vec<(String, String, Option<usize>)> = photos
                 .iter()
@@ -245,7 +177,7 @@ pub fn run(a: ReconstructArgs) -> Result<()> {
             write_atomic(&a.out.join("index.html"), page.as_bytes())?;
         }
     } else {
-        results = vec![Some(one(&photos[0], &a.out, &stages, &det, a.detector.tiles, &st, a.size, a.html)?)];
+        results = vec![Some(one(&job, &photos[0], &a.out, a.html)?)];
     }
     let done: Vec<&Written> = results.iter().flatten().collect();
     let hands: usize = done.iter().map(|w| w.scene.hands.len()).sum();

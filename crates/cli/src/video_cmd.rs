@@ -3,7 +3,6 @@
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use std::path::PathBuf;
-use wildhand_model::HandModel;
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_video::clip::{ClipPath, TruthFrame};
 use wildhand_video::filter::OneEuroSettings;
@@ -154,8 +153,7 @@ pub fn video(a: VideoArgs) -> Result<()> {
     {
         bail!("{}: {} truth frames for a clip of {n}", a.truth.as_ref().map(|p| p.display().to_string()).unwrap_or_default(), t.len());
     }
-    let model = HandModel::<f64>::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right))?;
-    let stages = crate::args::stages(&model, st.solver)?;
+    let stages = wildhand_pipeline::reconstruct::Stages::shipped(st.solver)?;
     let bar = if quiet { indicatif::ProgressBar::hidden() } else { info.frames.map(|n| indicatif::ProgressBar::new(n as u64)).unwrap_or_else(indicatif::ProgressBar::new_spinner) };
     bar.set_style(indicatif::ProgressStyle::with_template("video {bar:30} {pos}/{len} frames {per_sec} {eta}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
     let outputs = Outputs { overlay: !a.no_overlay, glb: !a.no_glb, glb_max_keys: a.glb_max_keys };

@@ -12,6 +12,7 @@
 
 pub mod hand;
 pub mod noise;
+pub mod photo;
 pub mod photos3d;
 pub mod predict;
 pub mod reconstruct;

@@ -45,6 +45,44 @@ pub struct Stages<'m> {
     pub side_agreement_min: f64,
 }
 
+impl<'m> Stages<'m> {
+    /// The shipped stages for `model`: the default fit, the placement fit, and the shipped
+    /// 2D network unless `solver` is [`Solver::Fit`]; the fit's and the side decision's
+    /// thresholds at their defaults.
+    pub fn new(model: &'m HandModel<f64>, solver: Solver) -> Result<Stages<'m>> {
+        let net = match solver {
+            Solver::Fit => None,
+            _ => Some(Predictor::shipped(model.data())?),
+        };
+        Ok(Stages {
+            model,
+            fitter: Fitter::new(model, wildhand_fit::FitOptions::default())?,
+            pinhole_fitter: pinhole_fitter(model)?,
+            net,
+            fallback_rms: crate::solve::FALLBACK_RMS,
+            flip_margin: crate::solve::FLIP_MARGIN,
+            side_agreement_min: SIDE_AGREEMENT_MIN,
+        })
+    }
+}
+
+impl Stages<'static> {
+    /// [`Stages::new`] for the built-in right hand ([`builtin_right`]), the hand every
+    /// photo is solved as.
+    pub fn shipped(solver: Solver) -> Result<Stages<'static>> {
+        Stages::new(builtin_right()?, solver)
+    }
+}
+
+/// The built-in right hand, built once per process and shared by every caller.
+pub fn builtin_right() -> Result<&'static HandModel<f64>> {
+    static MODEL: std::sync::OnceLock<std::result::Result<HandModel<f64>, String>> = std::sync::OnceLock::new();
+    MODEL
+        .get_or_init(|| HandModel::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right)).map_err(|e| e.to_string()))
+        .as_ref()
+        .map_err(|e| Error::Invalid(format!("the built-in hand: {e}")))
+}
+
 /// The agreement with the landmark model's depth under which a hand's other reading (the
 /// other side, its depth mirrored, which projects the same) is solved as well, and kept
 /// when it agrees better. A right hand seen from the back and a left hand seen from the
@@ -143,7 +181,8 @@ impl From<&wildhand_detect::Hand> for Found {
 }
 
 /// Which of the found hands to keep.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Pick {
     /// Every one.
     All,
@@ -316,31 +355,6 @@ pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera:
         }
     }
     Ok(Scene { image, width: size.0, height: size.1, camera, focal_from, solver, hands, relative })
-}
-
-/// A photo's scene as `wildhand reconstruct` makes it: every hand `det` finds in `img`
-/// (searching `tiles` tiles when the whole frame finds none), those `which` keeps, solved
-/// by `solver` and placed by the camera of `focal`, `principal` and the photo's EXIF 35 mm
-/// focal length (see [`camera_for`]); `image` names the photo in errors and in the scene.
-/// A photo where the detector finds no hand is an answer, not an error: its scene has no
-/// hands (whatever `which` asks for).
-#[allow(clippy::too_many_arguments)]
-pub fn photo_scene(
-    stages: &Stages<'_>,
-    det: &wildhand_detect::Detector,
-    img: &image::RgbImage,
-    tiles: usize,
-    which: Pick,
-    solver: Solver,
-    focal: Option<f64>,
-    principal: Option<[f64; 2]>,
-    exif_35mm: Option<f64>,
-    image: String,
-) -> Result<Scene> {
-    let hands = det.detect_searching(img, tiles).map_err(|e| Error::Invalid(format!("{image}: detector: {e}")))?;
-    let found = if hands.is_empty() { vec![] } else { pick(hands.iter().map(Found::from).collect(), which)? };
-    let (cam, from) = camera_for(img.width(), img.height(), focal, principal, exif_35mm);
-    reconstruct(stages, &found, solver, cam, from, image, (img.width(), img.height()))
 }
 
 /// A hand's label in the pictures: its number (from 1) and side.

@@ -317,6 +317,12 @@ pub fn eval_page(title: &str, metrics: &serde_json::Value, reference_auc: &[(Str
     page(&format!("wildhand: {title}"), &data)
 }
 
+/// [`photo_page`] as the photo job's page maker
+/// ([`wildhand_pipeline::photo::PageMaker`]): pass `&wildhand_report::photo_page_maker`.
+pub fn photo_page_maker(scene: &Scene, photo: &RgbImage, faces: &[[u32; 3]]) -> std::result::Result<String, String> {
+    photo_page(scene, photo, faces).map_err(|e| e.to_string())
+}
+
 /// A folder's page: one link per photo page (`entries`: the photo's name, its page's path
 /// relative to the index, and its number of hands; `None` for a photo that failed).
 pub fn index_page(title: &str, entries: &[(String, String, Option<usize>)]) -> String {
