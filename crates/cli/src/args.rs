@@ -245,3 +245,27 @@ pub fn flagged(e: wildhand_pipeline::Error) -> anyhow::Error {
     }
     anyhow!(m)
 }
+
+/// How a data set's images are cropped (`--crop`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum CropArg {
+    /// 2.2 times the tight box of the labelled 2D keypoints (the paper's protocol).
+    Keypoints,
+    /// The whole image (synthetic sets and `wildhand crop` folders are crops already).
+    Whole,
+}
+
+impl From<CropArg> for wildhand_pipeline::predict::Crop {
+    fn from(c: CropArg) -> Self {
+        match c {
+            CropArg::Keypoints => wildhand_pipeline::predict::Crop::Keypoints,
+            CropArg::Whole => wildhand_pipeline::predict::Crop::Whole,
+        }
+    }
+}
+
+/// A `wildhand train` run's network (`--checkpoint`), decoding into `model`, on `device`.
+pub fn open_run(run: &std::path::Path, model: &ModelArgs, device: &str) -> Result<wildhand_net::predict::Predictor> {
+    let device = wildhand_net::device::by_name(device).map_err(|e| anyhow!(e))?;
+    wildhand_net::predict::Predictor::open(run, &model.load()?, &device).map_err(|e| anyhow!(e))
+}

@@ -76,3 +76,18 @@ pub fn read_inputs(path: &Path) -> Result<Vec<Input>> {
 pub fn is_batch(path: &Path) -> bool {
     path.is_dir() || path.extension().is_some_and(|e| e == "jsonl")
 }
+
+/// [`wildhand_pipeline::predict::predict_samples`] with a progress bar (unless `quiet`).
+pub fn predict_samples(
+    p: &wildhand_net::predict::Predictor,
+    samples: &[wildhand_data::Sample],
+    crop: wildhand_pipeline::predict::Crop,
+    mean_hand: bool,
+    quiet: bool,
+) -> Result<Vec<(String, wildhand_pipeline::hand::HandRecord)>> {
+    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(samples.len() as u64) };
+    bar.set_style(ProgressStyle::with_template("predict {bar:30} {pos}/{len}  {per_sec}  ETA {eta}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    let out = wildhand_pipeline::predict::predict_samples(p, samples, crop, mean_hand, &|n| bar.set_position(n as u64))?;
+    bar.finish_and_clear();
+    Ok(out)
+}

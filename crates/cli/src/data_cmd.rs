@@ -141,7 +141,7 @@ pub struct EvalArgs {
     mean_hand: bool,
     /// With --checkpoint: how images are cropped (default: whole for synth, else keypoints).
     #[arg(long, value_enum, requires = "checkpoint")]
-    crop: Option<crate::predict_cmd::CropArg>,
+    crop: Option<crate::args::CropArg>,
     #[command(flatten)]
     model: ModelArgs,
     /// The output folder: metrics.json, pck3d.csv, pck2d.csv, pck3d.svg/png.
@@ -428,9 +428,9 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         let preds = match (&a.predictions, &a.checkpoint) {
             (Some(p), _) => read_predictions(p, &samples)?,
             (None, Some(run)) => {
-                let p = crate::predict_cmd::open(run, &a.model, "cpu")?;
-                let crop = a.crop.unwrap_or(if name == DatasetName::Synth { crate::predict_cmd::CropArg::Whole } else { crate::predict_cmd::CropArg::Keypoints });
-                crate::predict_cmd::predict_samples(&p, &samples, crop, a.mean_hand, a.json)?.into_iter().map(|(id, q)| (id, Pred { j3: Some(q.joints3d), j2: Some(q.joints2d) })).collect()
+                let p = crate::args::open_run(run, &a.model, "cpu")?;
+                let crop = a.crop.unwrap_or(if name == DatasetName::Synth { crate::args::CropArg::Whole } else { crate::args::CropArg::Keypoints });
+                crate::batch::predict_samples(&p, &samples, crop.into(), a.mean_hand, a.json)?.into_iter().map(|(id, q)| (id, Pred { j3: Some(q.joints3d), j2: Some(q.joints2d) })).collect()
             }
             (None, None) => bail!("--dataset needs --predictions or --checkpoint"),
         };

@@ -22,7 +22,7 @@ use wildhand_seg::grabcut::is_foreground;
 use wildhand_seg::{GrabCutOptions, SeedMode, grabcut, seed_mask};
 
 use crate::args::ModelArgs;
-use crate::model_cmd::dist;
+use wildhand_model::linalg::distance as dist;
 
 /// `wildhand demo`.
 #[derive(Args)]
@@ -112,9 +112,8 @@ pub fn demo(a: DemoArgs) -> Result<()> {
             let mut rec = wildhand_pipeline::hand::HandRecord::from_frame(fit.into(), false, wildhand_pipeline::hand::ToImage::IDENTITY);
             rec.fit = Some(wildhand_pipeline::hand::FitInfo { objective, iterations, hypothesis, start: Some("search".into()) });
             let fit = rec;
-            let px = fit.joints2d.iter().zip(&l.joints2d).map(|(p, q)| dist(p, q)).sum::<f64>() / 21.0;
-            let (r, q) = (fit.joints3d[0], l.joints3d[0]);
-            let mm = fit.joints3d.iter().zip(&l.joints3d).skip(1).map(|(p, t)| dist(&[p[0] - r[0], p[1] - r[1], p[2] - r[2]], &[t[0] - q[0], t[1] - q[1], t[2] - q[2]])).sum::<f64>() / 20.0 * 1000.0;
+            let px = wildhand_eval::mean_error2d(&fit.joints2d, &l.joints2d);
+            let mm = wildhand_eval::mean_root_aligned_mm(&fit.joints3d, &l.joints3d);
             write_atomic(&a.out.join(format!("fits/{i:06}.json")), (serde_json::to_string(&fit)? + "\n").as_bytes())?;
             if i == 0 {
                 let panel = wildhand_render::overlay::three_views(&img, &fit.vertices, model.faces(), fit.s, fit.t);
@@ -188,7 +187,7 @@ fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
     let opt = wildhand_render::photo::PhotoOptions { width: 960, height: 640, hand_share: (0.3, 0.42), ..Default::default() };
     let near = |h: &wildhand_detect::Hand, truth: &[[f64; 2]; 21]| {
         let side = truth.iter().fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])]);
-        let err = h.keypoints.iter().zip(truth).map(|(p, q)| dist(p, q)).sum::<f64>() / 21.0;
+        let err = wildhand_eval::mean_error2d(&h.keypoints, truth);
         err < 0.06 * (side[2] - side[0]).max(side[3] - side[1]) && h.is_left == (model.data().side == wildhand_model::Side::Left)
     };
     let mut chosen = None;
@@ -217,10 +216,9 @@ fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
         crate::args::warn_hand(&format!("{} hand {}", scene.image, k + 1), h);
     }
     let r = scene.hands.first().context("no hand reconstructed")?;
-    let px = r.joints2d.iter().zip(&photo.joints2d).map(|(p, q)| dist(p, q)).sum::<f64>() / 21.0;
-    let (ro, to) = (r.joints3d[0], photo.joints3d[0]);
-    let mm = r.joints3d.iter().zip(&photo.joints3d).skip(1).map(|(p, t)| dist(&[p[0] - ro[0], p[1] - ro[1], p[2] - ro[2]], &[t[0] - to[0], t[1] - to[1], t[2] - to[2]])).sum::<f64>() / 20.0 * 1000.0;
-    let detected = hand.keypoints.iter().zip(&photo.joints2d).map(|(p, q)| dist(p, q)).sum::<f64>() / 21.0;
+    let px = wildhand_eval::mean_error2d(&r.joints2d, &photo.joints2d);
+    let mm = wildhand_eval::mean_root_aligned_mm(&r.joints3d, &photo.joints3d);
+    let detected = wildhand_eval::mean_error2d(&hand.keypoints, &photo.joints2d);
     Ok(serde_json::json!({
         "image": "photo.png", "seed": a.seed, "render": tries, "size": [w, h], "solver": solver,
         "detector_error_px": detected, "error_px": px, "root_aligned_error_mm": mm,

@@ -220,7 +220,7 @@ impl FitArgs {
         Ok(match (init, &self.checkpoint) {
             (InitArg::Search, _) => (Init::Search, Decoder::Own(Box::new(model), None)),
             (InitArg::Net, Some(run)) => {
-                let p = crate::predict_cmd::open(run, args, "cpu")?;
+                let p = crate::args::open_run(run, args, "cpu")?;
                 if !p.keypoints_only() {
                     bail!("--checkpoint: --init net needs a network that reads keypoints alone (input keypoints or 2d), not images");
                 }

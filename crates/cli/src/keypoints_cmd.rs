@@ -221,8 +221,7 @@ fn photo_rows(p: &wildhand_net::predict::Predictor, dir: &std::path::Path, model
             continue;
         };
         let k = wildhand_model::keypoint_file::Keypoints2d { points: h.keypoints, confidence: [1.0; 21], is_left: h.is_left };
-        let (rec, _) = crate::predict_cmd::keypoint_record(p, &k)?;
-        let j2: Vec<[f64; 2]> = serde_json::from_value(rec["joints2d"].clone())?;
+        let j2 = wildhand_pipeline::predict::keypoint_record(p, &k)?.joints2d;
         let (d, n) = (mean_px(&h.keypoints, &ann), mean_px(&j2, &ann));
         rows.push(serde_json::json!({"photo": path, "found": true, "detector_px": d, "network_px": n, "ratio": n / d.max(1e-9)}));
     }
@@ -235,7 +234,7 @@ pub fn bench_net2d(a: BenchNet2dArgs) -> Result<()> {
     let data = a.model.load()?;
     let model = wildhand_model::HandModel::<f64>::new(data.clone())?;
     let p = match &a.checkpoint {
-        Some(run) => crate::predict_cmd::open(run, &a.model, "cpu")?,
+        Some(run) => crate::args::open_run(run, &a.model, "cpu")?,
         None => wildhand_net::predict::Predictor::shipped(&data).map_err(|e| anyhow!(e))?,
     };
     if !p.keypoints_only() {

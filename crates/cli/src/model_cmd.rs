@@ -101,18 +101,14 @@ fn anatomy(args: &ModelArgs, json: bool) -> Result<()> {
     Ok(())
 }
 
-pub(crate) fn dist(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
-}
-
 fn info(args: &ModelArgs, json: bool) -> Result<()> {
     let data = args.load()?;
     let model = HandModel::<f64>::new(data.clone())?;
     let cfg = PoseConfig { space: PoseSpace::AxisAngle, flat_hand_mean: true };
     let rest = model.forward(&cfg, &Params { betas: &vec![0.0; model.num_betas()], pose: &[0.0; 45], global_orient: &[0.0; 3] })?;
     let kp = &rest.keypoints;
-    let length = dist(&kp[0..3], &kp[36..39]);
-    let breadth = dist(&kp[15..18], &kp[51..54]);
+    let length = wildhand_model::linalg::distance(&kp[0..3], &kp[36..39]);
+    let breadth = wildhand_model::linalg::distance(&kp[15..18], &kp[51..54]);
     let source = args.model.as_ref().map_or("built-in (licence-free)".to_string(), |p| p.display().to_string());
     let correctives = data.posedirs.iter().filter(|x| **x != 0.0).count();
     let v = serde_json::json!({

@@ -2,28 +2,17 @@
 //! whole image), or on every sample of a data set (predictions for `wildhand eval`).
 
 use anyhow::{Context, Result, anyhow, bail};
-use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
+use clap::Args;
 use std::path::{Path, PathBuf};
+use wildhand_data::DatasetName;
 use wildhand_data::crop::{CropOptions, CropWindow};
-use wildhand_data::{DatasetName, Sample};
 use wildhand_io::write_atomic;
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::mesh_io::Mesh;
 use wildhand_net::predict::{Prediction, Predictor};
-use wildhand_pipeline::hand::{HandRecord, Solved, ToImage};
-use wildhand_pipeline::predict::Crop;
+use wildhand_pipeline::hand::HandRecord;
 
 use crate::args::ModelArgs;
-
-/// How a data set's images are cropped.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum CropArg {
-    /// 2.2 times the tight box of the labelled 2D keypoints (the paper's protocol).
-    Keypoints,
-    /// The whole image (synthetic sets and `wildhand crop` folders are crops already).
-    Whole,
-}
 
 /// `wildhand predict`.
 #[derive(Args)]
@@ -69,7 +58,7 @@ pub struct PredictArgs {
     set: crate::args::OptionalSet,
     /// The data set's crop: 2.2x the keypoint box, or the whole image (the default for synth).
     #[arg(long, value_enum)]
-    crop: Option<CropArg>,
+    crop: Option<crate::args::CropArg>,
     /// cpu, or cuda / wgpu / vulkan in builds with those features.
     #[arg(long, default_value = "cpu")]
     device: String,
@@ -81,12 +70,6 @@ pub struct PredictArgs {
     model: ModelArgs,
     #[command(flatten)]
     report: crate::args::Report,
-}
-
-/// Opens a run's predictor on a device (`cpu`, `cuda`, ...).
-pub fn open(run: &Path, model: &ModelArgs, device: &str) -> Result<Predictor> {
-    let device = wildhand_net::device::by_name(device).map_err(|e| anyhow!(e))?;
-    Predictor::open(run, &model.load()?, &device).map_err(|e| anyhow!(e))
 }
 
 /// Which of the detector's hands a photo's prediction took.
@@ -108,32 +91,10 @@ impl Taken {
     }
 }
 
-/// Predictions for every sample (crop per `crop`), in batches of 16, with a progress bar.
-pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: CropArg, mean_hand: bool, quiet: bool) -> Result<Vec<(String, HandRecord)>> {
-    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(samples.len() as u64) };
-    bar.set_style(ProgressStyle::with_template("predict {bar:30} {pos}/{len}  {per_sec}  ETA {eta}").unwrap_or_else(|_| ProgressStyle::default_bar()));
-    let crop = match crop {
-        CropArg::Keypoints => Crop::Keypoints,
-        CropArg::Whole => Crop::Whole,
-    };
-    let out = wildhand_pipeline::predict::predict_samples(p, samples, crop, mean_hand, &|n| bar.set_position(n as u64))?;
-    bar.finish_and_clear();
-    Ok(out)
-}
-
-/// A 2D network's hand for keypoints in an image's frame: a left hand is mirrored
-/// (u to -u) in and its record mapped back out. Returns the record and its mesh.
-pub fn keypoint_record(p: &Predictor, k: &Keypoints2d) -> Result<(serde_json::Value, Mesh)> {
-    let obs = k.as_right();
-    let q = p.predict_keypoints(&[(obs.points, obs.confidence)]).pop().context("no prediction")?.map_err(|e| anyhow!(e))?;
-    record_of(q, k.is_left, p)
-}
-
-/// A prediction in an observation's frame (mirrored for a left hand) as the record that
-/// predict writes, and its mesh.
-pub fn record_of(q: Prediction, is_left: bool, p: &Predictor) -> Result<(serde_json::Value, Mesh)> {
-    let r = HandRecord::from_frame(Solved::predicted(q, p), is_left, ToImage::as_right(is_left));
-    r.check_finite().map_err(|e| anyhow!(e))?;
+/// A prediction in an observation's frame as the record that predict writes, and its
+/// mesh; its warnings printed.
+fn record_of(q: Prediction, is_left: bool, p: &Predictor) -> Result<(serde_json::Value, Mesh)> {
+    let r = wildhand_pipeline::predict::prediction_record(q, is_left, p)?;
     crate::args::warn_hand("prediction", &r);
     Ok((serde_json::to_value(&r)?, r.mesh(p.faces())))
 }
@@ -221,7 +182,7 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
 pub fn run(a: PredictArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let p = match &a.checkpoint {
-        Some(run) => open(run, &a.model, &a.device)?,
+        Some(run) => crate::args::open_run(run, &a.model, &a.device)?,
         None => {
             if a.model.model.is_some() {
                 bail!("the shipped network was trained on the built-in hand model; with --model give --checkpoint of a run trained on that model");
@@ -237,8 +198,8 @@ pub fn run(a: PredictArgs) -> Result<()> {
             bail!("give --image or --dataset, not both");
         }
         let ds = a.set.dataset.clone().unwrap_or_default();
-        let crop = a.crop.unwrap_or(if name == DatasetName::Synth { CropArg::Whole } else { CropArg::Keypoints });
-        let preds = predict_samples(&p, &samples, crop, a.mean_hand, a.report.quiet || a.report.json)?;
+        let crop = a.crop.unwrap_or(if name == DatasetName::Synth { crate::args::CropArg::Whole } else { crate::args::CropArg::Keypoints });
+        let preds = crate::batch::predict_samples(&p, &samples, crop.into(), a.mean_hand, a.report.quiet || a.report.json)?;
         if a.out.extension().is_some_and(|e| e == "json") {
             // The benchmark's own prediction file, [xyz_list, verts_list] in sample order: each
             // hand placed in its image's camera frame (the sample's intrinsics), FreiHAND's
@@ -319,7 +280,9 @@ pub fn run(a: PredictArgs) -> Result<()> {
     };
     if p.keypoints_only() && !a.mean_hand {
         let k = kp.as_ref().context("the 2D network needs keypoints: give --keypoints, or neither --box nor --whole so that the detector finds them")?;
-        let (mut v, mesh) = keypoint_record(&p, k).with_context(|| path.display().to_string())?;
+        let rec = wildhand_pipeline::predict::keypoint_record(&p, k).with_context(|| path.display().to_string())?;
+        crate::args::warn_hand("prediction", &rec);
+        let (mut v, mesh) = (serde_json::to_value(&rec)?, rec.mesh(p.faces()));
         std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
         if let Some(o) = v.as_object_mut() {
             o.insert("crop".into(), serde_json::json!({"x0": w.x0, "y0": w.y0, "side": w.side, "mirrored": w.mirrored}));

@@ -67,6 +67,19 @@ pub fn errors3d(pred: &[[f64; 3]], gt: &[[f64; 3]], visible: &[bool], align: Ali
     idx.iter().map(|&i| 1000.0 * norm(sub(sub(pred[i], op), sub(gt[i], og)))).collect()
 }
 
+/// The mean 2D keypoint error, pixels: the mean distance between matching points.
+pub fn mean_error2d(pred: &[[f64; 2]], gt: &[[f64; 2]]) -> f64 {
+    let n = pred.len().min(gt.len());
+    pred.iter().zip(gt).map(|(p, q)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt()).sum::<f64>() / n.max(1) as f64
+}
+
+/// The mean root-aligned 3D error in millimetres (metres in) over every keypoint but the
+/// root, which alignment makes exact.
+pub fn mean_root_aligned_mm(pred: &[[f64; 3]], gt: &[[f64; 3]]) -> f64 {
+    let e = errors3d(pred, gt, &vec![true; pred.len().min(gt.len())], Align::Root);
+    e.iter().skip(1).sum::<f64>() / e.len().saturating_sub(1).max(1) as f64
+}
+
 /// `pred` and `gt` as [`errors3d`] compares them: each less its alignment origin (metres).
 pub fn aligned(pred: &[[f64; 3]], gt: &[[f64; 3]], visible: &[bool], align: Align) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
     let (_, op, og) = origins(pred, gt, visible, align);

@@ -79,3 +79,16 @@ fn plot_curves_share_no_colour_up_to_seventeen() {
     }
     assert_eq!(styles[0], ((0, 0, 0), 3), "ours: black and thicker");
 }
+
+#[test]
+fn mean_errors_are_the_hand_computed_ones() {
+    // 3-4-5 triangles: each point is 5 px (2D) or 5 mm (3D, after the root shift) off.
+    let gt2 = [[0.0, 0.0], [10.0, 10.0]];
+    let pred2 = [[3.0, 4.0], [13.0, 6.0]];
+    assert!((wildhand_eval::mean_error2d(&pred2, &gt2) - 5.0).abs() < 1e-12);
+    // The prediction is the truth shifted by 1 m, plus 3-4 mm on the non-root keypoints:
+    // root alignment removes the shift, and the root (exact by construction) is not counted.
+    let gt3 = [[0.0, 0.0, 0.5], [0.01, 0.0, 0.5], [0.0, 0.02, 0.5]];
+    let pred3 = [[1.0, 0.0, 0.5], [1.013, 0.004, 0.5], [1.0, 0.024, 0.503]];
+    assert!((wildhand_eval::mean_root_aligned_mm(&pred3, &gt3) - 5.0).abs() < 1e-9);
+}

@@ -78,3 +78,19 @@ pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: Crop, mean_hand:
     }
     Ok(out)
 }
+
+/// A 2D-input network's hand for keypoints in an image's frame: a left hand is mirrored
+/// (u to -u) in and its record mapped back out.
+pub fn keypoint_record(p: &Predictor, k: &wildhand_model::keypoint_file::Keypoints2d) -> Result<HandRecord> {
+    let obs = k.as_right();
+    let q = p.predict_keypoints(&[(obs.points, obs.confidence)]).pop().ok_or_else(|| Error::Invalid("the network gave no prediction".into()))??;
+    prediction_record(q, k.is_left, p)
+}
+
+/// A prediction in an observation's frame (mirrored for a left hand) as the record in the
+/// image's frame; an error when it is not finite.
+pub fn prediction_record(q: wildhand_net::predict::Prediction, is_left: bool, p: &Predictor) -> Result<HandRecord> {
+    let r = HandRecord::from_frame(Solved::predicted(q, p), is_left, ToImage::as_right(is_left));
+    r.check_finite().map_err(Error::Invalid)?;
+    Ok(r)
+}
