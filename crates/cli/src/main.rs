@@ -17,6 +17,7 @@ mod checks;
 mod data_cmd;
 mod demo_cmd;
 mod detect_cmd;
+mod eval_cmd;
 mod fit_cmd;
 mod keypoints_cmd;
 mod mask_cmd;
@@ -77,7 +78,7 @@ enum Command {
     Crop(data_cmd::CropArgs),
     /// Score predictions against a data set (metrics.json, curves, PCK plots), or redraw the
     /// paper's curves.
-    Eval(data_cmd::EvalArgs),
+    Eval(eval_cmd::EvalArgs),
     /// The hand detector's models.
     #[command(subcommand)]
     Detector(detect_cmd::DetectorCommand),
@@ -140,7 +141,7 @@ fn main() -> ExitCode {
         Command::Mask(a) => mask_cmd::mask(a),
         Command::Data(c) => data_cmd::data(c),
         Command::Crop(a) => data_cmd::crop(a),
-        Command::Eval(a) => data_cmd::eval(a),
+        Command::Eval(a) => eval_cmd::eval(a),
         Command::Train(a) => train_cmd::run(a),
         Command::Detector(detect_cmd::DetectorCommand::Fetch(a)) => detect_cmd::fetch(a),
         Command::Detect(a) => detect_cmd::detect(a),

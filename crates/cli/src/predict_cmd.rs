@@ -219,7 +219,12 @@ pub fn run(a: PredictArgs) -> Result<()> {
             let file = bench.pred_file(entries, p.model().num_vertices());
             write_atomic(&a.out, serde_json::to_string(&file)?.as_bytes())?;
         } else {
-            let body: String = preds.iter().map(|(id, q)| serde_json::json!({"id": id, "joints2d": q.joints2d, "joints3d": q.joints3d}).to_string() + "\n").collect();
+            let body: String = preds
+                .iter()
+                .map(|(id, q)| {
+                    serde_json::to_string(&wildhand_eval::files::PredictionLine { id: id.clone(), joints2d: Some(q.joints2d.clone()), joints3d: Some(q.joints3d.clone()) }).unwrap_or_default() + "\n"
+                })
+                .collect();
             write_atomic(&a.out, body.as_bytes())?;
         }
         let secs = t0.elapsed().as_secs_f64();

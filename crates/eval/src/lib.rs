@@ -8,6 +8,7 @@
 //! found).
 #![deny(missing_docs)]
 
+pub mod files;
 pub mod freihand;
 pub mod ho3d;
 pub mod plot;
@@ -20,6 +21,14 @@ pub enum Error {
     Curve {
         /// The 1-based line.
         line: usize,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A predictions, truth or curve file that cannot be read or is malformed.
+    #[error("{path}: {message}")]
+    File {
+        /// The file.
+        path: std::path::PathBuf,
         /// What is wrong with it.
         message: String,
     },
