@@ -55,7 +55,7 @@ pub struct CropArgs {
     #[arg(long, default_value_t = wildhand_data::crop::CROP_SCALE)]
     scale: f64,
     /// Output side, pixels.
-    #[arg(long, default_value_t = 320)]
+    #[arg(long, default_value_t = wildhand_model::camera::CROP_SIDE)]
     size: u32,
     /// No progress bar or summary.
     #[arg(long)]

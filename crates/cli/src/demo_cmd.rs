@@ -186,7 +186,7 @@ fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
     let bg = Backgrounds::from_option(a.backgrounds.as_deref())?;
     let opt = wildhand_render::photo::PhotoOptions { width: 960, height: 640, hand_share: (0.3, 0.42), ..Default::default() };
     let near = |h: &wildhand_detect::Hand, truth: &[[f64; 2]; 21]| {
-        let side = truth.iter().fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])]);
+        let side = wildhand_model::keypoints::tight_box(truth.iter());
         let err = wildhand_eval::mean_error2d(&h.keypoints, truth);
         err < 0.06 * (side[2] - side[0]).max(side[3] - side[1]) && h.is_left == (model.data().side == wildhand_model::Side::Left)
     };

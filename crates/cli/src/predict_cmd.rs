@@ -121,16 +121,16 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
         mesh.write(&a.out.join("mesh.glb"))?;
         // No photo: draw on a blank 320-px canvas framing the keypoints as the crop does.
         let k = ok.first().map(|(_, k)| k.clone()).context("no input")?;
-        let w = wildhand_data::stream::crop_of(&k.points, &k.confidence, false, wildhand_data::crop::CROP_SCALE, 320).context("fewer than two confident keypoints")?;
+        let w = wildhand_data::stream::crop_of(&k.points, &k.confidence, false, wildhand_data::crop::CROP_SCALE, wildhand_model::camera::CROP_SIDE).context("fewer than two confident keypoints")?;
         let rec: HandRecord = serde_json::from_value(v.clone())?;
         // The record's camera in the blank canvas's pixels (w's own map, never mirrored).
         let (s, t) = (rec.s * w.k, w.map(rec.t));
-        let mut canvas = image::RgbImage::from_pixel(320, 320, image::Rgb([255, 255, 255]));
+        let mut canvas = image::RgbImage::from_pixel(wildhand_model::camera::CROP_SIDE, wildhand_model::camera::CROP_SIDE, image::Rgb([255, 255, 255]));
         let observed: Vec<[f64; 2]> = k.points.iter().map(|q| w.map(*q)).collect();
         wildhand_render::overlay::mesh_over(&mut canvas, &mesh.vertices, &mesh.faces, s, t, 0.7);
         wildhand_render::overlay::skeleton(&mut canvas, &observed, Some(&k.confidence.map(|c| c > 0.0)), 2.0);
         wildhand_io::photo::save_png(&canvas, &a.out.join("overlay.png"))?;
-        let blank = image::RgbImage::from_pixel(320, 320, image::Rgb([255, 255, 255]));
+        let blank = image::RgbImage::from_pixel(wildhand_model::camera::CROP_SIDE, wildhand_model::camera::CROP_SIDE, image::Rgb([255, 255, 255]));
         let views = wildhand_render::overlay::three_views(&blank, &mesh.vertices, &mesh.faces, s, t);
         wildhand_io::photo::save_png(&views, &a.out.join("views.png"))?;
         if a.report.json {

@@ -195,7 +195,7 @@ pub struct SynthArgs {
 /// `wildhand synth`.
 pub fn synth(a: SynthArgs) -> Result<()> {
     let start = Instant::now();
-    let size = a.size.unwrap_or(if a.photo_like { 384 } else { 320 });
+    let size = a.size.unwrap_or(if a.photo_like { 384 } else { wildhand_model::camera::CROP_SIDE as usize });
     if a.count == 0 || !(16..=8192).contains(&size) {
         bail!("--count must be at least 1 and --size from 16 to 8192");
     }

@@ -205,7 +205,7 @@ pub struct BenchNetArgs {
     #[arg(long, default_value_t = 1)]
     infer_batch: usize,
     /// Inference input side.
-    #[arg(long, default_value_t = 320)]
+    #[arg(long, default_value_t = wildhand_model::camera::CROP_SIDE as usize)]
     infer_size: usize,
     /// Unmeasured repetitions first.
     #[arg(long, default_value_t = 1)]

@@ -23,7 +23,7 @@ pub struct CropOptions {
 
 impl Default for CropOptions {
     fn default() -> Self {
-        CropOptions { scale: CROP_SCALE, size: 320, mirror_left: true }
+        CropOptions { scale: CROP_SCALE, size: wildhand_model::camera::CROP_SIDE, mirror_left: true }
     }
 }
 

@@ -14,6 +14,7 @@
 use crate::{Error, K};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use wildhand_model::keypoints::{MIDDLE_MCP, WRIST};
 use wildhand_model::rng::SplitMix64;
 
 /// The noise model (the file format of `configs/detector_noise.json`).
@@ -46,7 +47,7 @@ fn zero_bias() -> Vec<[f64; 2]> {
 
 /// The hand's frame of true keypoints: unit `(across, up)` image vectors (see the module).
 pub fn hand_frame(truth: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
-    let (w, m) = (truth[0], truth[9]);
+    let (w, m) = (truth[WRIST], truth[MIDDLE_MCP]);
     let (dx, dy) = (m[0] - w[0], m[1] - w[1]);
     let n = (dx * dx + dy * dy).sqrt();
     let up = if n > 1e-12 { [dx / n, dy / n] } else { [0.0, -1.0] };
@@ -98,7 +99,7 @@ impl KeypointNoise {
     /// Corrupts true keypoints (pixels) as the detector would: returns the observed points
     /// and their confidences (0 for dropped ones). Draws from `rng` alone.
     pub fn apply(&self, truth: &[[f64; 2]; K], rng: &mut SplitMix64) -> ([[f64; 2]; K], [f64; K]) {
-        let side = box_side(truth);
+        let side = wildhand_model::keypoints::box_side(truth);
         let c = centroid(truth);
         let (across, up) = hand_frame(truth);
         let shift = [self.shift * rng.normal() * side, self.shift * rng.normal() * side];
@@ -118,12 +119,6 @@ impl KeypointNoise {
         }
         (out, conf)
     }
-}
-
-/// The side of the tightest square around the points (pixels).
-pub fn box_side(points: &[[f64; 2]]) -> f64 {
-    let (lo, hi) = points.iter().fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])]));
-    (hi[0] - lo[0]).max(hi[1] - lo[1]).max(0.0)
 }
 
 /// The mean of the points.
@@ -163,7 +158,7 @@ pub fn measure(pairs: &[([[f64; 2]; K], [[f64; 2]; K])], drop_rate: f64) -> Opti
                     den += (truth[i][d] - ct[d]).powi(2);
                 }
             }
-            Hand { side: box_side(truth).max(1e-9), ct, cd, k: num / den.max(1e-18), frame: hand_frame(truth) }
+            Hand { side: wildhand_model::keypoints::box_side(truth).max(1e-9), ct, cd, k: num / den.max(1e-18), frame: hand_frame(truth) }
         })
         .collect();
     let in_frame = |e: [f64; 2], f: &([f64; 2], [f64; 2])| [e[0] * f.0[0] + e[1] * f.0[1], e[0] * f.1[0] + e[1] * f.1[1]];

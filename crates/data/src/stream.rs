@@ -20,7 +20,7 @@ use wildhand_model::rotation::{mat_vec, rodrigues};
 use wildhand_model::{HandModel, Params, PoseConfig, PoseSpace};
 
 /// The side of the view that a hand is first framed in (pixels).
-pub const VIEW: f64 = 320.0;
+pub const VIEW: f64 = wildhand_model::camera::CROP_SIDE as f64;
 
 /// How samples are drawn (the `[stream]` table of a training configuration).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

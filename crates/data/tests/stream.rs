@@ -3,8 +3,9 @@
 //! reproduces its keypoints, for right and left hands alike.
 
 use wildhand_data::K;
-use wildhand_data::noise::{KeypointNoise, box_side, hand_frame, measure};
+use wildhand_data::noise::{KeypointNoise, hand_frame, measure};
 use wildhand_data::stream::{StreamOptions, sample, view_sample};
+use wildhand_model::keypoints::box_side;
 use wildhand_model::rng::SplitMix64;
 use wildhand_model::rotation::{mat_vec, rodrigues};
 use wildhand_model::{HandModel, Params, PoseConfig, PoseSpace, builtin};
@@ -88,7 +89,7 @@ fn the_hand_frame_turns_with_the_hand() {
     let (across, up) = hand_frame(&p);
     assert!((up[0] - 0.0).abs() < 1e-12 && (up[1] + 1.0).abs() < 1e-12);
     assert!((across[0] - 1.0).abs() < 1e-12 && across[1].abs() < 1e-12);
-    assert_eq!(box_side(&p), 10.0);
+    assert_eq!(box_side(p), 10.0);
 }
 
 #[test]

@@ -252,7 +252,7 @@ pub fn letterbox(img: &RgbImage) -> Region {
 
 /// The tight box of a hand's keypoints, `[u0, v0, u1, v1]`.
 pub fn keypoint_box(h: &Hand) -> [f64; 4] {
-    h.keypoints.iter().fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])])
+    wildhand_model::keypoints::tight_box(h.keypoints.iter())
 }
 
 /// Whether two detections are one hand: their keypoint boxes overlap by more than half

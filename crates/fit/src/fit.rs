@@ -6,6 +6,7 @@ use wildhand_model::anatomy::{Anatomy, LIMITS, PHALANGES, Plausibility, Threshol
 use wildhand_model::camera::Pinhole;
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::keypoints::NUM_KEYPOINTS;
+use wildhand_model::keypoints::{INDEX_MCP, LITTLE_MCP, WRIST};
 use wildhand_model::rotation::dot;
 use wildhand_model::rotation::{Mat3, mat_vec, rodrigues, rodrigues_with_derivatives};
 use wildhand_model::{HandModel, Params, PoseConfig};
@@ -477,18 +478,8 @@ impl Problem for Objective<'_> {
 
 /// The side of the tight box of the usable keypoints (at least 1e-9).
 fn box_side(obs: &Observation) -> f64 {
-    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
-    for i in 0..NUM_KEYPOINTS {
-        let p = obs.points[i];
-        if obs.confidence[i].is_nan() || obs.confidence[i] <= 0.0 || !p.iter().all(|v| v.is_finite()) {
-            continue;
-        }
-        for d in 0..2 {
-            lo[d] = lo[d].min(p[d]);
-            hi[d] = hi[d].max(p[d]);
-        }
-    }
-    (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1e-9)
+    let seen = (0..NUM_KEYPOINTS).filter(|&i| obs.confidence[i] > 0.0 && obs.points[i].iter().all(|v| v.is_finite())).map(|i| obs.points[i]);
+    wildhand_model::keypoints::box_side(seen).max(1e-9)
 }
 
 /// `count` rotations spread evenly over SO(3) (a super-Fibonacci spiral of unit
@@ -967,7 +958,7 @@ pub fn depth_flip(rot: &[f64; 3], joints3d: &[[f64; 3]]) -> Option<[f64; 3]> {
     if joints3d.len() < 18 {
         return None;
     }
-    let n = cross(&sub(&joints3d[5], &joints3d[0]), &sub(&joints3d[17], &joints3d[0]));
+    let n = cross(&sub(&joints3d[INDEX_MCP], &joints3d[WRIST]), &sub(&joints3d[LITTLE_MCP], &joints3d[WRIST]));
     let n = scale(&n, 1.0 / norm(&n).max(1e-12));
     let a = cross(&n, &[0.0, 0.0, 1.0]);
     if norm(&a) < 1e-3 {

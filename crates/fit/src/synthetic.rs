@@ -25,7 +25,7 @@ pub struct CaseOptions {
 
 impl Default for CaseOptions {
     fn default() -> Self {
-        CaseOptions { size: 320.0, noise_px: 2.0, drop: 0.1, pose_range: 2.0, shape_range: 0.03 }
+        CaseOptions { size: wildhand_model::camera::CROP_SIDE as f64, noise_px: 2.0, drop: 0.1, pose_range: 2.0, shape_range: 0.03 }
     }
 }
 

@@ -8,6 +8,10 @@ use crate::rotation::{Mat3, mat_vec, rodrigues};
 /// crop, crop default and framing of a hand in a crop uses this one value.
 pub const CROP_SCALE: f64 = 2.2;
 
+/// The side of a hand crop, pixels: the paper's network input, the crop data sets, the
+/// view the 2D network's keypoints are drawn in.
+pub const CROP_SIDE: u32 = 320;
+
 /// The side of a typical hand's tight keypoint box, metres: the scale a network's output
 /// starts from (a crop of `size` pixels frames `CROP_SCALE` such boxes).
 pub const TYPICAL_HAND_M: f64 = 0.17;

@@ -5,6 +5,65 @@
 /// The number of keypoints at every external boundary.
 pub const NUM_KEYPOINTS: usize = 21;
 
+// The 21 keypoints by name (OpenPose / CMU / FreiHAND order: the wrist, then each finger
+// from its base to its tip).
+/// Keypoint 0 of the 21-keypoint order.
+pub const WRIST: usize = 0;
+/// Keypoint 1 of the 21-keypoint order.
+pub const THUMB_CMC: usize = 1;
+/// Keypoint 2 of the 21-keypoint order.
+pub const THUMB_MCP: usize = 2;
+/// Keypoint 3 of the 21-keypoint order.
+pub const THUMB_IP: usize = 3;
+/// Keypoint 4 of the 21-keypoint order.
+pub const THUMB_TIP: usize = 4;
+/// Keypoint 5 of the 21-keypoint order.
+pub const INDEX_MCP: usize = 5;
+/// Keypoint 6 of the 21-keypoint order.
+pub const INDEX_PIP: usize = 6;
+/// Keypoint 7 of the 21-keypoint order.
+pub const INDEX_DIP: usize = 7;
+/// Keypoint 8 of the 21-keypoint order.
+pub const INDEX_TIP: usize = 8;
+/// Keypoint 9 of the 21-keypoint order.
+pub const MIDDLE_MCP: usize = 9;
+/// Keypoint 10 of the 21-keypoint order.
+pub const MIDDLE_PIP: usize = 10;
+/// Keypoint 11 of the 21-keypoint order.
+pub const MIDDLE_DIP: usize = 11;
+/// Keypoint 12 of the 21-keypoint order.
+pub const MIDDLE_TIP: usize = 12;
+/// Keypoint 13 of the 21-keypoint order.
+pub const RING_MCP: usize = 13;
+/// Keypoint 14 of the 21-keypoint order.
+pub const RING_PIP: usize = 14;
+/// Keypoint 15 of the 21-keypoint order.
+pub const RING_DIP: usize = 15;
+/// Keypoint 16 of the 21-keypoint order.
+pub const RING_TIP: usize = 16;
+/// Keypoint 17 of the 21-keypoint order.
+pub const LITTLE_MCP: usize = 17;
+/// Keypoint 18 of the 21-keypoint order.
+pub const LITTLE_PIP: usize = 18;
+/// Keypoint 19 of the 21-keypoint order.
+pub const LITTLE_DIP: usize = 19;
+/// Keypoint 20 of the 21-keypoint order.
+pub const LITTLE_TIP: usize = 20;
+
+/// The tight box `[u0, v0, u1, v1]` of 2D points (`[MAX, MAX, MIN, MIN]` for none).
+pub fn tight_box<P: std::borrow::Borrow<[f64; 2]>>(points: impl IntoIterator<Item = P>) -> [f64; 4] {
+    points.into_iter().fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| {
+        let p = p.borrow();
+        [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])]
+    })
+}
+
+/// The longer side of the tight box of 2D points (pixels; 0 for none or one).
+pub fn box_side<P: std::borrow::Borrow<[f64; 2]>>(points: impl IntoIterator<Item = P>) -> f64 {
+    let b = tight_box(points);
+    (b[2] - b[0]).max(b[3] - b[1]).max(0.0)
+}
+
 /// The fingers, in the order the fingertip vertices are stored.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Finger {

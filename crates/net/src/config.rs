@@ -31,7 +31,16 @@ pub struct NetConfig {
 
 impl Default for NetConfig {
     fn default() -> Self {
-        NetConfig { depth: DepthName::Resnet50, input: InputName::Rgb, width: 64, blocks: 4, rotation: RotationName::AxisAngle, pose_components: 10, size: 320, heatmap_sigma: 5.0 }
+        NetConfig {
+            depth: DepthName::Resnet50,
+            input: InputName::Rgb,
+            width: 64,
+            blocks: 4,
+            rotation: RotationName::AxisAngle,
+            pose_components: 10,
+            size: wildhand_model::camera::CROP_SIDE as usize,
+            heatmap_sigma: 5.0,
+        }
     }
 }
 

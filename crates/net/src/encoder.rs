@@ -165,8 +165,8 @@ impl EncoderConfig {
             input: InputMode::Rgb,
             width: 64,
             pose_components: 10,
-            size: 320,
-            scale: 320.0 / wildhand_model::camera::CROP_SCALE as f32 / wildhand_model::camera::TYPICAL_HAND_M as f32,
+            size: wildhand_model::camera::CROP_SIDE as usize,
+            scale: wildhand_model::camera::CROP_SIDE as f32 / wildhand_model::camera::CROP_SCALE as f32 / wildhand_model::camera::TYPICAL_HAND_M as f32,
             rotation: RotationHead::AxisAngle,
         }
     }

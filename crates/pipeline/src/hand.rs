@@ -447,6 +447,6 @@ impl HandRecord {
 
     /// The tight box of `joints2d`: `[u0, v0, u1, v1]`.
     pub fn box2d(&self) -> [f64; 4] {
-        self.joints2d.iter().fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])])
+        wildhand_model::keypoints::tight_box(self.joints2d.iter())
     }
 }

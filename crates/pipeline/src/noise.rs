@@ -13,10 +13,11 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use wildhand_data::K;
-use wildhand_data::noise::{KeypointNoise, box_side, measure};
+use wildhand_data::noise::{KeypointNoise, measure};
 use wildhand_detect::Detector;
 use wildhand_model::HandModel;
 use wildhand_model::keypoint_file::Keypoints2d;
+use wildhand_model::keypoints::box_side;
 use wildhand_render::photo::{PhotoOptions, hand_photo};
 use wildhand_render::synth::Backgrounds;
 

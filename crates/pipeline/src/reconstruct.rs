@@ -218,7 +218,7 @@ pub fn pick(found: Vec<Found>, pick: Pick) -> Result<Vec<Found>> {
 
 /// The tight box `[u0, v0, u1, v1]` of the confident keypoints.
 pub fn keypoint_box(k: &Keypoints2d) -> [f64; 4] {
-    k.points.iter().zip(&k.confidence).filter(|(_, c)| **c > 0.0).fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, (p, _)| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])])
+    wildhand_model::keypoints::tight_box(k.points.iter().zip(&k.confidence).filter(|(_, c)| **c > 0.0).map(|(p, _)| p))
 }
 
 impl Stages<'_> {

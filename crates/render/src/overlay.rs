@@ -104,11 +104,7 @@ pub struct Drawn<'a> {
 impl Drawn<'_> {
     /// The tight box of the mesh's image, `[u0, v0, u1, v1]`.
     pub fn image_box(&self) -> [f64; 4] {
-        self.vertices
-            .iter()
-            .map(|v| [self.s * v[0] + self.t[0], self.s * v[1] + self.t[1]])
-            .chain(self.joints2d.iter().copied())
-            .fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])])
+        wildhand_model::keypoints::tight_box(self.vertices.iter().map(|v| [self.s * v[0] + self.t[0], self.s * v[1] + self.t[1]]).chain(self.joints2d.iter().copied()))
     }
 }
 

@@ -13,6 +13,7 @@ use std::path::Path;
 use wildhand_io::write_atomic;
 use wildhand_model::camera::{Pinhole, WeakPerspective};
 use wildhand_model::keypoints::NUM_KEYPOINTS;
+use wildhand_model::keypoints::{INDEX_MCP, LITTLE_MCP, MIDDLE_MCP, WRIST};
 use wildhand_model::rng::SplitMix64;
 use wildhand_model::rotation::{Mat3, cross, log_map, mat_mul, mat_vec, norm, rodrigues, scale, sub};
 use wildhand_model::{HandModel, Params, PoseConfig};
@@ -126,9 +127,9 @@ pub fn upright(rest: &[[f64; 3]]) -> Mat3<f64> {
 /// A forearm for posed, rotated keypoints (metres): an elliptic tube from just inside the
 /// palm at the wrist, away from the fingers, 0.26 m long, widening a little. Outward faces.
 pub fn forearm(joints3d: &[[f64; 3]]) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
-    let wrist = joints3d[0];
-    let f = unit(sub(&joints3d[9], &wrist));
-    let across_raw = sub(&joints3d[5], &joints3d[17]);
+    let wrist = joints3d[WRIST];
+    let f = unit(sub(&joints3d[MIDDLE_MCP], &wrist));
+    let across_raw = sub(&joints3d[INDEX_MCP], &joints3d[LITTLE_MCP]);
     let width = norm(&across_raw);
     let normal = unit(cross(&f, &across_raw));
     let across = cross(&normal, &f);

@@ -39,7 +39,7 @@ pub struct SynthOptions {
 
 impl Default for SynthOptions {
     fn default() -> Self {
-        SynthOptions { size: 320, seed: 0, pose_range: 2.0, shape_range: 0.03, occluders: 0.0, antialias: 2 }
+        SynthOptions { size: wildhand_model::camera::CROP_SIDE as usize, seed: 0, pose_range: 2.0, shape_range: 0.03, occluders: 0.0, antialias: 2 }
     }
 }
 

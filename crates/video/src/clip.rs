@@ -132,10 +132,7 @@ impl ClipPath {
 
 /// The centre and longer side of the box of every annotated keypoint of `hands`.
 pub fn hands_box(hands: &[Keypoints2d]) -> Result<([f64; 2], f64)> {
-    let b = hands
-        .iter()
-        .flat_map(|h| h.points.iter().zip(&h.confidence).filter(|(_, c)| **c > 0.0).map(|(p, _)| *p))
-        .fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])]);
+    let b = wildhand_model::keypoints::tight_box(hands.iter().flat_map(|h| h.points.iter().zip(&h.confidence).filter(|(_, c)| **c > 0.0).map(|(p, _)| *p)));
     if b[0] > b[2] {
         return Err(Error::Invalid("the annotation has no visible keypoint".into()));
     }

@@ -28,14 +28,14 @@ pub fn region_from_landmarks(k: &[[f64; 2]; 21]) -> Region {
     let rotation = r - 2.0 * std::f64::consts::PI * ((r + std::f64::consts::PI) / (2.0 * std::f64::consts::PI)).floor();
     let (c, s) = (rotation.cos(), rotation.sin());
     let pts: Vec<[f64; 2]> = REGION_LANDMARKS.iter().map(|&i| k[i]).collect();
-    let aabb = pts.iter().fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])]);
+    let aabb = wildhand_model::keypoints::tight_box(pts.iter());
     let c0 = [(aabb[0] + aabb[2]) / 2.0, (aabb[1] + aabb[3]) / 2.0];
     // The points in the region's frame: x along (cos r, sin r), y along (-sin r, cos r).
     let local = pts.iter().map(|p| {
         let (dx, dy) = (p[0] - c0[0], p[1] - c0[1]);
         [c * dx + s * dy, -s * dx + c * dy]
     });
-    let lb = local.fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])]);
+    let lb = wildhand_model::keypoints::tight_box(local);
     let (lx, ly) = ((lb[0] + lb[2]) / 2.0, (lb[1] + lb[3]) / 2.0);
     let (w, h) = (lb[2] - lb[0], lb[3] - lb[1]);
     let ly = ly + h * REGION_SHIFT;
@@ -47,8 +47,7 @@ pub fn region_from_landmarks(k: &[[f64; 2]; 21]) -> Region {
 /// The side of the tight box of 21 keypoints (its longer side, pixels): the scale a hand's
 /// speed is measured in.
 pub fn box_side(k: &[[f64; 2]]) -> f64 {
-    let b = k.iter().fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])]);
-    (b[2] - b[0]).max(b[3] - b[1]).max(1.0)
+    wildhand_model::keypoints::box_side(k).max(1.0)
 }
 
 #[cfg(test)]
