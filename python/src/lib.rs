@@ -342,8 +342,7 @@ fn reconstruct(py: Python<'_>, image: &Bound<'_, PyAny>, focal: Option<f64>, pri
     let options = PhotoOptions { focal, principal, max_hands, solver, tiles, ..PhotoOptions::default() };
     options.check().map_err(value_err)?;
     let (img, exif, name) = photo(image)?;
-    let mut det = detector(models)?;
-    det.options.max_hands = max_hands;
+    let det = detector(models)?;
     py.detach(|| {
         let s = shared()?.lock().map_err(|_| value_err("a previous call panicked"))?;
         let scene = wildhand_pipeline::photo::scene(&s.stages, &det, &options, &img, exif, name).map_err(pipeline_err)?;

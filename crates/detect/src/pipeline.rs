@@ -402,10 +402,12 @@ pub fn hand_region(p: &Palm) -> Region {
     Region { cx, cy, w: side, h: side, rotation }
 }
 
-/// The two models.
+/// The two models. A clone shares them (it is cheap): give each caller its own
+/// [`Options`] (a request's `max_hands`) over one set of models.
+#[derive(Clone)]
 pub struct Detector {
-    palm: Model,
-    landmark: Model,
+    palm: std::sync::Arc<Model>,
+    landmark: std::sync::Arc<Model>,
     /// Settings.
     pub options: Options,
 }
@@ -447,7 +449,7 @@ impl Detector {
         };
         // The two models are read and planned side by side.
         let (palm, landmark) = rayon::join(|| check(palm(), "palm", 192, 2), || check(landmark(), "landmark", 224, 4));
-        Ok(Detector { palm: palm?, landmark: landmark?, options: Options::default() })
+        Ok(Detector { palm: std::sync::Arc::new(palm?), landmark: std::sync::Arc::new(landmark?), options: Options::default() })
     }
 
     /// The palm model's raw outputs (regressors, scores) for an input.

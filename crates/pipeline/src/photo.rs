@@ -207,10 +207,20 @@ impl PhotoOutput<'_> {
 }
 
 /// [`PhotoJob::scene`] with stages and a detector held elsewhere (a caller that shares one
-/// set of stages between jobs of different options): the detector's own `max_hands` is
-/// the options'.
+/// set of stages and models between requests of different options): the detector looks
+/// for the options' `max_hands`.
 pub fn scene(stages: &Stages<'_>, detector: &Detector, options: &PhotoOptions, img: &RgbImage, exif_35mm: Option<f64>, name: String) -> Result<Scene> {
     let o = options;
+    let own;
+    let detector = if detector.options.max_hands == o.max_hands {
+        detector
+    } else {
+        // A clone shares the models.
+        let mut d = detector.clone();
+        d.options.max_hands = o.max_hands;
+        own = d;
+        &own
+    };
     let hands = detector.detect_searching(img, o.tiles).map_err(|e| Error::Invalid(format!("{name}: detector: {e}")))?;
     let found = if hands.is_empty() { vec![] } else { pick(hands.iter().map(crate::reconstruct::Found::from).collect(), o.pick)? };
     let (cam, from) = camera_for(img.width(), img.height(), o.focal, o.principal, exif_35mm);
