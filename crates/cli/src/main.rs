@@ -26,6 +26,7 @@ mod photos3d_cmd;
 mod predict_cmd;
 mod reconstruct_cmd;
 mod render_cmd;
+mod serve_cmd;
 mod train_cmd;
 mod video_cmd;
 
@@ -46,6 +47,10 @@ enum Command {
     /// place in the camera's frame, and pictures (hands.json, hand_K.obj/.glb, overlay.png,
     /// views.png).
     Reconstruct(reconstruct_cmd::ReconstructArgs),
+    /// The photo job over HTTP: POST a JPEG or PNG to /v1/reconstruct and get hands.json's
+    /// scene back; a bounded queue (503 when full), limits, /healthz, /readyz, /metrics, and
+    /// a drain on SIGTERM.
+    Serve(serve_cmd::ServeArgs),
     /// Hands through a clip (or a folder of frames): tracked from frame to frame, smoothed
     /// and fitted from the frame before (frames.jsonl, overlay.mp4, an animated hand_K.glb
     /// per hand).
@@ -124,12 +129,16 @@ enum BenchCommand {
     /// solver, beside the landmark model's own world landmarks: detection and side rates,
     /// root-aligned error in the camera's frame, PA-MPJPE, PA-MPVPE, F-scores, depth order.
     Photos3d(photos3d_cmd::BenchPhotos3dArgs),
+    /// The server under load on the loopback address: throughput and p50/p99 latency at 1x,
+    /// 2x and 4x its capacity beside the photo function alone, then bad clients.
+    Serve(serve_cmd::BenchServeArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Reconstruct(a) => reconstruct_cmd::run(a),
+        Command::Serve(a) => serve_cmd::serve(a),
         Command::Demo(a) => demo_cmd::demo(a),
         Command::Video(a) => video_cmd::video(a),
         Command::Clip(a) => video_cmd::clip(a),
@@ -152,6 +161,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Detector(a)) => detect_cmd::bench_detector(a),
         Command::Bench(BenchCommand::Net2d(a)) => keypoints_cmd::bench_net2d(a),
         Command::Bench(BenchCommand::Photos3d(a)) => photos3d_cmd::bench_photos3d(a),
+        Command::Bench(BenchCommand::Serve(a)) => serve_cmd::bench_serve(a),
         Command::SynthKeypoints(a) => keypoints_cmd::synth_keypoints(a),
         Command::Net(keypoints_cmd::NetCommand::Export(a)) => keypoints_cmd::export(a),
         Command::Net(keypoints_cmd::NetCommand::Plot(a)) => keypoints_cmd::plot(a),
