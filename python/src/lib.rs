@@ -299,7 +299,11 @@ fn photo(image: &Bound<'_, PyAny>) -> PyResult<(image::RgbImage, Option<f64>, St
         let p = wildhand_io::photo::load_photo(&path).map_err(io_err)?;
         return Ok((p.image, p.focal_35mm, path.display().to_string()));
     }
-    let a: PyReadonlyArray3<'_, u8> = image.extract().map_err(|_| PyValueError::new_err("image must be a path or an (H, W, 3) uint8 array"))?;
+    if let Ok(b) = image.cast::<pyo3::types::PyBytes>() {
+        let p = wildhand_io::photo::decode_photo(b.as_bytes(), Path::new("bytes")).map_err(io_err)?;
+        return Ok((p.image, p.focal_35mm, "bytes".into()));
+    }
+    let a: PyReadonlyArray3<'_, u8> = image.extract().map_err(|_| PyValueError::new_err("image must be a path, a photo's bytes or an (H, W, 3) uint8 array"))?;
     let s = a.shape();
     if s[2] != 3 || s[0] == 0 || s[1] == 0 {
         return Err(PyValueError::new_err(format!("image must be an (H, W, 3) uint8 array, not of shape {s:?}")));
@@ -308,9 +312,18 @@ fn photo(image: &Bound<'_, PyAny>) -> PyResult<(image::RgbImage, Option<f64>, St
     Ok((img, None, "array".into()))
 }
 
+/// The detector for a models folder, opened once per process and folder (a clone shares
+/// the models): a process that reconstructs many photos (a Ray actor) reads them once.
 fn detector(models: Option<PathBuf>) -> PyResult<wildhand_detect::Detector> {
+    static OPEN: OnceLock<Mutex<std::collections::HashMap<PathBuf, wildhand_detect::Detector>>> = OnceLock::new();
     let dir = models.unwrap_or_else(wildhand_detect::models::default_dir);
-    wildhand_detect::Detector::open(&dir, false).map_err(|e| PyOSError::new_err(format!("{e} (run `wildhand detector fetch` once to fetch the hand detector's models)")))
+    let open = OPEN.get_or_init(Default::default);
+    if let Some(d) = open.lock().map_err(|_| value_err("a previous call panicked"))?.get(&dir) {
+        return Ok(d.clone());
+    }
+    let d = wildhand_detect::Detector::open(&dir, false).map_err(|e| PyOSError::new_err(format!("{e} (run `wildhand detector fetch` once to fetch the hand detector's models)")))?;
+    open.lock().map_err(|_| value_err("a previous call panicked"))?.insert(dir, d.clone());
+    Ok(d)
 }
 
 /// Every hand the detector finds, as JSON: keypoints, depth, world (the world landmarks,
@@ -346,7 +359,8 @@ fn reconstruct(py: Python<'_>, image: &Bound<'_, PyAny>, focal: Option<f64>, pri
     py.detach(|| {
         let s = shared()?.lock().map_err(|_| value_err("a previous call panicked"))?;
         let scene = wildhand_pipeline::photo::scene(&s.stages, &det, &options, &img, exif, name).map_err(pipeline_err)?;
-        serde_json::to_string(&scene).map_err(value_err)
+        // hands.json's own text, byte for byte.
+        Ok::<_, PyErr>(serde_json::to_string_pretty(&scene).map_err(value_err)? + "\n")
     })
 }
 

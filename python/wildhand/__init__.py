@@ -182,6 +182,8 @@ def fit2d(
 def _image(image: Any) -> Any:
     if isinstance(image, (str, os.PathLike)):
         return os.fspath(image)
+    if isinstance(image, (bytes, bytearray, memoryview)):
+        return bytes(image)
     a = np.asarray(image)
     if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3:
         raise ValueError(f"image must be a path or an (H, W, 3) uint8 array, not {a.dtype} of shape {a.shape}")
@@ -214,11 +216,11 @@ class Scene(list):
 
 
 def reconstruct(image: Any, focal: Optional[float] = None, principal: Optional[Sequence[float]] = None, max_hands: int = _PHOTO["max_hands"], solver: str = _PHOTO["solver"], tiles: int = _PHOTO["tiles"], models: Any = None) -> Scene:
-    """Every hand in a photo (a path, turned upright by its EXIF, or an (H, W, 3) uint8
-    array), each solved from its keypoints (net-fit, net or fit) and placed in the camera's
-    frame, as `wildhand reconstruct` does: the Scene of hands.json. A photo with no hand
-    is an answer, not an error: a Scene with no hands (len 0); one that cannot be read
-    raises."""
+    """Every hand in a photo (a path or a JPEG/PNG file's bytes, turned upright by its
+    EXIF, or an (H, W, 3) uint8 array), each solved from its keypoints (net-fit, net or
+    fit) and placed in the camera's frame, as `wildhand reconstruct` does: the Scene of
+    hands.json (its `json` is the file's text, byte for byte). A photo with no hand is an
+    answer, not an error: a Scene with no hands (len 0); one that cannot be read raises."""
     p = None if principal is None else [float(x) for x in _f64("principal", principal, 1)]
     if p is not None and len(p) != 2:
         raise ValueError("principal must be two numbers, cx and cy")
