@@ -186,6 +186,20 @@ pub struct Report {
     pub json: bool,
 }
 
+impl Report {
+    /// A report's end: written to `out` (JSON) when given, printed as JSON with `--json`;
+    /// `true` when the caller is to print its own summary (neither `--json` nor `--quiet`).
+    pub fn finish(&self, out: Option<&std::path::Path>, report: &impl serde::Serialize) -> Result<bool> {
+        if let Some(out) = out {
+            wildhand_io::write_json(out, report)?;
+        }
+        if self.json {
+            println!("{}", serde_json::to_string(report)?);
+        }
+        Ok(!self.json && !self.quiet)
+    }
+}
+
 /// Prints a hand's warnings (plausibility, a close call on its side) on stderr, each naming
 /// where the hand came from.
 pub fn warn_hand(what: &str, rec: &wildhand_pipeline::hand::HandRecord) {

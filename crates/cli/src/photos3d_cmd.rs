@@ -76,14 +76,7 @@ pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
     let r = wildhand_pipeline::photos3d::run(&stages, &det, &model, &bg, &opt, a.count, a.seed, &solvers, a.detector.tiles, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let r = wildhand_pipeline::photos3d::Report { photos: sides, ..r };
-    if let Some(out) = &a.out {
-        wildhand_io::write_json(out, &r)?;
-    }
-    if a.report.json {
-        println!("{}", serde_json::to_string(&r)?);
-        return Ok(());
-    }
-    if a.report.quiet {
+    if !a.report.finish(a.out.as_deref(), &r)? {
         return Ok(());
     }
     let opt_mm = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));

@@ -135,14 +135,7 @@ pub fn bench_serve(a: BenchServeArgs) -> Result<()> {
             eprintln!("bench serve: {m}");
         }
     })?;
-    if let Some(out) = &a.out {
-        wildhand_io::write_json(out, &r)?;
-    }
-    if a.report.json {
-        println!("{}", serde_json::to_string(&r)?);
-        return Ok(());
-    }
-    if a.report.quiet {
+    if !a.report.finish(a.out.as_deref(), &r)? {
         return Ok(());
     }
     println!("the photo function alone: {:.2} photos/s ({} copies in parallel)", r.direct_photos_per_second, r.photos);

@@ -134,36 +134,12 @@ pub fn faults(addr: SocketAddr, photo: &[u8], body_limit: usize, drip: Duration,
     // Over the limit: the declared length alone is refused.
     let huge = vec![0u8; body_limit + 1];
     push("a body over the limit", post(&huge), &[413]);
-    // A slow drip: headers at once, then one byte at a time.
-    let drip_status = (|| -> std::io::Result<u16> {
-        let mut s = TcpStream::connect_timeout(&addr, timeout)?;
-        s.set_read_timeout(Some(timeout))?;
-        let head = format!("POST /v1/reconstruct HTTP/1.1\r\nHost: {addr}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n", photo.len());
-        s.write_all(head.as_bytes())?;
-        for b in photo.iter().take(drip_bytes) {
-            if s.write_all(std::slice::from_ref(b)).is_err() {
-                break;
-            }
-            std::thread::sleep(drip);
-        }
-        Ok(read_answer(&mut s)?.status)
-    })()
-    .unwrap_or(0);
-    push("a slow drip", drip_status, &[408, 0]);
+    // A slow drip: headers at once, then the body one byte at a time.
+    let head = format!("POST /v1/reconstruct HTTP/1.1\r\nHost: {addr}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n", photo.len());
+    push("a slow drip", dripped(addr, head.as_bytes(), &photo[..drip_bytes.min(photo.len())], drip, timeout), &[408, 0]);
     // A slow header: the server closes the connection.
-    let header_status = (|| -> std::io::Result<u16> {
-        let mut s = TcpStream::connect_timeout(&addr, timeout)?;
-        s.set_read_timeout(Some(timeout))?;
-        for b in b"POST /v1/reconstruct HTTP/1.1\r\nHost: x\r\n".iter().take(drip_bytes) {
-            if s.write_all(std::slice::from_ref(b)).is_err() {
-                break;
-            }
-            std::thread::sleep(drip);
-        }
-        Ok(read_answer(&mut s)?.status)
-    })()
-    .unwrap_or(0);
-    push("headers sent one byte at a time", header_status, &[408, 0]);
+    let header = b"POST /v1/reconstruct HTTP/1.1\r\nHost: x\r\n";
+    push("headers sent one byte at a time", dripped(addr, b"", &header[..drip_bytes.min(header.len())], drip, timeout), &[408, 0]);
     // A client that leaves after half its body.
     let left = (|| -> std::io::Result<u16> {
         let mut s = TcpStream::connect_timeout(&addr, timeout)?;
@@ -176,4 +152,22 @@ pub fn faults(addr: SocketAddr, photo: &[u8], body_limit: usize, drip: Duration,
     .unwrap_or(0);
     push("a client that leaves mid-body", left, &[0]);
     out
+}
+
+/// Sends `head` at once, then `slow` one byte every `drip` (stopping when the server stops
+/// reading), and reads the answer: its status, 0 when the connection ended without one.
+fn dripped(addr: SocketAddr, head: &[u8], slow: &[u8], drip: Duration, timeout: Duration) -> u16 {
+    (|| -> std::io::Result<u16> {
+        let mut s = TcpStream::connect_timeout(&addr, timeout)?;
+        s.set_read_timeout(Some(timeout))?;
+        s.write_all(head)?;
+        for b in slow {
+            if s.write_all(std::slice::from_ref(b)).is_err() {
+                break;
+            }
+            std::thread::sleep(drip);
+        }
+        Ok(read_answer(&mut s)?.status)
+    })()
+    .unwrap_or(0)
 }
