@@ -261,15 +261,10 @@ fn fit2d(
 ) -> PyResult<String> {
     let k = keypoints(&points, &confidence, is_left)?;
     let options = settings(objective, hypotheses, pose_space, ncomps, weights)?.options().map_err(value_err)?;
-    if !(fallback_rms > 0.0 && fallback_rms.is_finite()) {
-        return Err(PyValueError::new_err(format!("--fallback-rms must be a positive number, not {fallback_rms}")));
-    }
-    if !(0.0..=1.0).contains(&flip_margin) {
-        return Err(PyValueError::new_err(format!("--flip-margin must be in [0, 1], not {flip_margin}")));
-    }
+    wildhand_pipeline::solve::check_thresholds(fallback_rms, flip_margin).map_err(pipeline_err)?;
     let builtin_right = model_path.is_none() && side(side_name)? == Side::Right;
     let use_net = match init {
-        None => builtin_right,
+        None => wildhand_pipeline::solve::Init::default_for(builtin_right, false) == wildhand_pipeline::solve::Init::Net,
         Some("net") => true,
         Some("search") => false,
         Some(other) => return Err(PyValueError::new_err(format!("init must be \"net\" or \"search\", not {other:?}"))),

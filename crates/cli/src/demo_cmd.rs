@@ -181,7 +181,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
 /// hand's size: the detector's typical error), reconstructed into `a.out` (photo.png, hands.json,
 /// hand_K.obj/.glb, overlay.png, views.png) and scored against the render's truth.
 fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
-    use wildhand_pipeline::reconstruct::{Found, Solver, camera_for, reconstruct};
+    use wildhand_pipeline::reconstruct::{Found, camera_for, reconstruct};
     let det = a.detector.open_or_fetch(a.report.quiet || a.report.json)?;
     let bg = Backgrounds::from_option(a.backgrounds.as_deref())?;
     let opt = wildhand_render::photo::PhotoOptions { width: 960, height: 640, hand_share: (0.3, 0.42), ..Default::default() };
@@ -204,7 +204,7 @@ fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
     let photo_path = a.out.join("photo.png");
     wildhand_io::photo::save_png(&photo.image, &photo_path)?;
     let builtin_right = a.model.model.is_none() && model.data().side == wildhand_model::Side::Right;
-    let solver = if builtin_right { Solver::NetFit } else { Solver::Fit };
+    let solver = wildhand_pipeline::solve::default_solver(builtin_right);
     let stages = wildhand_pipeline::reconstruct::Stages::new(model, solver)?;
     let (w, h) = (photo.image.width(), photo.image.height());
     let (cam, from) = camera_for(w, h, None, None, None);

@@ -210,13 +210,11 @@ impl FitArgs {
     /// with the network that starts the fit.
     pub fn init(&self, args: &ModelArgs, model: HandModel<f64>) -> Result<(Init, Decoder)> {
         let builtin_right = args.model.is_none() && model.data().side == wildhand_model::Side::Right;
-        let init = self.init.unwrap_or(if builtin_right || self.checkpoint.is_some() { InitArg::Net } else { InitArg::Search });
-        if !(self.fallback_rms > 0.0 && self.fallback_rms.is_finite()) {
-            bail!("--fallback-rms must be a positive number, not {}", self.fallback_rms);
-        }
-        if !(0.0..=1.0).contains(&self.flip_margin) {
-            bail!("--flip-margin must be in [0, 1], not {}", self.flip_margin);
-        }
+        let init = self.init.unwrap_or(match Init::default_for(builtin_right, self.checkpoint.is_some()) {
+            Init::Net => InitArg::Net,
+            Init::Search => InitArg::Search,
+        });
+        wildhand_pipeline::solve::check_thresholds(self.fallback_rms, self.flip_margin).map_err(crate::args::flagged)?;
         Ok(match (init, &self.checkpoint) {
             (InitArg::Search, _) => (Init::Search, Decoder::Own(Box::new(model), None)),
             (InitArg::Net, Some(run)) => {

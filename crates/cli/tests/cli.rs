@@ -713,3 +713,16 @@ fn the_readmes_and_docs_links_resolve() {
     assert!(checked > 0, "no relative links found in README.md and docs/");
     assert!(broken.is_empty(), "links to files that do not exist:\n{}", broken.join("\n"));
 }
+
+#[test]
+fn a_librarys_setting_is_named_by_its_flag() {
+    let d = tmp("flagged");
+    let k = d.join("k.json");
+    std::fs::write(&k, serde_json::json!({"hand_pts": vec![[10.0, 10.0, 1.0]; 21], "is_left": 0}).to_string()).unwrap();
+    let out = d.join("f.json");
+    for (flag, value, want) in [("--fallback-rms", "0", "--fallback-rms must be a positive number"), ("--flip-margin", "2", "--flip-margin must be in [0, 1]")] {
+        let (ok, _, e) = wildhand(&["fit2d", "--keypoints", k.to_str().unwrap(), "--out", out.to_str().unwrap(), flag, value]);
+        assert!(!ok && e.contains(want) && e.lines().count() == 1, "{flag}: {e}");
+        assert!(!out.exists());
+    }
+}

@@ -20,6 +20,33 @@ pub enum Init {
     Search,
 }
 
+impl Init {
+    /// Where a fit starts unless told: from a network when there is one that decodes into
+    /// the hand (the shipped one for the built-in right hand, or a keypoint network given),
+    /// else from the fit's own search.
+    pub fn default_for(builtin_right: bool, network_given: bool) -> Init {
+        if builtin_right || network_given { Init::Net } else { Init::Search }
+    }
+}
+
+/// The solver a photo of a hand model is solved with unless told: the network then the fit
+/// for the built-in right hand (the shipped network decodes into it), the fit alone for
+/// any other model.
+pub fn default_solver(builtin_right: bool) -> crate::reconstruct::Solver {
+    if builtin_right { crate::reconstruct::Solver::NetFit } else { crate::reconstruct::Solver::Fit }
+}
+
+/// Checks the fit's fallback threshold and flip margin; the error names the setting.
+pub fn check_thresholds(fallback_rms: f64, flip_margin: f64) -> Result<()> {
+    if !(fallback_rms > 0.0 && fallback_rms.is_finite()) {
+        return Err(Error::Invalid(format!("fallback_rms must be a positive number, not {fallback_rms}")));
+    }
+    if !(0.0..=1.0).contains(&flip_margin) {
+        return Err(Error::Invalid(format!("flip_margin must be in [0, 1], not {flip_margin}")));
+    }
+    Ok(())
+}
+
 /// What a solve did.
 #[derive(Clone, Debug)]
 pub struct Solved {

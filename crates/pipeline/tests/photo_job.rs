@@ -94,3 +94,18 @@ fn a_scenes_files_are_its_hands_meshes_pictures_and_record() {
     assert_eq!(names, ["overlay.png", "hands.json"]);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn the_start_policy_and_the_thresholds_checks() {
+    use wildhand_pipeline::solve::{Init, check_thresholds, default_solver};
+    // The built-in right hand, or any keypoint network given, starts from the network.
+    assert_eq!(Init::default_for(true, false), Init::Net);
+    assert_eq!(Init::default_for(false, true), Init::Net);
+    assert_eq!(Init::default_for(false, false), Init::Search);
+    assert_eq!((default_solver(true), default_solver(false)), (Solver::NetFit, Solver::Fit));
+    assert!(check_thresholds(wildhand_pipeline::solve::FALLBACK_RMS, wildhand_pipeline::solve::FLIP_MARGIN).is_ok());
+    for (r, m, want) in [(0.0, 0.5, "fallback_rms must be a positive number"), (f64::NAN, 0.5, "fallback_rms"), (0.2, 1.5, "flip_margin must be in [0, 1]"), (0.2, -0.1, "flip_margin")] {
+        let e = check_thresholds(r, m).unwrap_err().to_string();
+        assert!(e.starts_with(want), "{e}");
+    }
+}
