@@ -205,8 +205,8 @@ pub fn run(a: PredictArgs) -> Result<()> {
             // hand placed in its image's camera frame (the sample's intrinsics), FreiHAND's
             // frame and order or HO3D's.
             let bench = match name {
-                DatasetName::FreiHand => wildhand_eval::freihand::Benchmark::FreiHand,
-                DatasetName::Ho3d => wildhand_eval::freihand::Benchmark::Ho3d,
+                DatasetName::FreiHand => wildhand_eval::files::Benchmark::FreiHand,
+                DatasetName::Ho3d => wildhand_eval::files::Benchmark::Ho3d,
                 _ => bail!("--out {}: pred.json is FreiHAND's and HO3D's format; for {ds} write a .jsonl", a.out.display()),
             };
             let by_id: std::collections::HashMap<&str, &HandRecord> = preds.iter().map(|(id, q)| (id.as_str(), q)).collect();

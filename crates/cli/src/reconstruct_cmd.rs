@@ -6,7 +6,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use wildhand_eval::freihand::Benchmark;
+use wildhand_eval::files::Benchmark;
 use wildhand_io::write_atomic;
 use wildhand_pipeline::photo::{PageMaker, PhotoJob, PhotoOptions, folder_for, photo_inputs};
 use wildhand_pipeline::reconstruct::{Pick, Scene};

@@ -247,3 +247,32 @@ pub fn worst_cases<'a>(samples: &'a [Sample], preds: &'a HashMap<String, Predict
         })
         .collect()
 }
+
+/// The benchmarks whose official evaluators read a `pred.json` ([`crate::freihand::PredFile`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Benchmark {
+    /// FreiHAND: our keypoint order, OpenCV's camera frame.
+    FreiHand,
+    /// HO3D (v2, v3): HO3D's order, OpenGL's frame ([`crate::ho3d::to_submission`]).
+    Ho3d,
+}
+
+impl Benchmark {
+    /// The benchmark's `pred.json` from one entry per sample, in the set's order: its hand's
+    /// keypoints (our order) and mesh in the camera's frame (OpenCV's, metres), or `None`
+    /// for a sample without a hand, which gets zeros (21 keypoints, `num_vertices`
+    /// vertices), since the evaluator needs an entry for every sample.
+    pub fn pred_file(self, entries: impl IntoIterator<Item = Option<(Vec<[f64; 3]>, Vec<[f64; 3]>)>>, num_vertices: usize) -> crate::freihand::PredFile {
+        let mut out = crate::freihand::PredFile::default();
+        for e in entries {
+            let (j, v) = e.unwrap_or_else(|| (vec![[0.0; 3]; 21], vec![[0.0; 3]; num_vertices]));
+            let (j, v) = match self {
+                Benchmark::FreiHand => (j, v),
+                Benchmark::Ho3d => crate::ho3d::to_submission(&j, &v),
+            };
+            out.0.push(j);
+            out.1.push(v);
+        }
+        out
+    }
+}

@@ -33,35 +33,6 @@ type P3 = [f64; 3];
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PredFile(pub Vec<Vec<P3>>, pub Vec<Vec<P3>>);
 
-/// The benchmarks whose official evaluators read a `pred.json` ([`PredFile`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Benchmark {
-    /// FreiHAND: our keypoint order, OpenCV's camera frame.
-    FreiHand,
-    /// HO3D (v2, v3): HO3D's order, OpenGL's frame ([`crate::ho3d::to_submission`]).
-    Ho3d,
-}
-
-impl Benchmark {
-    /// The benchmark's `pred.json` from one entry per sample, in the set's order: its hand's
-    /// keypoints (our order) and mesh in the camera's frame (OpenCV's, metres), or `None`
-    /// for a sample without a hand, which gets zeros (21 keypoints, `num_vertices`
-    /// vertices), since the evaluator needs an entry for every sample.
-    pub fn pred_file(self, entries: impl IntoIterator<Item = Option<(Vec<P3>, Vec<P3>)>>, num_vertices: usize) -> PredFile {
-        let mut out = PredFile::default();
-        for e in entries {
-            let (j, v) = e.unwrap_or_else(|| (vec![[0.0; 3]; 21], vec![[0.0; 3]; num_vertices]));
-            let (j, v) = match self {
-                Benchmark::FreiHand => (j, v),
-                Benchmark::Ho3d => crate::ho3d::to_submission(&j, &v),
-            };
-            out.0.push(j);
-            out.1.push(v);
-        }
-        out
-    }
-}
-
 /// The transform of `align_w_scale(gt, pred, return_trafo=True)`: `R`, `s`, `s1` (the
 /// ground truth's norm) and `t1 - t2` (the centroids' difference).
 #[derive(Clone, Copy, Debug, PartialEq)]

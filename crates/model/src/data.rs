@@ -1,7 +1,24 @@
 //! [`ManoData`]: exactly what a MANO v1.2 model file holds, in `f64`.
 
 use crate::error::{Error, Result};
-use crate::keypoints::Finger;
+
+/// The fingers, in the order the fingertip vertices are stored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Finger {
+    /// The thumb.
+    Thumb = 0,
+    /// The index finger.
+    Index = 1,
+    /// The middle finger.
+    Middle = 2,
+    /// The ring finger.
+    Ring = 3,
+    /// The little finger.
+    Little = 4,
+}
+
+/// The fingers in fingertip order.
+pub const FINGERS: [Finger; 5] = [Finger::Thumb, Finger::Index, Finger::Middle, Finger::Ring, Finger::Little];
 
 /// The number of joints of the MANO kinematic tree.
 pub const NUM_JOINTS: usize = 16;

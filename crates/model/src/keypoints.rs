@@ -64,23 +64,7 @@ pub fn box_side<P: std::borrow::Borrow<[f64; 2]>>(points: impl IntoIterator<Item
     (b[2] - b[0]).max(b[3] - b[1]).max(0.0)
 }
 
-/// The fingers, in the order the fingertip vertices are stored.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Finger {
-    /// The thumb.
-    Thumb = 0,
-    /// The index finger.
-    Index = 1,
-    /// The middle finger.
-    Middle = 2,
-    /// The ring finger.
-    Ring = 3,
-    /// The little finger.
-    Little = 4,
-}
-
-/// The fingers in fingertip order.
-pub const FINGERS: [Finger; 5] = [Finger::Thumb, Finger::Index, Finger::Middle, Finger::Ring, Finger::Little];
+pub use crate::data::{FINGERS, Finger};
 
 /// Where a keypoint comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -260,9 +260,9 @@ pub struct HandRecord {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub detector: Option<wildhand_detect::pipeline::Evidence>,
     /// How the side and the depth reading were decided (see
-    /// [`crate::reconstruct::SideDecision`]), when the detector's evidence was there.
+    /// [`SideDecision`]), when the detector's evidence was there.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub side: Option<crate::reconstruct::SideDecision>,
+    pub side: Option<SideDecision>,
     /// The reading that lost, when both were solved: the other side, its depth mirrored.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub runner_up: Option<Box<HandRecord>>,
@@ -448,5 +448,39 @@ impl HandRecord {
     /// The tight box of `joints2d`: `[u0, v0, u1, v1]`.
     pub fn box2d(&self) -> [f64; 4] {
         wildhand_model::keypoints::tight_box(self.joints2d.iter())
+    }
+}
+
+/// How a hand's side, and with it its depth reading, was decided.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SideDecision {
+    /// Which reading won: `detector` (the detector's side) or `depth` (the other side,
+    /// which the landmark model's depth agreed with better).
+    pub reading: String,
+    /// The side the detector's handedness gave.
+    pub detector_is_left: bool,
+    /// The detector's handedness score (above 0.5: a right hand).
+    pub handedness: f32,
+    /// The chosen reading's agreement with the landmark model's depth ([`crate::reconstruct::depth_agreement`]).
+    pub agreement: f64,
+    /// The other reading's, when it was solved (the detector's reading agreed under
+    /// [`crate::reconstruct::SIDE_AGREEMENT_MIN`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub other_agreement: Option<f64>,
+}
+
+/// Under this margin between the two readings' agreements the decision is a close call:
+/// the views draw the runner-up beside the winner, and the page says so.
+pub const SIDE_CLOSE_MARGIN: f64 = 0.5;
+
+impl SideDecision {
+    /// The winner's agreement less the runner-up's, when both readings were solved.
+    pub fn margin(&self) -> Option<f64> {
+        self.other_agreement.map(|o| self.agreement - o)
+    }
+
+    /// Whether both readings were solved and the margin is under [`SIDE_CLOSE_MARGIN`].
+    pub fn close(&self) -> bool {
+        self.margin().is_some_and(|m| m < SIDE_CLOSE_MARGIN)
     }
 }

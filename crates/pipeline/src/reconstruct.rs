@@ -94,39 +94,7 @@ pub fn builtin_right() -> Result<&'static HandModel<f64>> {
 /// reference photos agrees at 0.36 or more and keeps its side.
 pub const SIDE_AGREEMENT_MIN: f64 = 0.0;
 
-/// How a hand's side, and with it its depth reading, was decided.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SideDecision {
-    /// Which reading won: `detector` (the detector's side) or `depth` (the other side,
-    /// which the landmark model's depth agreed with better).
-    pub reading: String,
-    /// The side the detector's handedness gave.
-    pub detector_is_left: bool,
-    /// The detector's handedness score (above 0.5: a right hand).
-    pub handedness: f32,
-    /// The chosen reading's agreement with the landmark model's depth ([`depth_agreement`]).
-    pub agreement: f64,
-    /// The other reading's, when it was solved (the detector's reading agreed under
-    /// [`SIDE_AGREEMENT_MIN`]).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub other_agreement: Option<f64>,
-}
-
-/// Under this margin between the two readings' agreements the decision is a close call:
-/// the views draw the runner-up beside the winner, and the page says so.
-pub const SIDE_CLOSE_MARGIN: f64 = 0.5;
-
-impl SideDecision {
-    /// The winner's agreement less the runner-up's, when both readings were solved.
-    pub fn margin(&self) -> Option<f64> {
-        self.other_agreement.map(|o| self.agreement - o)
-    }
-
-    /// Whether both readings were solved and the margin is under [`SIDE_CLOSE_MARGIN`].
-    pub fn close(&self) -> bool {
-        self.margin().is_some_and(|m| m < SIDE_CLOSE_MARGIN)
-    }
-}
+pub use crate::hand::{SIDE_CLOSE_MARGIN, SideDecision};
 
 /// Pearson's correlation of two series (0 when either is constant).
 fn correlation(a: &[f64], b: &[f64]) -> f64 {
