@@ -203,11 +203,11 @@ def test_fit2d_bad_input_names_it():
     bad[3, 0] = 1e300
     with pytest.raises(ValueError, match="at most 1e6"):
         wildhand.fit2d(bad)
-    with pytest.raises(ValueError, match="--hypotheses must be from 1 to 4096"):
+    with pytest.raises(ValueError, match="hypotheses must be from 1 to 4096"):
         wildhand.fit2d(pts, hypotheses=0)
-    with pytest.raises(ValueError, match="--pose-weight"):
+    with pytest.raises(ValueError, match="pose_weight"):
         wildhand.fit2d(pts, pose_weight=float("inf"))
-    with pytest.raises(ValueError, match="--objective must be paper or plausible"):
+    with pytest.raises(ValueError, match="objective must be paper or plausible"):
         wildhand.fit2d(pts, objective="best")
     with pytest.raises(ValueError, match="confidence"):
         wildhand.fit2d(pts, confidence=np.full(21, 2.0))

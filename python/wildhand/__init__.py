@@ -174,7 +174,7 @@ def fit2d(
     weights = [None if w is None else float(w) for w in (shape_weight, pose_weight, robust, limit_weight, penetration_weight, proportion_weight, pose_bound, pose_bound_weight)]
     for name, w in zip(("shape_weight", "pose_weight", "robust", "limit_weight", "penetration_weight", "proportion_weight", "pose_bound", "pose_bound_weight"), weights):
         if w is not None and not np.isfinite(w):
-            raise ValueError(f"--{name.replace('_', '-')} must be a number from 0.0 to 1000000000000.0, not {w!r}")
+            raise ValueError(f"{name} must be a number from 0.0 to 1000000000000.0, not {w!r}")
     text = _wildhand.fit2d(k, c, bool(is_left), _path(model_path), side, init, objective, int(hypotheses), pose_space, None if ncomps is None else int(ncomps), weights, float(fallback_rms), float(flip_margin))
     return _arrays(json.loads(text))
 

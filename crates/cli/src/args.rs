@@ -251,7 +251,7 @@ pub fn stages_and_detector<'m>(model: &'m wildhand_model::HandModel<f64>, solver
 
 /// A library's message about a setting, with the setting's name (`max_hands`, at the
 /// start) given as this command line's flag (`--max-hands`).
-pub fn flagged(e: wildhand_pipeline::Error) -> anyhow::Error {
+pub fn flagged(e: impl std::fmt::Display) -> anyhow::Error {
     let m = e.to_string();
     let end = m.find(|c: char| !(c.is_ascii_lowercase() || c == '_')).unwrap_or(m.len());
     if end > 0 && m[end..].starts_with([' ', ':']) {

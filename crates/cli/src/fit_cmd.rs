@@ -136,7 +136,7 @@ impl FitArgs {
     /// The checked fit options (the library's [`Settings`] of these flags).
     fn options(&self) -> Result<FitOptions> {
         let s = Settings { axis_angle: self.pose_space == PoseSpaceArg::AxisAngle, ncomps: self.ncomps, ..self.objective.settings(self.hypotheses) };
-        Ok(s.options()?)
+        s.options().map_err(crate::args::flagged)
     }
 }
 
@@ -436,7 +436,7 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
         println!("{:>5} {:>10} {:>10} {:>10} {:>9} {:>12} {:>12} {:>10} {:>8}", "hyps", "2D px", "3D mm", "basin %", "obj<=true", "fits/s 1 core", "fits/s all", "beyond %", "pen mm");
     }
     for &h in &a.hypotheses {
-        let fitter = Fitter::new(&model, a.objective.settings(h).options()?)?;
+        let fitter = Fitter::new(&model, a.objective.settings(h).options().map_err(crate::args::flagged)?)?;
         // Accuracy and speed on all cores, then speed on one core over a subset.
         let t = Instant::now();
         let fits: Vec<_> = cases.par_iter().map(|c| fitter.fit(&c.observation)).collect();

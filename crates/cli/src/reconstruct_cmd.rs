@@ -93,7 +93,7 @@ fn options(a: &ReconstructArgs) -> Result<PhotoOptions> {
 /// Reconstructs one photo into `dir`, printing its hands' warnings.
 fn one(job: &PhotoJob, path: &Path, dir: &Path, html: bool) -> Result<Written> {
     let page: Option<&PageMaker> = if html { Some(&wildhand_report::photo_page_maker) } else { None };
-    let (scene, files) = job.reconstruct_into(path, dir, page)?;
+    let (scene, files) = job.reconstruct_into(path, dir, page).map_err(crate::args::flagged)?;
     for (k, h) in scene.hands.iter().enumerate() {
         crate::args::warn_hand(&format!("{} hand {}", scene.image, k + 1), h);
     }

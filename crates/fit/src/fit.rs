@@ -512,7 +512,7 @@ pub enum FitError {
     /// Bad options.
     #[error("invalid fit options: {0}")]
     Options(String),
-    /// A setting out of range (see [`crate::settings::Settings::check`]), naming its flag.
+    /// A setting out of range (see [`crate::settings::Settings::check`]), naming the setting (the command line names its flag).
     #[error("{0}")]
     Setting(String),
     /// From the hand model (kept as the cause).

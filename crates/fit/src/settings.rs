@@ -23,7 +23,7 @@ impl std::str::FromStr for Objective {
         match s {
             "paper" => Ok(Objective::Paper),
             "plausible" => Ok(Objective::Plausible),
-            _ => Err(FitError::Setting(format!("--objective must be paper or plausible, not {s:?}"))),
+            _ => Err(FitError::Setting(format!("objective must be paper or plausible, not {s:?}"))),
         }
     }
 }
@@ -82,25 +82,25 @@ impl Default for Settings {
 }
 
 impl Settings {
-    /// Checks every number, the error naming its flag.
+    /// Checks every number, the error naming its setting (`hypotheses`, `shape_weight`, ...).
     pub fn check(&self) -> Result<(), FitError> {
         if !(1..=4096).contains(&self.hypotheses) {
-            return Err(FitError::Setting(format!("--hypotheses must be from 1 to 4096, not {}", self.hypotheses)));
+            return Err(FitError::Setting(format!("hypotheses must be from 1 to 4096, not {}", self.hypotheses)));
         }
         if let Some(n) = self.ncomps
             && !(1..=45).contains(&n)
         {
-            return Err(FitError::Setting(format!("--ncomps must be from 1 to 45, not {n}")));
+            return Err(FitError::Setting(format!("ncomps must be from 1 to 45, not {n}")));
         }
         for (flag, v) in [
-            ("--shape-weight", self.shape_weight),
-            ("--pose-weight", self.pose_weight),
-            ("--robust", self.robust),
-            ("--limit-weight", self.limit_weight),
-            ("--penetration-weight", self.penetration_weight),
-            ("--proportion-weight", self.proportion_weight),
-            ("--pose-bound", self.pose_bound),
-            ("--pose-bound-weight", self.pose_bound_weight),
+            ("shape_weight", self.shape_weight),
+            ("pose_weight", self.pose_weight),
+            ("robust", self.robust),
+            ("limit_weight", self.limit_weight),
+            ("penetration_weight", self.penetration_weight),
+            ("proportion_weight", self.proportion_weight),
+            ("pose_bound", self.pose_bound),
+            ("pose_bound_weight", self.pose_bound_weight),
         ] {
             if let Some(v) = v
                 && !(v.is_finite() && (0.0..=1e12).contains(&v))
@@ -111,7 +111,7 @@ impl Settings {
         if let Some(t) = self.tolerance
             && !(t.is_finite() && t > 0.0 && t < 1.0)
         {
-            return Err(FitError::Setting(format!("--tolerance must be above 0 and below 1, not {t:?}")));
+            return Err(FitError::Setting(format!("tolerance must be above 0 and below 1, not {t:?}")));
         }
         Ok(())
     }

@@ -125,7 +125,7 @@ pub fn fit_keypoints(fitter: &Fitter<'_>, net: Option<&Predictor>, k: &Keypoints
 pub fn fit(fitter: &Fitter<'_>, obs: &Observation, init: Init, pred: Option<Prediction>, fallback_rms: f64, flip_margin: f64) -> Result<Solved> {
     match (init, pred) {
         (Init::Search, p) => Ok(Solved { fit: fitter.fit(obs)?, start: "search", net: p }),
-        (Init::Net, None) => Err(Error::Invalid("--init net needs the network's prediction".into())),
+        (Init::Net, None) => Err(Error::Invalid("init net needs the network's prediction".into())),
         (Init::Net, Some(p)) => {
             let f = fitter.fit_from_first(obs, &starts(&p), flip_margin)?;
             let start = if f.hypothesis == 0 { "net" } else { "net-flip" };
