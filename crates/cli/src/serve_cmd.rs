@@ -161,5 +161,8 @@ pub fn bench_serve(a: BenchServeArgs) -> Result<()> {
         println!("bad client: {}: {} ({})", f.what, if f.status == 0 { "dropped".to_string() } else { f.status.to_string() }, if f.refused { "refused" } else { "NOT refused" });
     }
     println!("answers after the bad clients: {}", if r.answers_after_faults { "yes, the same" } else { "NO" });
+    if let (Some(l), Some(p)) = (r.rss_loaded_mib, r.rss_peak_mib) {
+        println!("memory: {l:.0} MiB with the models loaded, {p:.0} MiB at the peak (the limits bound the bodies held to (workers + queue) x the body limit)");
+    }
     Ok(())
 }

@@ -23,6 +23,17 @@ pub struct BenchReport {
     pub faults: Vec<Fault>,
     /// Whether the server answered a good request after them, with the first answer.
     pub answers_after_faults: bool,
+    /// The process's resident memory after the models loaded, MiB (Linux; else none).
+    pub rss_loaded_mib: Option<f64>,
+    /// Its peak over the whole bench, overloads included, MiB.
+    pub rss_peak_mib: Option<f64>,
+}
+
+/// A line of `/proc/self/status` (`VmRSS`, `VmHWM`) in MiB.
+fn status_mib(key: &str) -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kb: f64 = s.lines().find(|l| l.starts_with(key))?.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
 }
 
 /// One load's figures and their ratio to the photo function's own throughput.
@@ -42,6 +53,7 @@ pub fn run(photo: &[u8], limits: Limits, models: &std::path::Path, lite: bool, p
     let server = Server::new(limits.clone())?;
     progress("loading the models");
     server.load(models, lite)?;
+    let rss_loaded_mib = status_mib("VmRSS:");
     let m = server.shared.models.get().ok_or_else(|| Error::Invalid("the models did not load".into()))?;
     // The baseline: the photo function over copies, in parallel, as a folder is run.
     progress("the photo function alone");
@@ -84,5 +96,5 @@ pub fn run(photo: &[u8], limits: Limits, models: &std::path::Path, lite: bool, p
     let after = request(addr, "POST", "/v1/reconstruct", photo, timeout).is_ok_and(|a| a.status == 200 && a.body == first.body);
     let _ = tx.send(());
     let _ = rt.block_on(serving);
-    Ok(BenchReport { limits, direct_photos_per_second: direct, photos, loads, faults, answers_after_faults: after })
+    Ok(BenchReport { limits, direct_photos_per_second: direct, photos, loads, faults, answers_after_faults: after, rss_loaded_mib, rss_peak_mib: status_mib("VmHWM:") })
 }
