@@ -80,11 +80,23 @@ pub struct VideoArgs {
 #[derive(Args)]
 pub struct ClipArgs {
     /// The photo (PNG or JPEG).
-    #[arg(long)]
-    pub photo: PathBuf,
+    #[arg(long, required_unless_present = "render", conflicts_with = "render")]
+    pub photo: Option<PathBuf>,
     /// Its hands' keypoints (CMU hand_labels or OpenPose JSON); repeat for several hands.
-    #[arg(long, required = true)]
+    #[arg(long, required_unless_present = "render")]
     pub keypoints: Vec<PathBuf>,
+    /// Render the clip instead: the photo-like renders' hand (half the seeds a left hand)
+    /// moving through a key pose, rotation and place every --segment seconds, with every
+    /// frame's true keypoints in 2D and in the camera's frame (the pinhole camera whose
+    /// focal length is the longer side, `video`'s default).
+    #[arg(long)]
+    pub render: bool,
+    /// With --render: seconds from one key pose to the next (half of it is twice as fast).
+    #[arg(long, default_value_t = 1.0, requires = "render")]
+    pub segment: f64,
+    /// With --render: background photos (default: procedural textures).
+    #[arg(long, requires = "render")]
+    pub backgrounds: Option<PathBuf>,
     /// The clip: .mp4 (through ffmpeg), or a folder for PNG frames.
     #[arg(long)]
     pub out: PathBuf,
@@ -185,6 +197,18 @@ fn print_scores(s: &Summary) {
             h.model.accel_error_px,
             h.truth_accel_px
         );
+        if let Some(m) = &h.model3d {
+            println!(
+                "hand {} in 3D ({} frames, camera frame): root-aligned {:.1} mm, PA-MPJPE {:.1} mm; acceleration {:.2} mm/frame^2 (its error {:.2}); the truth's own {:.2}",
+                h.hand + 1,
+                m.frames,
+                m.root_aligned_mm,
+                m.pa_mpjpe_mm,
+                m.accel_mm,
+                m.accel_error_mm,
+                m.truth_accel_mm
+            );
+        }
     }
 }
 
@@ -209,6 +233,14 @@ fn summary_line(s: &Summary, w: u32, h: u32, out: &std::path::Path) -> String {
         s.files.join(", "),
         out.display()
     )
+}
+
+/// Where a clip's frames come from.
+enum Source {
+    /// An annotated photo seen through a moving window.
+    Photo(image::RgbImage, Vec<Keypoints2d>),
+    /// A rendered hand.
+    Render(Box<wildhand_render::motion::Motion>, &'static wildhand_model::HandModel<f64>),
 }
 
 /// `wildhand clip`.
@@ -237,8 +269,17 @@ pub fn clip(a: ClipArgs) -> Result<()> {
         phases,
     };
     path.check()?;
-    let photo = wildhand_io::photo::load_rgb(&a.photo)?;
-    let hands: Vec<Keypoints2d> = a.keypoints.iter().map(|p| Keypoints2d::read(p)).collect::<Result<_, _>>()?;
+    let source = match &a.photo {
+        Some(p) => Source::Photo(wildhand_io::photo::load_rgb(p)?, a.keypoints.iter().map(|p| Keypoints2d::read(p)).collect::<Result<_, _>>()?),
+        None => {
+            let model = wildhand_pipeline::reconstruct::builtin_right()?;
+            let bg = wildhand_render::synth::Backgrounds::from_option(a.backgrounds.as_deref())?;
+            let (w, h) = (path.width as usize, path.height as usize);
+            let photo = wildhand_render::photo::PhotoOptions { width: w, height: h, focal: Some(w.max(h) as f64), left_share: 0.5, appearance: true, hand_share: (0.3, 0.45), ..Default::default() };
+            let m = wildhand_render::motion::MotionOptions { frames: path.frames, fps: path.fps, segment: a.segment, seed: a.seed, photo };
+            Source::Render(Box::new(wildhand_render::motion::Motion::new(model, &bg, &m).map_err(crate::args::flagged)?), model)
+        }
+    };
     let truth_path = a.truth.clone().unwrap_or_else(|| a.out.with_file_name("truth.jsonl"));
     let to_png = a.out.extension().is_none_or(|e| !e.eq_ignore_ascii_case("mp4"));
     let mut sink = if to_png {
@@ -251,7 +292,10 @@ pub fn clip(a: ClipArgs) -> Result<()> {
     let bar = if quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(path.frames as u64) };
     let mut lines = String::new();
     for k in 0..path.frames {
-        let (img, truth): (_, TruthFrame) = wildhand_video::clip::frame(&photo, &hands, &path, k)?;
+        let (img, truth): (_, TruthFrame) = match &source {
+            Source::Photo(photo, hands) => wildhand_video::clip::frame(photo, hands, &path, k)?,
+            Source::Render(m, model) => wildhand_video::clip::rendered_frame(m, model, k, path.fps)?,
+        };
         match sink.as_mut() {
             Some(s) => s.push(&img)?,
             None => wildhand_io::photo::save_png(&img, &a.out.join(format!("{k:06}.png")))?,
@@ -270,7 +314,8 @@ pub fn clip(a: ClipArgs) -> Result<()> {
     if a.report.json {
         println!("{json}");
     } else if !a.report.quiet {
-        println!("clip: {} frames of {}x{} at {} fps from {} to {}, truth in {}", path.frames, path.width, path.height, path.fps, a.photo.display(), written.display(), truth_path.display());
+        let from = a.photo.as_ref().map_or_else(|| format!("a rendered hand (seed {}, a key pose every {} s)", a.seed, a.segment), |p| p.display().to_string());
+        println!("clip: {} frames of {}x{} at {} fps from {from} to {}, truth in {}", path.frames, path.width, path.height, path.fps, written.display(), truth_path.display());
     }
     Ok(())
 }

@@ -258,3 +258,31 @@ fn bad_input_is_named() {
     let (ok, _, err) = wildhand(&["clip", "--photo", d.join("none.png").to_str().unwrap(), "--keypoints", truth.to_str().unwrap(), "--out", d.join("c").to_str().unwrap(), "--frames", "0"]);
     assert!(!ok && err.contains("--frames"), "{err}");
 }
+
+/// A rendered clip (PNG frames: no ffmpeg needed) has 3D truth; `video --truth` scores the
+/// fitted hand in 3D against it, and the truth's own path is smooth.
+#[test]
+fn a_rendered_clip_is_scored_in_3d() {
+    if !have_models() {
+        return;
+    }
+    let d = tmp("rendered");
+    let frames = d.join("frames");
+    let (ok, _, e) = wildhand(&["clip", "--render", "--seed", "5", "--frames", "12", "--size", "320x240", "--out", frames.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{e}");
+    let truth = d.join("truth.jsonl");
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&truth).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 12);
+    let j3: Vec<[f64; 3]> = serde_json::from_value(lines[0]["hands"][0]["joints3d"].clone()).unwrap();
+    assert!(j3.len() == 21 && j3.iter().all(|p| p[2] > 0.1), "the truth is in front of the camera");
+    let v = run_json(&["video", "--input", frames.to_str().unwrap(), "--fps", "30", "--truth", truth.to_str().unwrap(), "--out", d.join("v").to_str().unwrap(), "--no-overlay", "--no-glb", "--json"]);
+    let h = &v["summary"]["scores"][0];
+    let m = &h["model3d"];
+    assert!(m["frames"].as_u64().unwrap() >= 6, "{h}");
+    for k in ["root_aligned_mm", "pa_mpjpe_mm", "accel_error_mm"] {
+        let x = m[k].as_f64().unwrap();
+        assert!(x.is_finite() && x > 0.0 && x < 200.0, "{k}: {x}");
+    }
+    assert!(m["pa_mpjpe_mm"].as_f64().unwrap() <= m["root_aligned_mm"].as_f64().unwrap(), "{m}");
+    assert!(m["truth_accel_mm"].as_f64().unwrap() < 10.0, "{m}");
+}

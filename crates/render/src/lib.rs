@@ -6,6 +6,7 @@
 #![deny(missing_docs)]
 
 pub mod draw;
+pub mod motion;
 pub mod overlay;
 pub mod photo;
 pub mod raster;

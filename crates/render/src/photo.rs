@@ -253,38 +253,19 @@ pub fn hand_photo(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, 
     let light = Lambert { light: [d[0] as f32, d[1] as f32, d[2] as f32], ambient: rng.range(0.35, 0.55) as f32, diffuse: rng.range(0.45, 0.75) as f32 };
     let side = opt.width.max(opt.height);
     let square = bg.draw(side, &mut rng);
-    let mut image = image::imageops::crop_imm(&square, 0, 0, opt.width as u32, opt.height as u32).to_image();
-    let verts: Vec<[f64; 3]> = out.vertices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-    // The forearm is built in the hand's frame (unrotated), then drawn through the camera.
-    let kp_hand: Vec<[f64; 3]> = out.keypoints.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-    let (arm_v, arm_f) = forearm(&kp_hand);
+    let background = image::imageops::crop_imm(&square, 0, 0, opt.width as u32, opt.height as u32).to_image();
     if opt.appearance {
         palm_and_nails(model, &mut colors)?;
     }
-    let mut target = Target::new(opt.width, opt.height, opt.antialias.clamp(1, 4));
-    // Under the pinhole camera both meshes go into the camera's frame first.
-    let (proj, arm_v, verts) = match pin {
-        None => (Projection::Weak(camera), arm_v, verts),
-        Some((cam, shift)) => {
-            let to_cam = |p: &[f64; 3]| {
-                let q = mat_vec(&rm, p);
-                [q[0] + shift[0], q[1] + shift[1], q[2] + shift[2]]
-            };
-            let proj = Projection::Pinhole { fx: cam.focal, fy: cam.focal, cx: cam.principal[0], cy: cam.principal[1] };
-            (proj, arm_v.iter().map(to_cam).collect(), verts.iter().map(to_cam).collect::<Vec<_>>())
-        }
+    let look = Look { colors, arm: mean, light, background };
+    let view = match pin {
+        None => View::Weak(camera),
+        Some((cam, shift)) => View::Pinhole(cam, rm, shift),
     };
+    let (mut image, verts) = draw_hand(model, &look, &out, view, opt.antialias);
     if let Some(t) = &mut cam_joints {
-        t.vertices = verts.clone();
+        t.vertices = verts;
     }
-    let mut sv = vec![];
-    project(&arm_v, &vertex_normals(&arm_v, &arm_f), &vec![mean; arm_v.len()], &proj, &mut sv);
-    target.cull_back_faces = false;
-    target.draw(&sv, &arm_f, &light);
-    project(&verts, &vertex_normals(&verts, model.faces()), &colors, &proj, &mut sv);
-    target.cull_back_faces = true;
-    target.draw(&sv, model.faces(), &light);
-    composite(&target.resolve(), &mut image, 1.0);
     // A left hand: the whole photo mirrored about the principal point's column, which in
     // the camera's frame is x to -x (with the centred principal point, u to w - 1 - u).
     let mirrored = opt.left_share > 0.0 && SplitMix64::new(seed ^ LEFT_STREAM).uniform() < opt.left_share;
@@ -304,6 +285,64 @@ pub fn hand_photo(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, 
         }
     }
     Ok(Photo { image, joints2d, joints3d, camera, pinhole: cam_joints, is_left, mirrored, betas, pose })
+}
+
+/// How a hand looks: its vertices' colours (the model's vertex order), its forearm's colour,
+/// the light and the background (the image's size).
+pub struct Look {
+    /// The hand's vertex colours.
+    pub colors: Vec<[f32; 3]>,
+    /// The forearm's colour (the hand's base tone).
+    pub arm: [f32; 3],
+    /// The light.
+    pub light: Lambert,
+    /// The background, the image's size.
+    pub background: RgbImage,
+}
+
+/// Through which camera a posed hand is drawn.
+#[derive(Clone, Copy, Debug)]
+pub enum View {
+    /// The weak perspective of the hand's own rotation, scale and translation.
+    Weak(WeakPerspective),
+    /// A pinhole camera, the hand rotated by `R` and shifted to the camera frame's point
+    /// `t` (metres): points are `R X + t`.
+    Pinhole(Pinhole, Mat3<f64>, [f64; 3]),
+}
+
+/// Draws a posed hand (`out`: the model's forward output, unrotated) and its forearm over
+/// the look's background; the image, and under a pinhole view the mesh's vertices in the
+/// camera's frame (else none).
+pub fn draw_hand(model: &HandModel<f64>, look: &Look, out: &wildhand_model::Output<f64>, view: View, antialias: usize) -> (RgbImage, Vec<[f64; 3]>) {
+    let (w, h) = (look.background.width() as usize, look.background.height() as usize);
+    let mut image = look.background.clone();
+    let verts: Vec<[f64; 3]> = out.vertices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    // The forearm is built in the hand's frame (unrotated), then drawn through the camera.
+    let kp_hand: Vec<[f64; 3]> = out.keypoints.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let (arm_v, arm_f) = forearm(&kp_hand);
+    let mut target = Target::new(w, h, antialias.clamp(1, 4));
+    // Under the pinhole camera both meshes go into the camera's frame first.
+    let (proj, arm_v, verts, cam_verts) = match view {
+        View::Weak(camera) => (Projection::Weak(camera), arm_v, verts, vec![]),
+        View::Pinhole(cam, rm, shift) => {
+            let to_cam = |p: &[f64; 3]| {
+                let q = mat_vec(&rm, p);
+                [q[0] + shift[0], q[1] + shift[1], q[2] + shift[2]]
+            };
+            let proj = Projection::Pinhole { fx: cam.focal, fy: cam.focal, cx: cam.principal[0], cy: cam.principal[1] };
+            let v: Vec<[f64; 3]> = verts.iter().map(to_cam).collect();
+            (proj, arm_v.iter().map(to_cam).collect(), v.clone(), v)
+        }
+    };
+    let mut sv = vec![];
+    project(&arm_v, &vertex_normals(&arm_v, &arm_f), &vec![look.arm; arm_v.len()], &proj, &mut sv);
+    target.cull_back_faces = false;
+    target.draw(&sv, &arm_f, &look.light);
+    project(&verts, &vertex_normals(&verts, model.faces()), &look.colors, &proj, &mut sv);
+    target.cull_back_faces = true;
+    target.draw(&sv, model.faces(), &look.light);
+    composite(&target.resolve(), &mut image, 1.0);
+    (image, cam_verts)
 }
 
 /// The seed of the stream that picks a photo's side (independent of every other choice).

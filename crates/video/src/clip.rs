@@ -69,6 +69,9 @@ pub struct TruthHand {
     pub points: Vec<[f64; 2]>,
     /// Whether each is annotated.
     pub visible: Vec<bool>,
+    /// The 21 keypoints in the camera's frame (metres, OpenCV axes), for a rendered clip.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joints3d: Option<Vec<[f64; 3]>>,
 }
 
 /// One line of `truth.jsonl`: a frame's window and its true keypoints.
@@ -180,9 +183,21 @@ pub fn frame(photo: &RgbImage, hands: &[Keypoints2d], path: &ClipPath, k: usize)
     }
     let hands = hands
         .iter()
-        .map(|hk| TruthHand { is_left: hk.is_left, points: hk.points.iter().map(|p| win.to_clip(*p, w, h)).collect(), visible: hk.confidence.iter().map(|c| *c > 0.0).collect() })
+        .map(|hk| TruthHand { is_left: hk.is_left, points: hk.points.iter().map(|p| win.to_clip(*p, w, h)).collect(), visible: hk.confidence.iter().map(|c| *c > 0.0).collect(), joints3d: None })
         .collect();
     Ok((img, TruthFrame { frame: k, time: k as f64 / path.fps, window: win, hands }))
+}
+
+/// Frame `k` of a rendered clip ([`wildhand_render::motion::Motion`]) and its truth: the
+/// true keypoints in the frame (a keypoint outside it is not visible) and in the camera's
+/// frame. Its window is the whole frame.
+pub fn rendered_frame(motion: &wildhand_render::motion::Motion, model: &wildhand_model::HandModel<f64>, k: usize, fps: f64) -> Result<(RgbImage, TruthFrame)> {
+    let p = motion.frame(model, k).map_err(|e| Error::Invalid(format!("frame {k}: {e}")))?;
+    let (w, h) = (p.image.width() as f64, p.image.height() as f64);
+    let visible = p.joints2d.iter().map(|q| q[0] >= 0.0 && q[1] >= 0.0 && q[0] < w && q[1] < h).collect();
+    let joints3d = p.pinhole.as_ref().map(|t| t.joints.to_vec());
+    let hand = TruthHand { is_left: p.is_left, points: p.joints2d.to_vec(), visible, joints3d };
+    Ok((p.image, TruthFrame { frame: k, time: k as f64 / fps, window: Window { centre: [w / 2.0, h / 2.0], scale: 1.0 }, hands: vec![hand] }))
 }
 
 /// Reads `truth.jsonl`: one [`TruthFrame`] a line; the error names the file and line.

@@ -207,7 +207,10 @@ pub fn process(
             ids.extend(rec.hands.iter().map(|h| h.track));
             empty += rec.hands.is_empty() as usize;
             if truth.is_some() {
-                answers.push(metrics::Answer { hands: rec.hands.iter().map(|h| (h.keypoints.clone(), h.hand.joints2d.clone())).collect() });
+                answers.push(metrics::Answer {
+                    hands: rec.hands.iter().map(|h| (h.keypoints.clone(), h.hand.joints2d.clone())).collect(),
+                    camera3d: rec.hands.iter().map(|h| h.hand.camera.as_ref().map(|c| c.joints3d.clone())).collect(),
+                });
             }
             if outputs.glb {
                 for h in &rec.hands {

@@ -1,5 +1,6 @@
 //! A tracker's answers against a clip's truth: per annotated hand, the mean keypoint error
-//! and the mean keypoint acceleration (jitter), both in pixels.
+//! and the mean keypoint acceleration (jitter), in pixels; and where the truth has 3D (a
+//! rendered clip), the fitted hand's 3D errors and 3D acceleration in the camera's frame.
 
 use crate::clip::TruthFrame;
 use serde::{Deserialize, Serialize};
@@ -9,6 +10,26 @@ use serde::{Deserialize, Serialize};
 pub struct Answer {
     /// Per hand: the keypoints it was fitted to, and the fitted model's keypoints.
     pub hands: Vec<(Vec<[f64; 2]>, Vec<[f64; 2]>)>,
+    /// Per hand (the same order): the fitted model's keypoints in the camera's frame
+    /// (metres), when it was placed.
+    pub camera3d: Vec<Option<Vec<[f64; 3]>>>,
+}
+
+/// How the fitted hand scores in 3D, in the camera's frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Score3d {
+    /// Frames scored (matched, with the truth's and the answer's 3D).
+    pub frames: usize,
+    /// Mean root-aligned keypoint error (mm), over the non-root keypoints.
+    pub root_aligned_mm: f64,
+    /// Mean keypoint error after the best similarity transform per frame (PA-MPJPE, mm).
+    pub pa_mpjpe_mm: f64,
+    /// Mean `|p(k+1) - 2 p(k) + p(k-1)|` of the camera-frame keypoints (mm/frame^2).
+    pub accel_mm: f64,
+    /// The same against the truth's own acceleration: `|a(k) - a_true(k)|` (mm/frame^2).
+    pub accel_error_mm: f64,
+    /// The truth's own mean acceleration (mm/frame^2).
+    pub truth_accel_mm: f64,
 }
 
 /// How one set of keypoints scores.
@@ -38,6 +59,9 @@ pub struct HandScores {
     pub model: Score,
     /// The truth's own mean acceleration (the path's; px/frame^2).
     pub truth_accel_px: f64,
+    /// The fitted hand in 3D, when the truth has 3D.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model3d: Option<Score3d>,
 }
 
 /// An answer matches a true hand when its mean keypoint distance is under this share of the
@@ -65,14 +89,21 @@ pub fn score(truth: &[TruthFrame], answers: &[Answer]) -> Vec<HandScores> {
     let mut out = vec![];
     for h in 0..nh {
         // Per frame: the truth and the matched answer's two keypoint sets.
+        let mut cam: Vec<Option<(&[[f64; 3]], &[[f64; 3]])>> = vec![];
         let per: Vec<Option<(&crate::clip::TruthHand, Option<&(Vec<[f64; 2]>, Vec<[f64; 2]>)>)>> = truth
             .iter()
             .zip(answers)
             .map(|(t, a)| {
-                let th = t.hands.get(h)?;
+                let Some(th) = t.hands.get(h) else {
+                    cam.push(None);
+                    return None;
+                };
                 let side = crate::track::box_side(&th.points.iter().zip(&th.visible).filter(|(_, v)| **v).map(|(p, _)| *p).collect::<Vec<_>>());
-                let best = a.hands.iter().map(|ah| (mean_dist(&ah.0, &th.points, &th.visible), ah)).filter(|(d, _)| d.is_finite()).min_by(|x, y| x.0.total_cmp(&y.0));
-                Some((th, best.filter(|(d, _)| *d < MATCH_SHARE * side).map(|(_, a)| a)))
+                let best = a.hands.iter().enumerate().map(|(i, ah)| (mean_dist(&ah.0, &th.points, &th.visible), i, ah)).filter(|(d, _, _)| d.is_finite()).min_by(|x, y| x.0.total_cmp(&y.0));
+                let best = best.filter(|(d, _, _)| *d < MATCH_SHARE * side);
+                let c3 = best.and_then(|(_, i, _)| a.camera3d.get(i)?.as_deref()).zip(th.joints3d.as_deref()).filter(|(p, t)| p.len() == 21 && t.len() == 21);
+                cam.push(c3);
+                Some((th, best.map(|(_, _, a)| a)))
             })
             .collect();
         let frames = per.iter().filter(|p| p.is_some()).count();
@@ -114,9 +145,40 @@ pub fn score(truth: &[TruthFrame], answers: &[Answer]) -> Vec<HandScores> {
                 }
             }
         }
-        out.push(HandScores { hand: h, frames, matched, keypoints, model, truth_accel_px: if nta == 0 { f64::NAN } else { ta / nta as f64 } });
+        let has3d = truth.iter().any(|t| t.hands.get(h).is_some_and(|th| th.joints3d.is_some()));
+        let model3d = has3d.then(|| score3d(&cam));
+        out.push(HandScores { hand: h, frames, matched, keypoints, model, truth_accel_px: if nta == 0 { f64::NAN } else { ta / nta as f64 }, model3d });
     }
     out
+}
+
+/// The 3D scores of per-frame (prediction, truth) pairs in the camera's frame (metres).
+fn score3d(cam: &[Option<(&[[f64; 3]], &[[f64; 3]])>]) -> Score3d {
+    let all = [true; 21];
+    let (mut ra, mut pa, mut n) = (0.0, 0.0, 0usize);
+    for (p, t) in cam.iter().flatten() {
+        ra += wildhand_eval::mean_root_aligned_mm(p, t);
+        let aligned = wildhand_eval::procrustes(p, t, &all);
+        let e = wildhand_eval::errors3d(&aligned, t, &all, wildhand_eval::Align::None);
+        pa += e.iter().sum::<f64>() / e.len().max(1) as f64;
+        n += 1;
+    }
+    let acc = |q: [&[[f64; 3]]; 3], i: usize| [0, 1, 2].map(|d| 1000.0 * (q[2][i][d] - 2.0 * q[1][i][d] + q[0][i][d]));
+    let len = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let (mut am, mut ae, mut at, mut na) = (0.0, 0.0, 0.0, 0usize);
+    for k in 2..cam.len() {
+        if let (Some((p0, t0)), Some((p1, t1)), Some((p2, t2))) = (cam[k - 2], cam[k - 1], cam[k]) {
+            for i in 0..21 {
+                let (a, b) = (acc([p0, p1, p2], i), acc([t0, t1, t2], i));
+                am += len(a);
+                ae += len([a[0] - b[0], a[1] - b[1], a[2] - b[2]]);
+                at += len(b);
+                na += 1;
+            }
+        }
+    }
+    let div = |s: f64, n: usize| if n == 0 { f64::NAN } else { s / n as f64 };
+    Score3d { frames: n, root_aligned_mm: div(ra, n), pa_mpjpe_mm: div(pa, n), accel_mm: div(am, na), accel_error_mm: div(ae, na), truth_accel_mm: div(at, na) }
 }
 
 #[cfg(test)]
@@ -132,7 +194,7 @@ mod tests {
                 frame: k,
                 time: k as f64,
                 window: Window { centre: [0.0; 2], scale: 1.0 },
-                hands: vec![TruthHand { is_left: false, points: (0..21).map(|i| [p[0] + 10.0 * (i % 5) as f64, p[1] + 10.0 * (i / 5) as f64]).collect(), visible: vec![true; 21] }],
+                hands: vec![TruthHand { is_left: false, points: (0..21).map(|i| [p[0] + 10.0 * (i % 5) as f64, p[1] + 10.0 * (i / 5) as f64]).collect(), visible: vec![true; 21], joints3d: None }],
             })
             .collect()
     }
@@ -148,7 +210,7 @@ mod tests {
             .map(|(k, f)| {
                 let s = if k % 2 == 0 { 1.0 } else { -1.0 };
                 let p: Vec<[f64; 2]> = f.hands[0].points.iter().map(|q| [q[0] + s, q[1]]).collect();
-                Answer { hands: vec![(p.clone(), f.hands[0].points.clone())] }
+                Answer { hands: vec![(p.clone(), f.hands[0].points.clone())], camera3d: vec![None] }
             })
             .collect();
         let s = score(&t, &answers);
@@ -164,9 +226,34 @@ mod tests {
     fn a_far_answer_does_not_match() {
         let t = truth(&[[0.0, 0.0], [0.0, 0.0]]);
         let far = |f: &TruthFrame| f.hands[0].points.iter().map(|q| [q[0] + 500.0, q[1]]).collect::<Vec<_>>();
-        let answers: Vec<Answer> = t.iter().map(|f| Answer { hands: vec![(far(f), far(f))] }).collect();
+        let answers: Vec<Answer> = t.iter().map(|f| Answer { hands: vec![(far(f), far(f))], camera3d: vec![None] }).collect();
         let s = score(&t, &answers);
         assert_eq!(s[0].matched, 0);
         assert!(s[0].keypoints.error_px.is_nan());
+    }
+
+    #[test]
+    fn scores_in_3d_follow_from_their_definitions() {
+        // The truth's hand moves at constant speed; the answer is the truth scaled by 2
+        // about its root, shifted by 1 m, plus 2 mm in z alternating in sign: root-aligned it
+        // is off by each keypoint's distance from the root; PA-MPJPE undoes the scale and
+        // shift, leaving the alternation's 2 mm; its acceleration is |(-2) - 2 (2) + (-2)| =
+        // 8 mm/frame^2 beside the truth's 0.
+        let base: Vec<[f64; 3]> = (0..21).map(|i| [0.01 * (i % 5) as f64, 0.012 * (i / 5) as f64, 0.5 + 0.001 * i as f64]).collect();
+        let mut t = truth(&[[0.0; 2]; 6]);
+        let mut answers = vec![];
+        for (k, f) in t.iter_mut().enumerate() {
+            let tj: Vec<[f64; 3]> = base.iter().map(|p| [p[0] + 0.003 * k as f64, p[1], p[2]]).collect();
+            let s = if k % 2 == 0 { 0.002 } else { -0.002 };
+            let pj: Vec<[f64; 3]> = tj.iter().map(|p| [2.0 * (p[0] - tj[0][0]) + tj[0][0] + 1.0, 2.0 * (p[1] - tj[0][1]) + tj[0][1], 2.0 * (p[2] - tj[0][2]) + tj[0][2] + s]).collect();
+            f.hands[0].joints3d = Some(tj.clone());
+            answers.push(Answer { hands: vec![(f.hands[0].points.clone(), f.hands[0].points.clone())], camera3d: vec![Some(pj)] });
+        }
+        let s = score(&t, &answers)[0].model3d.unwrap();
+        assert_eq!(s.frames, 6);
+        let want_ra = base.iter().skip(1).map(|p| 1000.0 * ((p[0] - base[0][0]).powi(2) + (p[1] - base[0][1]).powi(2) + (p[2] - base[0][2]).powi(2)).sqrt()).sum::<f64>() / 20.0;
+        assert!((s.root_aligned_mm - want_ra).abs() < 1e-6, "{} vs {want_ra}", s.root_aligned_mm);
+        assert!(s.pa_mpjpe_mm < 1.5, "{}", s.pa_mpjpe_mm);
+        assert!((s.accel_mm - 8.0).abs() < 1e-6 && (s.accel_error_mm - 8.0).abs() < 1e-6 && s.truth_accel_mm.abs() < 1e-9, "{s:?}");
     }
 }
