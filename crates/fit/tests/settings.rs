@@ -1,13 +1,13 @@
 //! The fit's settings as users give them (fit2d's flags, the Python keyword arguments): a
 //! seeded stream of values from a hostile set (NaN, infinities, negatives, huge), as a
 //! property test. Accepted settings give options whose every weight is finite and at least
-//! zero; refused ones give one line naming the flag. `WILDHAND_PROPERTY_CASES` sets the count.
+//! zero; refused ones give one line naming the setting (the command line names its flag). `WILDHAND_PROPERTY_CASES` sets the count.
 
 use wildhand_fit::settings::{Objective, Settings};
 use wildhand_model::rng::SplitMix64;
 
 #[test]
-fn accepted_settings_give_finite_options_and_refused_ones_name_their_flag() {
+fn accepted_settings_give_finite_options_and_refused_ones_name_the_setting() {
     let n: usize = std::env::var("WILDHAND_PROPERTY_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(2000);
     let hostile = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1.0, -0.0, 0.0, 1e-300, 1.0, 30.0, 1e12, 1e12 * (1.0 + 1e-15), 1e300];
     let mut rng = SplitMix64::new(5);
@@ -43,7 +43,10 @@ fn accepted_settings_give_finite_options_and_refused_ones_name_their_flag() {
             }
             Err(e) => {
                 let e = e.to_string();
-                assert!(e.starts_with("--") && !e.contains('\n'), "{e}");
+                // The message starts with the setting's name, as the settings spell it.
+                let names =
+                    ["hypotheses", "ncomps", "shape_weight", "pose_weight", "robust", "limit_weight", "penetration_weight", "proportion_weight", "pose_bound", "pose_bound_weight", "tolerance"];
+                assert!(names.iter().any(|n| e.starts_with(&format!("{n} "))) && !e.contains('\n'), "{e}");
                 refused += 1;
             }
         }
