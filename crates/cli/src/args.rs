@@ -249,15 +249,41 @@ pub fn stages_and_detector<'m>(model: &'m wildhand_model::HandModel<f64>, solver
     Ok((stages?, det.map_err(|_| anyhow!("the detector's thread stopped"))??))
 }
 
-/// A library's message about a setting, with the setting's name (`max_hands`, at the
-/// start) given as this command line's flag (`--max-hands`).
+/// A library's message about a setting (a `Setting` error, or any error of a function that
+/// only checks settings), with the setting's name at its start (`max_hands`) given as this
+/// command line's flag (`--max-hands`) when the command line has that flag.
 pub fn flagged(e: impl std::fmt::Display) -> anyhow::Error {
     let m = e.to_string();
     let end = m.find(|c: char| !(c.is_ascii_lowercase() || c == '_')).unwrap_or(m.len());
-    if end > 0 && m[end..].starts_with([' ', ':']) {
-        return anyhow!("--{}{}", m[..end].replace('_', "-"), &m[end..]);
+    let flag = format!("--{}", m[..end].replace('_', "-"));
+    if end > 0 && m[end..].starts_with([' ', ':']) && flags().contains(&flag) {
+        return anyhow!("{flag}{}", &m[end..]);
     }
     anyhow!(m)
+}
+
+/// [`flagged`] for a pipeline error when it is about a setting; any other as it is.
+pub fn flag_setting(e: wildhand_pipeline::Error) -> anyhow::Error {
+    match e {
+        wildhand_pipeline::Error::Setting(m) => flagged(m),
+        other => other.into(),
+    }
+}
+
+/// Every long flag of every subcommand (`--max-hands`, ...).
+fn flags() -> &'static std::collections::HashSet<String> {
+    static FLAGS: std::sync::OnceLock<std::collections::HashSet<String>> = std::sync::OnceLock::new();
+    FLAGS.get_or_init(|| {
+        fn walk(c: &clap::Command, out: &mut std::collections::HashSet<String>) {
+            out.extend(c.get_arguments().filter_map(|a| a.get_long()).map(|l| format!("--{l}")));
+            for s in c.get_subcommands() {
+                walk(s, out);
+            }
+        }
+        let mut out = std::collections::HashSet::new();
+        walk(&<crate::Cli as clap::CommandFactory>::command(), &mut out);
+        out
+    })
 }
 
 /// How a data set's images are cropped (`--crop`).

@@ -214,7 +214,7 @@ impl FitArgs {
             Init::Net => InitArg::Net,
             Init::Search => InitArg::Search,
         });
-        wildhand_pipeline::solve::check_thresholds(self.fallback_rms, self.flip_margin).map_err(crate::args::flagged)?;
+        wildhand_pipeline::solve::check_thresholds(self.fallback_rms, self.flip_margin).map_err(crate::args::flag_setting)?;
         Ok(match (init, &self.checkpoint) {
             (InitArg::Search, _) => (Init::Search, Decoder::Own(Box::new(model), None)),
             (InitArg::Net, Some(run)) => {

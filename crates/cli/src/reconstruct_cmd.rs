@@ -86,14 +86,14 @@ fn options(a: &ReconstructArgs) -> Result<PhotoOptions> {
     };
     let principal = a.principal.as_deref().map(|p| crate::checks::numbers("--principal", p, 2)).transpose()?.map(|v| [v[0], v[1]]);
     let o = PhotoOptions { max_hands: a.max_hands, pick, solver: a.solver.into(), focal: a.focal, principal, tiles: a.detector.tiles, size: a.size };
-    o.check().map_err(crate::args::flagged)?;
+    o.check().map_err(crate::args::flag_setting)?;
     Ok(o)
 }
 
 /// Reconstructs one photo into `dir`, printing its hands' warnings.
 fn one(job: &PhotoJob, path: &Path, dir: &Path, html: bool) -> Result<Written> {
     let page: Option<&PageMaker> = if html { Some(&wildhand_report::photo_page_maker) } else { None };
-    let (scene, files) = job.reconstruct_into(path, dir, page).map_err(crate::args::flagged)?;
+    let (scene, files) = job.reconstruct_into(path, dir, page).map_err(crate::args::flag_setting)?;
     for (k, h) in scene.hands.iter().enumerate() {
         crate::args::warn_hand(&format!("{} hand {}", scene.image, k + 1), h);
     }

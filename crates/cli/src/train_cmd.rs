@@ -153,7 +153,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
     if !a.resume && !a.force && a.out.join("checkpoint.bin").exists() {
         bail!("{}: already holds a run (checkpoint.bin); give --resume to go on, or --force to start afresh", a.out.display());
     }
-    wildhand_net::run::Limits { max_steps: a.max_steps, max_minutes: a.max_minutes }.validate().map_err(|e| anyhow!(e))?;
+    wildhand_net::run::Limits { max_steps: a.max_steps, max_minutes: a.max_minutes }.validate().map_err(crate::args::flagged)?;
     let device = wildhand_net::device::by_name(&a.device).map_err(|e| anyhow!(e))?.autodiff();
     let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(cfg.optim.steps) };
     bar.set_style(ProgressStyle::with_template("train {bar:30} {pos}/{len} steps  {per_sec}  ETA {eta}  {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));

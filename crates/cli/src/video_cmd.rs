@@ -149,7 +149,7 @@ fn settings(a: &VideoArgs) -> Settings {
 /// `wildhand video`.
 pub fn video(a: VideoArgs) -> Result<()> {
     let st = settings(&a);
-    st.check()?;
+    st.check().map_err(crate::args::flagged)?;
     if let Some(f) = a.fps
         && !(f.is_finite() && f > 0.0 && f <= 1000.0)
     {
@@ -268,7 +268,7 @@ pub fn clip(a: ClipArgs) -> Result<()> {
         periods: [periods[0], periods[1], periods[2]],
         phases,
     };
-    path.check()?;
+    path.check().map_err(crate::args::flagged)?;
     let source = match &a.photo {
         Some(p) => Source::Photo(wildhand_io::photo::load_rgb(p)?, a.keypoints.iter().map(|p| Keypoints2d::read(p)).collect::<Result<_, _>>()?),
         None => {

@@ -25,15 +25,15 @@ pub struct Limits {
 
 impl Limits {
     /// Positive limits only: a run stopped before its first step, or by a limit that is not
-    /// a number, is a mistake.
+    /// a number, is a mistake. The error names the setting.
     pub fn validate(&self) -> Result<(), crate::Error> {
         if self.max_steps == Some(0) {
-            return Err("--max-steps must be at least 1".into());
+            return Err("max_steps must be at least 1".into());
         }
         if let Some(m) = self.max_minutes
             && !(m.is_finite() && m > 0.0)
         {
-            return Err(format!("--max-minutes must be a positive number of minutes, not {m:?}").into());
+            return Err(format!("max_minutes must be a positive number of minutes, not {m:?}").into());
         }
         Ok(())
     }

@@ -42,6 +42,11 @@ pub enum Error {
     /// Bad input.
     #[error("{0}")]
     Invalid(String),
+    /// A setting out of range, or one that names what the input does not have (a hand or
+    /// box the photo lacks): the message starts with the setting's name (`max_hands`,
+    /// `hand 3`), which a front end may turn into its own spelling (a flag).
+    #[error("{0}")]
+    Setting(String),
     /// From the I/O crate (a file that cannot be read or written, a photo that does not decode).
     #[error(transparent)]
     Io(#[from] wildhand_io::Error),

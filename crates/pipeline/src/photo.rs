@@ -53,7 +53,7 @@ impl Default for PhotoOptions {
 impl PhotoOptions {
     /// Checks every setting; the error names the setting and its value.
     pub fn check(&self) -> Result<()> {
-        let bad = |m: String| Err(Error::Invalid(m));
+        let bad = |m: String| Err(Error::Setting(m));
         if self.max_hands == 0 || self.max_hands > MAX_HANDS {
             return bad(format!("max_hands must be 1 to {MAX_HANDS}, not {}", self.max_hands));
         }

@@ -166,7 +166,7 @@ pub fn pick(found: Vec<Found>, pick: Pick) -> Result<Vec<Found>> {
         Pick::All => Ok(found),
         Pick::Hand(k) => {
             let n = found.len();
-            found.into_iter().nth(k.wrapping_sub(1)).map(|f| vec![f]).ok_or_else(|| Error::Invalid(format!("hand {k}: the photo has {n} hand(s) (numbered from 1)")))
+            found.into_iter().nth(k.wrapping_sub(1)).map(|f| vec![f]).ok_or_else(|| Error::Setting(format!("hand {k}: the photo has {n} hand(s) (numbered from 1)")))
         }
         Pick::Box(b) => {
             let overlap = |f: &Found| {
@@ -178,7 +178,7 @@ pub fn pick(found: Vec<Found>, pick: Pick) -> Result<Vec<Found>> {
             let best = found.iter().enumerate().map(|(i, f)| (i, overlap(f))).filter(|(_, a)| *a > 0.0).max_by(|a, b| a.1.total_cmp(&b.1)).map(|(i, _)| i);
             match best {
                 Some(i) => Ok(vec![found[i].clone()]),
-                None => Err(Error::Invalid(format!("box {},{},{},{}: no detected hand overlaps it", b[0], b[1], b[2], b[3]))),
+                None => Err(Error::Setting(format!("box {},{},{},{}: no detected hand overlaps it", b[0], b[1], b[2], b[3]))),
             }
         }
     }

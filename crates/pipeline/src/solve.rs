@@ -39,10 +39,10 @@ pub fn default_solver(builtin_right: bool) -> crate::reconstruct::Solver {
 /// Checks the fit's fallback threshold and flip margin; the error names the setting.
 pub fn check_thresholds(fallback_rms: f64, flip_margin: f64) -> Result<()> {
     if !(fallback_rms > 0.0 && fallback_rms.is_finite()) {
-        return Err(Error::Invalid(format!("fallback_rms must be a positive number, not {fallback_rms}")));
+        return Err(Error::Setting(format!("fallback_rms must be a positive number, not {fallback_rms}")));
     }
     if !(0.0..=1.0).contains(&flip_margin) {
-        return Err(Error::Invalid(format!("flip_margin must be in [0, 1], not {flip_margin}")));
+        return Err(Error::Setting(format!("flip_margin must be in [0, 1], not {flip_margin}")));
     }
     Ok(())
 }

@@ -92,28 +92,28 @@ impl ClipPath {
     pub fn check(&self) -> Result<()> {
         let bad = |what: &str, v: f64| Err(Error::Invalid(format!("{what} {v} is out of range")));
         if self.frames == 0 || self.frames > 100_000 {
-            return bad("--frames", self.frames as f64);
+            return bad("frames", self.frames as f64);
         }
         if !(self.fps.is_finite() && self.fps > 0.0 && self.fps <= 1000.0) {
-            return bad("--fps", self.fps);
+            return bad("fps", self.fps);
         }
         if !(16..=8192).contains(&self.width) || !(16..=8192).contains(&self.height) {
-            return Err(Error::Invalid(format!("--size {}x{}: each side must be 16 to 8192 pixels", self.width, self.height)));
+            return Err(Error::Invalid(format!("size {}x{}: each side must be 16 to 8192 pixels", self.width, self.height)));
         }
         if !(self.zoom.is_finite() && self.zoom > 0.5 && self.zoom < 100.0) {
-            return bad("--zoom", self.zoom);
+            return bad("zoom", self.zoom);
         }
         if !(self.zoom_swing.is_finite() && self.zoom_swing.abs() < 2.0) {
-            return bad("--zoom-swing", self.zoom_swing);
+            return bad("zoom_swing", self.zoom_swing);
         }
         for v in self.pan {
             if !(v.is_finite() && v.abs() < 2.0) {
-                return bad("--pan", v);
+                return bad("pan", v);
             }
         }
         for v in self.periods {
             if !(v.is_finite() && v > 0.0) {
-                return bad("period", v);
+                return bad("periods", v);
             }
         }
         if self.phases.iter().any(|v| !v.is_finite()) {

@@ -26,17 +26,17 @@ pub struct OneEuroSettings {
 
 impl OneEuroSettings {
     /// Checks that the settings are finite, `min_cutoff` and `d_cutoff` positive and `beta`
-    /// not negative; the error names the setting.
+    /// not negative; the error names the setting, `what` before its name (`param_`).
     pub fn check(&self, what: &str) -> Result<(), String> {
         let ok = |v: f64, pos: bool| v.is_finite() && if pos { v > 0.0 } else { v >= 0.0 };
         if !ok(self.min_cutoff, true) {
-            return Err(format!("{what} min-cutoff must be a positive number of Hz, not {}", self.min_cutoff));
+            return Err(format!("{what}min_cutoff must be a positive number of Hz, not {}", self.min_cutoff));
         }
         if !ok(self.beta, false) {
-            return Err(format!("{what} beta must be a number >= 0, not {}", self.beta));
+            return Err(format!("{what}beta must be a number >= 0, not {}", self.beta));
         }
         if !ok(self.d_cutoff, true) {
-            return Err(format!("{what} derivative cutoff must be a positive number of Hz, not {}", self.d_cutoff));
+            return Err(format!("{what}d_cutoff must be a positive number of Hz, not {}", self.d_cutoff));
         }
         Ok(())
     }

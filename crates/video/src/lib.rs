@@ -153,7 +153,7 @@ pub fn process(
     progress: &dyn Fn(usize),
 ) -> Result<Summary> {
     if outputs.glb && outputs.glb_max_keys < 2 {
-        return Err(Error::Invalid(format!("--glb-max-keys must be at least 2, not {}", outputs.glb_max_keys)));
+        return Err(Error::Invalid(format!("glb_max_keys must be at least 2, not {}", outputs.glb_max_keys)));
     }
     let info = frames.info;
     std::fs::create_dir_all(out).map_err(|e| Error::Invalid(format!("{}: {e}", out.display())))?;

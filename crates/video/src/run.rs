@@ -84,26 +84,26 @@ pub const KEYPOINT_FILTER: OneEuroSettings = OneEuroSettings { min_cutoff: 1.0, 
 pub const PARAM_FILTER: OneEuroSettings = OneEuroSettings { min_cutoff: 1.0, beta: 2.0, d_cutoff: 1.0 };
 
 impl Settings {
-    /// Checks the settings; the error names the flag.
+    /// Checks the settings; the error names the setting (the command line names its flag).
     pub fn check(&self) -> Result<()> {
         if self.max_hands == 0 || self.max_hands > 16 {
-            return Err(Error::Invalid(format!("--max-hands must be 1 to 16, not {}", self.max_hands)));
+            return Err(Error::Invalid(format!("max_hands must be 1 to 16, not {}", self.max_hands)));
         }
         if self.redetect_every == 0 || self.redetect_every > 1_000_000 {
-            return Err(Error::Invalid(format!("--redetect-every must be at least 1, not {}", self.redetect_every)));
+            return Err(Error::Invalid(format!("redetect_every must be at least 1, not {}", self.redetect_every)));
         }
         if !(self.presence.is_finite() && (0.0..=1.0).contains(&self.presence)) {
-            return Err(Error::Invalid(format!("--presence must be in [0, 1], not {}", self.presence)));
+            return Err(Error::Invalid(format!("presence must be in [0, 1], not {}", self.presence)));
         }
         if self.iterations == 0 || self.iterations > 1000 {
-            return Err(Error::Invalid(format!("--iterations must be 1 to 1000, not {}", self.iterations)));
+            return Err(Error::Invalid(format!("iterations must be 1 to 1000, not {}", self.iterations)));
         }
-        self.keypoints.check("--keypoint-filter").map_err(Error::Invalid)?;
-        self.params.check("--param-filter").map_err(Error::Invalid)?;
+        self.keypoints.check("").map_err(Error::Invalid)?;
+        self.params.check("param_").map_err(Error::Invalid)?;
         if let Some(f) = self.focal
             && !(f.is_finite() && f > 0.0 && f < 1e6)
         {
-            return Err(Error::Invalid(format!("--focal must be a positive number of pixels below 1e6, not {f}")));
+            return Err(Error::Invalid(format!("focal must be a positive number of pixels below 1e6, not {f}")));
         }
         Ok(())
     }
