@@ -321,8 +321,8 @@ fn detector(models: Option<PathBuf>) -> PyResult<wildhand_detect::Detector> {
     Ok(d)
 }
 
-/// Every hand the detector finds, as JSON: keypoints, depth, world (the world landmarks,
-/// metres), presence, palm_score, is_left, handedness.
+/// Every hand the detector finds, as JSON: `wildhand detect`'s records
+/// (`wildhand_detect::json::HandRecord`).
 #[pyfunction]
 #[pyo3(signature = (image, max_hands, tiles, models))]
 fn detect(py: Python<'_>, image: &Bound<'_, PyAny>, max_hands: usize, tiles: usize, models: Option<PathBuf>) -> PyResult<String> {
@@ -331,11 +331,8 @@ fn detect(py: Python<'_>, image: &Bound<'_, PyAny>, max_hands: usize, tiles: usi
     det.options.max_hands = max_hands;
     py.detach(|| {
         let hands = det.detect_searching(&img, tiles).map_err(value_err)?;
-        let v: Vec<serde_json::Value> = hands
-            .iter()
-            .map(|h| serde_json::json!({"keypoints": h.keypoints, "depth": h.depth, "world": h.world, "presence": h.presence, "palm_score": h.palm_score, "is_left": h.is_left, "handedness": h.handedness}))
-            .collect();
-        serde_json::to_string(&v).map_err(value_err)
+        // The records of `wildhand detect`'s file, one per hand.
+        serde_json::to_string(&wildhand_detect::json::DetectionFile::new(&hands).hands).map_err(value_err)
     })
 }
 

@@ -244,8 +244,14 @@ def test_reconstruct_and_render_are_the_command_lines(tmp_path):
     assert overlay.shape == png.shape and overlay.dtype == np.uint8
     assert np.array_equal(overlay, png)
     np.testing.assert_array_equal(wildhand.render(photo, out / "hands.json"), overlay)
+    # The detector's records are `wildhand detect`'s, to the last bit.
     hands = wildhand.detect(photo)
-    assert len(hands) == 2 and hands[0]["keypoints"].shape == (21, 2)
+    assert len(hands) == 2 and hands[0]["hand_pts"].shape == (21, 3)
+    subprocess.run([cli(), "detect", "--image", photo, "--out", str(out / "det.json")], check=True)
+    with open(out / "det.json", encoding="utf-8") as f:
+        file_hands = json.load(f)["hands"]
+    for h, w in zip(hands, file_hands):
+        assert h["is_left"] == w["is_left"] and np.array_equal(h["hand_pts"], np.asarray(w["hand_pts"])) and h["region"] == w["region"]
 
 
 def pil():

@@ -192,9 +192,11 @@ def _image(image: Any) -> Any:
 
 def detect(image: Any, max_hands: int = _PHOTO["max_hands"], tiles: int = _PHOTO["tiles"], models: Any = None) -> List[Dict[str, Any]]:
     """Every hand the detector (MediaPipe's palm and landmark models, run in Rust) finds in
-    a photo (a path or an (H, W, 3) uint8 array), most confident palm first: keypoints
-    (21, 2) pixels, depth, presence, palm_score, is_left, handedness. A photo with no hand
-    gives an empty list; one that cannot be read raises."""
+    a photo (a path, a file's bytes or an (H, W, 3) uint8 array), most confident palm
+    first, each the record `wildhand detect` writes in its file's `hands`: `hand_pts` (21, 3)
+    (u, v in pixels and the confidence), `is_left` (1 or 0), `depth`, `world` (the world
+    landmarks, metres), `presence`, `palm_score`, `handedness` and `region`. A photo with no
+    hand gives an empty list; one that cannot be read raises."""
     return _arrays(json.loads(_wildhand.detect(_image(image), int(max_hands), int(tiles), _path(models))))
 
 

@@ -62,24 +62,6 @@ pub fn fetch(a: FetchArgs) -> Result<()> {
     Ok(())
 }
 
-/// The CMU hand_labels-style JSON of the hands found: the first (most confident palm) at
-/// the top level, every hand under "hands" (`{"hands": []}` when none was found).
-pub fn hands_json(hands: &[Hand]) -> serde_json::Value {
-    let one = |h: &Hand| {
-        let mut v = wildhand_pipeline::reconstruct::Found::from(h).keypoints.to_json();
-        v["presence"] = serde_json::json!(h.presence);
-        v["palm_score"] = serde_json::json!(h.palm_score);
-        v["handedness"] = serde_json::json!(h.handedness);
-        v["depth"] = serde_json::json!(h.depth);
-        v["world"] = serde_json::json!(h.world);
-        v["region"] = serde_json::json!({"cx": h.region.cx, "cy": h.region.cy, "size": h.region.w, "rotation": h.region.rotation});
-        v
-    };
-    let mut v = hands.first().map_or_else(|| serde_json::json!({}), one);
-    v["hands"] = serde_json::Value::Array(hands.iter().map(one).collect());
-    v
-}
-
 fn npy(path: &Path, shape: Vec<usize>, data: &[f32]) -> Result<()> {
     write_atomic(path, &to_npy(&Array::new(shape, DType::F32, data.iter().map(|&x| x as f64).collect())))?;
     Ok(())
@@ -144,7 +126,7 @@ pub fn detect(a: DetectArgs) -> Result<()> {
         let (mut det, img) = (det?, img?);
         det.options.max_hands = max_hands;
         let hands = detect_rgb(&det, &img, a.models.tiles, a.dump.as_deref())?;
-        write_atomic(&a.out, (serde_json::to_string(&hands_json(&hands))? + "\n").as_bytes())?;
+        write_atomic(&a.out, (serde_json::to_string(&wildhand_detect::json::DetectionFile::new(&hands))? + "\n").as_bytes())?;
         if a.report.json {
             println!("{}", serde_json::json!({"out": a.out, "hands": hands.len(), "seconds": t0.elapsed().as_secs_f64()}));
         } else if !a.report.quiet && hands.is_empty() {
@@ -169,7 +151,7 @@ pub fn detect(a: DetectArgs) -> Result<()> {
         |_, f| {
             let hands = detect_image(&det, f, a.models.tiles, None)?;
             let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            write_atomic(&a.out.join(format!("{stem}.json")), (serde_json::to_string(&hands_json(&hands))? + "\n").as_bytes())?;
+            write_atomic(&a.out.join(format!("{stem}.json")), (serde_json::to_string(&wildhand_detect::json::DetectionFile::new(&hands))? + "\n").as_bytes())?;
             Ok(hands.len())
         },
     )?;

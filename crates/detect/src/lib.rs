@@ -9,6 +9,7 @@
 pub mod fbs;
 pub mod flat;
 pub mod interp;
+pub mod json;
 pub mod kernels;
 pub mod models;
 pub mod pack_cache;
