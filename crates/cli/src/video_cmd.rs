@@ -171,10 +171,10 @@ pub fn video(a: VideoArgs) -> Result<()> {
     let outputs = Outputs { overlay: !a.no_overlay, glb: !a.no_glb, glb_max_keys: a.glb_max_keys };
     let summary = wildhand_video::process(&stages, &det, frames, &st, &a.out, outputs, truth.as_deref(), &|n| bar.set_position(n as u64)).with_context(|| format!("{}", a.input.display()))?;
     bar.finish_and_clear();
-    let json = serde_json::json!({"input": a.input, "out": a.out, "width": info.width, "height": info.height, "settings": st, "summary": summary});
     if a.report.json {
-        wildhand_io::write_json(&a.out.join("summary.json"), &json)?;
-        println!("{json}");
+        let file = wildhand_video::SummaryFile { height: info.height, input: a.input.clone(), out: a.out.clone(), settings: st, summary, width: info.width };
+        wildhand_io::write_json(&a.out.join("summary.json"), &file)?;
+        println!("{}", serde_json::to_string(&file)?);
     } else if !a.report.quiet {
         print_scores(&summary);
         println!("{}", summary_line(&summary, info.width, info.height, &a.out));

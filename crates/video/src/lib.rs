@@ -68,6 +68,24 @@ impl Default for Outputs {
     }
 }
 
+/// `summary.json` (and `video --json`'s line): the run's input, its frames' size, the
+/// settings it ran with and what it did. The fields are in name order, as the file has them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SummaryFile {
+    /// The frames' height.
+    pub height: u32,
+    /// The clip or folder read.
+    pub input: PathBuf,
+    /// The output folder.
+    pub out: PathBuf,
+    /// The settings.
+    pub settings: run::Settings,
+    /// What the run did.
+    pub summary: Summary,
+    /// The frames' width.
+    pub width: u32,
+}
+
 /// What a run did: the summary line's figures.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
