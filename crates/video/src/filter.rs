@@ -154,8 +154,10 @@ mod tests {
 
     #[test]
     fn settings_are_checked() {
-        assert!(S.check("k").is_ok());
-        assert!(OneEuroSettings { min_cutoff: 0.0, ..S }.check("k").unwrap_err().contains("min-cutoff"));
-        assert!(OneEuroSettings { beta: f64::NAN, ..S }.check("k").unwrap_err().contains("beta"));
+        assert!(S.check("").is_ok());
+        // The message starts with the setting's name, after the caller's prefix.
+        assert!(OneEuroSettings { min_cutoff: 0.0, ..S }.check("param_").unwrap_err().starts_with("param_min_cutoff must be a positive"));
+        assert!(OneEuroSettings { beta: f64::NAN, ..S }.check("").unwrap_err().starts_with("beta must be"));
+        assert!(OneEuroSettings { d_cutoff: -1.0, ..S }.check("").unwrap_err().starts_with("d_cutoff must be"));
     }
 }
