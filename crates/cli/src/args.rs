@@ -309,3 +309,31 @@ pub fn open_run(run: &std::path::Path, model: &ModelArgs, device: &str) -> Resul
     let device = wildhand_net::device::by_name(device).map_err(|e| anyhow!(e))?;
     wildhand_net::predict::Predictor::open(run, &model.load()?, &device).map_err(|e| anyhow!(e))
 }
+
+/// Where the noise of synthetic keypoints comes from.
+#[derive(Args, Clone, Debug)]
+pub struct NoiseArgs {
+    /// The detector's noise model (default: configs/detector_noise.json as shipped in the
+    /// repository, built into the binary).
+    #[arg(long)]
+    noise: Option<PathBuf>,
+    /// Multiplies every size in the noise model (0: exact keypoints).
+    #[arg(long, default_value_t = 1.0)]
+    pub noise_gain: f64,
+}
+
+/// The measured noise model that ships in `configs/`.
+pub static SHIPPED_NOISE: &str = include_str!("../../../configs/detector_noise.json");
+
+impl NoiseArgs {
+    /// The stream options these give.
+    pub fn options(&self) -> Result<wildhand_data::stream::StreamOptions> {
+        let noise = match &self.noise {
+            Some(p) => wildhand_data::noise::KeypointNoise::read(p)?,
+            None => serde_json::from_str(SHIPPED_NOISE).context("the built-in noise model")?,
+        };
+        let opt = wildhand_data::stream::StreamOptions { noise, noise_gain: self.noise_gain, ..Default::default() };
+        opt.validate().map_err(|e| anyhow!("--noise-gain: {e}"))?;
+        Ok(opt)
+    }
+}

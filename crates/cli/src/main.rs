@@ -19,14 +19,15 @@ mod demo_cmd;
 mod detect_cmd;
 mod eval_cmd;
 mod fit_cmd;
-mod keypoints_cmd;
 mod mask_cmd;
 mod model_cmd;
+mod net_cmd;
 mod photos3d_cmd;
 mod predict_cmd;
 mod reconstruct_cmd;
 mod render_cmd;
 mod serve_cmd;
+mod synth_cmd;
 mod train_cmd;
 mod video_cmd;
 
@@ -73,7 +74,7 @@ enum Command {
     /// GrabCut hand masks seeded from 2D keypoints, for one image or a data set.
     Mask(mask_cmd::MaskArgs),
     /// Write the synthetic pre-training data set (images, masks, labels.jsonl).
-    Synth(render_cmd::SynthArgs),
+    Synth(synth_cmd::SynthArgs),
     /// Fit the hand model and a weak-perspective camera to 2D keypoints (the paper's 2D fit).
     Fit2d(fit_cmd::Fit2dArgs),
     /// Data set readers.
@@ -98,10 +99,10 @@ enum Command {
     Predict(predict_cmd::PredictArgs),
     /// Write held-out 2D keypoint hands (no images) as the 2D network's training stream
     /// draws them, with the detector's measured noise: a labels.jsonl for fit2d, predict and eval.
-    SynthKeypoints(keypoints_cmd::SynthKeypointsArgs),
+    SynthKeypoints(synth_cmd::SynthKeypointsArgs),
     /// The network's weights files and training runs' loss curves.
     #[command(subcommand)]
-    Net(keypoints_cmd::NetCommand),
+    Net(net_cmd::NetCommand),
     /// Print speed and accuracy figures.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -124,7 +125,7 @@ enum BenchCommand {
     Detector(detect_cmd::BenchDetectorArgs),
     /// The 2D-input network (shipped, or a run) on held-out streamed hands: 3D errors and
     /// the time per hand.
-    Net2d(keypoints_cmd::BenchNet2dArgs),
+    Net2d(net_cmd::BenchNet2dArgs),
     /// The whole photo path in 3D on photo-like renders with known 3D (both sides), per
     /// solver, beside the landmark model's own world landmarks: detection and side rates,
     /// root-aligned error in the camera's frame, PA-MPJPE, PA-MPVPE, F-scores, depth order.
@@ -146,7 +147,7 @@ fn main() -> ExitCode {
         Command::Mesh(a) => model_cmd::mesh(a),
         Command::Fit2d(a) => fit_cmd::fit2d(a),
         Command::Render(a) => render_cmd::render(a),
-        Command::Synth(a) => render_cmd::synth(a),
+        Command::Synth(a) => synth_cmd::synth(a),
         Command::Mask(a) => mask_cmd::mask(a),
         Command::Data(c) => data_cmd::data(c),
         Command::Crop(a) => data_cmd::crop(a),
@@ -159,12 +160,12 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Net(a)) => train_cmd::bench_net(a),
         Command::Bench(BenchCommand::DetectorNoise(a)) => detect_cmd::bench_noise(a),
         Command::Bench(BenchCommand::Detector(a)) => detect_cmd::bench_detector(a),
-        Command::Bench(BenchCommand::Net2d(a)) => keypoints_cmd::bench_net2d(a),
+        Command::Bench(BenchCommand::Net2d(a)) => net_cmd::bench_net2d(a),
         Command::Bench(BenchCommand::Photos3d(a)) => photos3d_cmd::bench_photos3d(a),
         Command::Bench(BenchCommand::Serve(a)) => serve_cmd::bench_serve(a),
-        Command::SynthKeypoints(a) => keypoints_cmd::synth_keypoints(a),
-        Command::Net(keypoints_cmd::NetCommand::Export(a)) => keypoints_cmd::export(a),
-        Command::Net(keypoints_cmd::NetCommand::Plot(a)) => keypoints_cmd::plot(a),
+        Command::SynthKeypoints(a) => synth_cmd::synth_keypoints(a),
+        Command::Net(net_cmd::NetCommand::Export(a)) => net_cmd::export(a),
+        Command::Net(net_cmd::NetCommand::Plot(a)) => net_cmd::plot(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,15 +1,12 @@
-//! `wildhand render` and `wildhand synth`.
+//! `wildhand render`: a mesh drawn over an image or a plain background.
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
-use std::time::Instant;
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::rotation::{mat_vec, rodrigues};
 use wildhand_model::{HandModel, Params, PoseConfig, PoseSpace};
 use wildhand_render::overlay::{mesh_over, skeleton, three_views};
-use wildhand_render::synth::{Backgrounds, SynthOptions, write_dataset};
 
 use crate::args::{ModelArgs, PoseSpaceArg};
 
@@ -155,76 +152,4 @@ fn fit_to_image(verts: Vec<[f64; 3]>, w: f64, h: f64) -> (Vec<[f64; 3]>, f64, [f
     let s = 0.8 * (w / (hi[0] - lo[0]).max(1e-9)).min(h / (hi[1] - lo[1]).max(1e-9));
     let t = [w / 2.0 - s * (lo[0] + hi[0]) / 2.0, h / 2.0 - s * (lo[1] + hi[1]) / 2.0];
     (verts, s, t)
-}
-
-/// `wildhand synth`.
-#[derive(Args)]
-pub struct SynthArgs {
-    /// Output folder (images/, masks/, visible/, labels.jsonl).
-    #[arg(long)]
-    out: PathBuf,
-    /// How many images.
-    #[arg(long)]
-    count: usize,
-    /// Random seed (same seed, same bytes).
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Image side, pixels (320 by default; 384 with --photo-like).
-    #[arg(long)]
-    size: Option<usize>,
-    /// Photo-like renders with 3D truth instead (images/, labels.jsonl): natural poses, a
-    /// forearm, half of them left hands, nails and palm tone, a pinhole camera of focal
-    /// length --size; each line holds joints2d, joints3d_cam (metres, OpenCV axes) and K.
-    #[arg(long)]
-    photo_like: bool,
-    /// A folder of background photos (PNG or JPEG); procedural textures without it.
-    #[arg(long)]
-    backgrounds: Option<PathBuf>,
-    /// The chance that an image gets occluders (writes visible masks beside the full ones).
-    #[arg(long, default_value_t = 0.0)]
-    occluders: f64,
-    /// Supersampling per axis (1, 2, 4 or 8) for the images; masks are exact regardless.
-    #[arg(long, default_value_t = 2)]
-    antialias: usize,
-    #[command(flatten)]
-    model: ModelArgs,
-    #[command(flatten)]
-    report: crate::args::Report,
-}
-
-/// `wildhand synth`.
-pub fn synth(a: SynthArgs) -> Result<()> {
-    let start = Instant::now();
-    let size = a.size.unwrap_or(if a.photo_like { 384 } else { wildhand_model::camera::CROP_SIDE as usize });
-    if a.count == 0 || !(16..=8192).contains(&size) {
-        bail!("--count must be at least 1 and --size from 16 to 8192");
-    }
-    if a.photo_like && a.occluders > 0.0 {
-        bail!("--occluders is not available with --photo-like");
-    }
-    if !(0.0..=1.0).contains(&a.occluders) {
-        bail!("--occluders is a probability in [0, 1]");
-    }
-    if !matches!(a.antialias, 1 | 2 | 4 | 8) {
-        bail!("--antialias must be 1, 2, 4 or 8");
-    }
-    let model = HandModel::<f64>::new(a.model.load()?)?;
-    let bg = Backgrounds::from_option(a.backgrounds.as_deref())?;
-    let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(a.count as u64) };
-    bar.set_style(ProgressStyle::with_template("synth [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
-    if a.photo_like {
-        let opt = wildhand_render::photo::PhotoOptions { antialias: a.antialias.min(4), ..wildhand_render::photo::PhotoOptions::photo_like(size) };
-        wildhand_render::photo::write_photo_dataset(&model, &bg, &opt, a.seed, &a.out, a.count, &|n| bar.set_position(n as u64))?;
-    } else {
-        let opt = SynthOptions { size, seed: a.seed, occluders: a.occluders, antialias: a.antialias, ..Default::default() };
-        write_dataset(&model, &bg, &opt, &a.out, a.count, &|n| bar.set_position(n as u64))?;
-    }
-    bar.finish_and_clear();
-    let secs = start.elapsed().as_secs_f64();
-    if a.report.json {
-        println!("{}", serde_json::json!({"out": a.out, "count": a.count, "seconds": secs, "images_per_s": a.count as f64 / secs}));
-    } else if !a.report.quiet {
-        println!("synth: wrote {} images of {} px in {secs:.1} s ({:.0}/s) to {}", a.count, size, a.count as f64 / secs, a.out.display());
-    }
-    Ok(())
 }

@@ -1,89 +1,14 @@
-//! `wildhand synth-keypoints`, `wildhand net export` and `wildhand bench net2d`: the 2D
-//! network's held-out data, its weights file, and its accuracy and speed.
+//! `wildhand net export`, `wildhand net plot` and `wildhand bench net2d`: the 2D network's
+//! weights file, its training runs' loss curves, and its accuracy and speed.
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand};
-use rayon::prelude::*;
 use std::path::PathBuf;
 use std::time::Instant;
-use wildhand_data::stream::{HeldOutLine, StreamOptions, view_sample};
+use wildhand_data::stream::view_sample;
 use wildhand_io::write_atomic;
 
-use crate::args::ModelArgs;
-
-/// Where the noise of synthetic keypoints comes from.
-#[derive(Args, Clone, Debug)]
-pub struct NoiseArgs {
-    /// The detector's noise model (default: configs/detector_noise.json as shipped in the
-    /// repository, built into the binary).
-    #[arg(long)]
-    noise: Option<PathBuf>,
-    /// Multiplies every size in the noise model (0: exact keypoints).
-    #[arg(long, default_value_t = 1.0)]
-    noise_gain: f64,
-}
-
-/// The measured noise model that ships in `configs/`.
-pub static SHIPPED_NOISE: &str = include_str!("../../../configs/detector_noise.json");
-
-impl NoiseArgs {
-    /// The stream options these give.
-    pub fn options(&self) -> Result<StreamOptions> {
-        let noise = match &self.noise {
-            Some(p) => wildhand_data::noise::KeypointNoise::read(p)?,
-            None => serde_json::from_str(SHIPPED_NOISE).context("the built-in noise model")?,
-        };
-        let opt = StreamOptions { noise, noise_gain: self.noise_gain, ..Default::default() };
-        opt.validate().map_err(|e| anyhow!("--noise-gain: {e}"))?;
-        Ok(opt)
-    }
-}
-
-/// `wildhand synth-keypoints`.
-#[derive(Args)]
-pub struct SynthKeypointsArgs {
-    /// The folder: labels.jsonl (keypoints only, no images), readable as `--dataset synth`.
-    #[arg(long)]
-    out: PathBuf,
-    /// Hands.
-    #[arg(long, default_value_t = 1000)]
-    count: usize,
-    /// Seed (the shipped network trained on the stream of seed 1; use another).
-    #[arg(long, default_value_t = 1001)]
-    seed: u64,
-    #[command(flatten)]
-    noise: NoiseArgs,
-    #[command(flatten)]
-    model: ModelArgs,
-    #[command(flatten)]
-    report: crate::args::Report,
-}
-
-/// `wildhand synth-keypoints`: held-out hands drawn as the 2D network's training stream
-/// draws them, with the detector's noise.
-pub fn synth_keypoints(a: SynthKeypointsArgs) -> Result<()> {
-    if a.count == 0 || a.count > 10_000_000 {
-        bail!("--count must be 1 to 10000000, not {}", a.count);
-    }
-    let opt = a.noise.options()?;
-    let model = wildhand_model::HandModel::<f64>::new(a.model.load()?)?;
-    let lines: Vec<String> = (0..a.count as u64)
-        .into_par_iter()
-        .map(|i| -> Result<String> {
-            let v = view_sample(&model, &opt, 10, wildhand_net::data::stream_seed(a.seed, i))?;
-            Ok(serde_json::to_string(&HeldOutLine::from(v))?)
-        })
-        .collect::<Result<_>>()?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
-    let path = a.out.join("labels.jsonl");
-    write_atomic(&path, (lines.join("\n") + "\n").as_bytes())?;
-    if a.report.json {
-        println!("{}", serde_json::json!({"out": path, "count": a.count}));
-    } else if !a.report.quiet {
-        println!("synth-keypoints: {} hands (seed {}, noise gain {}); wrote {}", a.count, a.seed, a.noise.noise_gain, path.display());
-    }
-    Ok(())
-}
+use crate::args::{ModelArgs, NoiseArgs};
 
 /// `wildhand net ...`.
 #[derive(Subcommand)]

@@ -1,0 +1,133 @@
+//! `wildhand synth` and `wildhand synth-keypoints`: the synthetic data sets, rendered
+//! images or keypoints alone.
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use std::path::PathBuf;
+use std::time::Instant;
+use wildhand_data::stream::{HeldOutLine, view_sample};
+use wildhand_io::write_atomic;
+use wildhand_model::HandModel;
+use wildhand_render::synth::{Backgrounds, SynthOptions, write_dataset};
+
+use crate::args::{ModelArgs, NoiseArgs};
+
+/// `wildhand synth`.
+#[derive(Args)]
+pub struct SynthArgs {
+    /// Output folder (images/, masks/, visible/, labels.jsonl).
+    #[arg(long)]
+    out: PathBuf,
+    /// How many images.
+    #[arg(long)]
+    count: usize,
+    /// Random seed (same seed, same bytes).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Image side, pixels (320 by default; 384 with --photo-like).
+    #[arg(long)]
+    size: Option<usize>,
+    /// Photo-like renders with 3D truth instead (images/, labels.jsonl): natural poses, a
+    /// forearm, half of them left hands, nails and palm tone, a pinhole camera of focal
+    /// length --size; each line holds joints2d, joints3d_cam (metres, OpenCV axes) and K.
+    #[arg(long)]
+    photo_like: bool,
+    /// A folder of background photos (PNG or JPEG); procedural textures without it.
+    #[arg(long)]
+    backgrounds: Option<PathBuf>,
+    /// The chance that an image gets occluders (writes visible masks beside the full ones).
+    #[arg(long, default_value_t = 0.0)]
+    occluders: f64,
+    /// Supersampling per axis (1, 2, 4 or 8) for the images; masks are exact regardless.
+    #[arg(long, default_value_t = 2)]
+    antialias: usize,
+    #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
+    report: crate::args::Report,
+}
+
+/// `wildhand synth`.
+pub fn synth(a: SynthArgs) -> Result<()> {
+    let start = Instant::now();
+    let size = a.size.unwrap_or(if a.photo_like { 384 } else { wildhand_model::camera::CROP_SIDE as usize });
+    if a.count == 0 || !(16..=8192).contains(&size) {
+        bail!("--count must be at least 1 and --size from 16 to 8192");
+    }
+    if a.photo_like && a.occluders > 0.0 {
+        bail!("--occluders is not available with --photo-like");
+    }
+    if !(0.0..=1.0).contains(&a.occluders) {
+        bail!("--occluders is a probability in [0, 1]");
+    }
+    if !matches!(a.antialias, 1 | 2 | 4 | 8) {
+        bail!("--antialias must be 1, 2, 4 or 8");
+    }
+    let model = HandModel::<f64>::new(a.model.load()?)?;
+    let bg = Backgrounds::from_option(a.backgrounds.as_deref())?;
+    let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(a.count as u64) };
+    bar.set_style(ProgressStyle::with_template("synth [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
+    if a.photo_like {
+        let opt = wildhand_render::photo::PhotoOptions { antialias: a.antialias.min(4), ..wildhand_render::photo::PhotoOptions::photo_like(size) };
+        wildhand_render::photo::write_photo_dataset(&model, &bg, &opt, a.seed, &a.out, a.count, &|n| bar.set_position(n as u64))?;
+    } else {
+        let opt = SynthOptions { size, seed: a.seed, occluders: a.occluders, antialias: a.antialias, ..Default::default() };
+        write_dataset(&model, &bg, &opt, &a.out, a.count, &|n| bar.set_position(n as u64))?;
+    }
+    bar.finish_and_clear();
+    let secs = start.elapsed().as_secs_f64();
+    if a.report.json {
+        println!("{}", serde_json::json!({"out": a.out, "count": a.count, "seconds": secs, "images_per_s": a.count as f64 / secs}));
+    } else if !a.report.quiet {
+        println!("synth: wrote {} images of {} px in {secs:.1} s ({:.0}/s) to {}", a.count, size, a.count as f64 / secs, a.out.display());
+    }
+    Ok(())
+}
+
+/// `wildhand synth-keypoints`.
+#[derive(Args)]
+pub struct SynthKeypointsArgs {
+    /// The folder: labels.jsonl (keypoints only, no images), readable as `--dataset synth`.
+    #[arg(long)]
+    out: PathBuf,
+    /// Hands.
+    #[arg(long, default_value_t = 1000)]
+    count: usize,
+    /// Seed (the shipped network trained on the stream of seed 1; use another).
+    #[arg(long, default_value_t = 1001)]
+    seed: u64,
+    #[command(flatten)]
+    noise: NoiseArgs,
+    #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
+    report: crate::args::Report,
+}
+
+/// `wildhand synth-keypoints`: held-out hands drawn as the 2D network's training stream
+/// draws them, with the detector's noise.
+pub fn synth_keypoints(a: SynthKeypointsArgs) -> Result<()> {
+    if a.count == 0 || a.count > 10_000_000 {
+        bail!("--count must be 1 to 10000000, not {}", a.count);
+    }
+    let opt = a.noise.options()?;
+    let model = wildhand_model::HandModel::<f64>::new(a.model.load()?)?;
+    let lines: Vec<String> = (0..a.count as u64)
+        .into_par_iter()
+        .map(|i| -> Result<String> {
+            let v = view_sample(&model, &opt, 10, wildhand_net::data::stream_seed(a.seed, i))?;
+            Ok(serde_json::to_string(&HeldOutLine::from(v))?)
+        })
+        .collect::<Result<_>>()?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    let path = a.out.join("labels.jsonl");
+    write_atomic(&path, (lines.join("\n") + "\n").as_bytes())?;
+    if a.report.json {
+        println!("{}", serde_json::json!({"out": path, "count": a.count}));
+    } else if !a.report.quiet {
+        println!("synth-keypoints: {} hands (seed {}, noise gain {}); wrote {}", a.count, a.seed, a.noise.noise_gain, path.display());
+    }
+    Ok(())
+}
