@@ -392,11 +392,11 @@ fn render<'py>(py: Python<'py>, image: &Bound<'py, PyAny>, scene: &str, size: u3
 }
 
 /// Loads a model file (MANO_RIGHT.pkl / MANO_LEFT.pkl, or an .npz with MANO's keys) as the
-/// command line does, executing nothing from it; its side and sizes as JSON.
+/// command line does, executing nothing from it; `wildhand model info --json`'s record.
 #[pyfunction]
 fn inspect(py: Python<'_>, path: PathBuf) -> PyResult<String> {
-    let d = py.detach(|| wildhand_model::load(Path::new(&path))).map_err(model_err)?;
-    Ok(serde_json::json!({"side": if d.side == Side::Left { "left" } else { "right" }, "vertices": d.v_template.len() / 3, "betas": d.shapedirs.len() / d.v_template.len().max(1)}).to_string())
+    let info = py.detach(|| wildhand_model::load(Path::new(&path)).and_then(|d| wildhand_model::info::ModelInfo::of(&d, path.display().to_string(), None))).map_err(model_err)?;
+    serde_json::to_string(&info).map_err(value_err)
 }
 
 /// The module.

@@ -5,7 +5,7 @@ use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
 use wildhand_model::mesh_io::Mesh;
-use wildhand_model::{HandModel, Params, PoseConfig, PoseSpace, builtin, keypoints};
+use wildhand_model::{HandModel, Params, PoseConfig, PoseSpace, builtin};
 
 /// `wildhand model ...`.
 #[derive(Subcommand)]
@@ -103,30 +103,9 @@ fn anatomy(args: &ModelArgs, json: bool) -> Result<()> {
 
 fn info(args: &ModelArgs, json: bool) -> Result<()> {
     let data = args.load()?;
-    let model = HandModel::<f64>::new(data.clone())?;
-    let cfg = PoseConfig { space: PoseSpace::AxisAngle, flat_hand_mean: true };
-    let rest = model.forward(&cfg, &Params { betas: &vec![0.0; model.num_betas()], pose: &[0.0; 45], global_orient: &[0.0; 3] })?;
-    let kp = &rest.keypoints;
-    let length = wildhand_model::linalg::distance(&kp[0..3], &kp[36..39]);
-    let breadth = wildhand_model::linalg::distance(&kp[15..18], &kp[51..54]);
     let source = args.model.as_ref().map_or("built-in (licence-free)".to_string(), |p| p.display().to_string());
-    let correctives = data.posedirs.iter().filter(|x| **x != 0.0).count();
-    let v = serde_json::json!({
-        "source": source,
-        "side": data.side,
-        "vertices": data.num_vertices(),
-        "faces": data.faces.len(),
-        "joints": 16,
-        "keypoints": 21,
-        "num_betas": data.num_betas,
-        "pose_components": 45,
-        "fingertips": data.tips,
-        "wrist_to_middle_tip_m": length,
-        "index_to_little_knuckles_m": breadth,
-        "nonzero_pose_correctives": correctives,
-        "shape_components": if args.model.is_none() { serde_json::json!(builtin::SHAPE_NAMES) } else { serde_json::Value::Null },
-        "keypoint_order": keypoints::KEYPOINT_NAMES,
-    });
+    let v = wildhand_model::info::ModelInfo::of(&data, source.clone(), args.model.is_none().then_some(&builtin::SHAPE_NAMES[..]))?;
+    let (length, breadth, correctives) = (v.wrist_to_middle_tip_m, v.index_to_little_knuckles_m, v.nonzero_pose_correctives);
     if json {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {

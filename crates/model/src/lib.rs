@@ -20,6 +20,7 @@ pub mod builtin;
 pub mod camera;
 pub mod data;
 pub mod error;
+pub mod info;
 pub mod io;
 pub mod jacobian;
 pub mod keypoint_file;
