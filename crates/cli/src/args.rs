@@ -242,11 +242,8 @@ impl From<SolverArg> for Solver {
 /// The shipped stages for `model` and the opened detector, its models read
 /// on a thread of their own while the network loads.
 pub fn stages_and_detector<'m>(model: &'m wildhand_model::HandModel<f64>, solver: Solver, detector: &ModelsArg) -> Result<(Stages<'m>, Detector)> {
-    let (stages, det) = std::thread::scope(|s| {
-        let det = s.spawn(|| detector.open());
-        (Stages::new(model, solver), det.join())
-    });
-    Ok((stages?, det.map_err(|_| anyhow!("the detector's thread stopped"))??))
+    let dir = detector.dir.clone().unwrap_or_else(models::default_dir);
+    Ok(wildhand_pipeline::photo::open_stages(model, solver, &dir, detector.lite)?)
 }
 
 /// A library's message about a setting (a `Setting` error, or any error of a function that

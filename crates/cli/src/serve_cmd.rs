@@ -32,17 +32,16 @@ pub struct LimitArgs {
 
 impl LimitArgs {
     fn limits(&self) -> Result<Limits> {
-        let d = Limits::default();
+        let d = self.workers.map_or_else(Limits::default, Limits::with_workers);
         let secs = |flag: &str, s: f64| -> Result<Duration> {
             if !(s.is_finite() && s > 0.0 && s <= 86_400.0) {
                 bail!("--{flag} must be a positive number of seconds up to a day, not {s}");
             }
             Ok(Duration::from_secs_f64(s))
         };
-        let workers = self.workers.unwrap_or(d.workers);
         let l = Limits {
-            workers,
-            queue: self.queue.unwrap_or(4 * workers),
+            workers: d.workers,
+            queue: self.queue.unwrap_or(d.queue),
             body_bytes: self.body_limit_mb.checked_mul(1 << 20).context("--body-limit-mb is too large")?,
             request_timeout: secs("timeout", self.timeout)?,
             read_timeout: secs("read-timeout", self.read_timeout)?,

@@ -116,10 +116,11 @@ pub fn read_pred_file(path: &Path) -> Result<crate::freihand::PredFile> {
 /// fewer predictions than samples, the first ones are scored and `short` says how many
 /// of each there were.
 pub fn freihand_scores(path: &Path, root: &Path, split: wildhand_data::Split, samples: &[Sample]) -> Result<Option<(crate::freihand::Scores, Option<(usize, usize)>)>> {
-    if !is_pred_file(&read(path)?) {
+    let text = read(path)?;
+    if !is_pred_file(&text) {
         return Ok(None);
     }
-    let pred = read_pred_file(path).map_err(|_| bad(path, "not FreiHAND's [xyz_list, verts_list]"))?;
+    let pred: crate::freihand::PredFile = serde_json::from_str(&text).map_err(|_| bad(path, "not FreiHAND's [xyz_list, verts_list]"))?;
     let verts = wildhand_data::readers::freihand_verts(root, split).map_err(|e| bad(root, e))?;
     let n = samples.len().min(pred.0.len()).min(pred.1.len()).min(verts.len());
     if n == 0 {

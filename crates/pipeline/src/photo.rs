@@ -110,12 +110,8 @@ impl PhotoJob {
     /// lite landmark model with `lite`) on a thread of its own while the network loads.
     pub fn open(options: PhotoOptions, models: &Path, lite: bool) -> Result<PhotoJob> {
         options.check()?;
-        let (stages, detector) = std::thread::scope(|s| {
-            let det = s.spawn(|| Detector::open(models, lite));
-            (Stages::shipped(options.solver), det.join())
-        });
-        let detector = detector.map_err(|_| Error::Invalid("the detector's thread stopped".into()))??;
-        Ok(PhotoJob::with(stages?, detector, options))
+        let (stages, detector) = open_stages(crate::reconstruct::builtin_right()?, options.solver, models, lite)?;
+        Ok(PhotoJob::with(stages, detector, options))
     }
 
     /// A job from stages and a detector already open (the options are not checked again).
@@ -198,7 +194,7 @@ impl PhotoOutput<'_> {
     /// written.
     pub fn write(&self, dir: &Path, size: u32, page: Option<&PageMaker>) -> Result<Vec<String>> {
         let files = self.files(size, page)?;
-        std::fs::create_dir_all(dir).map_err(|e| wildhand_io::Error::io(dir, e))?;
+        // Each write creates the folder when it is missing.
         for (name, bytes) in &files {
             wildhand_io::write_atomic(&dir.join(name), bytes)?;
         }
@@ -225,6 +221,18 @@ pub fn scene(stages: &Stages<'_>, detector: &Detector, options: &PhotoOptions, i
     let found = if hands.is_empty() { vec![] } else { pick(hands.iter().map(crate::reconstruct::Found::from).collect(), o.pick)? };
     let (cam, from) = camera_for(img.width(), img.height(), o.focal, o.principal, exif_35mm);
     reconstruct(stages, &found, o.solver, cam, from, name, (img.width(), img.height()))
+}
+
+/// The shipped stages for `model` ([`Stages::new`]) and the detector of the models in
+/// `models` (the lite landmark model with `lite`), its models read on a thread of their own
+/// while the network loads.
+pub fn open_stages<'m>(model: &'m wildhand_model::HandModel<f64>, solver: Solver, models: &Path, lite: bool) -> Result<(Stages<'m>, Detector)> {
+    let (stages, detector) = std::thread::scope(|s| {
+        let det = s.spawn(|| Detector::open(models, lite));
+        (Stages::new(model, solver), det.join())
+    });
+    let detector = detector.map_err(|_| Error::Invalid("the detector's thread stopped".into()))??;
+    Ok((stages?, detector))
 }
 
 /// The photos an input names: the photo itself, or a folder's photos (`.png`, `.jpg`,

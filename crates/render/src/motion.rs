@@ -3,14 +3,13 @@
 //! rotation and place through key poses drawn from a seed, seen by a pinhole camera. Each
 //! frame has its true 2D keypoints and its keypoints and mesh in the camera's frame.
 
-use crate::photo::{Look, Photo, PhotoOptions, PinholeTruth, View, draw_hand, palm_and_nails, upright};
-use crate::raster::Lambert;
-use crate::synth::{Backgrounds, skin_colors};
+use crate::photo::{Look, Photo, PhotoOptions, PinholeTruth, View, draw_hand, upright};
+use crate::synth::Backgrounds;
 use crate::{Error, Result};
 use wildhand_model::camera::{Pinhole, WeakPerspective};
 use wildhand_model::keypoints::NUM_KEYPOINTS;
 use wildhand_model::rng::{SplitMix64, image_seed};
-use wildhand_model::rotation::{Mat3, log_map, mat_mul, mat_vec, norm, rodrigues, scale, transpose};
+use wildhand_model::rotation::{Mat3, log_map, mat_mul, mat_vec, rodrigues, scale, transpose};
 use wildhand_model::{HandModel, Params, PoseConfig};
 
 /// A rendered clip's settings.
@@ -101,20 +100,7 @@ impl Motion {
         let base = mat_mul(&back, &upright(&rest));
         let mirrored = look_rng.uniform() < p.left_share;
         // The look, as a photo-like render's.
-        let rest_v: Vec<[f64; 3]> = model.data().v_template.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-        let mut colors = skin_colors(&rest_v, &mut look_rng);
-        let arm = colors.iter().fold([0.0f32; 3], |a, c| [a[0] + c[0], a[1] + c[1], a[2] + c[2]]).map(|x| x / colors.len().max(1) as f32);
-        let d = {
-            let v = [look_rng.normal(), look_rng.normal(), look_rng.normal()];
-            let v = scale(&v, 1.0 / norm(&v).max(1e-12));
-            if v[2] > 0.0 { [v[0], v[1], -v[2]] } else { v }
-        };
-        let light = Lambert { light: [d[0] as f32, d[1] as f32, d[2] as f32], ambient: look_rng.range(0.35, 0.55) as f32, diffuse: look_rng.range(0.45, 0.75) as f32 };
-        let square = bg.draw(p.width.max(p.height), &mut look_rng);
-        let background = image::imageops::crop_imm(&square, 0, 0, p.width as u32, p.height as u32).to_image();
-        if p.appearance {
-            palm_and_nails(model, &mut colors)?;
-        }
+        let look = Look::draw(model, bg, p, &mut look_rng)?;
         // Key poses, two beyond each end for the spline.
         let duration = opt.frames as f64 / opt.fps;
         let n = (duration / opt.segment).ceil() as usize + 4;
@@ -142,7 +128,7 @@ impl Motion {
                 Ok(Key { pose, rot, centre, log_depth: (focal_px * side_m / side).ln() })
             })
             .collect::<Result<_>>()?;
-        Ok(Motion { opt: opt.clone(), keys, betas, look: Look { colors, arm, light, background }, mirrored, camera })
+        Ok(Motion { opt: opt.clone(), keys, betas, look, mirrored, camera })
     }
 
     /// The clip's pinhole camera.

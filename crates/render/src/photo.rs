@@ -241,23 +241,7 @@ pub fn hand_photo(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, 
         cam_joints = Some(PinholeTruth { camera: cam, joints: cj, vertices: vec![] });
     }
     // Appearance: skin, light, background; the forearm in the hand's base tone.
-    let rest_v: Vec<[f64; 3]> = model.data().v_template.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-    let mut colors = skin_colors(&rest_v, &mut rng);
-    let mean = colors.iter().fold([0.0f32; 3], |a, c| [a[0] + c[0], a[1] + c[1], a[2] + c[2]]).map(|x| x / colors.len().max(1) as f32);
-    let d = {
-        let v = [rng.normal(), rng.normal(), rng.normal()];
-        let n = norm(&v).max(1e-12);
-        let v = scale(&v, 1.0 / n);
-        if v[2] > 0.0 { [v[0], v[1], -v[2]] } else { v }
-    };
-    let light = Lambert { light: [d[0] as f32, d[1] as f32, d[2] as f32], ambient: rng.range(0.35, 0.55) as f32, diffuse: rng.range(0.45, 0.75) as f32 };
-    let side = opt.width.max(opt.height);
-    let square = bg.draw(side, &mut rng);
-    let background = image::imageops::crop_imm(&square, 0, 0, opt.width as u32, opt.height as u32).to_image();
-    if opt.appearance {
-        palm_and_nails(model, &mut colors)?;
-    }
-    let look = Look { colors, arm: mean, light, background };
+    let look = Look::draw(model, bg, opt, &mut rng)?;
     let view = match pin {
         None => View::Weak(camera),
         Some((cam, shift)) => View::Pinhole(cam, rm, shift),
@@ -298,6 +282,29 @@ pub struct Look {
     pub light: Lambert,
     /// The background, the image's size.
     pub background: RgbImage,
+}
+
+impl Look {
+    /// Draws a look from `rng`: a skin tone, the light and a background of `opt`'s size,
+    /// and with `opt.appearance` the palm's tone and the nails.
+    pub fn draw(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, rng: &mut SplitMix64) -> Result<Look> {
+        let rest_v: Vec<[f64; 3]> = model.data().v_template.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        let mut colors = skin_colors(&rest_v, rng);
+        let arm = colors.iter().fold([0.0f32; 3], |a, c| [a[0] + c[0], a[1] + c[1], a[2] + c[2]]).map(|x| x / colors.len().max(1) as f32);
+        let d = {
+            let v = [rng.normal(), rng.normal(), rng.normal()];
+            let n = norm(&v).max(1e-12);
+            let v = scale(&v, 1.0 / n);
+            if v[2] > 0.0 { [v[0], v[1], -v[2]] } else { v }
+        };
+        let light = Lambert { light: [d[0] as f32, d[1] as f32, d[2] as f32], ambient: rng.range(0.35, 0.55) as f32, diffuse: rng.range(0.45, 0.75) as f32 };
+        let square = bg.draw(opt.width.max(opt.height), rng);
+        let background = image::imageops::crop_imm(&square, 0, 0, opt.width as u32, opt.height as u32).to_image();
+        if opt.appearance {
+            palm_and_nails(model, &mut colors)?;
+        }
+        Ok(Look { colors, arm, light, background })
+    }
 }
 
 /// Through which camera a posed hand is drawn.

@@ -83,12 +83,16 @@ pub struct Limits {
 
 impl Default for Limits {
     fn default() -> Self {
-        let workers = std::thread::available_parallelism().map_or(2, |n| n.get());
-        Limits { workers, queue: 4 * workers, body_bytes: 32 << 20, request_timeout: Duration::from_secs(60), read_timeout: Duration::from_secs(10), max_connections: 256 }
+        Limits::with_workers(std::thread::available_parallelism().map_or(2, |n| n.get()))
     }
 }
 
 impl Limits {
+    /// The default limits for `workers` workers: a queue of 4 per worker.
+    pub fn with_workers(workers: usize) -> Limits {
+        Limits { workers, queue: 4 * workers, body_bytes: 32 << 20, request_timeout: Duration::from_secs(60), read_timeout: Duration::from_secs(10), max_connections: 256 }
+    }
+
     /// Checks each limit; the error names it.
     pub fn check(&self) -> Result<()> {
         let bad = |m: String| Err(Error::Invalid(m));
@@ -168,12 +172,8 @@ impl Server {
     /// Loads the shipped stages and the detector from `models` (the lite landmark model
     /// with `lite`); from then on the server is ready.
     pub fn load(&self, models: &std::path::Path, lite: bool) -> Result<()> {
-        let (stages, detector) = std::thread::scope(|s| {
-            let det = s.spawn(|| Detector::open(models, lite));
-            (Stages::shipped(Solver::NetFit), det.join())
-        });
-        let detector = detector.map_err(|_| Error::Invalid("the detector's thread stopped".into()))?.map_err(wildhand_pipeline::Error::from)?;
-        self.with_models(stages?, detector);
+        let (stages, detector) = wildhand_pipeline::photo::open_stages(wildhand_pipeline::reconstruct::builtin_right()?, Solver::NetFit, models, lite)?;
+        self.with_models(stages, detector);
         Ok(())
     }
 

@@ -237,8 +237,10 @@ mod tests {
         // The truth's hand moves at constant speed; the answer is the truth scaled by 2
         // about its root, shifted by 1 m, plus 2 mm in z alternating in sign: root-aligned it
         // is off by each keypoint's distance from the root; PA-MPJPE undoes the scale and
-        // shift, leaving the alternation's 2 mm; its acceleration is |(-2) - 2 (2) + (-2)| =
-        // 8 mm/frame^2 beside the truth's 0.
+        // both shifts (the alternation moves every keypoint alike), so it is about 0 (the
+        // bound, 1.5 mm, is under the alternation's 2 mm, which it would be without the
+        // alignment); its acceleration is |(-2) - 2 (2) + (-2)| = 8 mm/frame^2 beside the
+        // truth's 0.
         let base: Vec<[f64; 3]> = (0..21).map(|i| [0.01 * (i % 5) as f64, 0.012 * (i / 5) as f64, 0.5 + 0.001 * i as f64]).collect();
         let mut t = truth(&[[0.0; 2]; 6]);
         let mut answers = vec![];
