@@ -166,6 +166,7 @@ fn main() -> ExitCode {
         Command::SynthKeypoints(a) => synth_cmd::synth_keypoints(a),
         Command::Net(net_cmd::NetCommand::Export(a)) => net_cmd::export(a),
         Command::Net(net_cmd::NetCommand::Plot(a)) => net_cmd::plot(a),
+        Command::Net(net_cmd::NetCommand::TrainSide(a)) => net_cmd::train_side(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -17,6 +17,93 @@ pub enum NetCommand {
     Export(ExportArgs),
     /// Draw a run's loss curves (log.jsonl) as PNG and SVG.
     Plot(PlotArgs),
+    /// Train the side network (palm or back, from the pixels) on photo-like renders
+    /// (`wildhand synth --photo-like` folders), and write its weights file.
+    TrainSide(TrainSideArgs),
+}
+
+/// `wildhand net train-side`.
+#[derive(Args)]
+pub struct TrainSideArgs {
+    /// A training folder (images/ and labels.jsonl); repeat for more.
+    #[arg(long, required = true)]
+    data: Vec<PathBuf>,
+    /// A held-out folder to score the network on.
+    #[arg(long)]
+    val: Option<PathBuf>,
+    /// The weights file to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Optimisation steps.
+    #[arg(long, default_value_t = 6000)]
+    steps: usize,
+    /// Crops per step.
+    #[arg(long, default_value_t = 64)]
+    batch: usize,
+    /// Adam's learning rate at the start.
+    #[arg(long, default_value_t = 2e-3)]
+    lr: f64,
+    /// Crops per training photo, each with its keypoints jittered anew.
+    #[arg(long, default_value_t = 2)]
+    crops: usize,
+    /// The keypoint jitter, as a share of the keypoints' box side.
+    #[arg(long, default_value_t = 0.03)]
+    jitter: f64,
+    /// The seed of the weights, the jitter and the batches.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// No progress lines.
+    #[arg(long)]
+    quiet: bool,
+    /// Print the weights file's record as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `wildhand net train-side`: crops from the folders, the training run, the weights file.
+pub fn train_side(a: TrainSideArgs) -> Result<()> {
+    use wildhand_net::side;
+    if a.crops == 0 || !(0.0..=0.5).contains(&a.jitter) {
+        bail!("--crops must be at least 1 and --jitter 0 to 0.5");
+    }
+    let t0 = Instant::now();
+    let (mut train, mut photos) = (vec![], 0);
+    for (k, d) in a.data.iter().enumerate() {
+        let (e, n) = side::folder_examples(d, a.crops, a.jitter, a.seed.wrapping_add(k as u64))?;
+        train.extend(e);
+        photos += n;
+    }
+    let val = match &a.val {
+        Some(v) => side::folder_examples(v, 1, 0.0, 0)?.0,
+        None => vec![],
+    };
+    if !a.quiet {
+        eprintln!("net train-side: {} crops from {photos} photos, {} held out ({:.0} s)", train.len(), val.len(), t0.elapsed().as_secs_f64());
+    }
+    let settings =
+        side::SideTraining { steps: a.steps, batch: a.batch, lr: a.lr, seed: a.seed, crops_per_photo: a.crops, jitter: a.jitter, photos, train_accuracy: 0.0, val_accuracy: None, val_crops: 0 };
+    let quiet = a.quiet;
+    let (net, file) = side::train(&side::SideConfig::default(), settings, &train, &val, &|step, loss| {
+        if !quiet {
+            eprintln!("step {step:>6}  loss {loss:.4}  ({:.0} s)", t0.elapsed().as_secs_f64());
+        }
+    })?;
+    let bytes = side::weights_bytes(&net)?;
+    write_atomic(&a.out, &bytes)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&file)?);
+    } else {
+        let val = file.training.val_accuracy.map(|v| format!(", {:.1}% of {} held out", 100.0 * v, file.training.val_crops)).unwrap_or_default();
+        println!(
+            "net train-side: {} steps in {:.0} s; {:.1}% of the training crops read right{val}; wrote {} (SHA-256 {})",
+            a.steps,
+            t0.elapsed().as_secs_f64(),
+            100.0 * file.training.train_accuracy,
+            a.out.display(),
+            wildhand_net::weights::sha256_hex(&bytes)
+        );
+    }
+    Ok(())
 }
 
 /// `wildhand net plot`.

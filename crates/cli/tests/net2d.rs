@@ -141,3 +141,33 @@ fn bad_inputs_are_named() {
     assert!(!ok && err.contains("noise.json"), "{err}");
     assert!(!d.join("h").exists(), "nothing is written on a bad input");
 }
+
+/// `net train-side` end to end on a small set: a weights file whose record says what it was
+/// trained on, and the same seed gives the same bytes; bad flags and folders are named.
+#[test]
+fn train_side_writes_a_seeded_weights_file_and_names_bad_input() {
+    let d = tmp("train_side");
+    let set = d.join("set");
+    let (ok, _, err) = wildhand(&["synth", "--photo-like", "--count", "12", "--seed", "5", "--size", "128", "--out", set.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{err}");
+    let run = |out: &str| {
+        let path = d.join(out);
+        let (ok, stdout, err) =
+            wildhand(&["net", "train-side", "--data", set.to_str().unwrap(), "--val", set.to_str().unwrap(), "--out", path.to_str().unwrap(), "--steps", "3", "--batch", "4", "--quiet", "--json"]);
+        assert!(ok, "{err}");
+        let rec: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        (std::fs::read(path).unwrap(), rec)
+    };
+    let (a, rec) = run("a.whs");
+    assert_eq!(&a[..8], b"WHSIDE01");
+    assert_eq!(rec["training"]["photos"], 12);
+    assert_eq!(rec["training"]["val_crops"], 12);
+    assert_eq!(rec["training"]["steps"], 3);
+    assert_eq!(run("b.whs").0, a, "the same seed, the same bytes");
+    let out = d.join("c.whs");
+    let (ok, _, err) = wildhand(&["net", "train-side", "--data", d.join("nowhere").to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!ok && err.contains("nowhere") && err.lines().count() == 1, "{err}");
+    let (ok, _, err) = wildhand(&["net", "train-side", "--data", set.to_str().unwrap(), "--out", out.to_str().unwrap(), "--crops", "0"]);
+    assert!(!ok && err.contains("--crops"), "{err}");
+    assert!(!out.exists(), "no file after a refusal");
+}

@@ -341,18 +341,7 @@ impl Encoder {
     /// burn initialises parameters lazily, at first use, so every one is touched here,
     /// inside the lock.
     pub fn seeded(cfg: &EncoderConfig, device: &Device, seed: u64) -> Self {
-        struct Touch;
-        impl burn::module::ModuleVisitor for Touch {
-            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-                let _ = param.val();
-            }
-        }
-        static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
-        let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
-        device.seed(seed);
-        let enc = Encoder::new(cfg, device);
-        enc.visit(&mut Touch);
-        enc
+        with_seed(device, seed, || Encoder::new(cfg, device))
     }
 
     /// v for a batch of inputs `[B, C, H, W]`: `[B, v's length]` (see [`VLayout`]).
@@ -376,6 +365,24 @@ impl Encoder {
         let pooled = burn::tensor::module::adaptive_avg_pool2d(y, [1, 1]).reshape([n, c]);
         self.head.forward(pooled)
     }
+}
+
+/// A module made by `make` with the device's generator seeded by `seed`, every parameter
+/// drawn before the lock that seeding and drawing share is released (burn draws lazily, at
+/// first use): two threads making modules at once still get their own seed's weights.
+pub fn with_seed<M: Module>(device: &Device, seed: u64, make: impl FnOnce() -> M) -> M {
+    struct Touch;
+    impl burn::module::ModuleVisitor for Touch {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let _ = param.val();
+        }
+    }
+    static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
+    device.seed(seed);
+    let m = make();
+    m.visit(&mut Touch);
+    m
 }
 
 /// 21 Gaussian heat maps `[21, size, size]` (row-major) for keypoints in pixels; missing

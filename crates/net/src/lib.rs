@@ -19,6 +19,7 @@ pub mod encoder;
 pub mod loss;
 pub mod predict;
 pub mod run;
+pub mod side;
 pub mod train;
 pub mod weights;
 
