@@ -181,7 +181,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
 /// hand's size: the detector's typical error), reconstructed into `a.out` (photo.png, hands.json,
 /// hand_K.obj/.glb, overlay.png, views.png) and scored against the render's truth.
 fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
-    use wildhand_pipeline::reconstruct::{Found, camera_for, reconstruct};
+    use wildhand_pipeline::reconstruct::{camera_for, reconstruct};
     let det = a.detector.open_or_fetch(a.report.quiet || a.report.json)?;
     let bg = Backgrounds::from_option(a.backgrounds.as_deref())?;
     let opt = wildhand_render::photo::PhotoOptions { width: 960, height: 640, hand_share: (0.3, 0.42), ..Default::default() };
@@ -208,7 +208,7 @@ fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
     let stages = wildhand_pipeline::reconstruct::Stages::new(model, solver)?;
     let (w, h) = (photo.image.width(), photo.image.height());
     let (cam, from) = camera_for(w, h, None, None, None);
-    let scene = reconstruct(&stages, &[Found::from(&hand)], solver, cam, from, "photo.png".into(), (w, h))?;
+    let scene = reconstruct(&stages, &[stages.found(&hand, &photo.image)], solver, cam, from, "photo.png".into(), (w, h))?;
     let out = wildhand_pipeline::photo::PhotoOutput { image: photo.image.clone(), scene: scene.clone(), faces: model.faces() };
     let page: Option<&wildhand_pipeline::photo::PageMaker> = if a.no_html { None } else { Some(&wildhand_report::photo_page_maker) };
     out.write(&a.out, wildhand_pipeline::photo::PhotoOptions::default().size, page)?;

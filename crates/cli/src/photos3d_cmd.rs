@@ -27,9 +27,12 @@ pub struct BenchPhotos3dArgs {
     /// take the depth-mirrored reading).
     #[arg(long, default_value_t = wildhand_pipeline::solve::FLIP_MARGIN)]
     flip_margin: f64,
-    /// Keep the detector's side for every hand (no second reading from the depth evidence).
+    /// Keep the detector's side for every hand (no second reading from the evidence).
     #[arg(long)]
     detector_side: bool,
+    /// Weigh the side's evidence without the side network (the pixels' palm or back).
+    #[arg(long)]
+    no_appearance: bool,
     /// Annotated photos (image + keypoint JSON of the same name, e.g. ../shared/reference/wild):
     /// the side of each annotated hand, by the detector and by the default solver.
     #[arg(long)]
@@ -61,7 +64,10 @@ pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
     let (mut stages, det) = crate::args::stages_and_detector(&model, wildhand_pipeline::reconstruct::Solver::NetFit, &a.detector)?;
     stages.flip_margin = a.flip_margin;
     if a.detector_side {
-        stages.side_agreement_min = f64::NEG_INFINITY;
+        stages.side = None;
+    }
+    if a.no_appearance {
+        stages.side_net = None;
     }
     let bg = wildhand_render::synth::Backgrounds::from_option(a.backgrounds.as_deref())?;
     let opt = wildhand_render::photo::PhotoOptions::photo_like(a.size);

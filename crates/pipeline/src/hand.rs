@@ -284,10 +284,11 @@ impl HandRecord {
         if let (Some(side), Some(other)) = (self.side.as_ref().filter(|s| s.close()), self.runner_up.as_deref()) {
             let name = |left: bool| if left { "left" } else { "right" };
             out.push(format!(
-                "its side was a close call: read as a {} hand (depth agreement {:.2}), the {} reading agrees at {:.2}; both are in hands.json (runner_up) and views.png",
+                "its side was a close call: read as a {} hand, at odds of {:.1} to 1 over the {} reading (depth agreement {:.2} against {:.2}); both are in hands.json (runner_up) and views.png",
                 name(self.is_left),
-                side.agreement,
+                side.log_odds.exp(),
                 name(other.is_left),
+                side.agreement,
                 side.other_agreement.unwrap_or(f64::NAN)
             ));
         }
@@ -451,11 +452,12 @@ impl HandRecord {
     }
 }
 
-/// How a hand's side, and with it its depth reading, was decided.
+/// How a hand's side, and with it its depth reading, was decided (see
+/// [`crate::reconstruct::SideWeights`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SideDecision {
-    /// Which reading won: `detector` (the detector's side) or `depth` (the other side,
-    /// which the landmark model's depth agreed with better).
+    /// Which reading won: `detector` (the detector's side) or `evidence` (the other side,
+    /// its depth mirrored, which the weighed evidence favoured).
     pub reading: String,
     /// The side the detector's handedness gave.
     pub detector_is_left: bool,
@@ -463,20 +465,26 @@ pub struct SideDecision {
     pub handedness: f32,
     /// The chosen reading's agreement with the landmark model's depth ([`crate::reconstruct::depth_agreement`]).
     pub agreement: f64,
-    /// The other reading's, when it was solved (the detector's reading agreed under
-    /// [`crate::reconstruct::SIDE_AGREEMENT_MIN`]).
+    /// The other reading's, when it was solved (it won or came within
+    /// [`SIDE_CLOSE_MARGIN`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub other_agreement: Option<f64>,
+    /// The side network's log-odds that the hand is left, when it read the hand.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub appearance: Option<f64>,
+    /// The weighed evidence's log-odds of the chosen reading over the other.
+    #[serde(default)]
+    pub log_odds: f64,
 }
 
-/// Under this margin between the two readings' agreements the decision is a close call:
-/// the views draw the runner-up beside the winner, and the page says so.
-pub const SIDE_CLOSE_MARGIN: f64 = 0.5;
+/// Under this margin (log-odds) between the two readings the decision is a close call: the
+/// other reading is solved too, the views draw it beside the winner, and the page says so.
+pub const SIDE_CLOSE_MARGIN: f64 = 1.0;
 
 impl SideDecision {
-    /// The winner's agreement less the runner-up's, when both readings were solved.
+    /// The winner's log-odds over the runner-up's, when both readings were solved.
     pub fn margin(&self) -> Option<f64> {
-        self.other_agreement.map(|o| self.agreement - o)
+        self.other_agreement.map(|_| self.log_odds)
     }
 
     /// Whether both readings were solved and the margin is under [`SIDE_CLOSE_MARGIN`].

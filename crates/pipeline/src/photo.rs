@@ -218,7 +218,7 @@ pub fn scene(stages: &Stages<'_>, detector: &Detector, options: &PhotoOptions, i
         &own
     };
     let hands = detector.detect_searching(img, o.tiles).map_err(|e| Error::Invalid(format!("{name}: detector: {e}")))?;
-    let found = if hands.is_empty() { vec![] } else { pick(hands.iter().map(crate::reconstruct::Found::from).collect(), o.pick)? };
+    let found = if hands.is_empty() { vec![] } else { pick(hands.iter().map(|h| stages.found(h, img)).collect(), o.pick)? };
     let (cam, from) = camera_for(img.width(), img.height(), o.focal, o.principal, exif_35mm);
     reconstruct(stages, &found, o.solver, cam, from, name, (img.width(), img.height()))
 }

@@ -10,7 +10,7 @@
 //! reflection and so forgives a mirrored hand; they are reported beside, not instead.
 
 use crate::noise::nearest_hand;
-use crate::reconstruct::{Found, Solver, Stages, camera_for, reconstruct};
+use crate::reconstruct::{Solver, Stages, camera_for, reconstruct};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use wildhand_detect::Detector;
@@ -158,6 +158,27 @@ pub struct Report {
     /// The side on annotated photos, when the caller scored them too ([`photo_sides`]).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub photos: Vec<PhotoSide>,
+    /// Each found hand's evidence for its side, as the first solver weighed it: what the
+    /// side's weights are fitted on.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub evidence: Vec<SideEvidence>,
+}
+
+/// One found hand's evidence for its side, beside the truth.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SideEvidence {
+    /// The render is a left hand.
+    pub is_left: bool,
+    /// The detector read a left hand.
+    pub detector_is_left: bool,
+    /// The detector's handedness score (above 0.5: right).
+    pub handedness: f32,
+    /// The detector's reading's agreement with the landmark model's depth.
+    pub agreement: f64,
+    /// The other reading's, where it was solved.
+    pub other_agreement: Option<f64>,
+    /// The side network's log-odds that the hand is left.
+    pub appearance: Option<f64>,
 }
 
 /// One found hand's results: whether the detector read its side right, then per way its
@@ -165,6 +186,7 @@ pub struct Report {
 /// landmark model's relative depth at the first solver's scale and at its own best scale.
 struct Scored {
     detector_side_right: bool,
+    evidence: Option<SideEvidence>,
     ways: Vec<(HandScore, f64, bool)>,
     relative_depth_mm: Option<(f64, f64)>,
 }
@@ -191,10 +213,11 @@ fn one_photo(stages: &Stages<'_>, det: &Detector, p: &Photo, solvers: &[Solver],
     let Some(h) = nearest_hand(&hands, &p.joints2d) else { return Ok(None) };
     let (w, ht) = p.image.dimensions();
     let (cam, from) = camera_for(w, ht, None, None, None);
-    let found = Found::from(h);
+    let found = stages.found(h, &p.image);
     let mut ways = vec![];
     // The first solver's pixels per metre: the hand's scale for the relative depth below.
     let mut scale = None;
+    let mut evidence = None;
     for &solver in solvers {
         let t = std::time::Instant::now();
         let scene = reconstruct(stages, std::slice::from_ref(&found), solver, cam, from, String::new(), (w, ht))?;
@@ -206,6 +229,12 @@ fn one_photo(stages: &Stages<'_>, det: &Detector, p: &Photo, solvers: &[Solver],
         };
         ways.push((score(&joints, &truth.joints, Some(&mesh), &truth.vertices), secs, rec.is_left == p.is_left));
         scale.get_or_insert(rec.s);
+        if evidence.is_none() {
+            evidence = rec.side.as_ref().map(|s| {
+                let (agreement, other_agreement) = if s.reading == "detector" { (s.agreement, s.other_agreement) } else { (s.other_agreement.unwrap_or(f64::NAN), Some(s.agreement)) };
+                SideEvidence { is_left: p.is_left, detector_is_left: s.detector_is_left, handedness: s.handedness, agreement, other_agreement, appearance: found.appearance }
+            });
+        }
     }
     // The relative depth is in the image's pixels: metres at the hand's scale, and at the
     // least-squares scale of its own (both relative to the wrist).
@@ -217,7 +246,7 @@ fn one_photo(stages: &Stages<'_>, det: &Detector, p: &Photo, solvers: &[Solver],
         (depth_error_mm(&d, &g), depth_error_mm(&best, &g))
     });
     ways.push((score(&h.world, &truth.joints, None, &truth.vertices), det_secs, h.is_left == p.is_left));
-    Ok(Some(Scored { detector_side_right: h.is_left == p.is_left, ways, relative_depth_mm }))
+    Ok(Some(Scored { detector_side_right: h.is_left == p.is_left, evidence, ways, relative_depth_mm }))
 }
 
 /// The side on annotated photos: per photo, whether the annotated hand was found (its
@@ -251,7 +280,7 @@ pub fn photo_sides(stages: &Stages<'_>, det: &Detector, photos: &[(std::path::Pa
             continue;
         };
         let (cam, from) = camera_for(img.width(), img.height(), None, None, None);
-        let scene = reconstruct(stages, &[Found::from(h)], solver, cam, from, image.clone(), img.dimensions())?;
+        let scene = reconstruct(stages, &[stages.found(h, &img)], solver, cam, from, image.clone(), img.dimensions())?;
         let rec = &scene.hands[0];
         out.push(PhotoSide {
             image,
@@ -330,5 +359,6 @@ pub fn run(
         relative_depth_mm: mean(scored.iter().filter_map(|(_, s)| s.relative_depth_mm.map(|d| d.0))),
         relative_depth_best_scale_mm: mean(scored.iter().filter_map(|(_, s)| s.relative_depth_mm.map(|d| d.1))),
         photos: vec![],
+        evidence: scored.iter().filter_map(|(_, s)| s.evidence.clone()).collect(),
     })
 }

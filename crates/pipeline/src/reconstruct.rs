@@ -40,9 +40,12 @@ pub struct Stages<'m> {
     pub fallback_rms: f64,
     /// The fit's flip margin (see [`crate::solve::FLIP_MARGIN`]).
     pub flip_margin: f64,
-    /// Below this agreement with the landmark model's depth the other side is solved too
-    /// (see [`SIDE_AGREEMENT_MIN`]; `-inf`: the detector's side always stands).
-    pub side_agreement_min: f64,
+    /// How the evidence for each hand's side is weighed ([`SIDE_WEIGHTS`]); `None`: the
+    /// detector's side always stands.
+    pub side: Option<SideWeights>,
+    /// The side network, which reads palm or back from the photo's pixels (the shipped one
+    /// by default; `None`: the side is weighed without it).
+    pub side_net: Option<&'static wildhand_net::side::SideNet>,
 }
 
 impl<'m> Stages<'m> {
@@ -61,9 +64,24 @@ impl<'m> Stages<'m> {
             net,
             fallback_rms: crate::solve::FALLBACK_RMS,
             flip_margin: crate::solve::FLIP_MARGIN,
-            side_agreement_min: SIDE_AGREEMENT_MIN,
+            side: Some(SIDE_WEIGHTS),
+            side_net: Some(shipped_side_net()?),
         })
     }
+
+    /// The hand the detector found in `img`, with the side network's reading of its pixels
+    /// when these stages have one.
+    pub fn found(&self, h: &wildhand_detect::Hand, img: &image::RgbImage) -> Found {
+        let mut f = Found::from(h);
+        f.appearance = self.side_net.and_then(|n| n.left_logit(img, &h.keypoints));
+        f
+    }
+}
+
+/// The shipped side network, read once per process and shared by every caller.
+pub fn shipped_side_net() -> Result<&'static wildhand_net::side::SideNet> {
+    static NET: std::sync::OnceLock<std::result::Result<wildhand_net::side::SideNet, String>> = std::sync::OnceLock::new();
+    NET.get_or_init(|| wildhand_net::side::SideNet::shipped().map_err(|e| e.to_string())).as_ref().map_err(|e| Error::Invalid(e.clone()))
 }
 
 impl Stages<'static> {
@@ -83,16 +101,44 @@ pub fn builtin_right() -> Result<&'static HandModel<f64>> {
         .map_err(|e| Error::Invalid(format!("the built-in hand: {e}")))
 }
 
-/// The agreement with the landmark model's depth under which a hand's other reading (the
-/// other side, its depth mirrored, which projects the same) is solved as well, and kept
-/// when it agrees better. A right hand seen from the back and a left hand seen from the
-/// palm cast the same keypoints; the landmark model's handedness and its depth are two
-/// readings of that choice, and they do not always fail together. Chosen on photo-like
-/// renders (`wildhand bench photos3d`, seeds 777 and 4242; both sides): solving the
-/// other side where the agreement was under 0 raised the side read right (`net-fit`) from
-/// 66% to 80% and from 68% to 77% of the hands found; every annotated hand of the
-/// reference photos agrees at 0.36 or more and keeps its side.
-pub const SIDE_AGREEMENT_MIN: f64 = 0.0;
+/// How the evidence for a hand's side is weighed. A right hand seen from the back and a left
+/// hand seen from the palm cast the same keypoints (each is the other's depth mirror), so
+/// the side is read from three other sources, each a log-odds that the hand is left, and
+/// summed with these weights:
+/// - the side network's reading of the pixels ([`wildhand_net::side`]);
+/// - the detector's handedness score;
+/// - the landmark model's depth: how well the reading agrees with it
+///   ([`depth_agreement`]; the other reading agrees about as much, negated).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SideWeights {
+    /// Per unit of the side network's log-odds.
+    pub appearance: f64,
+    /// Per unit of the detector's handedness log-odds.
+    pub handedness: f64,
+    /// Per unit of depth agreement.
+    pub depth: f64,
+}
+
+impl SideWeights {
+    /// The log-odds that a hand is left: `appearance` is the side network's log-odds (if it
+    /// read the hand), `handedness` the detector's score (above 0.5: right), and
+    /// `depth_left` the depth agreement of the left reading.
+    pub fn left_log_odds(&self, appearance: Option<f64>, handedness: f32, depth_left: f64) -> f64 {
+        let h = (handedness as f64).clamp(1e-4, 1.0 - 1e-4);
+        let h = ((1.0 - h) / h).ln();
+        self.appearance * appearance.unwrap_or(0.0) + self.handedness * h + self.depth * depth_left
+    }
+}
+
+/// The weights of the side's evidence, chosen on photo-like renders of both sides that no
+/// benchmark figure uses (`wildhand bench photos3d --seed 777` and `--seed 4242 --backgrounds
+/// ../shared/reference/backgrounds`, 300 renders each; `scripts/fit_side_weights.py` on their
+/// per-hand evidence; see docs/evaluation.md): 95.6% of their 320 found hands on the right
+/// side, and every hand of the reference photos too (by odds of 2.9 to 1 or more). The
+/// renders give the detector's handedness no weight of its own (its errors there come with
+/// the landmark model's depth, which shares its belief); it keeps a tenth, which costs the
+/// renders nothing, so that a confident score still breaks a near tie.
+pub const SIDE_WEIGHTS: SideWeights = SideWeights { appearance: 0.5, handedness: 0.1, depth: 1.5 };
 
 pub use crate::hand::{SIDE_CLOSE_MARGIN, SideDecision};
 
@@ -140,11 +186,19 @@ pub struct Found {
     pub confidence: Option<f64>,
     /// The landmark model's evidence beyond the keypoints, if it found the hand.
     pub evidence: Option<wildhand_detect::pipeline::Evidence>,
+    /// The side network's log-odds that the hand is left, read from the photo's pixels (see
+    /// [`Stages::found`]).
+    pub appearance: Option<f64>,
 }
 
 impl From<&wildhand_detect::Hand> for Found {
     fn from(h: &wildhand_detect::Hand) -> Found {
-        Found { keypoints: Keypoints2d { points: h.keypoints, confidence: [h.presence as f64; 21], is_left: h.is_left }, confidence: Some(h.presence as f64), evidence: Some(h.evidence()) }
+        Found {
+            keypoints: Keypoints2d { points: h.keypoints, confidence: [h.presence as f64; 21], is_left: h.is_left },
+            confidence: Some(h.presence as f64),
+            evidence: Some(h.evidence()),
+            appearance: None,
+        }
     }
 }
 
@@ -288,16 +342,31 @@ pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera:
         .enumerate()
         .map(|(i, f)| {
             let mut r = placed(&f.keypoints, i)?;
-            if let Some(ev) = &f.evidence {
+            if let (Some(ev), Some(w)) = (&f.evidence, stages.side) {
                 let a = depth_agreement(&r, ev);
-                let mut side = SideDecision { reading: "detector".into(), detector_is_left: f.keypoints.is_left, handedness: ev.handedness, agreement: a, other_agreement: None };
-                // The other reading is a second opinion: if it cannot be solved, the
-                // detector's reading stands.
-                if let Some(other) = (a < stages.side_agreement_min).then(|| placed(&Keypoints2d { is_left: !f.keypoints.is_left, ..f.keypoints.clone() }, i).ok()).flatten() {
+                // The detector's side as a sign: the left reading's agreement is `a` for a
+                // left hand and about `-a` for a right one.
+                let d = if f.keypoints.is_left { 1.0 } else { -1.0 };
+                let odds = w.left_log_odds(f.appearance, ev.handedness, d * a) * d;
+                let mut side = SideDecision {
+                    reading: "detector".into(),
+                    detector_is_left: f.keypoints.is_left,
+                    handedness: ev.handedness,
+                    agreement: a,
+                    other_agreement: None,
+                    appearance: f.appearance,
+                    log_odds: odds,
+                };
+                // The other reading is solved when it wins or comes close; if it cannot be
+                // solved, the detector's reading stands.
+                if let Some(other) = (odds < SIDE_CLOSE_MARGIN).then(|| placed(&Keypoints2d { is_left: !f.keypoints.is_left, ..f.keypoints.clone() }, i).ok()).flatten() {
                     let b = depth_agreement(&other, ev);
+                    // Both agreements known: the left reading's is half their difference.
+                    let odds = w.left_log_odds(f.appearance, ev.handedness, d * (a - b) / 2.0) * d;
                     side.other_agreement = Some(b);
-                    let loser = if b > a {
-                        side.reading = "depth".into();
+                    side.log_odds = odds.abs();
+                    let loser = if odds < 0.0 {
+                        side.reading = "evidence".into();
                         (side.agreement, side.other_agreement) = (b, Some(a));
                         std::mem::replace(&mut r, other)
                     } else {

@@ -206,8 +206,12 @@ fn focal_lengths_by_hand() {
 
 #[test]
 fn hands_are_picked_by_number_or_box() {
-    let hand =
-        |u: f64| Found { keypoints: Keypoints2d { points: std::array::from_fn(|i| [u + i as f64, 100.0 + i as f64]), confidence: [1.0; 21], is_left: false }, confidence: Some(0.9), evidence: None };
+    let hand = |u: f64| Found {
+        keypoints: Keypoints2d { points: std::array::from_fn(|i| [u + i as f64, 100.0 + i as f64]), confidence: [1.0; 21], is_left: false },
+        confidence: Some(0.9),
+        evidence: None,
+        appearance: None,
+    };
     let found = vec![hand(0.0), hand(500.0)];
     assert_eq!(pick(found.clone(), Pick::All).unwrap().len(), 2);
     assert_eq!(pick(found.clone(), Pick::Hand(2)).unwrap()[0].keypoints.points[0][0], 500.0);

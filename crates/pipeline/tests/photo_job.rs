@@ -58,7 +58,7 @@ fn a_scenes_files_are_its_hands_meshes_pictures_and_record() {
     let p = wildhand_render::photo::hand_photo(model, &wildhand_render::synth::Backgrounds::Procedural, &opt, 7).unwrap();
     let k = wildhand_model::keypoint_file::Keypoints2d { points: p.joints2d, confidence: [1.0; 21], is_left: false };
     let (cam, from) = camera_for(320, 240, None, None, None);
-    let found = [Found { keypoints: k, confidence: Some(0.9), evidence: None }];
+    let found = [Found { keypoints: k, confidence: Some(0.9), evidence: None, appearance: None }];
     let scene = reconstruct(&stages, &found, Solver::Net, cam, from, "render.png".into(), (320, 240)).unwrap();
     let out = PhotoOutput { image: p.image.clone(), scene: scene.clone(), faces: model.faces() };
     let names: Vec<String> = out.files(256, None).unwrap().into_iter().map(|(n, _)| n).collect();

@@ -8,7 +8,7 @@ use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::rng::image_seed;
 use wildhand_model::{HandModel, Side};
 use wildhand_pipeline::photos3d::score;
-use wildhand_pipeline::reconstruct::{Found, SIDE_AGREEMENT_MIN, Solver, Stages, camera_for, depth_agreement, pinhole_fitter, reconstruct};
+use wildhand_pipeline::reconstruct::{Found, SideWeights, Solver, Stages, camera_for, depth_agreement, pinhole_fitter, reconstruct};
 use wildhand_render::photo::{PhotoOptions, hand_photo};
 use wildhand_render::synth::Backgrounds;
 
@@ -20,7 +20,9 @@ fn stages(model: &HandModel<f64>) -> Stages<'_> {
         net: Some(wildhand_net::predict::Predictor::shipped(model.data()).unwrap()),
         fallback_rms: wildhand_pipeline::solve::FALLBACK_RMS,
         flip_margin: wildhand_pipeline::solve::FLIP_MARGIN,
-        side_agreement_min: SIDE_AGREEMENT_MIN,
+        // The depth alone decides here: the mechanism, not the shipped weights.
+        side: Some(SideWeights { appearance: 0.0, handedness: 0.0, depth: 4.0 }),
+        side_net: None,
     }
 }
 
@@ -34,7 +36,8 @@ fn evidence(joints: &[[f64; 3]], sign: f64, handedness: f32) -> Evidence {
 /// Every reading of a render's exact keypoints: with the landmark model's depth agreeing,
 /// the detector's side stands and the other is never solved; with its depth mirrored,
 /// the other side is solved, wins, and its depth now follows the evidence, while the
-/// detector's reading is kept as the runner-up.
+/// detector's reading is kept as the runner-up. The weighed odds are the depth's weight
+/// times the agreement.
 #[test]
 fn the_depth_evidence_decides_between_the_two_readings() {
     let model = HandModel::new(builtin(Side::Right)).unwrap();
@@ -46,8 +49,8 @@ fn the_depth_evidence_decides_between_the_two_readings() {
         let t = p.pinhole.as_ref().unwrap();
         let (cam, from) = camera_for(384, 384, None, None, None);
         let k = Keypoints2d { points: p.joints2d, confidence: [1.0; 21], is_left: false };
-        for (sign, want) in [(1.0, "detector"), (-1.0, "depth")] {
-            let found = Found { keypoints: k.clone(), confidence: Some(1.0), evidence: Some(evidence(&t.joints, sign, 0.9)) };
+        for (sign, want) in [(1.0, "detector"), (-1.0, "evidence")] {
+            let found = Found { keypoints: k.clone(), confidence: Some(1.0), evidence: Some(evidence(&t.joints, sign, 0.9)), appearance: None };
             let scene = reconstruct(&st, &[found], Solver::Net, cam, from, String::new(), (384, 384)).unwrap();
             let h = &scene.hands[0];
             let side = h.side.as_ref().unwrap();
@@ -62,11 +65,13 @@ fn the_depth_evidence_decides_between_the_two_readings() {
                 kept += 1;
                 assert!(!h.is_left && side.other_agreement.is_none() && h.runner_up.is_none(), "photo {i}");
                 assert!(side.agreement > 0.5, "photo {i}: agreement {}", side.agreement);
+                assert!((side.log_odds - 4.0 * side.agreement).abs() < 1e-9, "photo {i}: {side:?}");
             } else {
                 flipped += 1;
                 assert!(h.is_left, "photo {i}: the other reading is the left hand");
                 let other = side.other_agreement.unwrap();
                 assert!(side.agreement > other, "photo {i}: {} against {other}", side.agreement);
+                assert!((side.log_odds - 4.0 * (side.agreement - other) / 2.0).abs() < 1e-9, "photo {i}: {side:?}");
                 let r = h.runner_up.as_ref().unwrap();
                 assert!(!r.is_left);
                 // Both readings explain the same keypoints.
@@ -87,7 +92,7 @@ fn solved_render(model: &HandModel<f64>, seed: u64) -> (wildhand_render::photo::
     let p = hand_photo(model, &Backgrounds::Procedural, &PhotoOptions { left_share: 0.0, ..PhotoOptions::photo_like(256) }, seed).unwrap();
     let (cam, from) = camera_for(256, 256, None, None, None);
     let k = Keypoints2d { points: p.joints2d, confidence: [1.0; 21], is_left: false };
-    let scene = reconstruct(&st, &[Found { keypoints: k, confidence: None, evidence: None }], Solver::Net, cam, from, String::new(), (256, 256)).unwrap();
+    let scene = reconstruct(&st, &[Found { keypoints: k, confidence: None, evidence: None, appearance: None }], Solver::Net, cam, from, String::new(), (256, 256)).unwrap();
     (p, scene)
 }
 
@@ -145,13 +150,20 @@ fn the_views_show_a_close_calls_runner_up() {
     let rows = |scene: &wildhand_pipeline::reconstruct::Scene| wildhand_pipeline::reconstruct::pictures(&p.image, scene, model.faces(), 256).1.height();
     let one = rows(&scene);
     let runner = scene.hands[0].clone();
-    let decision =
-        |agreement: f64, other: f64| wildhand_pipeline::reconstruct::SideDecision { reading: "depth".into(), detector_is_left: true, handedness: 0.4, agreement, other_agreement: Some(other) };
+    let decision = |log_odds: f64| wildhand_pipeline::reconstruct::SideDecision {
+        reading: "evidence".into(),
+        detector_is_left: true,
+        handedness: 0.4,
+        agreement: 0.3,
+        other_agreement: Some(-0.2),
+        appearance: Some(-1.0),
+        log_odds,
+    };
     scene.hands[0].runner_up = Some(Box::new(runner));
-    scene.hands[0].side = Some(decision(0.6, -0.5));
+    scene.hands[0].side = Some(decision(2.5));
     assert!(!scene.hands[0].side.as_ref().unwrap().close());
     assert_eq!(rows(&scene), one, "a clear win draws no runner-up");
-    scene.hands[0].side = Some(decision(0.2, -0.1));
+    scene.hands[0].side = Some(decision(0.4));
     assert!(scene.hands[0].side.as_ref().unwrap().close());
     assert_eq!(rows(&scene), 2 * one, "a close call draws its runner-up's row");
 }
@@ -165,12 +177,33 @@ fn a_close_call_is_a_warning() {
     let mut other = h.clone();
     other.is_left = true;
     h.runner_up = Some(Box::new(other));
-    let decision =
-        |agreement: f64, other: f64| wildhand_pipeline::reconstruct::SideDecision { reading: "detector".into(), detector_is_left: false, handedness: 0.6, agreement, other_agreement: Some(other) };
-    h.side = Some(decision(0.9, -0.8));
+    let decision = |log_odds: f64| wildhand_pipeline::reconstruct::SideDecision {
+        reading: "detector".into(),
+        detector_is_left: false,
+        handedness: 0.6,
+        agreement: 0.3,
+        other_agreement: Some(0.1),
+        appearance: None,
+        log_odds,
+    };
+    h.side = Some(decision(3.0));
     assert_eq!(h.warnings().len(), before);
-    h.side = Some(decision(0.3, 0.1));
+    h.side = Some(decision(0.5));
     let w = h.warnings();
     assert_eq!(w.len(), before + 1);
     assert!(w.last().unwrap().contains("close call") && w.last().unwrap().contains("right hand") && w.last().unwrap().contains("left reading"), "{w:?}");
+}
+
+/// The side's log-odds by hand: each source's log-odds that the hand is left, times its
+/// weight.
+#[test]
+fn the_sides_evidence_is_weighed_as_log_odds() {
+    let w = SideWeights { appearance: 2.0, handedness: 0.5, depth: 3.0 };
+    // Handedness 0.8 says right at odds 4 to 1: ln(0.2 / 0.8) = -ln 4 toward left.
+    let want = 2.0 * 1.5 + 0.5 * -(4.0f64.ln()) + 3.0 * -0.25;
+    assert!((w.left_log_odds(Some(1.5), 0.8, -0.25) - want).abs() < 1e-6);
+    // Without the side network its term is absent; an even handedness says nothing.
+    assert!((w.left_log_odds(None, 0.5, 0.5) - 1.5).abs() < 1e-9);
+    // A certain score stays finite.
+    assert!(w.left_log_odds(None, 1.0, 0.0).is_finite() && w.left_log_odds(None, 0.0, 0.0).is_finite());
 }

@@ -285,9 +285,9 @@
       ];
       const sd = rec.side, other = rec.is_left ? 'right' : 'left';
       if (sd) {
-        rows.push(['side decided by', sd.reading === 'depth'
-          ? `the landmark model\u2019s depth: agreement ${fmt(sd.agreement, 2)} against ${fmt(sd.other_agreement, 2)} for the ${other} hand`
-          : `the detector\u2019s handedness (${fmt(sd.handedness, 2)}), depth agreement ${fmt(sd.agreement, 2)}`]);
+        const looks = sd.appearance == null ? 'not read' : `${fmt(1 / (1 + Math.exp(-sd.appearance)), 2)} left`;
+        rows.push(['side decided by', `${sd.reading === 'evidence' ? 'the evidence, against the detector' : 'the detector, with the evidence'}: odds ${fmt(Math.exp(sd.log_odds), 1)} to 1`]);
+        rows.push(['side evidence', `handedness ${fmt(sd.handedness, 2)} right; the pixels ${looks}; depth agreement ${fmt(sd.agreement, 2)}${sd.other_agreement == null ? '' : ` (the ${other} hand ${fmt(sd.other_agreement, 2)})`}`]);
       }
       if (pl) {
         rows.push(['worst joint', `${pl.worst_joint.joint} ${pl.worst_joint.angle}`]);
@@ -296,7 +296,7 @@
       const warnings = [...((pl && pl.warnings) || [])];
       if (h.weak_placement) warnings.push('not placed by the pinhole fit: drawn at the weak-perspective camera\u2019s depth');
       if (h.close_call) {
-        warnings.push(`a close call: the ${other} hand, its depth mirrored, agrees with the landmark model\u2019s depth nearly as well (${fmt(sd.other_agreement, 2)} against ${fmt(sd.agreement, 2)}); it is in hands.json as runner_up, in views.png, and below`);
+        warnings.push(`a close call: the ${other} hand, its depth mirrored, is nearly as likely (odds ${fmt(Math.exp(sd.log_odds), 1)} to 1); it is in hands.json as runner_up, in views.png, and below`);
       }
       const n = k + 1;
       const swap = h.runner_up_glb ? el('label', { class: 'runner-up' }, el('input', { type: 'checkbox', id: `runner-up-${n}` }), ` show the runner-up instead (the ${other} hand, its depth mirrored)`) : null;

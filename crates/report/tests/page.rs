@@ -284,12 +284,19 @@ fn a_close_calls_runner_up_is_embedded_and_a_clear_wins_is_not() {
     let mut s = scene(&m, "close.png");
     let mut other = s.hands[1].clone();
     other.is_left = true;
-    let decision =
-        |agreement: f64, other: f64| wildhand_pipeline::reconstruct::SideDecision { reading: "depth".into(), detector_is_left: true, handedness: 0.4, agreement, other_agreement: Some(other) };
+    let decision = |log_odds: f64| wildhand_pipeline::reconstruct::SideDecision {
+        reading: "evidence".into(),
+        detector_is_left: true,
+        handedness: 0.4,
+        agreement: 0.3,
+        other_agreement: Some(0.1),
+        appearance: Some(-0.5),
+        log_odds,
+    };
     s.hands[0].runner_up = Some(Box::new(other.clone()));
-    s.hands[0].side = Some(decision(0.3, 0.1));
+    s.hands[0].side = Some(decision(0.5));
     s.hands[1].runner_up = Some(Box::new(other.clone()));
-    s.hands[1].side = Some(decision(0.9, -0.9));
+    s.hands[1].side = Some(decision(4.0));
     let d = photo_data(&photo_page(&s, &photo(), m.faces()).unwrap());
     assert!(d.hands[0].close_call && !d.hands[1].close_call);
     assert!(d.hands[1].runner_up_glb.is_none());

@@ -215,7 +215,7 @@ impl<'a> Tracker<'a> {
         det_hands.truncate(self.settings.max_hands);
         self.timing.palm += t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let found: Vec<Found> = det_hands.iter().map(Found::from).collect();
+        let found: Vec<Found> = det_hands.iter().map(|h| self.stages.found(h, img)).collect();
         let scene = wildhand_pipeline::reconstruct::reconstruct(self.stages, &found, self.settings.solver, self.camera, self.focal_from, String::new(), img.dimensions())?;
         self.timing.fit += t.elapsed().as_secs_f64();
         Ok(scene
