@@ -63,8 +63,11 @@ pub struct TrainSideArgs {
 /// `wildhand net train-side`: crops from the folders, the training run, the weights file.
 pub fn train_side(a: TrainSideArgs) -> Result<()> {
     use wildhand_net::side;
-    if a.crops == 0 || !(0.0..=0.5).contains(&a.jitter) {
-        bail!("--crops must be at least 1 and --jitter 0 to 0.5");
+    if a.crops == 0 || a.crops > 16 || !(0.0..=0.5).contains(&a.jitter) {
+        bail!("--crops must be 1 to 16 and --jitter 0 to 0.5, not {} and {}", a.crops, a.jitter);
+    }
+    if a.steps == 0 || !(1..=4096).contains(&a.batch) || !(a.lr.is_finite() && a.lr > 0.0 && a.lr <= 1.0) {
+        bail!("--steps must be at least 1, --batch 1 to 4096 and --lr above 0 and at most 1, not {}, {} and {}", a.steps, a.batch, a.lr);
     }
     let t0 = Instant::now();
     let (mut train, mut photos) = (vec![], 0);

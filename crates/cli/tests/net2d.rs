@@ -167,7 +167,9 @@ fn train_side_writes_a_seeded_weights_file_and_names_bad_input() {
     let out = d.join("c.whs");
     let (ok, _, err) = wildhand(&["net", "train-side", "--data", d.join("nowhere").to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(!ok && err.contains("nowhere") && err.lines().count() == 1, "{err}");
-    let (ok, _, err) = wildhand(&["net", "train-side", "--data", set.to_str().unwrap(), "--out", out.to_str().unwrap(), "--crops", "0"]);
-    assert!(!ok && err.contains("--crops"), "{err}");
+    for (flag, bad) in [("--crops", "0"), ("--lr", "NaN"), ("--batch", "100000"), ("--steps", "0")] {
+        let (ok, _, err) = wildhand(&["net", "train-side", "--data", set.to_str().unwrap(), "--out", out.to_str().unwrap(), flag, bad]);
+        assert!(!ok && err.contains(flag) && err.lines().count() == 1, "{flag} {bad}: {err}");
+    }
     assert!(!out.exists(), "no file after a refusal");
 }

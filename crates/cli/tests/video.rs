@@ -286,3 +286,26 @@ fn a_rendered_clip_is_scored_in_3d() {
     assert!(m["pa_mpjpe_mm"].as_f64().unwrap() <= m["root_aligned_mm"].as_f64().unwrap(), "{m}");
     assert!(m["truth_accel_mm"].as_f64().unwrap() < 10.0, "{m}");
 }
+
+/// A tracked hand takes the photo's side decision on its first frame, not the detector's
+/// handedness alone: rendered seed 44 is a right hand that the detector reads as left (every
+/// frame of its first 48 read left before the side was weighed for a track).
+#[test]
+fn a_tracked_hand_takes_the_weighed_side() {
+    if !have_models() {
+        return;
+    }
+    let d = tmp("track_side");
+    let frames = d.join("frames");
+    let (ok, _, e) = wildhand(&["clip", "--render", "--seed", "44", "--frames", "48", "--out", frames.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{e}");
+    let truth: serde_json::Value = serde_json::from_str(std::fs::read_to_string(d.join("truth.jsonl")).unwrap().lines().next().unwrap()).unwrap();
+    let is_left = truth["hands"][0]["is_left"].as_bool().unwrap();
+    let out = d.join("v");
+    let (ok, _, e) = wildhand(&["video", "--input", frames.to_str().unwrap(), "--fps", "24", "--out", out.to_str().unwrap(), "--no-overlay", "--no-glb", "--quiet"]);
+    assert!(ok, "{e}");
+    let sides: Vec<bool> =
+        std::fs::read_to_string(out.join("frames.jsonl")).unwrap().lines().filter_map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["hands"][0]["hand"]["is_left"].as_bool()).collect();
+    assert!(sides.len() >= 6, "{} frames with the hand", sides.len());
+    assert!(sides.iter().all(|&s| s == is_left), "the truth is {}; read {sides:?}", if is_left { "left" } else { "right" });
+}

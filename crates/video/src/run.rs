@@ -286,7 +286,8 @@ impl<'a> Tracker<'a> {
         for (h, _) in &hands[tracks.len()..] {
             let s = self.settings.keypoints;
             let p = self.settings.params;
-            tracks.push(Track { id: self.next_id, is_left: h.is_left, region: h.region, kp_filter: OneEuro::new(s), param_filter: OneEuro::new(p), prev: None, last_time: time });
+            let is_left = self.side_of(h, img);
+            tracks.push(Track { id: self.next_id, is_left, region: h.region, kp_filter: OneEuro::new(s), param_filter: OneEuro::new(p), prev: None, last_time: time });
             self.next_id += 1;
         }
         let mut out = vec![];
@@ -302,6 +303,20 @@ impl<'a> Tracker<'a> {
         self.tracks = tracks;
         out.sort_by_key(|h| h.track);
         Ok(out)
+    }
+
+    /// A new track's side: the photo's side decision on its first frame (the pixels, the
+    /// handedness and the depth weighed, both readings solved when close; see
+    /// `Stages::side`), kept for the track's life; the detector's when that cannot be made.
+    fn side_of(&self, h: &Hand, img: &RgbImage) -> bool {
+        if self.stages.side.is_none() {
+            return h.is_left;
+        }
+        let found = self.stages.found(h, img);
+        wildhand_pipeline::reconstruct::reconstruct(self.stages, &[found], self.settings.solver, self.camera, self.focal_from, String::new(), img.dimensions())
+            .ok()
+            .and_then(|s| s.hands.first().map(|r| r.is_left))
+            .unwrap_or(h.is_left)
     }
 
     fn solve_tracked(&mut self, tr: &mut Track, h: &Hand, source: &str, time: f64) -> Result<FrameHand> {
