@@ -232,7 +232,7 @@ fn one_photo(stages: &Stages<'_>, det: &Detector, p: &Photo, solvers: &[Solver],
         if evidence.is_none() {
             evidence = rec.side.as_ref().map(|s| {
                 let (agreement, other_agreement) = if s.reading == "detector" { (s.agreement, s.other_agreement) } else { (s.other_agreement.unwrap_or(f64::NAN), Some(s.agreement)) };
-                SideEvidence { is_left: p.is_left, detector_is_left: s.detector_is_left, handedness: s.handedness, agreement, other_agreement, appearance: found.appearance }
+                SideEvidence { is_left: p.is_left, detector_is_left: s.detector_is_left, handedness: s.handedness, agreement, other_agreement, appearance: s.appearance }
             });
         }
     }

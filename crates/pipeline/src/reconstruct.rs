@@ -345,9 +345,11 @@ pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera:
             if let (Some(ev), Some(w)) = (&f.evidence, stages.side) {
                 let a = depth_agreement(&r, ev);
                 // The detector's side as a sign: the left reading's agreement is `a` for a
-                // left hand and about `-a` for a right one.
+                // left hand and about `-a` for a right one. The odds are the detector's
+                // reading's over the other, given the detector's reading's agreement.
                 let d = if f.keypoints.is_left { 1.0 } else { -1.0 };
-                let odds = w.left_log_odds(f.appearance, ev.handedness, d * a) * d;
+                let odds_for = |agreement: f64| w.left_log_odds(f.appearance, ev.handedness, d * agreement) * d;
+                let odds = odds_for(a);
                 let mut side = SideDecision {
                     reading: "detector".into(),
                     detector_is_left: f.keypoints.is_left,
@@ -361,8 +363,9 @@ pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera:
                 // solved, the detector's reading stands.
                 if let Some(other) = (odds < SIDE_CLOSE_MARGIN).then(|| placed(&Keypoints2d { is_left: !f.keypoints.is_left, ..f.keypoints.clone() }, i).ok()).flatten() {
                     let b = depth_agreement(&other, ev);
-                    // Both agreements known: the left reading's is half their difference.
-                    let odds = w.left_log_odds(f.appearance, ev.handedness, d * (a - b) / 2.0) * d;
+                    // Both agreements known: the detector's reading's is taken as half their
+                    // difference.
+                    let odds = odds_for((a - b) / 2.0);
                     side.other_agreement = Some(b);
                     side.log_odds = odds.abs();
                     let loser = if odds < 0.0 {
