@@ -93,6 +93,11 @@ impl Pinhole {
         [[self.focal, 0.0, self.principal[0]], [0.0, self.focal, self.principal[1]], [0.0, 0.0, 1.0]]
     }
 
+    /// The ray through a pixel: the camera-frame point at depth 1 that it images.
+    pub fn ray(&self, p: &[f64; 2]) -> [f64; 3] {
+        [(p[0] - self.principal[0]) / self.focal, (p[1] - self.principal[1]) / self.focal, 1.0]
+    }
+
     /// The image of a camera-frame point, or `None` at or behind the camera.
     pub fn project(&self, p: &[f64; 3]) -> Option<[f64; 2]> {
         (p[2] > 1e-9).then(|| [self.focal * p[0] / p[2] + self.principal[0], self.focal * p[1] / p[2] + self.principal[1]])
@@ -126,6 +131,81 @@ pub fn weak_to_pinhole(weak: &WeakPerspective, rotated: &[[f64; 3]], cam: &Pinho
     [(weak.t[0] - cam.principal[0]) / weak.s, (weak.t[1] - cam.principal[1]) / weak.s, cam.focal / weak.s - cz]
 }
 
+/// The minimal rotation taking the optical axis `(0, 0, 1)` to the direction of `ray`.
+pub fn axis_to_ray(ray: &[f64; 3]) -> Mat3<f64> {
+    let ray = crate::rotation::scale(ray, 1.0 / crate::rotation::norm(ray).max(1e-12));
+    let axis = crate::rotation::cross(&[0.0, 0.0, 1.0], &ray);
+    let sin = crate::rotation::norm(&axis);
+    if sin > 1e-12 { rodrigues(&crate::rotation::scale(&axis, sin.atan2(ray[2]) / sin)) } else { crate::rotation::identity() }
+}
+
+/// A pinhole camera turned about its centre to look straight at a hand, and the
+/// weak-perspective view that a hand seen that way stands for.
+///
+/// A network or a fit that reads keypoints as weak perspective (`s Pi(R X) + t`) misreads
+/// a pinhole's image twice: off the optical axis the hand is seen obliquely, and nearer
+/// joints are drawn larger than farther ones. The turn removes the first: the turned
+/// camera's axis is the ray through the keypoints' mean direction, and a pinhole's
+/// image maps into the turned one exactly (a homography). The second needs each joint's
+/// depth `d` relative to the hand's mean depth `Z`: the pinhole draws it at
+/// `c + (x - c) Z / (Z + d)` where weak perspective draws it at `x`, so
+/// [`FacingView::to_weak`] scales it back by `(Z + d) / Z`. A solve on those keypoints
+/// gives a weak-perspective hand whose pinhole placement in the turned camera is rigid
+/// and closed-form ([`FacingView::place`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FacingView {
+    /// The camera (its own focal length and principal point are the turned camera's).
+    pub camera: Pinhole,
+    /// The rotation taking the camera's frame into the turned camera's.
+    pub turn: Mat3<f64>,
+}
+
+impl FacingView {
+    /// The camera turned to face the mean direction of the rays through `points` (pixels)
+    /// whose `weights` are positive; `None` when none is.
+    pub fn towards(camera: &Pinhole, points: &[[f64; 2]], weights: &[f64]) -> Option<FacingView> {
+        let mut sum = [0.0; 3];
+        for (p, _) in points.iter().zip(weights).filter(|(_, w)| **w > 0.0) {
+            let r = camera.ray(p);
+            let n = crate::rotation::norm(&r);
+            sum = [sum[0] + r[0] / n, sum[1] + r[1] / n, sum[2] + r[2] / n];
+        }
+        let n = crate::rotation::norm(&sum);
+        if n.is_nan() || n <= 0.0 {
+            return None;
+        }
+        Some(FacingView { camera: *camera, turn: crate::rotation::transpose(&axis_to_ray(&sum)) })
+    }
+
+    /// A pixel of the camera's image in the turned camera's image; `None` for a ray at or
+    /// behind the turned camera's image plane.
+    pub fn point(&self, p: &[f64; 2]) -> Option<[f64; 2]> {
+        self.camera.project(&mat_vec(&self.turn, &self.camera.ray(p)))
+    }
+
+    /// A 3D direction or point of the camera's frame in the turned camera's.
+    pub fn turned(&self, p: &[f64; 3]) -> [f64; 3] {
+        mat_vec(&self.turn, p)
+    }
+
+    /// A turned-camera pixel `p` of a joint at depth `d` (metres, relative to the hand's
+    /// mean depth `z`) where weak perspective at that mean depth would draw it.
+    pub fn to_weak(&self, p: &[f64; 2], d: f64, z: f64) -> [f64; 2] {
+        let k = (z + d) / z;
+        let c = self.camera.principal;
+        [c[0] + (p[0] - c[0]) * k, c[1] + (p[1] - c[1]) * k]
+    }
+
+    /// The rigid placement in the camera's frame of a hand solved on [`FacingView::to_weak`]'s
+    /// keypoints: `weak` its camera in the turned view, `rotated` its points `R X`. Its
+    /// points are `rotation * p + translation` in the camera's frame, and the pinhole draws
+    /// each where `weak` does after `to_weak` is undone.
+    pub fn place(&self, weak: &WeakPerspective, rotated: &[[f64; 3]]) -> (Mat3<f64>, [f64; 3]) {
+        let back = crate::rotation::transpose(&self.turn);
+        (back, mat_vec(&back, &weak_to_pinhole(weak, rotated, &self.camera)))
+    }
+}
+
 /// The rigid placement (rotation and translation) of `rotated` (points `R X`, metres) whose
 /// pinhole images best match their weak-perspective images `s Pi(R X) + t`, least squares
 /// in pixels. It starts from [`weak_to_pinhole`] with the points turned to face along the
@@ -142,11 +222,7 @@ pub fn place(weak: &WeakPerspective, rotated: &[[f64; 3]], cam: &Pinhole) -> Pla
     let target: Vec<[f64; 2]> = rotated.iter().map(|p| [weak.s * p[0] + weak.t[0], weak.s * p[1] + weak.t[1]]).collect();
     let t0 = weak_to_pinhole(weak, rotated, cam);
     let mut centre = [c[0] + t0[0], c[1] + t0[1], c[2] + t0[2]];
-    // The minimal rotation taking the optical axis to the ray through the centroid.
-    let ray = crate::rotation::scale(&centre, 1.0 / crate::rotation::norm(&centre).max(1e-12));
-    let axis = crate::rotation::cross(&[0.0, 0.0, 1.0], &ray);
-    let sin = crate::rotation::norm(&axis);
-    let mut rc = if sin > 1e-12 { rodrigues(&crate::rotation::scale(&axis, sin.atan2(ray[2]) / sin)) } else { crate::rotation::identity() };
+    let mut rc = axis_to_ray(&centre);
     let cost = |rc: &Mat3<f64>, centre: &[f64; 3]| placement_residuals(&q, &target, cam, rc, centre).0.iter().map(|r| r * r).sum::<f64>();
     let mut e = cost(&rc, &centre);
     let mut lambda = 1e-6;

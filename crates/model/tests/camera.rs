@@ -90,3 +90,60 @@ fn what_is_left_is_foreshortening_and_shrinks_with_distance() {
     let d = 0.08 * 3f64.sqrt();
     assert!(near.max_px < (1000.0 * d).powi(2) / (2.0 * 800.0), "max {} px", near.max_px);
 }
+
+/// A hand-sized cloud, turned at random, well off the optical axis: its pinhole image, the
+/// turned camera's image and the weak view are related exactly as `FacingView` says.
+#[test]
+fn a_facing_view_undoes_the_pinhole_exactly_given_the_depths() {
+    use wildhand_model::camera::FacingView;
+    use wildhand_model::rotation::mat_vec;
+    let cam = Pinhole { focal: 600.0, principal: [319.5, 239.5] };
+    let mut rng = SplitMix64::new(17);
+    for case in 0..20 {
+        let r = rodrigues(&[rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), rng.range(-2.0, 2.0)]);
+        let centre = [rng.range(-0.25, 0.25), rng.range(-0.2, 0.2), rng.range(0.3, 0.8)];
+        let world: Vec<[f64; 3]> = cloud(&mut rng, 1.0)
+            .iter()
+            .map(|p| {
+                let q = mat_vec(&r, p);
+                [q[0] + centre[0], q[1] + centre[1], q[2] + centre[2]]
+            })
+            .collect();
+        let pixels: Vec<[f64; 2]> = world.iter().map(|p| cam.project(p).unwrap()).collect();
+        let view = FacingView::towards(&cam, &pixels, &[1.0; 21]).unwrap();
+        // The turned camera's image of the pixels is its image of the turned points.
+        let turned: Vec<[f64; 3]> = world.iter().map(|p| view.turned(p)).collect();
+        let mean = |k: usize| turned.iter().map(|p| p[k]).sum::<f64>() / 21.0;
+        let (mx, my, mz) = (mean(0), mean(1), mean(2));
+        // It faces the cloud: the mean ray lies on its axis, so the cloud is about centred.
+        let off = ((mx / mz).powi(2) + (my / mz).powi(2)).sqrt();
+        assert!(off < 0.05, "case {case}: the turned view is {off} off the cloud's centre");
+        for (p, q) in pixels.iter().zip(&turned) {
+            let a = view.point(p).unwrap();
+            let b = cam.project(q).unwrap();
+            assert!((a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9, "case {case}: {a:?} against {b:?}");
+        }
+        // With the true depths, the weak view is the turned points' weak image at the mean depth.
+        let s = cam.focal / mz;
+        let weak = WeakPerspective { rot: [0.0; 3], t: [s * mx + cam.principal[0], s * my + cam.principal[1]], s };
+        let rel: Vec<[f64; 3]> = turned.iter().map(|p| [p[0] - mx, p[1] - my, p[2] - mz]).collect();
+        for (p, q) in pixels.iter().zip(&rel) {
+            let w = view.to_weak(&view.point(p).unwrap(), q[2], mz);
+            let e = weak.project(q);
+            assert!((w[0] - e[0]).abs() < 1e-9 && (w[1] - e[1]).abs() < 1e-9, "case {case}: weak {w:?} against {e:?}");
+        }
+        // And the placement of that weak hand puts every point back where it was.
+        let (rot, t) = view.place(&weak, &rel);
+        for (q, p) in rel.iter().zip(&world) {
+            let b = mat_vec(&rot, q);
+            let back = [b[0] + t[0], b[1] + t[1], b[2] + t[2]];
+            assert!((0..3).all(|k| (back[k] - p[k]).abs() < 1e-12), "case {case}: {back:?} against {p:?}");
+        }
+    }
+}
+
+#[test]
+fn a_facing_view_needs_a_weighted_point() {
+    let cam = Pinhole { focal: 600.0, principal: [319.5, 239.5] };
+    assert!(wildhand_model::camera::FacingView::towards(&cam, &[[10.0, 10.0]; 3], &[0.0; 3]).is_none());
+}
