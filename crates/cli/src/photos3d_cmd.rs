@@ -33,6 +33,9 @@ pub struct BenchPhotos3dArgs {
     /// Weigh the side's evidence without the side network (the pixels' palm or back).
     #[arg(long)]
     no_appearance: bool,
+    /// Place each hand by its pinhole refit alone, not as the view facing it sees it.
+    #[arg(long)]
+    refit_placement: bool,
     /// Annotated photos (image + keypoint JSON of the same name, e.g. ../shared/reference/wild):
     /// the side of each annotated hand, by the detector and by the default solver.
     #[arg(long)]
@@ -69,6 +72,7 @@ pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
     if a.no_appearance {
         stages.side_net = None;
     }
+    stages.facing = !a.refit_placement;
     let bg = wildhand_render::synth::Backgrounds::from_option(a.backgrounds.as_deref())?;
     let opt = wildhand_render::photo::PhotoOptions::photo_like(a.size);
     let bar = if a.report.quiet || a.report.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(a.count as u64) };

@@ -14,7 +14,7 @@ use wildhand_data::crop::CropWindow;
 use wildhand_fit::{Fitter, PinholeStart};
 use wildhand_model::PoseConfig;
 use wildhand_model::anatomy::{Anatomy, Plausibility, Thresholds};
-use wildhand_model::camera::{Pinhole, WeakPerspective, place};
+use wildhand_model::camera::{FacingView, Pinhole, WeakPerspective, place};
 use wildhand_model::data::mirror_axis_angle;
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::mesh_io::Mesh;
@@ -189,9 +189,12 @@ pub struct CameraFrame {
     pub intrinsics: Pinhole,
     /// Where the focal length came from.
     pub focal_from: FocalFrom,
-    /// How the hand was placed: `rigid` (the weak-perspective hand moved as a rigid body)
-    /// or `refit` (then refitted under the pinhole camera to the weak-perspective keypoints,
-    /// so that its image is the overlay's; its shape and pose are its own, below).
+    /// How the hand was placed: `facing` (solved again on its keypoints as a camera turned
+    /// to face the hand sees them, with perspective's depth scaling taken out, and placed
+    /// exactly; see [`FacingView`]), `rigid` (the weak-perspective hand moved as a rigid
+    /// body) or `refit` (then refitted under the pinhole camera to the weak-perspective
+    /// keypoints, so that its image is the overlay's). Under `facing` and `refit` its shape
+    /// and pose are its own, below.
     pub method: String,
     /// The model's rotation into the camera's frame (axis-angle): camera-frame points are
     /// `R_cam X + translation` for the model's points X of `betas` and `pose` below. It is
@@ -355,8 +358,16 @@ impl HandRecord {
     /// near its centre) land within a pixel; see [`HandRecord::place_refit`] for the rest.
     pub fn place(&mut self, cam: Pinhole, focal_from: FocalFrom) {
         let p = place(&self.weak(), &self.joints3d, &cam);
-        let (rc, t) = (p.rotation, p.translation);
-        let shift = |v: &Vec<[f64; 3]>| {
+        // The placement's own figures: its targets are these keypoints' weak images, joints2d.
+        let mut frame = self.moved(p.rotation, p.translation, cam, focal_from, "rigid");
+        (frame.reprojection_rms_px, frame.reprojection_max_px) = (p.rms_px, p.max_px);
+        self.camera = Some(frame);
+    }
+
+    /// This hand moved rigidly into a camera's frame, `rotation * p + translation` for its
+    /// points `p = R X`; its reprojection against `joints2d` measured.
+    fn moved(&self, rc: wildhand_model::rotation::Mat3<f64>, t: [f64; 3], cam: Pinhole, focal_from: FocalFrom, method: &str) -> CameraFrame {
+        let shift = |v: &Vec<[f64; 3]>| -> Vec<[f64; 3]> {
             v.iter()
                 .map(|q| {
                     let w = mat_vec(&rc, q);
@@ -364,21 +375,33 @@ impl HandRecord {
                 })
                 .collect()
         };
-        // The placement's own figures: its targets are these keypoints' weak images, joints2d.
-        let (rms, max) = (p.rms_px, p.max_px);
-        self.camera = Some(CameraFrame {
+        let joints3d = shift(&self.joints3d);
+        let (rms, max) = reprojection(&cam, &joints3d, &self.joints2d);
+        CameraFrame {
             intrinsics: cam,
             focal_from,
-            method: "rigid".into(),
+            method: method.into(),
             rot: log_map(&mat_mul(&rc, &rodrigues(&self.rot))),
             translation: t,
             betas: self.betas.clone(),
             pose: self.pose.clone(),
             vertices: shift(&self.vertices),
-            joints3d: shift(&self.joints3d),
+            joints3d,
             reprojection_rms_px: rms,
             reprojection_max_px: max,
-        });
+        }
+    }
+
+    /// Places the hand in the camera's frame as `solved` lies there: `solved` is the same
+    /// hand solved again on its keypoints taken into `view` ([`FacingView::to_weak`]), so
+    /// that a weak-perspective solve reads them as the pinhole drew them. Its placement is
+    /// rigid and exact ([`FacingView::place`]); the camera-frame hand takes `solved`'s shape
+    /// and pose, and its reprojection is measured against this record's `joints2d`.
+    pub fn place_facing(&mut self, solved: &HandRecord, view: &FacingView, focal_from: FocalFrom) {
+        let (rc, t) = view.place(&solved.weak(), &solved.joints3d);
+        let mut frame = solved.moved(rc, t, view.camera, focal_from, "facing");
+        (frame.reprojection_rms_px, frame.reprojection_max_px) = reprojection(&view.camera, &frame.joints3d, &self.joints2d);
+        self.camera = Some(frame);
     }
 
     /// Places the hand rigidly ([`HandRecord::place`]), then refits it under the pinhole

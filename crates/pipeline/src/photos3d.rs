@@ -162,6 +162,30 @@ pub struct Report {
     /// side's weights are fitted on.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub evidence: Vec<SideEvidence>,
+    /// Each found hand's scores per way (in the rows' order), to find the worst.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub hands: Vec<HandScores>,
+}
+
+/// One found hand's scores.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HandScores {
+    /// The render's index (its seed is `image_seed(seed, render)`).
+    pub render: usize,
+    /// The render is a left hand.
+    pub is_left: bool,
+    /// Per way, in the rows' order: its side read right, and its scores.
+    pub ways: Vec<WayScore>,
+}
+
+/// One way's result on one hand.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WayScore {
+    /// The way read the hand's side right.
+    pub side_right: bool,
+    /// Its scores.
+    #[serde(flatten)]
+    pub score: HandScore,
 }
 
 /// One found hand's evidence for its side, beside the truth.
@@ -317,7 +341,7 @@ pub fn run(
         let p = hand_photo(model, bg, opt, image_seed(seed, i))?;
         left += p.is_left as usize;
         if let Some(s) = one_photo(stages, det, &p, solvers, tiles)? {
-            scored.push((p.is_left, s));
+            scored.push((i as usize, p.is_left, s));
         }
         progress();
     }
@@ -326,7 +350,7 @@ pub fn run(
         .iter()
         .enumerate()
         .map(|(k, name)| {
-            let all: Vec<(bool, &HandScore, f64)> = scored.iter().map(|(_, s)| (s.ways[k].2, &s.ways[k].0, s.ways[k].1)).collect();
+            let all: Vec<(bool, &HandScore, f64)> = scored.iter().map(|(_, _, s)| (s.ways[k].2, &s.ways[k].0, s.ways[k].1)).collect();
             let roots = |keep: &dyn Fn(bool) -> bool| {
                 let mut v: Vec<f64> = all.iter().filter(|a| keep(a.0)).map(|a| a.1.root_mm).collect();
                 (!v.is_empty()).then(|| median(&mut v))
@@ -345,7 +369,7 @@ pub fn run(
         })
         .collect();
     let share = |side: Option<bool>| {
-        let v: Vec<bool> = scored.iter().filter(|(l, _)| side.is_none_or(|s| s == *l)).map(|(_, s)| s.detector_side_right).collect();
+        let v: Vec<bool> = scored.iter().filter(|(_, l, _)| side.is_none_or(|s| s == *l)).map(|(_, _, s)| s.detector_side_right).collect();
         (!v.is_empty()).then(|| v.iter().filter(|&&b| b).count() as f64 / v.len() as f64)
     };
     Ok(Report {
@@ -356,9 +380,10 @@ pub fn run(
         detector_side_accuracy_right: share(Some(false)),
         detector_side_accuracy_left: share(Some(true)),
         rows,
-        relative_depth_mm: mean(scored.iter().filter_map(|(_, s)| s.relative_depth_mm.map(|d| d.0))),
-        relative_depth_best_scale_mm: mean(scored.iter().filter_map(|(_, s)| s.relative_depth_mm.map(|d| d.1))),
+        relative_depth_mm: mean(scored.iter().filter_map(|(_, _, s)| s.relative_depth_mm.map(|d| d.0))),
+        relative_depth_best_scale_mm: mean(scored.iter().filter_map(|(_, _, s)| s.relative_depth_mm.map(|d| d.1))),
         photos: vec![],
-        evidence: scored.iter().filter_map(|(_, s)| s.evidence.clone()).collect(),
+        evidence: scored.iter().filter_map(|(_, _, s)| s.evidence.clone()).collect(),
+        hands: scored.iter().map(|(i, l, s)| HandScores { render: *i, is_left: *l, ways: s.ways.iter().map(|w| WayScore { side_right: w.2, score: w.0.clone() }).collect() }).collect(),
     })
 }

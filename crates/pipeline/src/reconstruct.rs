@@ -9,7 +9,7 @@ use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use wildhand_fit::Fitter;
 use wildhand_model::HandModel;
-use wildhand_model::camera::Pinhole;
+use wildhand_model::camera::{FacingView, Pinhole};
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_net::predict::Predictor;
 
@@ -46,6 +46,9 @@ pub struct Stages<'m> {
     /// The side network, which reads palm or back from the photo's pixels (the shipped one
     /// by default; `None`: the side is weighed without it).
     pub side_net: Option<&'static wildhand_net::side::SideNet>,
+    /// Whether each hand is placed in the camera's frame as the view facing it sees it
+    /// ([`Stages::place`], the default), else by its pinhole refit alone.
+    pub facing: bool,
 }
 
 impl<'m> Stages<'m> {
@@ -66,6 +69,7 @@ impl<'m> Stages<'m> {
             flip_margin: crate::solve::FLIP_MARGIN,
             side: Some(SIDE_WEIGHTS),
             side_net: Some(shipped_side_net()?),
+            facing: true,
         })
     }
 
@@ -265,6 +269,41 @@ impl Stages<'_> {
 }
 
 impl Stages<'_> {
+    /// Places `rec`, solved from keypoints `k`, in `camera`'s frame. Each keypoint is taken
+    /// into the camera turned to face the hand, at the depth `rec` gives it, to where weak
+    /// perspective would draw it ([`FacingView`]); the hand solved again on those (by the
+    /// network when it is loaded, else by `solver`) is placed exactly
+    /// ([`HandRecord::place_facing`]). Where that cannot be done, the hand is placed by its
+    /// pinhole refit ([`HandRecord::place_refit`]).
+    pub fn place(&self, k: &Keypoints2d, rec: &mut HandRecord, solver: Solver, camera: Pinhole, focal_from: FocalFrom) {
+        match self.facing.then(|| self.solve_facing(k, rec, solver, &camera)).flatten() {
+            Some((solved, view)) => rec.place_facing(&solved, &view, focal_from),
+            None => rec.place_refit(&self.pinhole_fitter, camera, focal_from),
+        }
+    }
+
+    /// The hand of `k` solved again in the view facing it, with `rec`'s depths; `None`
+    /// when the view or the solve fails.
+    fn solve_facing(&self, k: &Keypoints2d, rec: &HandRecord, solver: Solver, camera: &Pinhole) -> Option<(HandRecord, FacingView)> {
+        let view = FacingView::towards(camera, &k.points, &k.confidence)?;
+        let z: Vec<f64> = rec.joints3d.iter().map(|p| view.turned(p)[2]).collect();
+        let mean = z.iter().sum::<f64>() / z.len().max(1) as f64;
+        let depth = camera.focal / rec.s;
+        // A joint nearer than a tenth of the hand's depth is no hand a camera sees whole.
+        if !(depth.is_finite() && depth > 0.0) || z.len() != k.points.len() || z.iter().any(|d| depth + d - mean < 0.1 * depth) {
+            return None;
+        }
+        let mut points = k.points;
+        for (p, d) in points.iter_mut().zip(&z) {
+            *p = view.to_weak(&view.point(p)?, d - mean, depth);
+        }
+        // The network reads the facing keypoints wherever it is loaded: in 3D it is the
+        // better reading of the two (the fit's is kept for the image's 2D record).
+        let solver = if self.net.is_some() { Solver::Net } else { solver };
+        let solved = self.solve(&Keypoints2d { points, ..k.clone() }, solver).ok()?;
+        Some((solved, view))
+    }
+
     /// The network's prediction for a right hand's keypoints; an error when it is not loaded.
     pub fn predict(&self, obs: &Keypoints2d) -> Result<wildhand_net::predict::Prediction> {
         let net = self.net.as_ref().ok_or_else(|| Error::Invalid("the network is not loaded (solver net or net-fit)".into()))?;
@@ -334,7 +373,7 @@ pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera:
         let mut r = stages.solve(k, solver).map_err(|e| Error::Invalid(format!("hand {}: {e}", i + 1)))?;
         // The scene's file is the same bytes for the same photo: no timings in it.
         r.seconds = None;
-        r.place_refit(&stages.pinhole_fitter, camera, focal_from);
+        stages.place(k, &mut r, solver, camera, focal_from);
         Ok(r)
     };
     let hands: Vec<HandRecord> = found

@@ -23,6 +23,7 @@ fn stages(model: &HandModel<f64>) -> Stages<'_> {
         // The depth alone decides here: the mechanism, not the shipped weights.
         side: Some(SideWeights { appearance: 0.0, handedness: 0.0, depth: 4.0 }),
         side_net: None,
+        facing: true,
     }
 }
 
