@@ -69,7 +69,10 @@ fn image_1_gives_both_hands_and_the_annotated_one_is_picked() {
         let c = &h["camera"];
         let cam3: Vec<[f64; 3]> = serde_json::from_value(c["joints3d"].clone()).unwrap();
         let reproj: Vec<[f64; 2]> = cam3.iter().map(|p| pinhole(*p, c)).collect();
-        assert!(mean_distance(&reproj, &pts2(&h["joints2d"])) < 2.0, "{}", c["reprojection_rms_px"]);
+        // The camera-frame hand is the network's facing reading, the record the fit's: its
+        // image lies within the network's 2D error of joints2d (4-7 px RMS here).
+        assert_eq!(c["method"], "facing");
+        assert!(mean_distance(&reproj, &pts2(&h["joints2d"])) < 10.0, "{}", c["reprojection_rms_px"]);
         assert!(c["translation"][2].as_f64().unwrap() > 0.5, "in front of the camera");
     }
     assert_eq!(scene["relative"].as_array().unwrap().len(), 1);
@@ -301,14 +304,14 @@ fn a_freihand_folder_gives_the_evaluators_pred_json() {
     // Sample 0: camera-frame keypoints that K projects onto the annotated hand.
     let j: Vec<[f64; 3]> = serde_json::from_value(xyz[0].clone()).unwrap();
     let proj: Vec<[f64; 2]> = j.iter().map(|p| [400.0 * p[0] / p[2] + 160.0, 400.0 * p[1] / p[2] + 160.0]).collect();
-    // Near the detector's keypoints (the fit's residual and the placement's), and as near
-    // the annotation as the detector is (29 px on this small hand, upscaled in the crop).
+    // Near the detector's keypoints (the network's facing reading of them: 8.6 px), and as
+    // near the annotation as the detector is (29 px on this small hand, upscaled in the crop).
     let kp = d.join("kp.json");
     let (ok, _, err) = wildhand(&["detect", "--image", root.join("evaluation/rgb/00000000.jpg").to_str().unwrap(), "--out", kp.to_str().unwrap()]);
     assert!(ok, "{err}");
     let (detected, _) = annotation(&kp);
     let (truth, _) = annotation(&ann);
-    assert!(mean_distance(&proj, &detected) < 8.0, "{}", mean_distance(&proj, &detected));
+    assert!(mean_distance(&proj, &detected) < 12.0, "{}", mean_distance(&proj, &detected));
     assert!(mean_distance(&proj, &truth) < mean_distance(&detected, &truth) + 8.0);
     assert!(j.iter().all(|p| p[2] > 0.05), "in front of the camera (OpenCV's frame)");
     // Sample 1: zeros, as the evaluator needs an entry for every sample.
