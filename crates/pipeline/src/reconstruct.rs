@@ -282,9 +282,9 @@ impl Stages<'_> {
         }
     }
 
-    /// The hand of `k` solved again in the view facing it, with `rec`'s depths; `None`
-    /// when the view or the solve fails.
-    fn solve_facing(&self, k: &Keypoints2d, rec: &HandRecord, solver: Solver, camera: &Pinhole) -> Option<(HandRecord, FacingView)> {
+    /// The hand of `k` solved again in the view facing it, with `rec`'s depths (see
+    /// [`Stages::place`]), and the view; `None` when the view or the solve fails.
+    pub fn solve_facing(&self, k: &Keypoints2d, rec: &HandRecord, solver: Solver, camera: &Pinhole) -> Option<(HandRecord, FacingView)> {
         let view = FacingView::towards(camera, &k.points, &k.confidence)?;
         let z: Vec<f64> = rec.joints3d.iter().map(|p| view.turned(p)[2]).collect();
         let mean = z.iter().sum::<f64>() / z.len().max(1) as f64;

@@ -369,7 +369,12 @@ impl<'a> Tracker<'a> {
         rec.confidence = Some(h.presence as f64);
         rec.detector = Some(h.evidence());
         let t = Instant::now();
-        rec.place_refit(&self.place_fitter, self.camera, self.focal_from);
+        // The smoothed keypoints, read again as the camera facing the hand sees them; the
+        // refit of the smoothed hand where that cannot be done.
+        match st.facing.then(|| st.solve_facing(&k2d, &rec, self.settings.solver, &self.camera)).flatten() {
+            Some((solved, view)) => rec.place_facing(&solved, &view, self.focal_from),
+            None => rec.place_refit(&self.place_fitter, self.camera, self.focal_from),
+        }
         self.timing.place += t.elapsed().as_secs_f64();
         Ok(FrameHand { track: tr.id, source: source.into(), presence: h.presence as f64, landmarks: h.keypoints.to_vec(), keypoints: points.to_vec(), hand: rec })
     }
