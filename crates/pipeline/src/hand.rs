@@ -218,6 +218,19 @@ pub struct CameraFrame {
     pub reprojection_max_px: f64,
 }
 
+impl CameraFrame {
+    /// The hand moved to `translation` as a rigid body (every point shifted alike), its
+    /// reprojection measured again against `joints2d`.
+    pub fn moved_to(&mut self, translation: [f64; 3], joints2d: &[[f64; 2]]) {
+        let d = [translation[0] - self.translation[0], translation[1] - self.translation[1], translation[2] - self.translation[2]];
+        for p in self.joints3d.iter_mut().chain(self.vertices.iter_mut()) {
+            *p = [p[0] + d[0], p[1] + d[1], p[2] + d[2]];
+        }
+        self.translation = translation;
+        (self.reprojection_rms_px, self.reprojection_max_px) = reprojection(&self.intrinsics, &self.joints3d, joints2d);
+    }
+}
+
 /// RMS and largest distance (pixels) between the pinhole images of `points` and `target`.
 fn reprojection(cam: &Pinhole, points: &[[f64; 3]], target: &[[f64; 2]]) -> (f64, f64) {
     let errs: Vec<f64> = points.iter().zip(target).map(|(q, x)| cam.project(q).map_or(f64::INFINITY, |p| ((p[0] - x[0]).powi(2) + (p[1] - x[1]).powi(2)).sqrt())).collect();

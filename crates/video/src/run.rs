@@ -159,6 +159,8 @@ struct Track {
     region: Region,
     kp_filter: OneEuro,
     param_filter: OneEuro,
+    /// Smooths the camera-frame hand's translation (metres; speeds in typical hand sizes).
+    place_filter: OneEuro,
     /// The last frame's fit (unsmoothed), in the right-hand frame the fit works in.
     prev: Option<FitResult>,
     last_time: f64,
@@ -287,7 +289,7 @@ impl<'a> Tracker<'a> {
             let s = self.settings.keypoints;
             let p = self.settings.params;
             let is_left = self.side_of(h, img);
-            tracks.push(Track { id: self.next_id, is_left, region: h.region, kp_filter: OneEuro::new(s), param_filter: OneEuro::new(p), prev: None, last_time: time });
+            tracks.push(Track { id: self.next_id, is_left, region: h.region, kp_filter: OneEuro::new(s), param_filter: OneEuro::new(p), place_filter: OneEuro::new(s), prev: None, last_time: time });
             self.next_id += 1;
         }
         let mut out = vec![];
@@ -374,6 +376,17 @@ impl<'a> Tracker<'a> {
         match st.facing.then(|| st.solve_facing(&k2d, &rec, self.settings.solver, &self.camera)).flatten() {
             Some((solved, view)) => rec.place_facing(&solved, &view, self.focal_from),
             None => rec.place_refit(&self.place_fitter, self.camera, self.focal_from),
+        }
+        // The hand's place is read afresh each frame (its depth from its scale): smoothed as
+        // the keypoints are, a rigid shift of the whole hand.
+        if self.settings.smooth {
+            if start != "warm" {
+                tr.place_filter.reset();
+            }
+            if let Some(c) = rec.camera.as_mut() {
+                let t = tr.place_filter.filter(&c.translation, dt, &[wildhand_model::camera::TYPICAL_HAND_M]);
+                c.moved_to([t[0], t[1], t[2]], &rec.joints2d);
+            }
         }
         self.timing.place += t.elapsed().as_secs_f64();
         Ok(FrameHand { track: tr.id, source: source.into(), presence: h.presence as f64, landmarks: h.keypoints.to_vec(), keypoints: points.to_vec(), hand: rec })
