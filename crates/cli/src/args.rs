@@ -208,6 +208,14 @@ pub fn warn_hand(what: &str, rec: &wildhand_pipeline::hand::HandRecord) {
     }
 }
 
+/// A typed record as the CLI prints and writes its JSON: through a `serde_json::Value`, so
+/// that every object's keys come out sorted (serde_json is built without `preserve_order`),
+/// those of the library records nested in it too, and `f32` numbers widen to `f64` as they
+/// always have. The records declare their fields in that order as well.
+pub fn json_of<T: serde::Serialize>(record: &T) -> Result<serde_json::Value> {
+    Ok(serde_json::to_value(record)?)
+}
+
 /// How each hand is solved (`--solver`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum SolverArg {

@@ -2,7 +2,8 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
-use std::path::PathBuf;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
 use wildhand_data::Root;
 use wildhand_data::crop::{CropOptions, CropWindow};
 
@@ -24,6 +25,26 @@ fn root_name(r: Root) -> &'static str {
     }
 }
 
+/// One line of `wildhand data list`: a sample as the reader gives it. Fields in the order
+/// printed.
+#[derive(Serialize)]
+struct ListLine<'a> {
+    /// The sample's id.
+    id: &'a str,
+    /// Its image.
+    image: &'a Path,
+    /// Whether it is a left hand.
+    is_left: bool,
+    /// Its 2D keypoints, pixels (null if the set has none).
+    joints2d: Option<&'a [[f64; 2]]>,
+    /// Its 3D joints (null if the set has none).
+    joints3d: Option<&'a [[f64; 3]]>,
+    /// Its root joint's name.
+    root: &'static str,
+    /// Which keypoints are labelled visible.
+    visible: &'a [bool],
+}
+
 /// `wildhand data`.
 pub fn data(c: DataCommand) -> Result<()> {
     match c {
@@ -31,10 +52,8 @@ pub fn data(c: DataCommand) -> Result<()> {
             let (_, _, samples) = a.list()?;
             let mut out = String::new();
             for s in samples {
-                out.push_str(
-                    &serde_json::json!({"id": s.id, "image": s.image, "joints2d": s.joints2d, "joints3d": s.joints3d, "visible": s.visible, "is_left": s.is_left, "root": root_name(s.root)})
-                        .to_string(),
-                );
+                let line = ListLine { id: &s.id, image: &s.image, is_left: s.is_left, joints2d: s.joints2d.as_deref(), joints3d: s.joints3d.as_deref(), root: root_name(s.root), visible: &s.visible };
+                out.push_str(&crate::args::json_of(&line)?.to_string());
                 out.push('\n');
             }
             print!("{out}");

@@ -9,7 +9,8 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
-use std::path::PathBuf;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wildhand_fit::{FitOptions, Fitter};
 use wildhand_io::write_atomic;
@@ -50,6 +51,162 @@ pub struct DemoArgs {
     report: crate::args::Report,
 }
 
+/// The demo's summary.json: what it made and how well it did. Fields (here and in the
+/// records within) in the order written.
+#[derive(Serialize)]
+struct Summary {
+    /// How many hands were posed, rendered, masked and fitted.
+    count: usize,
+    /// The files written, by what they are.
+    files: Files,
+    /// The hands posed from the prior.
+    hands: Vec<PosedHand>,
+    /// The hand model: its file, or "built-in".
+    model: String,
+    /// The main job on the rendered photo.
+    photo: PhotoScore,
+    /// The fit's pose space, in words.
+    pose_space: String,
+    /// The random seed.
+    seed: u64,
+    /// The scores on the synthetic images.
+    synthetic: Synthetic,
+    /// The model's vertex count.
+    vertices: usize,
+}
+
+/// summary.json's "files": each of the demo's outputs, relative to its folder.
+#[derive(Serialize)]
+struct Files {
+    /// The synthetic images' exact masks.
+    #[serde(rename = "exact masks")]
+    exact_masks: &'static str,
+    /// The first fit's views.
+    fit_views: &'static str,
+    /// The 2D fits.
+    fits: &'static str,
+    /// The GrabCut masks.
+    #[serde(rename = "grabcut masks")]
+    grabcut_masks: &'static str,
+    /// The rendered photo's hands.
+    hands: &'static str,
+    /// The synthetic images.
+    images: &'static str,
+    /// The posed hands' meshes.
+    meshes: &'static str,
+    /// The hand drawn over the photo.
+    overlay: &'static str,
+    /// The page with the hand in 3D (null with --no-html).
+    page: Option<&'static str>,
+    /// The rendered photo.
+    photo: &'static str,
+    /// The hand from the front, behind and the side.
+    views: &'static str,
+}
+
+impl Files {
+    /// The demo's files, index.html among them unless `no_html`.
+    fn new(no_html: bool) -> Self {
+        Files {
+            exact_masks: "synth/masks/",
+            fit_views: "fit_views_000000.png",
+            fits: "fits/",
+            grabcut_masks: "masks/",
+            hands: "hands.json",
+            images: "synth/images/",
+            meshes: "meshes/",
+            overlay: "overlay.png",
+            page: if no_html { None } else { Some("index.html") },
+            photo: "photo.png",
+            views: "views.png",
+        }
+    }
+}
+
+/// One hand posed from the prior, in summary.json's "hands".
+#[derive(Serialize)]
+struct PosedHand {
+    /// Its shape coefficients.
+    betas: Vec<f64>,
+    /// Its mesh, relative to the demo's folder.
+    mesh: String,
+    /// Its pose coefficients.
+    pose: Vec<f64>,
+    /// Its length from the wrist to the middle finger's tip, metres.
+    wrist_to_middle_tip_m: f64,
+}
+
+/// summary.json's "synthetic": the masks' and the fits' scores on the synthetic images.
+#[derive(Serialize)]
+struct Synthetic {
+    /// The 2D fits' mean keypoint error, pixels.
+    fit2d_mean_error_px: f64,
+    /// The 2D fits' mean root-aligned 3D error, millimetres.
+    fit2d_mean_root_aligned_error_mm: f64,
+    /// The images' folder, relative to the demo's.
+    folder: &'static str,
+    /// The GrabCut masks' mean IoU against the exact masks.
+    grabcut_mean_iou: f64,
+}
+
+/// The main job on the rendered photo, scored against the render's truth (summary.json's
+/// "photo").
+#[derive(Serialize)]
+struct PhotoScore {
+    /// The camera the hand was placed with.
+    camera: PhotoCamera,
+    /// The detector's mean keypoint error, pixels.
+    detector_error_px: f64,
+    /// The reconstruction's mean keypoint error, pixels.
+    error_px: f64,
+    /// The photo, relative to the demo's folder.
+    image: &'static str,
+    /// Which of the seed's renders it is (from 0).
+    render: u64,
+    /// The reconstruction's mean root-aligned 3D error, millimetres.
+    root_aligned_error_mm: f64,
+    /// The random seed.
+    seed: u64,
+    /// The photo's width and height, pixels.
+    size: [u32; 2],
+    /// How the hand was solved.
+    solver: wildhand_pipeline::reconstruct::Solver,
+}
+
+/// The rendered photo's camera and the hand's place in it.
+#[derive(Serialize)]
+struct PhotoCamera {
+    /// The hand's distance from the camera, metres (null if it was not placed).
+    distance_m: Option<f64>,
+    /// The focal length, pixels.
+    focal: f64,
+    /// Where the focal length came from.
+    focal_from: wildhand_pipeline::hand::FocalFrom,
+    /// The placed hand's reprojection error, RMS pixels (null if it was not placed).
+    reprojection_rms_px: Option<f64>,
+}
+
+/// `wildhand demo --json`. Fields in the order printed.
+#[derive(Serialize)]
+struct DemoLine<'a> {
+    /// How many hands were posed, rendered, masked and fitted.
+    count: usize,
+    /// The 2D fits' mean keypoint error on the synthetic images, pixels.
+    fit2d_mean_error_px: f64,
+    /// The 2D fits' mean root-aligned 3D error on them, millimetres.
+    fit2d_mean_root_aligned_error_mm: f64,
+    /// The GrabCut masks' mean IoU on them.
+    grabcut_mean_iou: f64,
+    /// The demo's folder.
+    out: &'a Path,
+    /// The main job on the rendered photo.
+    photo: &'a PhotoScore,
+    /// Wall time of the whole command.
+    seconds: f64,
+    /// summary.json.
+    summary: &'a Path,
+}
+
 /// `wildhand demo`.
 pub fn demo(a: DemoArgs) -> Result<()> {
     let start = Instant::now();
@@ -76,7 +233,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         for ext in ["obj", "glb"] {
             mesh.write(&a.out.join(format!("meshes/hand_{i:02}.{ext}")))?;
         }
-        hands.push(serde_json::json!({"mesh": format!("meshes/hand_{i:02}.obj"), "betas": betas, "pose": pose, "wrist_to_middle_tip_m": dist(&out.keypoints[0..3], &out.keypoints[36..39])}));
+        hands.push(PosedHand { betas, mesh: format!("meshes/hand_{i:02}.obj"), pose, wrist_to_middle_tip_m: dist(&out.keypoints[0..3], &out.keypoints[36..39]) });
     }
     bar.inc(1);
     // 2. Synthetic photos with exact labels and masks.
@@ -126,34 +283,41 @@ pub fn demo(a: DemoArgs) -> Result<()> {
     bar.inc(1);
     let n = scores.len() as f64;
     let (iou, px, mm) = scores.iter().fold((0.0, 0.0, 0.0), |s, x| (s.0 + x.0 / n, s.1 + x.1 / n, s.2 + x.2 / n));
-    let summary = serde_json::json!({
-        "model": a.model.model.as_ref().map_or("built-in".into(), |p| p.display().to_string()),
-        "count": a.count,
-        "seed": a.seed,
-        "vertices": model.num_vertices(),
-        "pose_space": format!("{:?}, hands_mean added, fitted with the plausible objective", fitter.options().pose.space),
-        "photo": main,
-        "hands": hands,
-        "synthetic": {"folder": "synth", "grabcut_mean_iou": iou, "fit2d_mean_error_px": px, "fit2d_mean_root_aligned_error_mm": mm},
-        "files": {"page": if a.no_html { None } else { Some("index.html") }, "photo": "photo.png", "hands": "hands.json", "overlay": "overlay.png", "views": "views.png", "meshes": "meshes/", "images": "synth/images/", "exact masks": "synth/masks/", "grabcut masks": "masks/", "fits": "fits/", "fit_views": "fit_views_000000.png"},
-    });
+    let summary = Summary {
+        count: a.count,
+        files: Files::new(a.no_html),
+        hands,
+        model: a.model.model.as_ref().map_or("built-in".into(), |p| p.display().to_string()),
+        photo: main,
+        pose_space: format!("{:?}, hands_mean added, fitted with the plausible objective", fitter.options().pose.space),
+        seed: a.seed,
+        synthetic: Synthetic { fit2d_mean_error_px: px, fit2d_mean_root_aligned_error_mm: mm, folder: "synth", grabcut_mean_iou: iou },
+        vertices: model.num_vertices(),
+    };
     let summary_path = a.out.join("summary.json");
-    wildhand_io::write_json(&summary_path, &summary)?;
+    wildhand_io::write_json(&summary_path, &crate::args::json_of(&summary)?)?;
     bar.inc(1);
     bar.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
     if a.report.json {
-        println!(
-            "{}",
-            serde_json::json!({"out": a.out, "count": a.count, "seconds": secs, "photo": summary["photo"], "grabcut_mean_iou": iou, "fit2d_mean_error_px": px, "fit2d_mean_root_aligned_error_mm": mm, "summary": summary_path})
-        );
+        let line = DemoLine {
+            count: a.count,
+            fit2d_mean_error_px: px,
+            fit2d_mean_root_aligned_error_mm: mm,
+            grabcut_mean_iou: iou,
+            out: &a.out,
+            photo: &summary.photo,
+            seconds: secs,
+            summary: &summary_path,
+        };
+        println!("{}", crate::args::json_of(&line)?);
     } else if !a.report.quiet {
-        let m = &summary["photo"];
+        let m = &summary.photo;
         println!(
             "demo: reconstructed the hand in a rendered photo (2D error {:.1} px, 3D {:.1} mm root-aligned, {:.2} m from the camera), then posed {} hands, masked (GrabCut IoU {iou:.3}) and fitted them (2D {px:.2} px, 3D {mm:.1} mm) in {secs:.1} s",
-            m["error_px"].as_f64().unwrap_or(f64::NAN),
-            m["root_aligned_error_mm"].as_f64().unwrap_or(f64::NAN),
-            m["camera"]["distance_m"].as_f64().unwrap_or(f64::NAN),
+            m.error_px,
+            m.root_aligned_error_mm,
+            m.camera.distance_m.unwrap_or(f64::NAN),
             a.count
         );
         if a.no_html {
@@ -180,7 +344,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
 /// which the detector finds the hand well (its side right, its keypoints within 6% of the
 /// hand's size: the detector's typical error), reconstructed into `a.out` (photo.png, hands.json,
 /// hand_K.obj/.glb, overlay.png, views.png) and scored against the render's truth.
-fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
+fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<PhotoScore> {
     use wildhand_pipeline::reconstruct::{camera_for, reconstruct};
     let det = a.detector.open_or_fetch(a.report.quiet || a.report.json)?;
     let bg = Backgrounds::from_option(a.backgrounds.as_deref())?;
@@ -219,9 +383,15 @@ fn main_job(a: &DemoArgs, model: &HandModel<f64>) -> Result<serde_json::Value> {
     let px = wildhand_eval::mean_error2d(&r.joints2d, &photo.joints2d);
     let mm = wildhand_eval::mean_root_aligned_mm(&r.joints3d, &photo.joints3d);
     let detected = wildhand_eval::mean_error2d(&hand.keypoints, &photo.joints2d);
-    Ok(serde_json::json!({
-        "image": "photo.png", "seed": a.seed, "render": tries, "size": [w, h], "solver": solver,
-        "detector_error_px": detected, "error_px": px, "root_aligned_error_mm": mm,
-        "camera": {"focal": cam.focal, "focal_from": from, "distance_m": r.camera.as_ref().map(|c| c.translation[2]), "reprojection_rms_px": r.camera.as_ref().map(|c| c.reprojection_rms_px)},
-    }))
+    Ok(PhotoScore {
+        camera: PhotoCamera { distance_m: r.camera.as_ref().map(|c| c.translation[2]), focal: cam.focal, focal_from: from, reprojection_rms_px: r.camera.as_ref().map(|c| c.reprojection_rms_px) },
+        detector_error_px: detected,
+        error_px: px,
+        image: "photo.png",
+        render: tries,
+        root_aligned_error_mm: mm,
+        seed: a.seed,
+        size: [w, h],
+        solver,
+    })
 }

@@ -3,6 +3,7 @@
 use crate::args::{ModelArgs, ModelsArg};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand};
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 use wildhand_detect::{Detector, Hand, models};
 use wildhand_io::write_atomic;
@@ -108,6 +109,59 @@ fn detect_rgb(det: &Detector, img: &image::RgbImage, tiles: usize, dump: Option<
     Ok(hands)
 }
 
+/// `wildhand detect --json` on one photo. Fields in the order printed.
+#[derive(Serialize)]
+struct PhotoSummary<'a> {
+    /// How many hands were found.
+    hands: usize,
+    /// The keypoint file written.
+    out: &'a Path,
+    /// Wall time of the whole command.
+    seconds: f64,
+}
+
+/// `wildhand detect --json` on a folder of photos. Fields in the order printed.
+#[derive(Serialize)]
+struct FolderSummary<'a> {
+    /// How many photos could not be read.
+    failed: usize,
+    /// How many hands were found in all.
+    hands: usize,
+    /// How many photos the folder holds.
+    images: usize,
+    /// How many photos were read and held no hand.
+    no_hand: usize,
+    /// The keypoint files' folder.
+    out: &'a Path,
+    /// Wall time of the whole command.
+    seconds: f64,
+}
+
+/// How `wildhand bench detector-noise` measured a noise model: the model file's
+/// "measured". Fields in the order written.
+#[derive(Serialize)]
+struct Measured<'a> {
+    /// The command line that measured it.
+    command: String,
+    /// The photos' error over the renders'.
+    gain: f64,
+    /// The errors on the annotated photos.
+    photos: &'a wildhand_pipeline::noise::SetReport,
+    /// The errors on the photo-like renders.
+    renders: &'a wildhand_pipeline::noise::SetReport,
+}
+
+/// `wildhand bench detector --json`. Fields in the order printed.
+#[derive(Serialize)]
+struct TimesSummary<'a> {
+    /// The photo timed on.
+    image: &'a Path,
+    /// The GEMM kernels' level, as `{:?}` prints it.
+    kernels: String,
+    /// The median times, one row per thread count.
+    times: &'a [wildhand_detect::timing::ModelTimes],
+}
+
 fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
     let v = wildhand_io::list_files(dir, wildhand_io::PHOTO_EXTENSIONS)?;
     if v.is_empty() {
@@ -128,7 +182,7 @@ pub fn detect(a: DetectArgs) -> Result<()> {
         let hands = detect_rgb(&det, &img, a.models.tiles, a.dump.as_deref())?;
         write_atomic(&a.out, (serde_json::to_string(&wildhand_detect::json::DetectionFile::new(&hands))? + "\n").as_bytes())?;
         if a.report.json {
-            println!("{}", serde_json::json!({"out": a.out, "hands": hands.len(), "seconds": t0.elapsed().as_secs_f64()}));
+            println!("{}", crate::args::json_of(&PhotoSummary { hands: hands.len(), out: &a.out, seconds: t0.elapsed().as_secs_f64() })?);
         } else if !a.report.quiet && hands.is_empty() {
             println!("detect: no hand found in {} ({:.0} ms); wrote {} (no hands)", a.image.display(), t0.elapsed().as_secs_f64() * 1e3, a.out.display());
         } else if !a.report.quiet {
@@ -160,7 +214,7 @@ pub fn detect(a: DetectArgs) -> Result<()> {
     let no_hand = results.iter().flatten().filter(|&&n| n == 0).count();
     let secs = t0.elapsed().as_secs_f64();
     if a.report.json {
-        println!("{}", serde_json::json!({"out": a.out, "images": files.len(), "hands": found, "no_hand": no_hand, "failed": failed, "seconds": secs}));
+        println!("{}", crate::args::json_of(&FolderSummary { failed, hands: found, images: files.len(), no_hand, out: &a.out, seconds: secs })?);
     } else if !a.report.quiet {
         let none = if no_hand > 0 { format!(" ({no_hand} with no hand)") } else { String::new() };
         println!("detect: {found} hands in {} of {} images{none} in {secs:.1} s; keypoints in {}", files.len() - failed - no_hand, files.len(), a.out.display());
@@ -251,7 +305,7 @@ pub fn bench_noise(a: BenchNoiseArgs) -> Result<()> {
         a.backgrounds.as_ref().map(|p| format!(" --backgrounds {}", p.display())).unwrap_or_default(),
         a.drop_rate
     );
-    m.measured = Some(serde_json::json!({"command": command, "renders": r.renders, "photos": r.photos, "gain": r.gain}));
+    m.measured = Some(crate::args::json_of(&Measured { command, gain: r.gain, photos: &r.photos, renders: &r.renders })?);
     if let Some(out) = &a.out {
         wildhand_io::write_json(out, &m)?;
     }
@@ -307,7 +361,7 @@ pub fn bench_detector(a: BenchDetectorArgs) -> Result<()> {
     let img = image::open(&a.image).with_context(|| format!("{}: cannot read the image", a.image.display()))?.to_rgb8();
     let rows = wildhand_detect::timing::time_models(&det, &img, &a.threads, a.reps).map_err(|e| anyhow!("{}: {e}", a.image.display()))?;
     if a.json {
-        println!("{}", serde_json::json!({ "image": a.image, "kernels": format!("{:?}", wildhand_detect::kernels::level()), "times": rows }));
+        println!("{}", crate::args::json_of(&TimesSummary { image: &a.image, kernels: format!("{:?}", wildhand_detect::kernels::level()), times: &rows })?);
         return Ok(());
     }
     println!("{:>7} {:>9} {:>12} {:>10} {:>13}   (median ms of {} runs, {:?} kernels)", "threads", "palm", "landmarks", "detect", "kernel GMAC/s", a.reps, wildhand_detect::kernels::level());

@@ -3,6 +3,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
+use serde::Serialize;
 use std::path::PathBuf;
 use wildhand_data::DatasetName;
 use wildhand_eval::files::Prediction;
@@ -11,6 +12,32 @@ use wildhand_eval::{Align, EvalOptions, Pair, evaluate};
 use wildhand_io::write_atomic;
 
 use crate::args::{ModelArgs, OptionalSet};
+
+/// `wildhand eval --dataset ho3d --json`.
+#[derive(Serialize)]
+struct Ho3dLine<'a> {
+    /// HO3D's official scores (ho3d.json).
+    ho3d: &'a wildhand_eval::ho3d::Scores,
+}
+
+/// A reference curve's AUC over `--range`. Fields in the order printed.
+#[derive(Serialize)]
+struct ReferenceAuc {
+    /// Its AUC.
+    auc: f64,
+    /// The curve's name.
+    curve: String,
+}
+
+/// `wildhand eval --json`. Fields in the order printed.
+#[derive(Serialize)]
+struct EvalLine<'a> {
+    /// metrics.json's record (with "freihand", FreiHAND's official scores, when scored);
+    /// null without a data set.
+    metrics: &'a serde_json::Value,
+    /// The reference curves' AUCs.
+    reference_auc: &'a [ReferenceAuc],
+}
 
 /// 3D alignment choices.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -83,7 +110,7 @@ fn ho3d_eval(a: &EvalArgs) -> Result<()> {
     write_atomic(&a.out.join("scores.txt"), scores.scores_txt().as_bytes())?;
     wildhand_io::write_json(&a.out.join("ho3d.json"), &scores)?;
     if a.json {
-        println!("{}", serde_json::json!({"ho3d": scores}));
+        println!("{}", crate::args::json_of(&Ho3dLine { ho3d: &scores })?);
     } else {
         println!(
             "eval: HO3D (official definitions), {} samples: PA-MPJPE {:.2} mm, PA-MPVPE {}, F@5 {:.3}, F@15 {:.3} (aligned); scale-translation aligned {:.2} cm; wrote scores.txt and ho3d.json in {}",
@@ -223,7 +250,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     let mut aucs = vec![];
     for r in &refs {
         let v = wildhand_eval::auc(&r.thresholds, &r.pck, a.range[0], a.range[1]);
-        aucs.push(serde_json::json!({"curve": r.name, "auc": v}));
+        aucs.push(ReferenceAuc { auc: v, curve: r.name.clone() });
         series_owned.push((format!("{} (AUC {v:.3})", r.name), r.thresholds.clone(), r.pck.clone()));
     }
     if !refs.is_empty() && a.set.dataset.is_none() {
@@ -239,12 +266,12 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     }
     if a.html {
         let svg = std::fs::read_to_string(a.out.join("pck3d.svg")).ok();
-        let refs: Vec<(String, f64)> = aucs.iter().map(|r| (r["curve"].as_str().unwrap_or_default().to_string(), r["auc"].as_f64().unwrap_or(f64::NAN))).collect();
+        let refs: Vec<(String, f64)> = aucs.iter().map(|r| (r.curve.clone(), r.auc)).collect();
         let page = wildhand_report::eval_page(&title, &metrics_json, &refs, svg.as_deref(), &cases)?;
         write_atomic(&a.out.join("index.html"), page.as_bytes())?;
     }
     if a.json {
-        println!("{}", serde_json::json!({"metrics": metrics_json, "reference_auc": aucs}));
+        println!("{}", crate::args::json_of(&EvalLine { metrics: &metrics_json, reference_auc: &aucs })?);
     } else {
         if let Some(m) = metrics_json.as_object() {
             println!(
@@ -258,7 +285,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
             );
         }
         for r in &aucs {
-            println!("reference {}: AUC {}-{} mm = {:.4}", r["curve"].as_str().unwrap_or(""), a.range[0], a.range[1], r["auc"].as_f64().unwrap_or(f64::NAN));
+            println!("reference {}: AUC {}-{} mm = {:.4}", r.curve, a.range[0], a.range[1], r.auc);
         }
     }
     Ok(())

@@ -3,6 +3,7 @@
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use rayon::prelude::*;
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wildhand_fit::settings::{Objective, Settings};
@@ -178,6 +179,84 @@ fn fit_record(what: &str, solved: wildhand_pipeline::solve::Solved, is_left: boo
     Ok((serde_json::to_value(&rec)?, mesh))
 }
 
+/// `wildhand fit2d --json` on one keypoint file. Fields in the order printed.
+#[derive(Serialize)]
+struct FitSummary<'a> {
+    /// The fit's objective (null when the record has none).
+    objective: Option<f64>,
+    /// The fit file written.
+    out: &'a Path,
+    /// Wall time of the whole command.
+    seconds: f64,
+}
+
+/// `wildhand fit2d --json` on many keypoint files. Fields in the order printed.
+#[derive(Serialize)]
+struct BatchSummary<'a> {
+    /// How many inputs could not be fitted.
+    failed: usize,
+    /// How many were fitted.
+    fitted: usize,
+    /// Their mean objective.
+    mean_objective: f64,
+    /// The fits' folder.
+    out: &'a Path,
+    /// Wall time of the whole command.
+    seconds: f64,
+}
+
+/// One line of `wildhand bench fit2d --cases-out`: a synthetic case's keypoints and truth.
+/// Fields in the order written.
+#[derive(Serialize)]
+struct CaseLine<'a> {
+    /// The true shape coefficients.
+    betas: &'a [f64],
+    /// The observed (noisy) keypoints, pixels.
+    joints2d: &'a [[f64; 2]],
+    /// The true pose coefficients.
+    pose: &'a [f64],
+    /// The true camera's axis-angle rotation.
+    rot: [f64; 3],
+    /// The true camera's scale (pixels per metre).
+    s: f64,
+    /// The true camera's image translation (pixels).
+    t: [f64; 2],
+    /// The true keypoints, pixels.
+    truth2d: &'a [[f64; 2]],
+    /// The true joints in 3D, metres.
+    truth3d: &'a [[f64; 3]],
+    /// The observed keypoints' confidences (0 where dropped).
+    visible: &'a [f64],
+}
+
+/// One row of `wildhand bench fit2d --json`: a hypothesis count's accuracy and speed.
+/// Fields in the order printed.
+#[derive(Serialize)]
+struct BenchRow {
+    /// Share of fits with a joint more than 5 degrees beyond its range.
+    beyond_range_share: f64,
+    /// How many cases were fitted.
+    cases: usize,
+    /// Fits per second on all cores.
+    fits_per_s_all_cores: f64,
+    /// Fits per second on one core.
+    fits_per_s_one_core: f64,
+    /// The hypothesis count.
+    hypotheses: usize,
+    /// Mean 2D keypoint error, pixels.
+    mean_2d_px: f64,
+    /// Mean 3D joint error, millimetres.
+    mean_3d_mm: f64,
+    /// Mean objective.
+    mean_objective: f64,
+    /// Mean self-penetration, millimetres.
+    mean_penetration_mm: f64,
+    /// Share of fits whose objective is at most the truth's (within 0.1%).
+    objective_at_most_truth: f64,
+    /// Share of fits within 30 degrees of the true rotation.
+    right_basin: f64,
+}
+
 /// The hand model a fit runs on, with the network that starts it.
 pub enum Decoder {
     /// The shipped network, which decodes into this very model: its copy is the fit's too.
@@ -298,7 +377,7 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
             mesh.write(Path::new(m))?;
         }
         if a.report.json {
-            println!("{}", serde_json::json!({"out": a.out, "objective": v["objective"], "seconds": start.elapsed().as_secs_f64()}));
+            println!("{}", crate::args::json_of(&FitSummary { objective: v["objective"].as_f64(), out: &a.out, seconds: start.elapsed().as_secs_f64() })?);
         } else if !a.report.quiet {
             println!("fit2d: objective {:.3}, {} iterations, {:.3} s; wrote {}", v["objective"].as_f64().unwrap_or(f64::NAN), v["iterations"], start.elapsed().as_secs_f64(), a.out.display());
         }
@@ -329,7 +408,7 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
     let mean = ok.iter().sum::<f64>() / ok.len().max(1) as f64;
     let secs = start.elapsed().as_secs_f64();
     if a.report.json {
-        println!("{}", serde_json::json!({"out": a.out, "fitted": ok.len(), "failed": failed, "mean_objective": mean, "seconds": secs}));
+        println!("{}", crate::args::json_of(&BatchSummary { failed, fitted: ok.len(), mean_objective: mean, out: &a.out, seconds: secs })?);
     } else if !a.report.quiet {
         println!("fit2d: fitted {} of {} in {secs:.1} s ({:.1}/s), mean objective {mean:.2}; fits in {}", ok.len(), inputs.len(), inputs.len() as f64 / secs, a.out.display());
     }
@@ -416,12 +495,18 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
     if let Some(p) = &a.cases_out {
         let mut s = String::new();
         for c in &cases {
-            let line = serde_json::json!({
-                "joints2d": c.observation.points, "visible": c.observation.confidence,
-                "truth2d": c.truth2d, "truth3d": c.truth3d, "rot": c.camera.rot, "t": c.camera.t, "s": c.camera.s,
-                "betas": c.betas, "pose": c.pose,
-            });
-            s.push_str(&line.to_string());
+            let line = CaseLine {
+                betas: &c.betas,
+                joints2d: &c.observation.points,
+                pose: &c.pose,
+                rot: c.camera.rot,
+                s: c.camera.s,
+                t: c.camera.t,
+                truth2d: &c.truth2d,
+                truth3d: &c.truth3d,
+                visible: &c.observation.confidence,
+            };
+            s.push_str(&crate::args::json_of(&line)?.to_string());
             s.push('\n');
         }
         write_atomic(p, s.as_bytes())?;
@@ -462,14 +547,21 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
             n += 1;
         }
         let nf = n.max(1) as f64;
-        let row = serde_json::json!({
-            "hypotheses": h, "cases": n, "mean_2d_px": px / nf, "mean_3d_mm": mm / nf,
-            "right_basin": basin as f64 / nf, "objective_at_most_truth": below as f64 / nf,
-            "fits_per_s_one_core": one, "fits_per_s_all_cores": all, "mean_objective": obj / nf,
-            "beyond_range_share": beyond as f64 / nf, "mean_penetration_mm": pen / nf,
-        });
+        let row = BenchRow {
+            beyond_range_share: beyond as f64 / nf,
+            cases: n,
+            fits_per_s_all_cores: all,
+            fits_per_s_one_core: one,
+            hypotheses: h,
+            mean_2d_px: px / nf,
+            mean_3d_mm: mm / nf,
+            mean_objective: obj / nf,
+            mean_penetration_mm: pen / nf,
+            objective_at_most_truth: below as f64 / nf,
+            right_basin: basin as f64 / nf,
+        };
         if a.json {
-            println!("{row}");
+            println!("{}", crate::args::json_of(&row)?);
         } else {
             println!(
                 "{h:>5} {:>10.2} {:>10.2} {:>10.1} {:>9.1} {one:>12.1} {all:>12.1} {:>10.1} {:>8.2}",

@@ -3,6 +3,7 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use image::GrayImage;
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wildhand_io::write_atomic;
@@ -135,7 +136,7 @@ pub fn mask(a: MaskArgs) -> Result<()> {
         let secs = start.elapsed().as_secs_f64();
         let done = results.len() - failed;
         if a.report.json {
-            println!("{}", serde_json::json!({"out": a.out, "masks": done, "failed": failed, "seconds": secs}));
+            println!("{}", crate::args::json_of(&SetSummary { failed, masks: done, out: &a.out, seconds: secs })?);
         } else if !a.report.quiet {
             println!("mask: {done} of {} masks in {secs:.1} s ({:.1}/s) in {}", results.len(), results.len() as f64 / secs, a.out.display());
         }
@@ -154,9 +155,33 @@ pub fn mask(a: MaskArgs) -> Result<()> {
     let job = Job { id: String::new(), image: image.clone(), keypoints };
     let area = run_one(&job, &a, &a.out, a.seeds.as_deref())?;
     if a.report.json {
-        println!("{}", serde_json::json!({"out": a.out, "foreground_pixels": area, "seconds": start.elapsed().as_secs_f64()}));
+        println!("{}", crate::args::json_of(&ImageSummary { foreground_pixels: area, out: &a.out, seconds: start.elapsed().as_secs_f64() })?);
     } else if !a.report.quiet {
         println!("mask: {area} hand pixels in {:.2} s; wrote {}", start.elapsed().as_secs_f64(), a.out.display());
     }
     Ok(())
+}
+
+/// `wildhand mask --dataset --json`. Fields in the order printed.
+#[derive(Serialize)]
+struct SetSummary<'a> {
+    /// How many images could not be masked.
+    failed: usize,
+    /// How many masks were written.
+    masks: usize,
+    /// The masks' folder.
+    out: &'a Path,
+    /// Wall time of the whole command.
+    seconds: f64,
+}
+
+/// `wildhand mask --image --json`. Fields in the order printed.
+#[derive(Serialize)]
+struct ImageSummary<'a> {
+    /// How many pixels the mask holds as the hand.
+    foreground_pixels: usize,
+    /// The mask written.
+    out: &'a Path,
+    /// Wall time of the whole command.
+    seconds: f64,
 }

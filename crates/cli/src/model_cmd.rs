@@ -3,6 +3,7 @@
 use crate::args::{ModelArgs, PoseSpaceArg};
 use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
+use serde::Serialize;
 use std::path::PathBuf;
 use wildhand_model::mesh_io::Mesh;
 use wildhand_model::{HandModel, Params, PoseConfig, PoseSpace, builtin};
@@ -79,14 +80,51 @@ pub fn model(c: ModelCommand) -> Result<()> {
     }
 }
 
+/// `wildhand model anatomy --json`. Fields (here and in the records within) in the order
+/// printed.
+#[derive(Serialize)]
+struct AnatomyRecord<'a> {
+    /// The capsules checked for self-penetration.
+    capsules: &'a [wildhand_model::anatomy::Capsule],
+    /// Each finger joint's range and rest axes.
+    joints: Vec<JointRecord>,
+    /// The capsule pairs checked for overlap.
+    pairs: &'a [(usize, usize)],
+    /// The fit's band on the phalanx proportions.
+    proportion_band: f64,
+    /// The template's phalanx ratios (middle/proximal, distal/middle), thumb to little.
+    template_ratios: &'a [[f64; 2]; 5],
+}
+
+/// One joint in [`AnatomyRecord`]'s "joints".
+#[derive(Serialize)]
+struct JointRecord {
+    /// Its rest axes.
+    axes: JointAxes,
+    /// Its range.
+    limit: wildhand_model::anatomy::JointLimit,
+}
+
+/// A joint's rest axes, in the model's frame.
+#[derive(Serialize)]
+struct JointAxes {
+    /// The abduction axis.
+    abduction: [f64; 3],
+    /// The flexion axis.
+    flexion: [f64; 3],
+    /// The twist axis.
+    twist: [f64; 3],
+}
+
 /// `wildhand model anatomy`.
 fn anatomy(args: &ModelArgs, json: bool) -> Result<()> {
     use wildhand_model::anatomy::{AXES, Anatomy, LIMITS};
     let model = HandModel::<f64>::new(args.load()?)?;
     let a = Anatomy::new(&model)?;
     if json {
-        let joints: Vec<_> = LIMITS.iter().zip(a.axes()).map(|(l, ax)| serde_json::json!({"limit": l, "axes": {"flexion": ax[0], "abduction": ax[1], "twist": ax[2]}})).collect();
-        println!("{}", serde_json::json!({"joints": joints, "capsules": a.capsules(), "pairs": a.pairs(), "template_ratios": a.template_ratios(), "proportion_band": wildhand_fit::PROPORTION_BAND}));
+        let joints = LIMITS.iter().zip(a.axes()).map(|(l, ax)| JointRecord { axes: JointAxes { abduction: ax[1], flexion: ax[0], twist: ax[2] }, limit: *l }).collect();
+        let record = AnatomyRecord { capsules: a.capsules(), joints, pairs: a.pairs(), proportion_band: wildhand_fit::PROPORTION_BAND, template_ratios: a.template_ratios() };
+        println!("{}", crate::args::json_of(&record)?);
         return Ok(());
     }
     println!("joint ranges, degrees (sources: wildhand_model::anatomy)");

@@ -3,6 +3,7 @@
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand};
+use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
 use wildhand_data::stream::view_sample;
@@ -217,6 +218,44 @@ pub struct BenchNet2dArgs {
     json: bool,
 }
 
+/// One annotated photo in `wildhand bench net2d --photos`: the detector's error and the
+/// network's. Fields in the order printed.
+#[derive(Serialize)]
+struct PhotoRow {
+    /// The detector's mean keypoint error against the annotation, pixels (found only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    detector_px: Option<f64>,
+    /// Whether the detector found a hand.
+    found: bool,
+    /// The network's mean keypoint error from the detector's keypoints, pixels (found only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    network_px: Option<f64>,
+    /// The photo.
+    photo: PathBuf,
+    /// The network's error over the detector's (found only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ratio: Option<f64>,
+}
+
+/// `wildhand bench net2d --json`. Fields in the order printed.
+#[derive(Serialize)]
+struct Net2dRow<'a> {
+    /// How many held-out hands were predicted.
+    cases: usize,
+    /// Root-aligned 3D error, millimetres.
+    epe3d_mm: f64,
+    /// Milliseconds per hand, predicted in one batch.
+    ms_per_hand_batched: f64,
+    /// Milliseconds per hand, predicted one at a time.
+    ms_per_hand_single: f64,
+    /// The detector noise's gain the hands were drawn with.
+    noise_gain: f64,
+    /// PA-MPJPE, millimetres.
+    pa_mpjpe_mm: f64,
+    /// The annotated photos (empty without --photos).
+    photos: &'a [PhotoRow],
+}
+
 /// The mean distance of two keypoint sets over the annotation's labelled points (pixels).
 fn mean_px(a: &[[f64; 2]], b: &wildhand_model::keypoint_file::Keypoints2d) -> f64 {
     let pairs: Vec<f64> = a.iter().zip(&b.points).zip(&b.confidence).filter(|(_, c)| **c > 0.0).map(|((p, q), _)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt()).collect();
@@ -225,20 +264,20 @@ fn mean_px(a: &[[f64; 2]], b: &wildhand_model::keypoint_file::Keypoints2d) -> f6
 
 /// Per photo: the detector's error against the annotation and the network's, from the
 /// detector's hand nearest the annotation.
-fn photo_rows(p: &wildhand_net::predict::Predictor, dir: &std::path::Path, models: &crate::args::ModelsArg) -> Result<Vec<serde_json::Value>> {
+fn photo_rows(p: &wildhand_net::predict::Predictor, dir: &std::path::Path, models: &crate::args::ModelsArg) -> Result<Vec<PhotoRow>> {
     let det = models.open()?;
     let mut rows = vec![];
     for (path, ann) in wildhand_pipeline::noise::annotated_photos(dir)? {
         let img = wildhand_io::photo::load_rgb(&path)?;
         let hands = det.detect_searching(&img, models.tiles).map_err(|e| anyhow!(e))?;
         let Some(h) = hands.iter().min_by(|a, b| mean_px(&a.keypoints, &ann).total_cmp(&mean_px(&b.keypoints, &ann))) else {
-            rows.push(serde_json::json!({"photo": path, "found": false}));
+            rows.push(PhotoRow { detector_px: None, found: false, network_px: None, photo: path, ratio: None });
             continue;
         };
         let k = wildhand_model::keypoint_file::Keypoints2d { points: h.keypoints, confidence: [1.0; 21], is_left: h.is_left };
         let j2 = wildhand_pipeline::predict::keypoint_record(p, &k)?.joints2d;
         let (d, n) = (mean_px(&h.keypoints, &ann), mean_px(&j2, &ann));
-        rows.push(serde_json::json!({"photo": path, "found": true, "detector_px": d, "network_px": n, "ratio": n / d.max(1e-9)}));
+        rows.push(PhotoRow { detector_px: Some(d), found: true, network_px: Some(n), photo: path, ratio: Some(n / d.max(1e-9)) });
     }
     Ok(rows)
 }
@@ -288,20 +327,29 @@ pub fn bench_net2d(a: BenchNet2dArgs) -> Result<()> {
         Some(d) => photo_rows(&p, d, &a.detector)?,
         None => vec![],
     };
-    let row = serde_json::json!({"cases": n, "epe3d_mm": 1000.0 * epe / nf, "pa_mpjpe_mm": 1000.0 * pa / nf, "ms_per_hand_single": 1000.0 * one, "ms_per_hand_batched": 1000.0 * batched, "noise_gain": a.noise.noise_gain, "photos": photos});
     if a.json {
-        println!("{row}");
+        let row = Net2dRow {
+            cases: n,
+            epe3d_mm: 1000.0 * epe / nf,
+            ms_per_hand_batched: 1000.0 * batched,
+            ms_per_hand_single: 1000.0 * one,
+            noise_gain: a.noise.noise_gain,
+            pa_mpjpe_mm: 1000.0 * pa / nf,
+            photos: &photos,
+        };
+        println!("{}", crate::args::json_of(&row)?);
     } else {
         for r in &photos {
-            match r["found"].as_bool() {
-                Some(true) => println!(
+            if r.found {
+                println!(
                     "  {}: detector {:.1} px, network from its keypoints {:.1} px ({:.2}x)",
-                    r["photo"].as_str().unwrap_or(""),
-                    r["detector_px"].as_f64().unwrap_or(f64::NAN),
-                    r["network_px"].as_f64().unwrap_or(f64::NAN),
-                    r["ratio"].as_f64().unwrap_or(f64::NAN)
-                ),
-                _ => println!("  {}: the detector finds no hand", r["photo"].as_str().unwrap_or("")),
+                    r.photo.display(),
+                    r.detector_px.unwrap_or(f64::NAN),
+                    r.network_px.unwrap_or(f64::NAN),
+                    r.ratio.unwrap_or(f64::NAN)
+                );
+            } else {
+                println!("  {}: the detector finds no hand", r.photo.display());
             }
         }
         println!(

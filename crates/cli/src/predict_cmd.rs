@@ -3,6 +3,7 @@
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 use wildhand_data::DatasetName;
 use wildhand_data::crop::{CropOptions, CropWindow};
@@ -72,6 +73,72 @@ pub struct PredictArgs {
     report: crate::args::Report,
 }
 
+/// `wildhand predict --json` on one photo or one keypoint file: where it wrote, and which
+/// of the detector's hands it took when the detector chose. Fields in the order printed.
+#[derive(Serialize)]
+struct PhotoSummary<'a> {
+    /// The hand taken, from 1 (only when the detector chose).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    hand: Option<usize>,
+    /// How many hands the detector found (only when it chose).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    hands_found: Option<usize>,
+    /// The taken hand's side as the detector read it (only when it chose).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    is_left: Option<bool>,
+    /// The output folder.
+    out: &'a Path,
+    /// Wall time of the whole command.
+    seconds: f64,
+}
+
+impl<'a> PhotoSummary<'a> {
+    /// The summary of a prediction written to `out` in `seconds`, with the detector's
+    /// choice when it made one.
+    fn new(out: &'a Path, seconds: f64, taken: Option<Taken>) -> Self {
+        PhotoSummary { hand: taken.map(|h| h.k), hands_found: taken.map(|h| h.found), is_left: taken.map(|h| h.is_left), out, seconds }
+    }
+}
+
+/// `wildhand predict --json` on many inputs (a keypoint folder or file, or a data set).
+/// Fields in the order printed.
+#[derive(Serialize)]
+struct BatchSummary<'a> {
+    /// How many hands were predicted.
+    count: usize,
+    /// How many inputs could not be predicted (keypoint batches only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    failed: Option<usize>,
+    /// The predictions' folder or file.
+    out: &'a Path,
+    /// Wall time of the whole command.
+    seconds: f64,
+}
+
+/// The crop a photo's prediction was made in, as prediction.json's "crop" holds it.
+/// Fields in the order written.
+#[derive(Serialize)]
+struct CropRecord {
+    /// Whether the crop was mirrored (a left hand).
+    mirrored: bool,
+    /// The crop's side in the photo's pixels.
+    side: f64,
+    /// The network's input side in pixels (image networks only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    size: Option<u32>,
+    /// The crop's left edge in the photo's pixels.
+    x0: f64,
+    /// The crop's top edge in the photo's pixels.
+    y0: f64,
+}
+
+impl CropRecord {
+    /// The record of `w`, with its input size when `with_size`.
+    fn of(w: &CropWindow, with_size: bool) -> Self {
+        CropRecord { mirrored: w.mirrored, side: w.side, size: with_size.then_some(w.size), x0: w.x0, y0: w.y0 }
+    }
+}
+
 /// Which of the detector's hands a photo's prediction took.
 #[derive(Clone, Copy)]
 struct Taken {
@@ -134,7 +201,7 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
         let views = wildhand_render::overlay::three_views(&blank, &mesh.vertices, &mesh.faces, s, t);
         wildhand_io::photo::save_png(&views, &a.out.join("views.png"))?;
         if a.report.json {
-            println!("{}", serde_json::json!({"out": a.out, "seconds": secs}));
+            println!("{}", crate::args::json_of(&PhotoSummary::new(&a.out, secs, None))?);
         } else if !a.report.quiet {
             println!("predict: {} in {secs:.3} s; wrote prediction.json, mesh.obj, mesh.glb, overlay.png (the input keypoints and the hand), views.png to {}", path.display(), a.out.display());
         }
@@ -156,7 +223,7 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
                 let mut v = v.clone();
                 if let Some(o) = v.as_object_mut() {
                     o.remove("vertices");
-                    o.insert("id".into(), serde_json::json!(inp.id));
+                    o.insert("id".into(), serde_json::Value::String(inp.id.clone()));
                 }
                 body.push_str(&(serde_json::to_string(&v)? + "\n"));
             }
@@ -168,7 +235,7 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
     }
     let n = inputs.len() - failed;
     if a.report.json {
-        println!("{}", serde_json::json!({"out": a.out, "count": n, "failed": failed, "seconds": secs}));
+        println!("{}", crate::args::json_of(&BatchSummary { count: n, failed: Some(failed), out: &a.out, seconds: secs })?);
     } else if !a.report.quiet {
         println!("predict: {n} of {} hands in {secs:.2} s ({:.3} ms per hand); wrote {}", inputs.len(), 1000.0 * secs / inputs.len().max(1) as f64, a.out.display());
     }
@@ -229,7 +296,7 @@ pub fn run(a: PredictArgs) -> Result<()> {
         }
         let secs = t0.elapsed().as_secs_f64();
         if a.report.json {
-            println!("{}", serde_json::json!({"out": a.out, "count": preds.len(), "seconds": secs}));
+            println!("{}", crate::args::json_of(&BatchSummary { count: preds.len(), failed: None, out: &a.out, seconds: secs })?);
         } else if !a.report.quiet {
             println!("predict: {} samples of {ds} in {secs:.1} s ({:.1}/s); wrote {}", preds.len(), preds.len() as f64 / secs, a.out.display());
         }
@@ -290,7 +357,7 @@ pub fn run(a: PredictArgs) -> Result<()> {
         let (mut v, mesh) = (serde_json::to_value(&rec)?, rec.mesh(p.faces()));
         std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
         if let Some(o) = v.as_object_mut() {
-            o.insert("crop".into(), serde_json::json!({"x0": w.x0, "y0": w.y0, "side": w.side, "mirrored": w.mirrored}));
+            o.insert("crop".into(), crate::args::json_of(&CropRecord::of(&w, false))?);
         }
         write_atomic(&a.out.join("prediction.json"), (serde_json::to_string(&v)? + "\n").as_bytes())?;
         mesh.write(&a.out.join("mesh.obj"))?;
@@ -307,7 +374,7 @@ pub fn run(a: PredictArgs) -> Result<()> {
     let faces = q.faces(p.faces());
     let mut json = serde_json::to_value(&q)?;
     if let Some(o) = json.as_object_mut() {
-        o.insert("crop".into(), serde_json::json!({"x0": w.x0, "y0": w.y0, "side": w.side, "size": w.size, "mirrored": w.mirrored}));
+        o.insert("crop".into(), crate::args::json_of(&CropRecord::of(&w, true))?);
     }
     write_atomic(&a.out.join("prediction.json"), (serde_json::to_string(&json)? + "\n").as_bytes())?;
     let mesh = q.mesh(p.faces());
@@ -342,13 +409,7 @@ fn pictures(
     wildhand_io::photo::save_png(&views, &a.out.join("views.png"))?;
     let secs = t0.elapsed().as_secs_f64();
     if a.report.json {
-        let mut v = serde_json::json!({"out": a.out, "seconds": secs});
-        if let Some(h) = taken {
-            v["hand"] = serde_json::json!(h.k);
-            v["hands_found"] = serde_json::json!(h.found);
-            v["is_left"] = serde_json::json!(h.is_left);
-        }
-        println!("{v}");
+        println!("{}", crate::args::json_of(&PhotoSummary::new(&a.out, secs, taken))?);
     } else if !a.report.quiet {
         let which = taken.map(|h| format!(": {}", h.words())).unwrap_or_default();
         println!("predict: {}{which} in {secs:.2} s; wrote prediction.json, mesh.obj, mesh.glb, overlay.png, views.png to {}", path.display(), a.out.display());

@@ -4,6 +4,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wildhand_eval::files::Benchmark;
@@ -72,6 +73,49 @@ struct Written {
     scene: Scene,
     /// The files, relative to the folder.
     files: Vec<String>,
+}
+
+/// `wildhand reconstruct --json` on photos. Fields in the order printed.
+#[derive(Serialize)]
+struct PhotosSummary<'a> {
+    /// How many photos could not be read or reconstructed.
+    failed: usize,
+    /// How many hands were reconstructed in all.
+    hands: usize,
+    /// How many photos were read and held no hand.
+    no_hand: usize,
+    /// The output folder.
+    out: &'a Path,
+    /// How many photos were given.
+    photos: usize,
+    /// Each photo done, in order.
+    results: Vec<PhotoResult<'a>>,
+    /// Wall time of the whole command.
+    seconds: f64,
+}
+
+/// One photo done, in [`PhotosSummary`]'s "results". Fields in the order printed.
+#[derive(Serialize)]
+struct PhotoResult<'a> {
+    /// The files written, relative to its folder.
+    files: &'a [String],
+    /// How many hands it holds.
+    hands: usize,
+    /// The photo, as its scene names it.
+    image: &'a str,
+}
+
+/// `wildhand reconstruct --dataset --json`. Fields in the order printed.
+#[derive(Serialize)]
+struct DatasetSummary<'a> {
+    /// How many samples had no hand (written as zeros).
+    missing: usize,
+    /// The prediction file written.
+    out: &'a Path,
+    /// How many samples the split holds.
+    samples: usize,
+    /// Wall time of the whole command.
+    seconds: f64,
 }
 
 /// The job's options from the flags; errors name the flag.
@@ -143,7 +187,7 @@ fn on_dataset(a: &ReconstructArgs, st: &PhotoOptions, name: &str, t0: Instant) -
     write_atomic(&path, serde_json::to_string(&pred)?.as_bytes())?;
     let secs = t0.elapsed().as_secs_f64();
     if a.report.json {
-        println!("{}", serde_json::json!({"out": path, "samples": samples.len(), "missing": failed, "seconds": secs}));
+        println!("{}", crate::args::json_of(&DatasetSummary { missing: failed, out: &path, samples: samples.len(), seconds: secs })?);
     } else if !a.report.quiet {
         println!("reconstruct: {} of {} {name} samples in {secs:.1} s ({failed} without a hand, written as zeros); wrote {}", samples.len() - failed, samples.len(), path.display());
     }
@@ -185,8 +229,8 @@ pub fn run(a: ReconstructArgs) -> Result<()> {
     let no_hand = done.iter().filter(|w| w.scene.hands.is_empty()).count();
     let secs = t0.elapsed().as_secs_f64();
     if a.report.json {
-        let per: Vec<serde_json::Value> = done.iter().map(|w| serde_json::json!({"image": w.scene.image, "hands": w.scene.hands.len(), "files": w.files})).collect();
-        println!("{}", serde_json::json!({"out": a.out, "photos": photos.len(), "failed": failed, "no_hand": no_hand, "hands": hands, "seconds": secs, "results": per}));
+        let per = done.iter().map(|w| PhotoResult { files: &w.files, hands: w.scene.hands.len(), image: &w.scene.image }).collect();
+        println!("{}", crate::args::json_of(&PhotosSummary { failed, hands, no_hand, out: &a.out, photos: photos.len(), results: per, seconds: secs })?);
     } else if !a.report.quiet {
         if let (false, Some(w)) = (folder, done.first().filter(|w| w.scene.hands.is_empty())) {
             println!("reconstruct: no hand found in {}; {secs:.2} s; wrote {} (no hands) in {}", a.input.display(), w.files.join(", "), a.out.display());

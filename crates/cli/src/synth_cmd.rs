@@ -5,7 +5,8 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
-use std::path::PathBuf;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wildhand_data::stream::{HeldOutLine, view_sample};
 use wildhand_io::write_atomic;
@@ -79,7 +80,7 @@ pub fn synth(a: SynthArgs) -> Result<()> {
     bar.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
     if a.report.json {
-        println!("{}", serde_json::json!({"out": a.out, "count": a.count, "seconds": secs, "images_per_s": a.count as f64 / secs}));
+        println!("{}", crate::args::json_of(&SynthSummary { count: a.count, images_per_s: a.count as f64 / secs, out: &a.out, seconds: secs })?);
     } else if !a.report.quiet {
         println!("synth: wrote {} images of {} px in {secs:.1} s ({:.0}/s) to {}", a.count, size, a.count as f64 / secs, a.out.display());
     }
@@ -125,9 +126,31 @@ pub fn synth_keypoints(a: SynthKeypointsArgs) -> Result<()> {
     let path = a.out.join("labels.jsonl");
     write_atomic(&path, (lines.join("\n") + "\n").as_bytes())?;
     if a.report.json {
-        println!("{}", serde_json::json!({"out": path, "count": a.count}));
+        println!("{}", crate::args::json_of(&KeypointsSummary { count: a.count, out: &path })?);
     } else if !a.report.quiet {
         println!("synth-keypoints: {} hands (seed {}, noise gain {}); wrote {}", a.count, a.seed, a.noise.noise_gain, path.display());
     }
     Ok(())
+}
+
+/// `wildhand synth --json`. Fields in the order printed.
+#[derive(Serialize)]
+struct SynthSummary<'a> {
+    /// How many images were written.
+    count: usize,
+    /// Images written per second.
+    images_per_s: f64,
+    /// The data set's folder.
+    out: &'a Path,
+    /// Wall time of the whole command.
+    seconds: f64,
+}
+
+/// `wildhand synth-keypoints --json`. Fields in the order printed.
+#[derive(Serialize)]
+struct KeypointsSummary<'a> {
+    /// How many hands were written.
+    count: usize,
+    /// The labels.jsonl written.
+    out: &'a Path,
 }

@@ -3,6 +3,7 @@
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
 use std::path::PathBuf;
 use wildhand_net::config::{DepthName, InputName, TrainConfig};
 use wildhand_net::data::{Source, TrainSet};
@@ -237,7 +238,8 @@ pub fn bench_net(a: BenchNetArgs) -> Result<()> {
     net.size = a.infer_size;
     let infer = wildhand_net::bench::encoder_inference(&net.encoder(), a.infer_batch, a.warmup, 2 * a.reps, &device);
     if a.json {
-        println!("{}", serde_json::json!({"framework": "burn 0.22.1", "device": a.device, "threads": rayon::current_num_threads(), "depth": a.depth, "train": train, "inference": infer}));
+        let record = BenchNetRecord { depth: &a.depth, device: &a.device, framework: "burn 0.22.1", inference: &infer, threads: rayon::current_num_threads(), train: &train };
+        println!("{}", crate::args::json_of(&record)?);
     } else {
         println!(
             "bench net: {} train step, batch {} at {} px: {:.3} s (median of {}); inference, batch {} at {} px: {:.3} s ({} threads)",
@@ -253,4 +255,21 @@ pub fn bench_net(a: BenchNetArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `wildhand bench net --json`. Fields in the order printed.
+#[derive(Serialize)]
+struct BenchNetRecord<'a> {
+    /// The ResNet depth.
+    depth: &'a str,
+    /// The device it ran on.
+    device: &'a str,
+    /// The framework and its version.
+    framework: &'static str,
+    /// The inference times.
+    inference: &'a wildhand_net::bench::Timing,
+    /// The CPU threads.
+    threads: usize,
+    /// The train step's times.
+    train: &'a wildhand_net::bench::Timing,
 }

@@ -2,7 +2,8 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use std::path::PathBuf;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_video::clip::{ClipPath, TruthFrame};
 use wildhand_video::filter::OneEuroSettings;
@@ -310,12 +311,22 @@ pub fn clip(a: ClipArgs) -> Result<()> {
         None => a.out.clone(),
     };
     wildhand_io::write_atomic(&truth_path, lines.as_bytes())?;
-    let json = serde_json::json!({"clip": written, "truth": truth_path, "path": path});
     if a.report.json {
-        println!("{json}");
+        println!("{}", crate::args::json_of(&ClipSummary { clip: &written, path: &path, truth: &truth_path })?);
     } else if !a.report.quiet {
         let from = a.photo.as_ref().map_or_else(|| format!("a rendered hand (seed {}, a key pose every {} s)", a.seed, a.segment), |p| p.display().to_string());
         println!("clip: {} frames of {}x{} at {} fps from {from} to {}, truth in {}", path.frames, path.width, path.height, path.fps, written.display(), truth_path.display());
     }
     Ok(())
+}
+
+/// `wildhand clip --json`. Fields in the order printed.
+#[derive(Serialize)]
+struct ClipSummary<'a> {
+    /// The clip written (a video file or a folder of frames).
+    clip: &'a Path,
+    /// The window's path through the photo.
+    path: &'a ClipPath,
+    /// The truth file written.
+    truth: &'a Path,
 }
