@@ -309,3 +309,39 @@ fn a_tracked_hand_takes_the_weighed_side() {
     assert!(sides.len() >= 6, "{} frames with the hand", sides.len());
     assert!(sides.iter().all(|&s| s == is_left), "the truth is {}; read {sides:?}", if is_left { "left" } else { "right" });
 }
+
+/// A tracked hand's camera frame is read as the camera facing it sees it, from its
+/// smoothed keypoints, and its place is smoothed: on rendered seed 42 it is as near the
+/// truth in 3D as reading every frame afresh, with a fraction of its 3D jitter. (Placed
+/// by the refit of its smoothed weak hand, as before, it was 69 mm root-aligned against
+/// per-frame's 21.)
+#[test]
+fn a_tracked_hand_is_as_near_in_3d_as_per_frame_and_steadier() {
+    if !have_models() {
+        return;
+    }
+    let d = tmp("track_3d");
+    let frames = d.join("frames");
+    let (ok, _, e) = wildhand(&["clip", "--render", "--seed", "42", "--frames", "48", "--out", frames.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{e}");
+    let truth = d.join("truth.jsonl");
+    let score = |mode: Option<&str>, out: &str| {
+        let mut args = vec!["video", "--input", frames.to_str().unwrap(), "--fps", "24", "--truth", truth.to_str().unwrap(), "--no-overlay", "--no-glb", "--json"];
+        let out = d.join(out);
+        args.extend(["--out", out.to_str().unwrap()]);
+        args.extend(mode);
+        let v = run_json(&args);
+        let m = v["summary"]["scores"][0]["model3d"].clone();
+        (m["root_aligned_mm"].as_f64().unwrap(), m["accel_error_mm"].as_f64().unwrap(), out)
+    };
+    let (tracked, tracked_jitter, out) = score(None, "tracked");
+    let (per, per_jitter, _) = score(Some("--per-frame"), "per");
+    assert!(tracked < per + 5.0, "tracked {tracked:.1} mm against per-frame {per:.1} mm root-aligned");
+    assert!(tracked_jitter < 0.5 * per_jitter, "tracked 3D jitter {tracked_jitter:.1} against per-frame {per_jitter:.1} mm/frame^2");
+    let methods: Vec<String> = std::fs::read_to_string(out.join("frames.jsonl"))
+        .unwrap()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["hands"][0]["hand"]["camera"]["method"].as_str().map(String::from))
+        .collect();
+    assert!(!methods.is_empty() && methods.iter().all(|m| m == "facing"), "{methods:?}");
+}
