@@ -177,7 +177,7 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
     let mut preds = p.predict_keypoints_with(&hands, a.mean_hand).into_iter();
     let mut results: Vec<Result<(serde_json::Value, Mesh), String>> = inputs.iter().map(|i| Err(i.keypoints.as_ref().err().cloned().unwrap_or_default())).collect();
     for (i, k) in &ok {
-        results[*i] = preds.next().unwrap_or_else(|| Err("no prediction".into())).map_err(|e| e.to_string()).and_then(|q| record_of(q, k.is_left, p).map_err(|e| format!("{e:#}")));
+        results[*i] = preds.next().map(|r| r.map_err(|e| e.to_string())).unwrap_or_else(|| Err("no prediction".into())).and_then(|q| record_of(q, k.is_left, p).map_err(|e| format!("{e:#}")));
     }
     let secs = t0.elapsed().as_secs_f64();
     if !crate::batch::is_batch(path) {

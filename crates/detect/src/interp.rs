@@ -765,7 +765,7 @@ pub struct Model {
 
 impl Model {
     /// Plans `graph`.
-    pub fn new(graph: Graph) -> Result<Model, String> {
+    pub fn new(graph: Graph) -> crate::Result<Model> {
         Model::with_packs(graph, vec![]).map(|(m, _)| m)
     }
 
@@ -774,7 +774,12 @@ impl Model {
     /// matrix's, packed for this CPU, and their first and last panels hold what packing
     /// would put there (sampled: [`Packed::panel_holds`]); the others are packed. Also
     /// returns how many were taken.
-    pub fn with_packs(mut graph: Graph, cached: Vec<Packed>) -> Result<(Model, usize), String> {
+    pub fn with_packs(graph: Graph, cached: Vec<Packed>) -> crate::Result<(Model, usize)> {
+        Model::plan(graph, cached).map_err(crate::Error::Plan)
+    }
+
+    /// [`Model::with_packs`], its error the interpreter's message.
+    fn plan(mut graph: Graph, cached: Vec<Packed>) -> Result<(Model, usize), String> {
         let mut cached = cached.into_iter();
         let mut reused = 0;
         let nt = graph.tensors.len();
@@ -931,22 +936,22 @@ impl Model {
     /// a hand-over from outside: from outside, a fork costs 15-20 us here, waking the
     /// workers and then the caller, against about 1 us within the pool, and a model runs
     /// about a hundred of them.
-    pub fn run(&self, inputs: &[Value]) -> Result<Vec<Value>, String> {
-        on_pool(|| self.run_inner(inputs.iter().map(Cow::Borrowed).collect(), None))
+    pub fn run(&self, inputs: &[Value]) -> crate::Result<Vec<Value>> {
+        on_pool(|| self.run_inner(inputs.iter().map(Cow::Borrowed).collect(), None)).map_err(crate::Error::Run)
     }
 
     /// [`Model::run`] on inputs it keeps: each becomes its tensor's buffer (no copy), and
     /// goes back to this thread's pool after its last use.
-    pub fn run_owned(&self, inputs: Vec<Value>) -> Result<Vec<Value>, String> {
-        on_pool(|| self.run_inner(inputs.into_iter().map(Cow::Owned).collect(), None))
+    pub fn run_owned(&self, inputs: Vec<Value>) -> crate::Result<Vec<Value>> {
+        on_pool(|| self.run_inner(inputs.into_iter().map(Cow::Owned).collect(), None)).map_err(crate::Error::Run)
     }
 
     /// [`Model::run`], also returning the seconds spent in each operator kind (a fused
     /// addition or PReLU counts with the operator it follows); with `by_shape`, in each
     /// operator kind and input and output shape.
-    pub fn run_profiled(&self, inputs: &[Value], by_shape: bool) -> Result<(Vec<Value>, std::collections::BTreeMap<String, f64>), String> {
+    pub fn run_profiled(&self, inputs: &[Value], by_shape: bool) -> crate::Result<(Vec<Value>, std::collections::BTreeMap<String, f64>)> {
         let mut prof = std::collections::BTreeMap::new();
-        let out = on_pool(|| self.run_inner(inputs.iter().map(Cow::Borrowed).collect(), Some((&mut prof, by_shape))))?;
+        let out = on_pool(|| self.run_inner(inputs.iter().map(Cow::Borrowed).collect(), Some((&mut prof, by_shape)))).map_err(crate::Error::Run)?;
         Ok((out, prof))
     }
 
@@ -1133,12 +1138,12 @@ impl Model {
 
 /// Runs `g` on its inputs; returns every graph output in order. (Plans the graph each
 /// call: a caller that runs it again keeps a [`Model`].)
-pub fn run(g: &Graph, inputs: &[Value]) -> Result<Vec<Value>, String> {
+pub fn run(g: &Graph, inputs: &[Value]) -> crate::Result<Vec<Value>> {
     Model::new(g.clone())?.run(inputs)
 }
 
 /// [`run`], also returning the seconds spent in each operator kind.
-pub fn run_profiled(g: &Graph, inputs: &[Value]) -> Result<(Vec<Value>, std::collections::BTreeMap<String, f64>), String> {
+pub fn run_profiled(g: &Graph, inputs: &[Value]) -> crate::Result<(Vec<Value>, std::collections::BTreeMap<String, f64>)> {
     Model::new(g.clone())?.run_profiled(inputs, false)
 }
 

@@ -29,11 +29,11 @@ pub fn default_dir() -> PathBuf {
 
 /// The hex SHA-256 of a file.
 pub fn sha256(path: &Path) -> Result<String, crate::Error> {
-    let mut f = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut f = std::fs::File::open(path).map_err(|e| crate::Error::io(path, e))?;
     let mut h = Sha256::new();
     let mut buf = vec![0u8; 1 << 16];
     loop {
-        let n = f.read(&mut buf).map_err(|e| format!("{}: {e}", path.display()))?;
+        let n = f.read(&mut buf).map_err(|e| crate::Error::io(path, e))?;
         if n == 0 {
             break;
         }
@@ -48,19 +48,19 @@ pub fn extract_wheel(wheel: &Path, dir: &Path, expected: Option<&str>) -> Result
     if let Some(want) = expected {
         let got = sha256(wheel)?;
         if got != want {
-            return Err(format!("{}: SHA-256 {got}, expected {want} (a different or damaged download)", wheel.display()).into());
+            return Err(crate::Error::WheelHash { wheel: wheel.to_path_buf(), got, expected: want.to_string() });
         }
     }
-    let f = std::fs::File::open(wheel).map_err(|e| format!("{}: {e}", wheel.display()))?;
-    let mut z = zip::ZipArchive::new(f).map_err(|e| format!("{}: not a wheel (zip): {e}", wheel.display()))?;
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let f = std::fs::File::open(wheel).map_err(|e| crate::Error::io(wheel, e))?;
+    let mut z = zip::ZipArchive::new(f).map_err(|err| crate::Error::NotAWheel { wheel: wheel.to_path_buf(), err })?;
+    std::fs::create_dir_all(dir).map_err(|e| crate::Error::io(dir, e))?;
     let mut out = vec![];
     for (inside, name) in FILES {
-        let mut e = z.by_name(inside).map_err(|_| format!("{}: the wheel has no {inside}", wheel.display()))?;
+        let mut e = z.by_name(inside).map_err(|_| crate::Error::WheelLacks { wheel: wheel.to_path_buf(), file: inside })?;
         let mut bytes = vec![];
-        e.read_to_end(&mut bytes).map_err(|err| format!("{}: {inside}: {err}", wheel.display()))?;
+        e.read_to_end(&mut bytes).map_err(|err| crate::Error::WheelRead { wheel: wheel.to_path_buf(), file: inside, err })?;
         let path = dir.join(name);
-        wildhand_io::write_atomic(&path, &bytes).map_err(|e| e.to_string())?;
+        wildhand_io::write_atomic(&path, &bytes)?;
         out.push(path);
     }
     Ok(out)
@@ -69,19 +69,19 @@ pub fn extract_wheel(wheel: &Path, dir: &Path, expected: Option<&str>) -> Result
 /// Downloads the pinned wheel with pip (`python3 -m pip download`, from the package
 /// registry pip is configured for) into `tmp`; returns its path.
 pub fn download_wheel(tmp: &Path) -> Result<PathBuf, crate::Error> {
-    std::fs::create_dir_all(tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    std::fs::create_dir_all(tmp).map_err(|e| crate::Error::io(tmp, e))?;
     let py = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
     let status = std::process::Command::new(&py)
         .args(["-m", "pip", "download", "mediapipe==0.10.14", "--no-deps", "--only-binary", ":all:", "--platform", "manylinux_2_17_x86_64", "--python-version", "311", "--quiet", "-d"])
         .arg(tmp)
         .status()
-        .map_err(|e| format!("cannot run {py} -m pip ({e}); download {WHEEL} yourself and pass it with --wheel"))?;
+        .map_err(|err| crate::Error::Pip { python: py.clone(), err })?;
     if !status.success() {
-        return Err(crate::Error::Fetch(format!("pip could not download mediapipe 0.10.14 ({status}); download {WHEEL} yourself and pass it with --wheel")));
+        return Err(crate::Error::Fetch { status });
     }
     let path = tmp.join(WHEEL);
     if !path.exists() {
-        return Err(format!("pip finished but {} is missing", path.display()).into());
+        return Err(crate::Error::PipNoWheel { path });
     }
     Ok(path)
 }
@@ -92,7 +92,7 @@ pub fn model_paths(dir: &Path, lite: bool) -> Result<(PathBuf, PathBuf), crate::
     let lm = dir.join(if lite { FILES[2].1 } else { FILES[1].1 });
     for p in [&palm, &lm] {
         if !p.exists() {
-            return Err(format!("{}: the hand detector's model is missing; run `wildhand detector fetch` (or set WILDHAND_MODELS to a folder that has it)", p.display()).into());
+            return Err(crate::Error::ModelMissing { path: p.clone() });
         }
     }
     Ok((palm, lm))

@@ -101,16 +101,16 @@ impl PackCache {
     }
 
     /// Writes `packs` (all packed at one level) as this model's cache, atomically.
-    pub fn write(&self, packs: &[&Packed]) -> Result<(), String> {
+    pub fn write(&self, packs: &[&Packed]) -> crate::Result<()> {
         let level = packs.first().map_or(crate::kernels::level(), |p| p.level);
         if packs.iter().any(|p| p.level != level) {
-            return Err("pack cache: matrices packed at different levels".into());
+            return Err(crate::Error::PackLevels);
         }
         let mut head = Vec::with_capacity(HEAD + ENTRY * packs.len());
         head.extend_from_slice(MAGIC);
         head.extend_from_slice(&self.hash.to_le_bytes());
         head.extend_from_slice(&level_code(level).to_le_bytes());
-        head.extend_from_slice(&u32::try_from(packs.len()).map_err(|_| "pack cache: too many matrices")?.to_le_bytes());
+        head.extend_from_slice(&u32::try_from(packs.len()).map_err(|_| crate::Error::PackCount)?.to_le_bytes());
         head.extend_from_slice(&[0; 8]);
         let mut at = (HEAD + ENTRY * packs.len()).next_multiple_of(ALIGN);
         let mut offsets = vec![];
@@ -133,8 +133,8 @@ impl PackCache {
         let sum = xxhash_rust::xxh3::xxh3_64(&out[HEAD..]);
         out[32..40].copy_from_slice(&sum.to_le_bytes());
         if let Some(dir) = self.path.parent() {
-            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            std::fs::create_dir_all(dir).map_err(|e| crate::Error::io(dir, e))?;
         }
-        wildhand_io::write_atomic(&self.path, &out).map_err(|e| e.to_string())
+        Ok(wildhand_io::write_atomic(&self.path, &out)?)
     }
 }

@@ -240,7 +240,8 @@ fn palm_outputs(out: Vec<Value>) -> Result<(Vec<f32>, Vec<f32>), crate::Error> {
             _ => {}
         }
     }
-    Ok((reg.ok_or("palm model: no 18-value regressor output")?, sc.ok_or("palm model: no score output")?))
+    let missing = |output: &str| crate::Error::MissingOutput(output.to_string()).in_model("palm");
+    Ok((reg.ok_or_else(|| missing("18-value regressor output"))?, sc.ok_or_else(|| missing("score output"))?))
 }
 
 /// The letterbox region: the image's long side fits `size`, centred.
@@ -428,17 +429,17 @@ impl Detector {
     /// where that holds them (else packed, and the cache written; one that cannot be
     /// written is passed over: the next process packs again).
     pub(crate) fn plan(
-        palm: impl FnOnce() -> Result<(Graph, Option<PackCache>), String> + Send,
-        landmark: impl FnOnce() -> Result<(Graph, Option<PackCache>), String> + Send,
+        palm: impl FnOnce() -> Result<(Graph, Option<PackCache>), crate::Error> + Send,
+        landmark: impl FnOnce() -> Result<(Graph, Option<PackCache>), crate::Error> + Send,
     ) -> Result<Detector, crate::Error> {
         let shape_ok = |g: &Graph, s: usize| g.inputs.len() == 1 && g.tensors[g.inputs[0]].shape == [1, s, s, 3];
-        let check = |g: Result<(Graph, Option<PackCache>), String>, what: &str, side: usize, outputs: usize| -> Result<Model, String> {
-            let (g, cache) = g.map_err(|e| format!("{what} model: {e}"))?;
+        let check = |g: Result<(Graph, Option<PackCache>), crate::Error>, what: &'static str, side: usize, outputs: usize| -> Result<Model, crate::Error> {
+            let (g, cache) = g.map_err(|e| e.in_model(what))?;
             if !shape_ok(&g, side) || g.outputs.len() != outputs {
-                return Err(format!("{what} model: expected one 1x{side}x{side}x3 input and {outputs} outputs"));
+                return Err(crate::Error::Interface { side, outputs }.in_model(what));
             }
             let cached = cache.as_ref().map(PackCache::read).unwrap_or_default();
-            let (model, reused) = Model::with_packs(g, cached).map_err(|e| format!("{what} model: {e}"))?;
+            let (model, reused) = Model::with_packs(g, cached).map_err(|e| e.in_model(what))?;
             let packs = model.packs();
             if let Some(c) = &cache
                 && reused < packs.len()
@@ -466,17 +467,17 @@ impl Detector {
 
     /// The landmark model's outputs by name.
     fn landmark_outputs(&self, out: Vec<Value>) -> Result<LandmarkOutputs, crate::Error> {
-        let name = |n: &str| -> Result<Vec<f32>, String> {
-            let i = self.landmark.graph().output_named(n).ok_or_else(|| format!("landmark model: no output {n:?}"))?;
+        let name = |n: &str| -> Result<Vec<f32>, crate::Error> {
+            let i = self.landmark.graph().output_named(n).ok_or_else(|| crate::Error::MissingOutput(format!("output {n:?}")).in_model("landmark"))?;
             let k = self.landmark.graph().outputs.iter().position(|&o| o == i).unwrap_or(0);
             Ok(out[k].data.clone())
         };
         let lm = name("Identity")?;
-        let presence = *name("Identity_1")?.first().ok_or("empty presence")?;
-        let handed = *name("Identity_2")?.first().ok_or("empty handedness")?;
+        let presence = *name("Identity_1")?.first().ok_or(crate::Error::EmptyOutput("presence"))?;
+        let handed = *name("Identity_2")?.first().ok_or(crate::Error::EmptyOutput("handedness"))?;
         let world = name("Identity_3")?;
         if lm.len() != 63 || world.len() != 63 {
-            return Err(format!("landmark model: {} landmark and {} world values, expected 63 each", lm.len(), world.len()).into());
+            return Err(crate::Error::LandmarkCount { landmarks: lm.len(), world: world.len() }.in_model("landmark"));
         }
         Ok((lm, presence, handed, world))
     }

@@ -233,15 +233,15 @@ pub fn widen_f16(h: &[half::f16]) -> Vec<f32> {
 
 impl Graph {
     /// Parses a `.tflite` file's bytes; constants are copied out of them.
-    pub fn parse(bytes: &[u8]) -> Result<Graph, String> {
-        Graph::parse_from(bytes, None)
+    pub fn parse(bytes: &[u8]) -> crate::Result<Graph> {
+        Graph::parse_from(bytes, None).map_err(crate::Error::Parse)
     }
 
     /// As [`Graph::parse`], with the fp16 constants (nearly all of a MediaPipe model) left
     /// in `bytes` as views, not copied: the graph holds the bytes until a
     /// [`crate::interp::Model`] has planned it.
-    pub fn parse_shared(bytes: bytes::Bytes) -> Result<Graph, String> {
-        Graph::parse_from(&bytes, Some(&bytes))
+    pub fn parse_shared(bytes: bytes::Bytes) -> crate::Result<Graph> {
+        Graph::parse_from(&bytes, Some(&bytes)).map_err(crate::Error::Parse)
     }
 
     fn parse_from(bytes: &[u8], shared: Option<&bytes::Bytes>) -> Result<Graph, String> {

@@ -120,13 +120,13 @@ fn kernel_on(pools: &[rayon::ThreadPool], rounds: usize) -> Vec<Vec<f64>> {
 /// needs a palm in the photo's single pass), the pools' runs interleaved.
 pub fn time_models(det: &Detector, img: &RgbImage, threads: &[usize], reps: usize) -> Result<Vec<ModelTimes>, crate::Error> {
     if threads.contains(&0) || threads.is_empty() || reps == 0 {
-        return Err("the timing needs at least one thread and one repetition".into());
+        return Err(crate::Error::TimingSettings { threads: threads.to_vec(), reps });
     }
     let pools: Vec<rayon::ThreadPool> =
-        threads.iter().map(|&t| rayon::ThreadPoolBuilder::new().num_threads(t).build().map_err(|e| format!("cannot start {t} threads: {e}"))).collect::<Result<_, _>>()?;
+        threads.iter().map(|&t| rayon::ThreadPoolBuilder::new().num_threads(t).build().map_err(|err| crate::Error::Threads { threads: t, err })).collect::<Result<_, _>>()?;
     let palm_in = warp(img, &letterbox(img), 192);
     let palms = det.palms_with(img, 0)?;
-    let palm = palms.first().ok_or("the timing photo has no palm in the detector's single pass")?;
+    let palm = palms.first().ok_or(crate::Error::NoTimingPalm)?;
     let lm_in = warp(img, &hand_region(palm), 224);
     // The machine's ceiling before and after the models, so that it spans their seconds.
     let mut kernel = kernel_on(&pools, 5);

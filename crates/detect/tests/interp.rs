@@ -177,13 +177,13 @@ fn small_operators_by_hand() {
     // A FULLY_CONNECTED with no outputs, or fewer weights than its shape says.
     for (w_shape, n) in [([0usize, 3usize], 0usize), ([2, 3], 5)] {
         let g = graph(Op::FullyConnected { act: Act::None, keep_dims: false }, &[1, 3], vec![t("w", &w_shape, Some(vec![1.0; n]))], &[1, w_shape[0]]);
-        assert!(run(&g, &[Value { data: vec![1.0; 3], shape: vec![1, 3] }]).unwrap_err().contains("FULLY_CONNECTED"));
+        assert!(run(&g, &[Value { data: vec![1.0; 3], shape: vec![1, 3] }]).unwrap_err().to_string().contains("FULLY_CONNECTED"));
     }
     let mut gp = graph(Op::Pad, &[], vec![t("p", &[0], None)], &[]);
     gp.tensors[1].ints = Some(vec![]);
     assert!(run(&gp, &[Value { data: vec![1.0], shape: vec![] }]).is_err());
     // A wrong input size is refused by name.
-    let e = run(&g, &[Value { data: vec![1.0], shape: vec![1] }]).unwrap_err();
+    let e = run(&g, &[Value { data: vec![1.0], shape: vec![1] }]).unwrap_err().to_string();
     assert!(e.contains("\"x\""), "{e}");
 }
 

@@ -24,12 +24,12 @@ pub const CHECKPOINT_MAGIC: &[u8; 8] = b"WHCKPT01";
 
 /// Reads a checkpoint written by [`crate::train::Trainer::save_checkpoint`].
 pub fn read_checkpoint(path: &Path) -> Result<CheckpointParts, crate::Error> {
-    let b = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let bad = |m: &str| format!("{}: not a wildhand checkpoint ({m})", path.display());
+    let b = std::fs::read(path).map_err(|e| crate::Error::io(path, e))?;
+    let bad = |why: &'static str| crate::Error::NotACheckpoint { path: path.to_path_buf(), why };
     if b.len() < 24 || &b[..8] != CHECKPOINT_MAGIC {
-        return Err(bad("bad header").into());
+        return Err(bad("bad header"));
     }
-    let u64_at = |o: usize| -> Result<u64, String> { b.get(o..o + 8).and_then(|s| s.try_into().ok()).map(u64::from_le_bytes).ok_or_else(|| bad("truncated")) };
+    let u64_at = |o: usize| -> Result<u64, crate::Error> { b.get(o..o + 8).and_then(|s| s.try_into().ok()).map(u64::from_le_bytes).ok_or_else(|| bad("truncated")) };
     let step = u64_at(8)?;
     let lr = f64::from_bits(u64_at(16)?);
     let mut o = 24usize;
@@ -65,6 +65,6 @@ pub fn load_weights_static(enc: Encoder, bytes: &'static [u8], path: &Path) -> R
 }
 
 fn load_record(enc: Encoder, bytes: burn::tensor::Bytes, path: &Path) -> Result<Encoder, crate::Error> {
-    let record = burn::store::ModuleRecord::from_bytes(bytes).map_err(|e| format!("{}: {e:?}", path.display()))?;
-    Ok(enc.try_load_record(record).map_err(|e| format!("{}: the weights do not fit this encoder: {e:?}", path.display()))?)
+    let record = burn::store::ModuleRecord::from_bytes(bytes).map_err(|err| crate::Error::Record { path: path.to_path_buf(), err })?;
+    enc.try_load_record(record).map_err(|err| crate::Error::WeightsMismatch { path: path.to_path_buf(), err })
 }

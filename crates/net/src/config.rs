@@ -211,45 +211,46 @@ pub struct TrainConfig {
 impl TrainConfig {
     /// Checks the values that would otherwise fail deep inside a run.
     pub fn validate(&self) -> Result<(), crate::Error> {
+        use crate::Error;
         let n = &self.net;
         if !(1..=45).contains(&n.pose_components) {
-            return Err(format!("net.pose_components must be 1 to 45, not {}", n.pose_components).into());
+            return Err(Error::Setting { name: "net.pose_components", expected: "1 to 45", value: n.pose_components.to_string() });
         }
         if n.size < 32 {
-            return Err(format!("net.size must be at least 32 pixels, not {}", n.size).into());
+            return Err(Error::Setting { name: "net.size", expected: "at least 32 pixels", value: n.size.to_string() });
         }
         if n.width < 1 {
-            return Err("net.width must be at least 1".into());
+            return Err(Error::AtLeastOne("net.width"));
         }
         let mlp = n.depth == DepthName::Mlp;
         if mlp != (n.input == InputName::Keypoints) {
-            return Err("net.depth = \"mlp\" goes with net.input = \"keypoints\" and only with it".into());
+            return Err(Error::MlpInput);
         }
         if mlp && !(1..=64).contains(&n.blocks) {
-            return Err(format!("net.blocks must be 1 to 64, not {}", n.blocks).into());
+            return Err(Error::Setting { name: "net.blocks", expected: "1 to 64", value: n.blocks.to_string() });
         }
         if let Some(s) = &self.stream {
-            s.validate()?;
+            s.validate().map_err(Error::Stream)?;
             if matches!(n.input, InputName::Rgb | InputName::RgbAnd2d) {
-                return Err("[stream] makes keypoints only: it needs net.input = \"keypoints\" or \"2d\"".into());
+                return Err(Error::StreamInput);
             }
         }
         if self.optim.batch < 1 {
-            return Err("optim.batch must be at least 1".into());
+            return Err(Error::AtLeastOne("optim.batch"));
         }
         if !(self.optim.lr > 0.0 && self.optim.lr.is_finite()) {
-            return Err(format!("optim.lr must be positive, not {}", self.optim.lr).into());
+            return Err(Error::Setting { name: "optim.lr", expected: "positive", value: self.optim.lr.to_string() });
         }
         if let Some(e) = self.optim.lr_end
             && !(e > 0.0 && e.is_finite())
         {
-            return Err(format!("optim.lr_end must be positive, not {e}").into());
+            return Err(Error::Setting { name: "optim.lr_end", expected: "positive", value: e.to_string() });
         }
         if self.optim.steps == 0 {
-            return Err("optim.steps must be at least 1".into());
+            return Err(Error::AtLeastOne("optim.steps"));
         }
         if self.optim.pretrain_steps > self.optim.steps {
-            return Err(format!("optim.pretrain_steps ({}) is more than optim.steps ({})", self.optim.pretrain_steps, self.optim.steps).into());
+            return Err(Error::PretrainSteps { pretrain_steps: self.optim.pretrain_steps, steps: self.optim.steps });
         }
         Ok(())
     }

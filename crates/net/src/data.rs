@@ -133,7 +133,7 @@ impl TrainSet {
             }
         }
         if items.is_empty() {
-            return Err(format!("no samples in {}", dirs.iter().map(|d| d.join("labels.jsonl").display().to_string()).collect::<Vec<_>>().join(", ")).into());
+            return Err(crate::Error::NoSamples { labels: dirs.iter().map(|d| d.join("labels.jsonl")).collect() });
         }
         Ok(TrainSet { items })
     }
@@ -260,10 +260,10 @@ struct One {
     params: Option<Vec<f32>>,
 }
 
-fn load_one(item: &Item, cfg: &TrainConfig, seed: u64) -> Result<One, String> {
+fn load_one(item: &Item, cfg: &TrainConfig, seed: u64) -> Result<One, crate::Error> {
     let n = &cfg.net;
     let size = n.size as u32;
-    let img = wildhand_io::photo::load_rgb(&item.image).map_err(|e| e.to_string())?;
+    let img = wildhand_io::photo::load_rgb(&item.image)?;
     let mut rng = SplitMix64::new(seed);
     let a = Affine::random(img.width(), img.height(), size, &cfg.augment, item.is_left, &mut rng);
     let mut crop = a.warp_rgb(&img, size);
@@ -272,7 +272,7 @@ fn load_one(item: &Item, cfg: &TrainConfig, seed: u64) -> Result<One, String> {
     let input = input_planes(Some(&crop), &j2, &item.visible, n.encoder().input, n.size, n.heatmap_sigma);
     let mask = match &item.mask {
         Some(m) => {
-            let gray = wildhand_io::photo::load_gray(m).map_err(|e| e.to_string())?;
+            let gray = wildhand_io::photo::load_gray(m)?;
             let warped = a.warp_gray(&gray, size);
             let bin: Vec<u8> = warped.pixels().map(|p| (p.0[0] >= 128) as u8).collect();
             Some(wildhand_seg::soft::soft_mask(&bin, n.size, n.size, cfg.loss.mask_sigma))
@@ -354,11 +354,11 @@ pub fn stream_batch(model: &HandModel<f64>, opt: &StreamOptions, cfg: &TrainConf
             // A sample whose drops leave fewer than two keypoints is drawn again.
             for attempt in 0..64u64 {
                 let seed = base.wrapping_add(attempt.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-                if let Some(s) = wildhand_data::stream::sample(model, opt, n.pose_components, n.size as u32, seed).map_err(|e| e.to_string())? {
+                if let Some(s) = wildhand_data::stream::sample(model, opt, n.pose_components, n.size as u32, seed)? {
                     return Ok(s);
                 }
             }
-            Err("no usable keypoint sample in 64 draws (is stream.noise.drop_rate near 1?)".to_string())
+            Err(crate::Error::NoStreamSample)
         })
         .collect::<Result<_, _>>()?;
     let mut hb = HostBatch::empty(b, &enc, n.size);
@@ -405,7 +405,7 @@ pub fn folder_batch(set: &TrainSet, cfg: &TrainConfig, step: u64) -> Result<Host
 
 /// Batches built on a background thread, one ahead of the consumer.
 pub struct Loader {
-    rx: Receiver<(u64, Result<HostBatch, String>)>,
+    rx: Receiver<(u64, Result<HostBatch, crate::Error>)>,
 }
 
 impl Loader {
@@ -420,7 +420,7 @@ impl Loader {
                     Some(p) => p.install(|| build_batch(&set, &cfg, s)),
                     None => build_batch(&set, &cfg, s),
                 };
-                if tx.send((s, b.map_err(|e| e.to_string()))).is_err() {
+                if tx.send((s, b)).is_err() {
                     break;
                 }
                 s += 1;
@@ -431,7 +431,7 @@ impl Loader {
 
     /// The next batch and its step.
     pub fn next(&self) -> Result<(u64, HostBatch), crate::Error> {
-        let (s, b) = self.rx.recv().map_err(|_| "the data loader stopped".to_string())?;
+        let (s, b) = self.rx.recv().map_err(|_| crate::Error::LoaderStopped)?;
         Ok((s, b?))
     }
 }

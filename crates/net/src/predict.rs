@@ -50,7 +50,7 @@ pub struct Predictor {
 
 /// A hand model of its own, built from a copy of `data`.
 fn own_model(data: &ManoData) -> Result<HandModel<f64>, crate::Error> {
-    Ok(HandModel::<f64>::new(data.clone()).map_err(|e| e.to_string())?)
+    Ok(HandModel::<f64>::new(data.clone())?)
 }
 
 impl Predictor {
@@ -89,7 +89,7 @@ impl Predictor {
     /// As [`Predictor::from_weights`], decoding with a hand model already built (moved in,
     /// not copied and built again).
     pub fn from_weights_for(model: HandModel<f64>, file: &crate::weights::WeightsFile, device: &Device) -> Result<Predictor, crate::Error> {
-        file.config.validate().map_err(|e| format!("{}: {e}", file.name))?;
+        file.config.validate().map_err(|e| crate::Error::Config { file: file.name.clone(), err: Box::new(e) })?;
         let enc = file.config.net.encoder();
         // Every parameter is replaced by the file's, so none is drawn: burn's parameters are
         // initialised lazily, and the random draws cost a whole-process run more than the
@@ -113,7 +113,7 @@ impl Predictor {
     /// fit on [`Predictor::model`].
     pub fn shipped_for(model: HandModel<f64>) -> Result<Predictor, crate::Error> {
         if model.data().side != wildhand_model::Side::Right {
-            return Err("the shipped network decodes into the right hand (a left hand is mirrored into it when its keypoints say is_left); use the right-hand model".into());
+            return Err(crate::Error::LeftHandModel);
         }
         Predictor::from_weights_for(model, &crate::weights::shipped()?, &crate::device::inference())
     }
@@ -154,11 +154,11 @@ impl Predictor {
         } else {
             self.encode(&input, rows.len())
         };
-        let mut out: Vec<Result<Prediction, crate::Error>> = (0..hands.len()).map(|_| Err("fewer than two keypoints with a positive confidence".into())).collect();
+        let mut out: Vec<Result<Prediction, crate::Error>> = (0..hands.len()).map(|_| Err(crate::Error::TooFewKeypoints)).collect();
         match vs {
             Err(e) => {
-                let e = e.to_string();
-                rows.iter().for_each(|&k| out[k] = Err(crate::Error::Net(e.clone())))
+                let e = std::sync::Arc::new(e);
+                rows.iter().for_each(|&k| out[k] = Err(crate::Error::Batch(e.clone())))
             }
             Ok(vs) => {
                 for (&k, v) in rows.iter().zip(vs) {
@@ -173,9 +173,9 @@ impl Predictor {
     /// Opens a run folder (`config.json`, `checkpoint.bin`).
     pub fn open(run: &Path, model: &ManoData, device: &Device) -> Result<Predictor, crate::Error> {
         let cpath = run.join("config.json");
-        let text = std::fs::read_to_string(&cpath).map_err(|e| format!("{}: {e} (is {} a `wildhand train` run folder?)", cpath.display(), run.display()))?;
-        let config: TrainConfig = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", cpath.display()))?;
-        config.validate().map_err(|e| format!("{}: {e}", cpath.display()))?;
+        let text = std::fs::read_to_string(&cpath).map_err(|err| crate::Error::NotARun { run: run.to_path_buf(), config: cpath.clone(), err })?;
+        let config: TrainConfig = serde_json::from_str(&text).map_err(|err| crate::Error::BadJson { path: cpath.clone(), err })?;
+        config.validate().map_err(|e| crate::Error::Config { file: cpath.display().to_string(), err: Box::new(e) })?;
         Predictor::new(model, config, Some(&run.join("checkpoint.bin")), device)
     }
 
@@ -183,10 +183,10 @@ impl Predictor {
     pub fn encode(&self, input: &[f32], b: usize) -> Result<Vec<Vec<f32>>, crate::Error> {
         let [c, h, w] = self.enc.input_shape();
         if input.len() != b * c * h * w {
-            return Err(format!("the input holds {} values, expected {b} x {c} x {h} x {w}", input.len()).into());
+            return Err(crate::Error::InputLength { got: input.len(), expected: [b, c, h, w] });
         }
         let x = Tensor::<4>::from_data(TensorData::new(input.to_vec(), [b, c, h, w]), &self.device);
-        let v = self.encoder.forward(x).into_data().try_to_vec::<f32>().map_err(|e| format!("{e:?}"))?;
+        let v = self.encoder.forward(x).into_data().try_to_vec::<f32>().map_err(crate::Error::TensorData)?;
         Ok(v.chunks(self.enc.outputs()).map(|r| r.to_vec()).collect())
     }
 
@@ -195,14 +195,14 @@ impl Predictor {
         let l = self.enc.layout();
         let np = l.pose;
         if v.len() != l.len() || v.iter().any(|x| !x.is_finite()) {
-            return Err(format!("v must hold {} finite values", l.len()).into());
+            return Err(crate::Error::BadV { expected: l.len() });
         }
         let v: Vec<f64> = v.iter().map(|&x| x as f64).collect();
         let rot = wildhand_model::rotation::log_map(&l.rotation_cpu(&v));
         let cam = WeakPerspective { rot, t: [v[l.t()], v[l.t() + 1]], s: v[l.s()] };
         let (betas, pose) = (v[l.betas()..l.betas() + 10].to_vec(), v[l.pose_at()..].to_vec());
         let cfg = PoseConfig { space: PoseSpace::Pca(np), flat_hand_mean: false };
-        let out = self.model.forward(&cfg, &Params { betas: &betas, pose: &pose, global_orient: &[0.0; 3] }).map_err(|e| e.to_string())?;
+        let out = self.model.forward(&cfg, &Params { betas: &betas, pose: &pose, global_orient: &[0.0; 3] })?;
         let pts = |f: &[f64]| f.chunks(3).map(|p| cam.rotate(&[p[0], p[1], p[2]])).collect::<Vec<_>>();
         let joints3d = pts(&out.keypoints);
         let joints2d = joints3d.iter().map(|p| [cam.s * p[0] + cam.t[0], cam.s * p[1] + cam.t[1]]).collect();

@@ -28,12 +28,12 @@ impl Limits {
     /// a number, is a mistake. The error names the setting.
     pub fn validate(&self) -> Result<(), crate::Error> {
         if self.max_steps == Some(0) {
-            return Err("max_steps must be at least 1".into());
+            return Err(crate::Error::AtLeastOne("max_steps"));
         }
         if let Some(m) = self.max_minutes
             && !(m.is_finite() && m > 0.0)
         {
-            return Err(format!("max_minutes must be a positive number of minutes, not {m:?}").into());
+            return Err(crate::Error::Setting { name: "max_minutes", expected: "a positive number of minutes", value: format!("{m:?}") });
         }
         Ok(())
     }
@@ -73,12 +73,12 @@ pub struct LogLine {
 }
 
 /// Keeps the log lines of steps before `step` (a resumed run rewrites what follows).
-fn trim_log(path: &Path, step: u64) -> Result<(), String> {
+fn trim_log(path: &Path, step: u64) -> Result<(), crate::Error> {
     let Ok(text) = std::fs::read_to_string(path) else {
         return Ok(());
     };
     let kept: String = text.lines().filter(|l| serde_json::from_str::<serde_json::Value>(l).ok().and_then(|v| v["step"].as_u64()).is_some_and(|s| s < step)).map(|l| format!("{l}\n")).collect();
-    wildhand_io::write_atomic(path, kept.as_bytes()).map_err(|e| e.to_string())
+    Ok(wildhand_io::write_atomic(path, kept.as_bytes())?)
 }
 
 /// Trains on `set` into `out`, resuming from `out/checkpoint.bin` when `resume` and it
@@ -86,7 +86,7 @@ fn trim_log(path: &Path, step: u64) -> Result<(), String> {
 pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resume: bool, limits: Limits, device: &Device, on_step: &mut dyn FnMut(&LogLine)) -> Result<Summary, crate::Error> {
     cfg.validate()?;
     limits.validate()?;
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    std::fs::create_dir_all(out).map_err(|e| crate::Error::io(out, e))?;
     let ckpt = out.join("checkpoint.bin");
     let cfg_path = out.join("config.json");
     // The data a run was made on, so a resume on another set is refused by name.
@@ -96,29 +96,21 @@ pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resum
         && ckpt.exists()
         && let Ok(text) = std::fs::read_to_string(&data_path)
     {
-        let saved: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", data_path.display()))?;
+        let saved: serde_json::Value = serde_json::from_str(&text).map_err(|err| crate::Error::BadJson { path: data_path.clone(), err })?;
         if saved["fingerprint"] != data["fingerprint"] {
-            return Err(format!(
-                "{}: the run was made on other data ({}, fingerprint {}) than given now ({}, fingerprint {}); resume with the run's own data",
-                data_path.display(),
-                saved["source"],
-                saved["fingerprint"],
-                data["source"],
-                data["fingerprint"]
-            )
-            .into());
+            return Err(crate::Error::OtherData { path: data_path, run: saved, given: data });
         }
     }
     wildhand_io::write_atomic(&data_path, (data.to_string() + "\n").as_bytes())?;
     if resume && ckpt.exists() {
-        let text = std::fs::read_to_string(&cfg_path).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
-        let saved: TrainConfig = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
+        let text = std::fs::read_to_string(&cfg_path).map_err(|e| crate::Error::io(&cfg_path, e))?;
+        let saved: TrainConfig = serde_json::from_str(&text).map_err(|err| crate::Error::BadJson { path: cfg_path.clone(), err })?;
         if saved.net != cfg.net || saved.optim.seed != cfg.optim.seed || saved.optim.batch != cfg.optim.batch {
-            return Err(format!("{}: the run was made with another network, seed or batch size; resume with its own configuration", cfg_path.display()).into());
+            return Err(crate::Error::OtherConfig { path: cfg_path });
         }
     }
-    let json = serde_json::to_string_pretty(cfg).map_err(|e| e.to_string())? + "\n";
-    wildhand_io::write_atomic(&cfg_path, json.as_bytes()).map_err(|e| e.to_string())?;
+    let json = serde_json::to_string_pretty(cfg).map_err(crate::Error::Json)? + "\n";
+    wildhand_io::write_atomic(&cfg_path, json.as_bytes())?;
     let mut trainer = Trainer::new(model, &cfg.net.encoder(), device, cfg.optim.seed);
     trainer.set_weight_decay(cfg.optim.weight_decay);
     trainer.lr = cfg.optim.lr;
@@ -132,7 +124,7 @@ pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resum
     } else {
         trim_log(&log_path, start)?;
     }
-    let mut log = std::fs::OpenOptions::new().create(true).append(true).open(&log_path).map_err(|e| format!("{}: {e}", log_path.display()))?;
+    let mut log = std::fs::OpenOptions::new().create(true).append(true).open(&log_path).map_err(|e| crate::Error::io(&log_path, e))?;
     let loader = Loader::start(Arc::new(set), cfg.clone(), start);
     let t0 = Instant::now();
     let mut totals: Vec<f32> = vec![];
@@ -153,10 +145,10 @@ pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resum
         trainer.lr = cfg.optim.lr_at(step);
         let l: StepLosses = trainer.step_stage(&hb.into_device(device), pretrain);
         if !l.total.is_finite() {
-            return Err(format!("the loss is not finite at step {step} ({l:?}); the last checkpoint is {}", ckpt.display()).into());
+            return Err(crate::Error::NotFinite { step, losses: l, checkpoint: ckpt });
         }
         let line = LogLine { step, stage: if pretrain { "pretrain" } else { "end-to-end" }, losses: l, seconds: t0.elapsed().as_secs_f64() };
-        writeln!(log, "{}", serde_json::to_string(&line).map_err(|e| e.to_string())?).map_err(|e| format!("{}: {e}", log_path.display()))?;
+        writeln!(log, "{}", serde_json::to_string(&line).map_err(crate::Error::Json)?).map_err(|e| crate::Error::io(&log_path, e))?;
         totals.push(l.total);
         step += 1;
         if cfg.optim.checkpoint_every > 0 && step % cfg.optim.checkpoint_every == 0 {
@@ -178,7 +170,7 @@ pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resum
         last_loss: mean(&totals[totals.len() - k..]),
         stopped: stopped.into(),
     };
-    let sj = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n";
-    wildhand_io::write_atomic(&out.join("summary.json"), sj.as_bytes()).map_err(|e| e.to_string())?;
+    let sj = serde_json::to_string_pretty(&summary).map_err(crate::Error::Json)? + "\n";
+    wildhand_io::write_atomic(&out.join("summary.json"), sj.as_bytes())?;
     Ok(summary)
 }

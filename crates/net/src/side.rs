@@ -313,7 +313,7 @@ impl SideNet {
 
     /// A side network from a weights file's bytes (see [`SideNet::to_bytes`]).
     pub fn from_bytes(bytes: &[u8], name: &str) -> crate::Result<SideNet> {
-        let bad = |m: &str| crate::Error::Net(format!("{name}: not a wildhand side network ({m})"));
+        let bad = |why: &str| crate::Error::NotSideNet { name: name.to_string(), why: why.to_string() };
         if bytes.len() < 16 || &bytes[..8] != SIDE_MAGIC {
             return Err(bad("bad header"));
         }
@@ -335,7 +335,7 @@ impl SideNet {
     /// The weights file's bytes: the magic, the record of shape and training as JSON after its
     /// length (u64, little-endian), then the network's record.
     pub fn to_bytes(model: &SideModel, file: &SideFile) -> crate::Result<Vec<u8>> {
-        let mut record = model.valid().into_record().into_bytes().map_err(|e| format!("the side network's record: {e:?}"))?.to_vec();
+        let mut record = model.valid().into_record().into_bytes().map_err(crate::Error::SideRecord)?.to_vec();
         renumber_ids(&mut record);
         assemble(file, &record)
     }
@@ -343,7 +343,7 @@ impl SideNet {
 
 /// A weights file's bytes from its parts.
 fn assemble(file: &SideFile, record: &[u8]) -> crate::Result<Vec<u8>> {
-    let json = serde_json::to_vec(file).map_err(|e| e.to_string())?;
+    let json = serde_json::to_vec(file).map_err(crate::Error::Json)?;
     let mut out = SIDE_MAGIC.to_vec();
     out.extend_from_slice(&(json.len() as u64).to_le_bytes());
     out.extend_from_slice(&json);
@@ -443,10 +443,10 @@ pub fn accuracy(net: &SideNet, examples: &[Example]) -> f64 {
 /// file record. `progress(step, loss)` is called every 50 steps.
 pub fn train(cfg: &SideConfig, mut settings: SideTraining, train: &[Example], val: &[Example], progress: &dyn Fn(usize, f64)) -> crate::Result<(SideNet, SideFile)> {
     if train.is_empty() {
-        return Err("the side network needs training crops (none could be made)".into());
+        return Err(crate::Error::NoSideCrops);
     }
     if settings.steps == 0 || settings.batch == 0 {
-        return Err("steps and batch must be at least 1".into());
+        return Err(crate::Error::AtLeastOne("steps and batch"));
     }
     let device = crate::device::training();
     let mut model = SideModel::seeded(cfg, &device, settings.seed);
@@ -503,7 +503,7 @@ pub fn folder_examples(dir: &std::path::Path, count: usize, jitter: f64, seed: u
     let per: Vec<crate::Result<Vec<Example>>> = labels
         .par_iter()
         .map(|(line, l)| {
-            let pts = l.joints2d.as_ref().filter(|p| p.len() == 21).ok_or_else(|| format!("{}: line {line}: no 21 joints2d", dir.join("labels.jsonl").display()))?;
+            let pts = l.joints2d.as_ref().filter(|p| p.len() == 21).ok_or_else(|| wildhand_data::Error::line(&dir.join("labels.jsonl"), *line, "no 21 joints2d"))?;
             let img = wildhand_io::photo::load_rgb(&dir.join(&l.image))?;
             let mut rng = SplitMix64::new(wildhand_model::rng::image_seed(seed, *line as u64));
             Ok(examples(&img, pts, l.is_left, count, jitter, &mut rng))

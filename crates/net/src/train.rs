@@ -142,8 +142,9 @@ impl Trainer {
         // next one (burn's RunningState); `valid()` folds it in, so the checkpoint holds the
         // state as of this step and a resumed run predicts as an uninterrupted one.
         let _ = self.encoder().valid();
-        let model = self.encoder().clone().into_record().into_bytes().map_err(|e| format!("{}: {e:?}", path.display()))?;
-        let optim = self.optim.to_record().into_bytes().map_err(|e| format!("{}: {e:?}", path.display()))?;
+        let record = |err| crate::Error::Record { path: path.to_path_buf(), err };
+        let model = self.encoder().clone().into_record().into_bytes().map_err(record)?;
+        let optim = self.optim.to_record().into_bytes().map_err(record)?;
         let mut out = crate::checkpoint::CHECKPOINT_MAGIC.to_vec();
         out.extend_from_slice(&step.to_le_bytes());
         out.extend_from_slice(&self.lr.to_le_bytes());
@@ -159,9 +160,9 @@ impl Trainer {
     pub fn load_checkpoint(&mut self, path: &std::path::Path) -> Result<u64, crate::Error> {
         let parts = crate::checkpoint::read_checkpoint(path)?;
         self.lr = parts.lr;
-        let enc = self.encoder.take().ok_or_else(|| format!("{}: no encoder", path.display()))?;
+        let enc = self.encoder.take().ok_or_else(|| crate::Error::NoEncoder { path: path.to_path_buf() })?;
         self.encoder = Some(crate::checkpoint::load_weights(enc, &parts.weights, path)?);
-        let orec = burn::optim::OptimizerRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(parts.optim)).map_err(|e| format!("{}: {e:?}", path.display()))?;
+        let orec = burn::optim::OptimizerRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(parts.optim)).map_err(|err| crate::Error::Record { path: path.to_path_buf(), err })?;
         let fresh = adam(self.weight_decay);
         self.optim = std::mem::replace(&mut self.optim, fresh).load_record(orec);
         Ok(parts.step)

@@ -45,7 +45,7 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 
 /// The file's bytes for a configuration and an encoder record.
 pub fn to_bytes(config: &TrainConfig, record: &[u8]) -> Result<Vec<u8>, crate::Error> {
-    let json = serde_json::to_vec(config).map_err(|e| e.to_string())?;
+    let json = serde_json::to_vec(config).map_err(crate::Error::Json)?;
     let mut out = MAGIC.to_vec();
     for part in [&json[..], record] {
         out.extend_from_slice(&(part.len() as u64).to_le_bytes());
@@ -65,12 +65,12 @@ fn parse<'a>(bytes: &'a [u8], name: &str, expected: Option<&str>) -> Result<(Tra
     if let Some(h) = expected {
         let got = sha256_hex(bytes);
         if got != h {
-            return Err(format!("{name}: SHA-256 {got} is not the expected {h}; the weights file is damaged or was replaced").into());
+            return Err(crate::Error::WeightsHash { name: name.to_string(), got, expected: h.to_string() });
         }
     }
-    let bad = |m: &str| format!("{name}: not a wildhand weights file ({m})");
+    let bad = |why: &str| crate::Error::NotWeights { name: name.to_string(), why: why.to_string() };
     if bytes.len() < 8 || &bytes[..8] != MAGIC {
-        return Err(bad("bad header").into());
+        return Err(bad("bad header"));
     }
     let mut o = 8usize;
     let mut parts: Vec<&[u8]> = vec![];
@@ -81,7 +81,7 @@ fn parse<'a>(bytes: &'a [u8], name: &str, expected: Option<&str>) -> Result<(Tra
         o = end;
     }
     if o != bytes.len() {
-        return Err(bad("bytes after the record").into());
+        return Err(bad("bytes after the record"));
     }
     let config: TrainConfig = serde_json::from_slice(parts[0]).map_err(|e| bad(&format!("configuration: {e}")))?;
     config.validate().map_err(|e| bad(&e.to_string()))?;
@@ -90,7 +90,7 @@ fn parse<'a>(bytes: &'a [u8], name: &str, expected: Option<&str>) -> Result<(Tra
 
 /// Reads a weights file from disk (its hash unchecked: a user's own file).
 pub fn read(path: &Path) -> Result<WeightsFile, crate::Error> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let bytes = std::fs::read(path).map_err(|e| crate::Error::io(path, e))?;
     from_bytes(&bytes, &path.display().to_string(), None)
 }
 
@@ -106,8 +106,8 @@ pub fn shipped() -> Result<WeightsFile, crate::Error> {
 /// The weights of a run folder's checkpoint with its configuration, as a weights file's bytes.
 pub fn export(run: &Path) -> Result<Vec<u8>, crate::Error> {
     let cpath = run.join("config.json");
-    let text = std::fs::read_to_string(&cpath).map_err(|e| format!("{}: {e} (is {} a `wildhand train` run folder?)", cpath.display(), run.display()))?;
-    let config: TrainConfig = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", cpath.display()))?;
+    let text = std::fs::read_to_string(&cpath).map_err(|err| crate::Error::NotARun { run: run.to_path_buf(), config: cpath.clone(), err })?;
+    let config: TrainConfig = serde_json::from_str(&text).map_err(|err| crate::Error::BadJson { path: cpath.clone(), err })?;
     let parts = crate::checkpoint::read_checkpoint(&run.join("checkpoint.bin"))?;
     to_bytes(&config, &parts.weights)
 }
