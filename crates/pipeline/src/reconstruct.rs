@@ -138,7 +138,8 @@ impl SideWeights {
 /// benchmark figure uses (`wildhand bench photos3d --seed 777` and `--seed 4242 --backgrounds
 /// ../shared/reference/backgrounds`, 300 renders each; `scripts/fit_side_weights.py` on their
 /// per-hand evidence; see docs/evaluation.md): 95.6% of their 320 found hands on the right
-/// side, and every hand of the reference photos too (by odds of 2.9 to 1 or more). The
+/// side, and every hand of the reference photos too (by odds of 2.9 to 1 or more; measured
+/// with the depths of the pinhole refit's placement, before the facing one). The
 /// renders give the detector's handedness no weight of its own (its errors there come with
 /// the landmark model's depth, which shares its belief); it keeps a tenth, which costs the
 /// renders nothing, so that a confident score still breaks a near tie.
@@ -271,37 +272,51 @@ impl Stages<'_> {
 impl Stages<'_> {
     /// Places `rec`, solved from keypoints `k`, in `camera`'s frame. Each keypoint is taken
     /// into the camera turned to face the hand, at the depth `rec` gives it, to where weak
-    /// perspective would draw it ([`FacingView`]); the hand solved again on those (by the
-    /// network when it is loaded, else by `solver`) is placed exactly
-    /// ([`HandRecord::place_facing`]). Where that cannot be done, the hand is placed by its
-    /// pinhole refit ([`HandRecord::place_refit`]).
-    pub fn place(&self, k: &Keypoints2d, rec: &mut HandRecord, solver: Solver, camera: Pinhole, focal_from: FocalFrom) {
-        match self.facing.then(|| self.solve_facing(k, rec, solver, &camera)).flatten() {
+    /// perspective would draw it ([`FacingView`]); the hand solved again on those by the
+    /// network is placed exactly ([`HandRecord::place_facing`]). Where that cannot be done
+    /// (no network loaded, as for [`Solver::Fit`]), the hand is placed by its pinhole
+    /// refit ([`HandRecord::place_refit`]).
+    pub fn place(&self, k: &Keypoints2d, rec: &mut HandRecord, camera: Pinhole, focal_from: FocalFrom) {
+        match self.facing.then(|| self.solve_facing(k, rec, &camera)).flatten() {
             Some((solved, view)) => rec.place_facing(&solved, &view, focal_from),
             None => rec.place_refit(&self.pinhole_fitter, camera, focal_from),
         }
     }
 
-    /// The hand of `k` solved again in the view facing it, with `rec`'s depths (see
-    /// [`Stages::place`]), and the view; `None` when the view or the solve fails.
-    pub fn solve_facing(&self, k: &Keypoints2d, rec: &HandRecord, solver: Solver, camera: &Pinhole) -> Option<(HandRecord, FacingView)> {
+    /// The hand of `k` solved again by the network in the view facing it, with `rec`'s
+    /// depths (see [`Stages::place`]), and the view; `None` when the network is not
+    /// loaded, or the view or the solve fails.
+    pub fn solve_facing(&self, k: &Keypoints2d, rec: &HandRecord, camera: &Pinhole) -> Option<(HandRecord, FacingView)> {
+        self.net.as_ref()?;
         let view = FacingView::towards(camera, &k.points, &k.confidence)?;
-        let z: Vec<f64> = rec.joints3d.iter().map(|p| view.turned(p)[2]).collect();
+        // A weak-perspective solve reads an off-axis hand as the facing camera sees it, so
+        // `rec`'s depths are already the facing view's; its scale is the image's, which the
+        // turn magnifies or shrinks by the ratio of the keypoints' spreads.
+        let z: Vec<f64> = rec.joints3d.iter().map(|p| p[2]).collect();
         let mean = z.iter().sum::<f64>() / z.len().max(1) as f64;
-        let depth = camera.focal / rec.s;
+        let turned: Vec<[f64; 2]> = k.points.iter().map(|p| view.point(p)).collect::<Option<_>>()?;
+        let spread = |q: &[[f64; 2]]| {
+            let w: Vec<(&[f64; 2], &f64)> = q.iter().zip(&k.confidence).filter(|(_, c)| **c > 0.0).collect();
+            let n = w.len().max(1) as f64;
+            let c = w.iter().fold([0.0; 2], |a, (p, _)| [a[0] + p[0] / n, a[1] + p[1] / n]);
+            (w.iter().map(|(p, _)| (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sum::<f64>() / n).sqrt()
+        };
+        let depth = camera.focal / (rec.s * spread(&turned) / spread(&k.points));
         // A joint nearer than a tenth of the hand's depth is no hand a camera sees whole.
         if !(depth.is_finite() && depth > 0.0) || z.len() != k.points.len() || z.iter().any(|d| depth + d - mean < 0.1 * depth) {
             return None;
         }
         let mut points = k.points;
-        for (p, d) in points.iter_mut().zip(&z) {
-            *p = view.to_weak(&view.point(p)?, d - mean, depth);
+        for ((p, q), d) in points.iter_mut().zip(&turned).zip(&z) {
+            *p = view.to_weak(q, d - mean, depth);
         }
-        // The network reads the facing keypoints wherever it is loaded: in 3D it is the
-        // better reading of the two (the fit's is kept for the image's 2D record).
-        let solver = if self.net.is_some() { Solver::Net } else { solver };
-        let solved = self.solve(&Keypoints2d { points, ..k.clone() }, solver).ok()?;
-        Some((solved, view))
+        // The network reads the facing keypoints: in 3D it is the better reading (the
+        // solver's is kept for the image's 2D record).
+        let solved = self.solve(&Keypoints2d { points, ..k.clone() }, Solver::Net).ok()?;
+        // Its place must be in front of the camera.
+        let (rc, t) = view.place(&solved.weak(), &solved.joints3d);
+        let ahead = solved.joints3d.iter().all(|p| wildhand_model::rotation::mat_vec(&rc, p)[2] + t[2] > 0.0);
+        (solved.s.is_finite() && solved.s > 0.0 && ahead).then_some((solved, view))
     }
 
     /// The network's prediction for a right hand's keypoints; an error when it is not loaded.
@@ -373,7 +388,7 @@ pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera:
         let mut r = stages.solve(k, solver).map_err(|e| Error::Invalid(format!("hand {}: {e}", i + 1)))?;
         // The scene's file is the same bytes for the same photo: no timings in it.
         r.seconds = None;
-        stages.place(k, &mut r, solver, camera, focal_from);
+        stages.place(k, &mut r, camera, focal_from);
         Ok(r)
     };
     let hands: Vec<HandRecord> = found

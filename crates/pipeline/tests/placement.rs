@@ -53,12 +53,12 @@ fn facing_placement_reads_a_pinhole_image_better_than_the_refit() {
     let mean = |f: &dyn Fn(&[(f64, f64); 2]) -> f64| r.iter().map(f).sum::<f64>() / r.len() as f64;
     let (facing, refit) = (mean(&|x| x[0].0), mean(&|x| x[1].0));
     // Perspective misread as weak perspective bends the hand; undone, it is nearer the
-    // truth (13.7 against 16.5 mm on these 60 renders).
+    // truth (13.8 against 16.5 mm on these 60 renders).
     assert!(facing < 0.92 * refit, "facing {facing:.1} mm against refit {refit:.1} mm");
     let better = r.iter().filter(|x| x[0].0 < x[1].0).count();
     assert!(better * 5 >= r.len() * 3, "facing is nearer on {better} of {}", r.len());
     // The facing hand's pinhole image is the network's reading of the photo's keypoints:
-    // no farther from them than the refit's image of the weak hand (8.5 against 8.8 px).
+    // no farther from them than the refit's image of the weak hand (8.3 against 8.8 px).
     let (image, refit_image) = (mean(&|x| x[0].1), mean(&|x| x[1].1));
     assert!(image < refit_image + 0.5, "the facing hand's image is {image:.1} px from the keypoints, the refit's {refit_image:.1}");
 }
