@@ -371,15 +371,12 @@ impl HandRecord {
     /// near its centre) land within a pixel; see [`HandRecord::place_refit`] for the rest.
     pub fn place(&mut self, cam: Pinhole, focal_from: FocalFrom) {
         let p = place(&self.weak(), &self.joints3d, &cam);
-        // The placement's own figures: its targets are these keypoints' weak images, joints2d.
-        let mut frame = self.moved(p.rotation, p.translation, cam, focal_from, "rigid");
-        (frame.reprojection_rms_px, frame.reprojection_max_px) = (p.rms_px, p.max_px);
-        self.camera = Some(frame);
+        self.camera = Some(self.moved(p.rotation, p.translation, cam, focal_from, "rigid", &self.joints2d));
     }
 
     /// This hand moved rigidly into a camera's frame, `rotation * p + translation` for its
-    /// points `p = R X`; its reprojection against `joints2d` measured.
-    fn moved(&self, rc: wildhand_model::rotation::Mat3<f64>, t: [f64; 3], cam: Pinhole, focal_from: FocalFrom, method: &str) -> CameraFrame {
+    /// points `p = R X`; its reprojection measured against `target`.
+    fn moved(&self, rc: wildhand_model::rotation::Mat3<f64>, t: [f64; 3], cam: Pinhole, focal_from: FocalFrom, method: &str, target: &[[f64; 2]]) -> CameraFrame {
         let shift = |v: &Vec<[f64; 3]>| -> Vec<[f64; 3]> {
             v.iter()
                 .map(|q| {
@@ -389,7 +386,7 @@ impl HandRecord {
                 .collect()
         };
         let joints3d = shift(&self.joints3d);
-        let (rms, max) = reprojection(&cam, &joints3d, &self.joints2d);
+        let (rms, max) = reprojection(&cam, &joints3d, target);
         CameraFrame {
             intrinsics: cam,
             focal_from,
@@ -412,9 +409,7 @@ impl HandRecord {
     /// and pose, and its reprojection is measured against this record's `joints2d`.
     pub fn place_facing(&mut self, solved: &HandRecord, view: &FacingView, focal_from: FocalFrom) {
         let (rc, t) = view.place(&solved.weak(), &solved.joints3d);
-        let mut frame = solved.moved(rc, t, view.camera, focal_from, "facing");
-        (frame.reprojection_rms_px, frame.reprojection_max_px) = reprojection(&view.camera, &frame.joints3d, &self.joints2d);
-        self.camera = Some(frame);
+        self.camera = Some(solved.moved(rc, t, view.camera, focal_from, "facing", &self.joints2d));
     }
 
     /// Places the hand rigidly ([`HandRecord::place`]), then refits it under the pinhole

@@ -277,16 +277,22 @@ impl Stages<'_> {
     /// (no network loaded, as for [`Solver::Fit`]), the hand is placed by its pinhole
     /// refit ([`HandRecord::place_refit`]).
     pub fn place(&self, k: &Keypoints2d, rec: &mut HandRecord, camera: Pinhole, focal_from: FocalFrom) {
+        self.place_with(k, rec, camera, focal_from, &self.pinhole_fitter);
+    }
+
+    /// [`Stages::place`], with `refit` as the fallback's pinhole fitter (a video's tracker
+    /// caps its iterations).
+    pub fn place_with(&self, k: &Keypoints2d, rec: &mut HandRecord, camera: Pinhole, focal_from: FocalFrom, refit: &Fitter<'_>) {
         match self.facing.then(|| self.solve_facing(k, rec, &camera)).flatten() {
             Some((solved, view)) => rec.place_facing(&solved, &view, focal_from),
-            None => rec.place_refit(&self.pinhole_fitter, camera, focal_from),
+            None => rec.place_refit(refit, camera, focal_from),
         }
     }
 
     /// The hand of `k` solved again by the network in the view facing it, with `rec`'s
     /// depths (see [`Stages::place`]), and the view; `None` when the network is not
     /// loaded, or the view or the solve fails.
-    pub fn solve_facing(&self, k: &Keypoints2d, rec: &HandRecord, camera: &Pinhole) -> Option<(HandRecord, FacingView)> {
+    fn solve_facing(&self, k: &Keypoints2d, rec: &HandRecord, camera: &Pinhole) -> Option<(HandRecord, FacingView)> {
         self.net.as_ref()?;
         let view = FacingView::towards(camera, &k.points, &k.confidence)?;
         // A weak-perspective solve reads an off-axis hand as the facing camera sees it, so

@@ -373,10 +373,7 @@ impl<'a> Tracker<'a> {
         let t = Instant::now();
         // The smoothed keypoints, read again as the camera facing the hand sees them; the
         // refit of the smoothed hand where that cannot be done.
-        match st.facing.then(|| st.solve_facing(&k2d, &rec, &self.camera)).flatten() {
-            Some((solved, view)) => rec.place_facing(&solved, &view, self.focal_from),
-            None => rec.place_refit(&self.place_fitter, self.camera, self.focal_from),
-        }
+        st.place_with(&k2d, &mut rec, self.camera, self.focal_from, &self.place_fitter);
         // The hand's place is read afresh each frame (its depth from its scale): smoothed as
         // the keypoints are, a rigid shift of the whole hand.
         if self.settings.smooth {
