@@ -1,4 +1,5 @@
-//! The shipped network as the binary holds it: `weights/net2d.whn` with its configuration
+//! The shipped networks as the binary holds them: `weights/net2d.whn` and
+//! `weights/net_depth.whn`, each with its configuration
 //! padded by spaces (JSON allows them) so that the encoder's record starts 256 bytes into
 //! a 256-aligned static, and its tensors are read in place, never copied (see
 //! `weights::SHIPPED`). A file that does not parse is built in unchanged; reading it then
@@ -23,10 +24,12 @@ fn aligned(b: &[u8]) -> Option<Vec<u8>> {
 }
 
 fn main() {
-    let src = "weights/net2d.whn";
-    println!("cargo:rerun-if-changed={src}");
-    let bytes = std::fs::read(src).unwrap_or_else(|e| panic!("{src}: {e}"));
-    let out = std::path::Path::new(&std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR")).join("net2d.whn");
-    let built = aligned(&bytes).unwrap_or(bytes);
-    std::fs::write(&out, built).unwrap_or_else(|e| panic!("{}: {e}", out.display()));
+    for name in ["net2d.whn", "net_depth.whn"] {
+        let src = format!("weights/{name}");
+        println!("cargo:rerun-if-changed={src}");
+        let bytes = std::fs::read(&src).unwrap_or_else(|e| panic!("{src}: {e}"));
+        let out = std::path::Path::new(&std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR")).join(name);
+        let built = aligned(&bytes).unwrap_or(bytes);
+        std::fs::write(&out, built).unwrap_or_else(|e| panic!("{}: {e}", out.display()));
+    }
 }

@@ -205,7 +205,7 @@ fn keypoints(points: &PyReadonlyArray2<'_, f64>, confidence: &PyReadonlyArray1<'
     if let Some(x) = c.iter().find(|x| !(x.is_finite() && (0.0..=1.0).contains(*x))) {
         return Err(PyValueError::new_err(format!("confidence: {x:?} is not a number from 0 to 1")));
     }
-    let mut k = Keypoints2d { points: [[0.0; 2]; 21], confidence: [0.0; 21], is_left };
+    let mut k = Keypoints2d { points: [[0.0; 2]; 21], confidence: [0.0; 21], depth: None, is_left };
     for i in 0..21 {
         k.points[i] = [p[2 * i], p[2 * i + 1]];
         k.confidence[i] = c[i];

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use wildhand_data::{DatasetName, Sample, Split};
 use wildhand_detect::{Detector, models};
 use wildhand_model::{ManoData, Side, builtin};
-use wildhand_pipeline::reconstruct::{Solver, Stages};
+use wildhand_pipeline::reconstruct::{Inputs, Solver, Stages};
 
 /// Which hand to use when no model file is given.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -216,6 +216,34 @@ pub fn json_of<T: serde::Serialize>(record: &T) -> Result<serde_json::Value> {
     Ok(serde_json::to_value(record)?)
 }
 
+/// What the network reads of each detected hand (`--inputs`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum InputsArg {
+    /// The 21 keypoints alone.
+    #[value(name = "2d")]
+    TwoD,
+    /// The keypoints and the landmark model's relative depth of each.
+    Depth,
+}
+
+impl From<Inputs> for InputsArg {
+    fn from(i: Inputs) -> Self {
+        match i {
+            Inputs::TwoD => InputsArg::TwoD,
+            Inputs::Depth => InputsArg::Depth,
+        }
+    }
+}
+
+impl From<InputsArg> for Inputs {
+    fn from(i: InputsArg) -> Self {
+        match i {
+            InputsArg::TwoD => Inputs::TwoD,
+            InputsArg::Depth => Inputs::Depth,
+        }
+    }
+}
+
 /// How each hand is solved (`--solver`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum SolverArg {
@@ -249,9 +277,9 @@ impl From<SolverArg> for Solver {
 
 /// The shipped stages for `model` and the opened detector, its models read
 /// on a thread of their own while the network loads.
-pub fn stages_and_detector<'m>(model: &'m wildhand_model::HandModel<f64>, solver: Solver, detector: &ModelsArg) -> Result<(Stages<'m>, Detector)> {
+pub fn stages_and_detector<'m>(model: &'m wildhand_model::HandModel<f64>, solver: Solver, inputs: Inputs, detector: &ModelsArg) -> Result<(Stages<'m>, Detector)> {
     let dir = detector.dir.clone().unwrap_or_else(models::default_dir);
-    Ok(wildhand_pipeline::photo::open_stages(model, solver, &dir, detector.lite)?)
+    Ok(wildhand_pipeline::photo::open_stages(model, solver, inputs, &dir, detector.lite)?)
 }
 
 /// A library's message about a setting (a `Setting` error, or any error of a function that

@@ -254,7 +254,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
             let l = &ds.labels[i];
             let img = ds.image(i)?;
             let truth: Vec<bool> = ds.mask(i)?.pixels().map(|p| p.0[0] > 127).collect();
-            let mut kp = Keypoints2d { points: [[0.0; 2]; 21], confidence: [1.0; 21], is_left: false };
+            let mut kp = Keypoints2d { points: [[0.0; 2]; 21], confidence: [1.0; 21], depth: None, is_left: false };
             kp.points.copy_from_slice(&l.joints2d);
             let (w, h) = (img.width() as usize, img.height() as usize);
             let mut m = seed_mask(w, h, &kp, SeedMode::Release, 70.0);

@@ -149,6 +149,9 @@ struct Measured<'a> {
     photos: &'a wildhand_pipeline::noise::SetReport,
     /// The errors on the photo-like renders.
     renders: &'a wildhand_pipeline::noise::SetReport,
+    /// The relative depth on the renders.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    depth: Option<&'a wildhand_pipeline::noise::DepthReport>,
 }
 
 /// `wildhand bench detector --json`. Fields in the order printed.
@@ -305,7 +308,7 @@ pub fn bench_noise(a: BenchNoiseArgs) -> Result<()> {
         a.backgrounds.as_ref().map(|p| format!(" --backgrounds {}", p.display())).unwrap_or_default(),
         a.drop_rate
     );
-    m.measured = Some(crate::args::json_of(&Measured { command, gain: r.gain, photos: &r.photos, renders: &r.renders })?);
+    m.measured = Some(crate::args::json_of(&Measured { command, gain: r.gain, photos: &r.photos, renders: &r.renders, depth: r.depth.as_ref() })?);
     if let Some(out) = &a.out {
         wildhand_io::write_json(out, &m)?;
     }
@@ -313,7 +316,7 @@ pub fn bench_noise(a: BenchNoiseArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&r)?);
     } else if !a.report.quiet {
         println!(
-            "detector-noise: renders {}/{} found, RMS {:.4} box ({:.2} px mean); photos {}/{} found, RMS {:.4} box ({:.2} px mean); gain {:.2}; {:.1} s{}",
+            "detector-noise: renders {}/{} found, RMS {:.4} box ({:.2} px mean); photos {}/{} found, RMS {:.4} box ({:.2} px mean); gain {:.2}{}; {:.1} s{}",
             r.renders.found,
             r.renders.images,
             r.renders.rms,
@@ -323,6 +326,10 @@ pub fn bench_noise(a: BenchNoiseArgs) -> Result<()> {
             r.photos.rms,
             r.photos.mean_distance_px,
             r.gain,
+            r.depth
+                .as_ref()
+                .map(|d| format!("; relative depth: slope median {:.2}, {:.0}% reversed, correlation median {:.2}", d.slope_median, 100.0 * d.reversed, d.correlation_median))
+                .unwrap_or_default(),
             t0.elapsed().as_secs_f64(),
             a.out.as_ref().map(|o| format!("; wrote {}", o.display())).unwrap_or_default()
         );

@@ -274,7 +274,7 @@ fn photo_rows(p: &wildhand_net::predict::Predictor, dir: &std::path::Path, model
             rows.push(PhotoRow { detector_px: None, found: false, network_px: None, photo: path, ratio: None });
             continue;
         };
-        let k = wildhand_model::keypoint_file::Keypoints2d { points: h.keypoints, confidence: [1.0; 21], is_left: h.is_left };
+        let k = wildhand_model::keypoint_file::Keypoints2d { points: h.keypoints, confidence: [1.0; 21], depth: Some(h.depth), is_left: h.is_left };
         let j2 = wildhand_pipeline::predict::keypoint_record(p, &k)?.joints2d;
         let (d, n) = (mean_px(&h.keypoints, &ann), mean_px(&j2, &ann));
         rows.push(PhotoRow { detector_px: Some(d), found: true, network_px: Some(n), photo: path, ratio: Some(n / d.max(1e-9)) });
@@ -292,9 +292,12 @@ pub fn bench_net2d(a: BenchNet2dArgs) -> Result<()> {
         None => wildhand_net::predict::Predictor::shipped(&data).map_err(|e| anyhow!(e))?,
     };
     if !p.keypoints_only() {
-        bail!("this network reads images; bench net2d is for the 2D-input networks");
+        bail!("this network reads images; bench net2d is for the keypoint-input networks");
     }
     let opt = a.noise.options()?;
+    if p.reads_depth() && opt.noise.depth.is_none() {
+        bail!("this network reads the landmark model's depth: give --noise a noise file with a 'depth' part (configs/detector_noise_depth.json)");
+    }
     let cases: Vec<wildhand_data::stream::ViewSample> = (0..a.cases as u64).map(|i| view_sample(&model, &opt, 10, wildhand_net::data::stream_seed(a.seed, i))).collect::<Result<_, _>>()?;
     let inputs: Vec<([[f64; 2]; 21], [f64; 21])> = cases
         .iter()
@@ -303,13 +306,14 @@ pub fn bench_net2d(a: BenchNet2dArgs) -> Result<()> {
             (pts, c.confidence)
         })
         .collect();
+    let depths: Vec<Option<[f64; 21]>> = cases.iter().map(|c| c.depth).collect();
     let t = Instant::now();
-    for x in inputs.iter().take(200) {
-        let _ = p.predict_keypoints(std::slice::from_ref(x));
+    for (x, d) in inputs.iter().zip(&depths).take(200) {
+        let _ = p.predict_keypoints_depth(std::slice::from_ref(x), std::slice::from_ref(d), false);
     }
     let one = t.elapsed().as_secs_f64() / inputs.len().min(200) as f64;
     let t = Instant::now();
-    let preds = p.predict_keypoints(&inputs);
+    let preds = p.predict_keypoints_depth(&inputs, &depths, false);
     let batched = t.elapsed().as_secs_f64() / inputs.len().max(1) as f64;
     let pairs: Vec<wildhand_eval::Pair> = cases
         .iter()

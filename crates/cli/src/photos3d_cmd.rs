@@ -33,6 +33,11 @@ pub struct BenchPhotos3dArgs {
     /// Weigh the side's evidence without the side network (the pixels' palm or back).
     #[arg(long)]
     no_appearance: bool,
+    /// What the network reads of each hand, comma-separated: its keypoints (`2d`), or with
+    /// the landmark model's relative depth of each (`depth`). Every solver is scored with
+    /// each.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "2d")]
+    inputs: Vec<crate::args::InputsArg>,
     /// Place each hand by its pinhole refit alone, not as the view facing it sees it.
     #[arg(long)]
     refit_placement: bool,
@@ -60,11 +65,21 @@ pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
         bail!("--size must be 64 to 4096, not {}", a.size);
     }
     let model = wildhand_model::HandModel::<f64>::new(a.model.load()?)?;
+    use wildhand_pipeline::reconstruct::Inputs;
     let solvers: Vec<wildhand_pipeline::reconstruct::Solver> = a.solvers.iter().map(|&s| s.into()).collect();
+    let reads: Vec<Inputs> = a.inputs.iter().map(|&i| i.into()).collect();
+    // The fit reads no network's output, so it is one way whatever the inputs.
+    let mut ways: Vec<wildhand_pipeline::photos3d::Way> =
+        reads.iter().flat_map(|&i| solvers.iter().map(move |&s| (s, i))).filter(|w| w.0 != wildhand_pipeline::reconstruct::Solver::Fit || w.1 == Inputs::TwoD).collect();
+    if solvers.contains(&wildhand_pipeline::reconstruct::Solver::Fit) && !ways.iter().any(|w| w.0 == wildhand_pipeline::reconstruct::Solver::Fit) {
+        ways.push((wildhand_pipeline::reconstruct::Solver::Fit, Inputs::TwoD));
+    }
+    // The stages load the depth network when any way reads depth.
+    let inputs = if reads.contains(&Inputs::Depth) { Inputs::Depth } else { Inputs::TwoD };
     if a.flip_margin.is_nan() || a.flip_margin < 0.0 {
         bail!("--flip-margin must be 0 or more, not {}", a.flip_margin);
     }
-    let (mut stages, det) = crate::args::stages_and_detector(&model, wildhand_pipeline::reconstruct::Solver::NetFit, &a.detector)?;
+    let (mut stages, det) = crate::args::stages_and_detector(&model, wildhand_pipeline::reconstruct::Solver::NetFit, inputs, &a.detector)?;
     stages.flip_margin = a.flip_margin;
     if a.detector_side {
         stages.side = None;
@@ -82,8 +97,8 @@ pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
         Some(d) => wildhand_pipeline::noise::annotated_photos(d)?,
         None => vec![],
     };
-    let sides = wildhand_pipeline::photos3d::photo_sides(&stages, &det, &annotated, wildhand_pipeline::reconstruct::Solver::NetFit, a.detector.tiles)?;
-    let r = wildhand_pipeline::photos3d::run(&stages, &det, &model, &bg, &opt, a.count, a.seed, &solvers, a.detector.tiles, &|| bar.inc(1))?;
+    let sides = wildhand_pipeline::photos3d::photo_sides(&stages, &det, &annotated, (wildhand_pipeline::reconstruct::Solver::NetFit, inputs), a.detector.tiles)?;
+    let r = wildhand_pipeline::photos3d::run(&stages, &det, &model, &bg, &opt, a.count, a.seed, &ways, a.detector.tiles, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let r = wildhand_pipeline::photos3d::Report { photos: sides, ..r };
     if !a.report.finish(a.out.as_deref(), &r)? {

@@ -174,7 +174,8 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
     let inputs = crate::batch::read_inputs(path)?;
     let ok: Vec<(usize, Keypoints2d)> = inputs.iter().enumerate().filter_map(|(i, inp)| inp.keypoints.as_ref().ok().map(|k| (i, k.clone()))).collect();
     let hands: Vec<([[f64; 2]; 21], [f64; 21])> = ok.iter().map(|(_, k)| k.as_right()).map(|k| (k.points, k.confidence)).collect();
-    let mut preds = p.predict_keypoints_with(&hands, a.mean_hand).into_iter();
+    let depths: Vec<Option<[f64; 21]>> = ok.iter().map(|(_, k)| k.depth).collect();
+    let mut preds = p.predict_keypoints_depth(&hands, &depths, a.mean_hand).into_iter();
     let mut results: Vec<Result<(serde_json::Value, Mesh), String>> = inputs.iter().map(|i| Err(i.keypoints.as_ref().err().cloned().unwrap_or_default())).collect();
     for (i, k) in &ok {
         results[*i] = preds.next().map(|r| r.map_err(|e| e.to_string())).unwrap_or_else(|| Err("no prediction".into())).and_then(|q| record_of(q, k.is_left, p).map_err(|e| format!("{e:#}")));

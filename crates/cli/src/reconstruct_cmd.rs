@@ -42,6 +42,10 @@ pub struct ReconstructArgs {
     /// How each hand is solved from its keypoints.
     #[arg(long, value_enum, default_value_t = PhotoOptions::default().solver.into())]
     pub solver: crate::args::SolverArg,
+    /// What the network reads of each detected hand: its keypoints (`2d`), or with the
+    /// landmark model's relative depth of each (`depth`).
+    #[arg(long, value_enum, default_value_t = PhotoOptions::default().inputs.into())]
+    pub inputs: crate::args::InputsArg,
     /// The camera's focal length in pixels (else the photo's EXIF 35 mm equivalent, else a
     /// 53.13-degree field of view across the longer side: the focal length is that side).
     #[arg(long, allow_hyphen_values = true)]
@@ -129,7 +133,7 @@ fn options(a: &ReconstructArgs) -> Result<PhotoOptions> {
         (None, None) => Pick::All,
     };
     let principal = a.principal.as_deref().map(|p| crate::checks::numbers("--principal", p, 2)).transpose()?.map(|v| [v[0], v[1]]);
-    let o = PhotoOptions { max_hands: a.max_hands, pick, solver: a.solver.into(), focal: a.focal, principal, tiles: a.detector.tiles, size: a.size };
+    let o = PhotoOptions { max_hands: a.max_hands, pick, solver: a.solver.into(), inputs: a.inputs.into(), focal: a.focal, principal, tiles: a.detector.tiles, size: a.size };
     o.check().map_err(crate::args::flag_setting)?;
     Ok(o)
 }
@@ -157,7 +161,7 @@ fn on_dataset(a: &ReconstructArgs, st: &PhotoOptions, name: &str, t0: Instant) -
     if samples.is_empty() {
         bail!("{}: no samples in the {name} {} split", a.input.display(), a.split);
     }
-    let (stages, mut det) = crate::args::stages_and_detector(wildhand_pipeline::reconstruct::builtin_right()?, st.solver, &a.detector)?;
+    let (stages, mut det) = crate::args::stages_and_detector(wildhand_pipeline::reconstruct::builtin_right()?, st.solver, st.inputs, &a.detector)?;
     det.options.max_hands = 1;
     let model = stages.model;
     let (results, failed) = crate::batch::run(
@@ -202,7 +206,7 @@ pub fn run(a: ReconstructArgs) -> Result<()> {
         return on_dataset(&a, &st, name, t0);
     }
     let (photos, folder) = photo_inputs(&a.input)?;
-    let (stages, det) = crate::args::stages_and_detector(wildhand_pipeline::reconstruct::builtin_right()?, st.solver, &a.detector)?;
+    let (stages, det) = crate::args::stages_and_detector(wildhand_pipeline::reconstruct::builtin_right()?, st.solver, st.inputs, &a.detector)?;
     let job = PhotoJob::with(stages, det, st);
     let results: Vec<Option<Written>>;
     let mut failed = 0;

@@ -107,6 +107,7 @@ fn config(a: &TrainArgs) -> Result<TrainConfig> {
             "rgb" => InputName::Rgb,
             "rgb+2d" => InputName::RgbAnd2d,
             "keypoints" => InputName::Keypoints,
+            "keypoints+depth" => InputName::KeypointsDepth,
             _ => InputName::Only2d,
         };
     }
@@ -140,7 +141,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
     let cfg = config(&a)?;
     let model = a.model.load()?;
     let set = match (&cfg.stream, a.data.is_empty()) {
-        (Some(opt), true) => Source::Stream { model: Box::new(wildhand_model::HandModel::new(model.clone())?), options: opt.clone() },
+        (Some(opt), true) => Source::Stream { model: Box::new(wildhand_model::HandModel::new(model.clone())?), options: Box::new(opt.clone()) },
         (Some(_), false) => bail!("the configuration streams keypoints ([stream]); give no --data"),
         (None, true) => {
             bail!("give --data DIR (a labels.jsonl folder), or a --config with a [stream] table")

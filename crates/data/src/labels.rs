@@ -52,6 +52,10 @@ pub struct LabelLine {
     /// A left hand.
     #[serde(default)]
     pub is_left: bool,
+    /// The landmark model's relative depth of each keypoint, as a detector would report it
+    /// (pixels, as `joints2d`; larger is farther; any common offset), where the line has it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth: Option<Vec<f64>>,
     /// Pinhole intrinsics `[fx, fy, cx, cy]` of the image.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub intrinsics: Option<[f64; 4]>,
@@ -114,6 +118,12 @@ impl LabelLine {
         };
         let seen: Vec<f64> = l.joints2d.iter().flatten().zip(&vis).filter(|(_, c)| **c > 0.0).flat_map(|(p, _)| *p).collect();
         within("joints2d", &seen, MAX_PIXELS)?;
+        if let Some(d) = &l.depth {
+            if d.len() != K || !d.iter().all(|z| z.is_finite()) {
+                return Err("'depth' must hold 21 finite numbers".into());
+            }
+            within("depth", d, MAX_PIXELS)?;
+        }
         within("joints3d", &l.joints3d.iter().flatten().flatten().copied().collect::<Vec<_>>(), 1e3)?;
         if let Some(c) = vis.iter().find(|c| !(0.0..=1.0).contains(*c)) {
             return Err(format!("'visible' holds {c:?}; confidences are from 0 to 1"));
@@ -148,7 +158,12 @@ impl LabelLine {
     pub fn keypoints(&self) -> std::result::Result<Keypoints2d, String> {
         let j = self.joints2d.as_ref().ok_or("no 'joints2d'")?;
         let c = self.confidences();
-        Ok(Keypoints2d { points: std::array::from_fn(|i| j[i]), confidence: std::array::from_fn(|i| c[i]), is_left: self.is_left })
+        Ok(Keypoints2d {
+            points: std::array::from_fn(|i| j[i]),
+            confidence: std::array::from_fn(|i| c[i]),
+            depth: self.depth.as_deref().and_then(|d| <[f64; K]>::try_from(d).ok()),
+            is_left: self.is_left,
+        })
     }
 }
 

@@ -36,6 +36,9 @@ pub struct KeypointNoise {
     pub outlier: f64,
     /// Chance that a joint is dropped (confidence 0).
     pub drop_rate: f64,
+    /// The noise of the landmark model's relative depth, where it was measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth: Option<DepthNoise>,
     /// Where the numbers come from: the command that measured them and what it saw.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub measured: Option<serde_json::Value>,
@@ -58,7 +61,7 @@ pub fn hand_frame(truth: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
 impl Default for KeypointNoise {
     /// No noise at all.
     fn default() -> Self {
-        KeypointNoise { shift: 0.0, scale: 0.0, joint: vec![0.0; K], bias: zero_bias(), outlier_rate: 0.0, outlier: 0.0, drop_rate: 0.0, measured: None }
+        KeypointNoise { shift: 0.0, scale: 0.0, joint: vec![0.0; K], bias: zero_bias(), outlier_rate: 0.0, outlier: 0.0, drop_rate: 0.0, depth: None, measured: None }
     }
 }
 
@@ -84,6 +87,9 @@ impl KeypointNoise {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
                 return Err(format!("'{name}' must be a probability in [0, 1], not {v}"));
             }
+        }
+        if let Some(d) = &self.depth {
+            d.validate().map_err(|e| format!("'depth': {e}"))?;
         }
         Ok(())
     }
@@ -214,8 +220,118 @@ pub fn measure(pairs: &[([[f64; 2]; K], [[f64; 2]; K])], drop_rate: f64) -> Opti
         outlier_rate: out.len() as f64 / n.max(1) as f64,
         outlier: if out.is_empty() { 0.0 } else { rms(&out) },
         drop_rate,
+        depth: None,
         measured: None,
     })
+}
+
+/// How the landmark model's relative depth differs from the truth, in units of the hand's
+/// tight keypoint box. A hand's 21 depths, each taken about their mean, are the true ones
+/// times a slope of the hand's own (the model's depth is on a scale of its own, and now
+/// and then reversed), plus a fixed offset per joint (a bias), plus independent Gaussian
+/// noise of a per-joint size. The slopes are kept as they were measured, as quantiles, so
+/// that a draw meets weak, strong and reversed hands as often as the measurement did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DepthNoise {
+    /// The per-hand slope's quantiles at evenly spaced levels from 0 to 1 (at least two,
+    /// ascending).
+    pub slope: Vec<f64>,
+    /// Each joint's mean offset (box units), OpenPose order.
+    pub bias: Vec<f64>,
+    /// Each joint's noise, standard deviation (box units).
+    pub joint: Vec<f64>,
+}
+
+/// Each value less the mean of all.
+pub fn centred(v: &[f64; K]) -> [f64; K] {
+    let m = v.iter().sum::<f64>() / K as f64;
+    v.map(|x| x - m)
+}
+
+impl DepthNoise {
+    /// Checks the lengths and that every number is finite and in range.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.slope.len() < 2 || self.bias.len() != K || self.joint.len() != K {
+            return Err(format!("expected at least 2 slopes and 21 biases and sizes, not {}, {} and {}", self.slope.len(), self.bias.len(), self.joint.len()));
+        }
+        if let Some(v) = self.slope.iter().find(|v| !(v.is_finite() && v.abs() <= 10.0)) {
+            return Err(format!("'slope' values must be finite and within [-10, 10], not {v}"));
+        }
+        if self.slope.windows(2).any(|w| w[1] < w[0]) {
+            return Err("'slope' quantiles must ascend".into());
+        }
+        if let Some(v) = self.bias.iter().find(|v| !(v.is_finite() && v.abs() <= 1.0)) {
+            return Err(format!("'bias' values must be finite and within 1 box side, not {v}"));
+        }
+        if let Some(v) = self.joint.iter().find(|v| !(v.is_finite() && (0.0..=1.0).contains(*v))) {
+            return Err(format!("'joint' values must be finite numbers in [0, 1] (box units), not {v}"));
+        }
+        Ok(())
+    }
+
+    /// The slope at level `u` in [0, 1], by linear interpolation between the quantiles.
+    pub fn slope_at(&self, u: f64) -> f64 {
+        let n = self.slope.len() - 1;
+        let x = u.clamp(0.0, 1.0) * n as f64;
+        let i = (x.floor() as usize).min(n.saturating_sub(1));
+        let f = x - i as f64;
+        self.slope[i] * (1.0 - f) + self.slope[(i + 1).min(n)] * f
+    }
+
+    /// Corrupts true relative depths (pixels, any common offset; `side` the true keypoint
+    /// box's side in the same pixels) as the landmark model would: returns depths about
+    /// their mean, in pixels. Draws from `rng` alone.
+    pub fn apply(&self, truth: &[f64; K], side: f64, rng: &mut SplitMix64) -> [f64; K] {
+        let a = self.slope_at(rng.uniform());
+        let g = centred(truth);
+        let mut out = [0.0; K];
+        for i in 0..K {
+            out[i] = (a * g[i] / side + self.bias[i] + self.joint[i] * rng.normal()) * side;
+        }
+        centred(&out)
+    }
+}
+
+/// Levels of the measured slope quantiles ([`DepthNoise::slope`] holds this many).
+pub const SLOPE_LEVELS: usize = 21;
+
+/// Measures a depth noise model from (true depths, measured depths, box side) per hand,
+/// pixels (any offset: both are taken about their mean). Per hand the least-squares slope
+/// of the measured on the true; the slopes' quantiles; per joint the median residual (the
+/// bias) and the robust spread about it. Hands whose true depths are all but equal (a
+/// spread under 1e-6 box sides) give no slope and are left out. `None` for no hands.
+pub fn measure_depth(hands: &[([f64; K], [f64; K], f64)]) -> Option<DepthNoise> {
+    let mut slopes = vec![];
+    let mut resid: Vec<Vec<f64>> = vec![vec![]; K];
+    for (truth, det, side) in hands {
+        let side = side.max(1e-9);
+        let g = centred(truth).map(|x| x / side);
+        let d = centred(det).map(|x| x / side);
+        let gg: f64 = g.iter().map(|x| x * x).sum();
+        if !(gg > 1e-12 && d.iter().all(|x| x.is_finite())) {
+            continue;
+        }
+        let a = g.iter().zip(&d).map(|(x, y)| x * y).sum::<f64>() / gg;
+        slopes.push(a);
+        for i in 0..K {
+            resid[i].push(d[i] - a * g[i]);
+        }
+    }
+    if slopes.is_empty() {
+        return None;
+    }
+    slopes.sort_by(f64::total_cmp);
+    let q = |u: f64| {
+        let x = u * (slopes.len() - 1) as f64;
+        let i = x.floor() as usize;
+        let f = x - i as f64;
+        slopes[i] * (1.0 - f) + slopes[(i + 1).min(slopes.len() - 1)] * f
+    };
+    let slope = (0..SLOPE_LEVELS).map(|k| q(k as f64 / (SLOPE_LEVELS - 1) as f64)).collect();
+    let bias: Vec<f64> = resid.iter().map(|r| median(r)).collect();
+    let joint = resid.iter().zip(&bias).map(|(r, b)| robust_sd(&r.iter().map(|x| x - b).collect::<Vec<_>>())).collect();
+    Some(DepthNoise { slope, bias, joint })
 }
 
 /// The median (0 for none).

@@ -87,6 +87,9 @@ pub struct StreamSample {
     pub observed: Vec<[f64; 2]>,
     /// Their confidences (0 = dropped).
     pub confidence: Vec<f64>,
+    /// What the landmark model would report as the keypoints' relative depth (crop
+    /// pixels, about their mean), where the noise model has a depth part.
+    pub depth: Option<Vec<f64>>,
     /// The true keypoints `s Pi(R J) + t`, crop pixels.
     pub joints2d: Vec<[f64; 2]>,
     /// The true `R J`, metres.
@@ -114,6 +117,9 @@ pub struct ViewSample {
     pub observed: [[f64; 2]; K],
     /// Confidences.
     pub confidence: [f64; K],
+    /// The observed relative depth (view pixels, about their mean), where the noise model
+    /// has a depth part.
+    pub depth: Option<[f64; K]>,
     /// True keypoints, view pixels (mirrored for a left hand).
     pub joints2d: [[f64; 2]; K],
     /// True `R J` of the right hand that was drawn, metres (x negated for a left hand).
@@ -157,16 +163,26 @@ pub fn view_sample(model: &HandModel<f64>, opt: &StreamOptions, ncomps: usize, s
     let noise = scaled(&opt.noise, opt.noise_gain);
     let (mut observed, confidence) = noise.apply(&joints2d, &mut rng);
     let is_left = rng.uniform() < opt.left_share;
+    // The depth's draws come from a generator of their own, so that a noise model without
+    // a depth part draws every other number as before.
+    let depth = noise.depth.as_ref().map(|d| {
+        let truth: [f64; K] = std::array::from_fn(|i| s * joints3d[i][2]);
+        d.apply(&truth, wildhand_model::keypoints::box_side(joints2d), &mut SplitMix64::new(seed ^ DEPTH_SEED))
+    });
     if is_left {
         let m = |p: &mut [f64; 2]| p[0] = VIEW - 1.0 - p[0];
         observed.iter_mut().for_each(m);
         joints2d.iter_mut().for_each(m);
         joints3d.iter_mut().for_each(|p| p[0] = -p[0]);
     }
-    Ok(ViewSample { observed, confidence, joints2d, joints3d, rot, t, s, betas, pose, is_left, natural })
+    Ok(ViewSample { observed, confidence, depth, joints2d, joints3d, rot, t, s, betas, pose, is_left, natural })
 }
 
-/// The noise model with every size multiplied by `gain`.
+/// Mixed into a sample's seed for its depth's draws.
+const DEPTH_SEED: u64 = 0xD3E7_0000_0000_0D3E;
+
+/// The noise model with every size of its 2D part multiplied by `gain` (the depth part
+/// is as measured: the photos that set the gain have no depth to compare with).
 pub fn scaled(n: &KeypointNoise, gain: f64) -> KeypointNoise {
     KeypointNoise { shift: n.shift * gain, scale: n.scale * gain, joint: n.joint.iter().map(|j| j * gain).collect(), outlier: n.outlier * gain, ..n.clone() }
 }
@@ -195,6 +211,7 @@ pub fn sample(model: &HandModel<f64>, opt: &StreamOptions, ncomps: usize, size: 
     Ok(Some(StreamSample {
         observed: v.observed.iter().map(|p| w.map(*p)).collect(),
         confidence: v.confidence.to_vec(),
+        depth: v.depth.map(|d| d.iter().map(|z| z * w.k).collect()),
         joints2d: v.joints2d.iter().map(|p| w.map(*p)).collect(),
         joints3d,
         rot: v.rot,
@@ -219,6 +236,10 @@ pub struct HeldOutLine {
     pub joints2d: Vec<[f64; 2]>,
     /// Their confidences.
     pub visible: Vec<f64>,
+    /// The observed relative depth (view pixels, about their mean), where the noise model
+    /// has a depth part.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth: Option<Vec<f64>>,
     /// The true keypoints (view pixels).
     pub truth2d: Vec<[f64; 2]>,
     /// The true 3D keypoints (metres).
@@ -245,6 +266,7 @@ impl From<ViewSample> for HeldOutLine {
             image: String::new(),
             joints2d: v.observed.to_vec(),
             visible: v.confidence.to_vec(),
+            depth: v.depth.map(|d| d.to_vec()),
             truth2d: v.joints2d.to_vec(),
             joints3d: v.joints3d.to_vec(),
             rot: v.rot,

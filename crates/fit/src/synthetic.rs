@@ -60,7 +60,7 @@ pub fn case(model: &HandModel<f64>, cfg: &PoseConfig, opt: &CaseOptions, rng: &m
     let (s, t) = wildhand_model::camera::frame_in_crop(&truth3d, opt.size, rng);
     let camera = Camera { rot, t, s };
     let truth2d: Vec<[f64; 2]> = truth3d.iter().map(|q| [s * q[0] + t[0], s * q[1] + t[1]]).collect();
-    let mut obs = Observation { points: [[0.0; 2]; NUM_KEYPOINTS], confidence: [1.0; NUM_KEYPOINTS], is_left: false };
+    let mut obs = Observation { points: [[0.0; 2]; NUM_KEYPOINTS], confidence: [1.0; NUM_KEYPOINTS], depth: None, is_left: false };
     for i in 0..NUM_KEYPOINTS {
         obs.points[i] = [truth2d[i][0] + opt.noise_px * rng.normal(), truth2d[i][1] + opt.noise_px * rng.normal()];
         if rng.uniform() < opt.drop {

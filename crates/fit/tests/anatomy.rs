@@ -85,7 +85,7 @@ fn bent(m: &HandModel<f64>, joint: usize, deg: f64) -> wildhand_fit::Observation
     }
     let cfg = PoseConfig { space: PoseSpace::AxisAngle, flat_hand_mean: true };
     let kp = m.keypoints(&cfg, &Params { betas: &[0.0; 10], pose: &aa, global_orient: &[0.0; 3] }).unwrap();
-    let mut obs = wildhand_fit::Observation { points: [[0.0; 2]; 21], confidence: [1.0; 21], is_left: false };
+    let mut obs = wildhand_fit::Observation { points: [[0.0; 2]; 21], confidence: [1.0; 21], depth: None, is_left: false };
     for i in 0..21 {
         obs.points[i] = [60.0 + 1000.0 * kp[3 * i], 160.0 - 1000.0 * kp[3 * i + 1]];
     }

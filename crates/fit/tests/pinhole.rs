@@ -45,7 +45,7 @@ fn a_hand_seen_through_a_pinhole_is_recovered_from_a_nearby_start() {
     let (rot, t) = ([0.3, 2.5, -0.4], [0.15, 0.05, 0.6]);
     let out = m.forward(&PoseConfig::default(), &Params { betas: &betas, pose: &pose, global_orient: &[0.0; 3] }).unwrap();
     let rm = rodrigues(&rot);
-    let mut obs = Keypoints2d { points: [[0.0; 2]; 21], confidence: [1.0; 21], is_left: false };
+    let mut obs = Keypoints2d { points: [[0.0; 2]; 21], confidence: [1.0; 21], depth: None, is_left: false };
     for i in 0..21 {
         let q = mat_vec(&rm, &[out.keypoints[3 * i], out.keypoints[3 * i + 1], out.keypoints[3 * i + 2]]);
         obs.points[i] = cam.project(&[q[0] + t[0], q[1] + t[1], q[2] + t[2]]).unwrap();

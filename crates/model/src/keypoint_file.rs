@@ -18,9 +18,19 @@ pub struct Keypoints2d {
     pub confidence: [f64; NUM_KEYPOINTS],
     /// Whether the hand is a left hand.
     pub is_left: bool,
+    /// Each keypoint's relative depth where a detector gave one (the landmark model's z:
+    /// pixels, as the points, larger is farther, any common offset). A mirror in `u` leaves
+    /// it as it is. No keypoint file holds it.
+    pub depth: Option<[f64; NUM_KEYPOINTS]>,
 }
 
 impl Keypoints2d {
+    /// The other side's reading of the same keypoints: a hand of the other side, seen
+    /// from its other face, casts them, and its depths are these depths mirrored.
+    pub fn other_reading(&self) -> Keypoints2d {
+        Keypoints2d { is_left: !self.is_left, depth: self.depth.map(|d| d.map(|z| -z)), ..self.clone() }
+    }
+
     /// The same keypoints mirrored about the vertical line `u = 0` (`u` becomes `-u`), as a
     /// right-hand model sees a left hand.
     pub fn mirrored(&self) -> Keypoints2d {
@@ -69,7 +79,7 @@ impl Keypoints2d {
             if rows.len() != NUM_KEYPOINTS {
                 return Err(format!("'hand_pts' has {} keypoints, expected 21", rows.len()));
             }
-            let mut k = Keypoints2d { points: [[0.0; 2]; NUM_KEYPOINTS], confidence: [0.0; NUM_KEYPOINTS], is_left: false };
+            let mut k = Keypoints2d { points: [[0.0; 2]; NUM_KEYPOINTS], confidence: [0.0; NUM_KEYPOINTS], depth: None, is_left: false };
             for (i, r) in rows.iter().enumerate() {
                 let r = r.as_array().filter(|r| r.len() >= 2).ok_or(format!("'hand_pts'[{i}] is not [u, v, c]"))?;
                 let num = |j: usize| r.get(j).and_then(|x| x.as_f64());
@@ -94,7 +104,7 @@ impl Keypoints2d {
             if arr.len() != 3 * NUM_KEYPOINTS {
                 return Err(format!("hand keypoints hold {} numbers, expected 63 (21 x, y, c triples)", arr.len()));
             }
-            let mut k = Keypoints2d { points: [[0.0; 2]; NUM_KEYPOINTS], confidence: [0.0; NUM_KEYPOINTS], is_left };
+            let mut k = Keypoints2d { points: [[0.0; 2]; NUM_KEYPOINTS], confidence: [0.0; NUM_KEYPOINTS], depth: None, is_left };
             for i in 0..NUM_KEYPOINTS {
                 let n = |j: usize| arr[3 * i + j].as_f64().ok_or(format!("keypoint {i} is not numeric"));
                 k.set(i, n(0)?, n(1)?, n(2)?)?;

@@ -313,7 +313,7 @@ fn an_npz_with_extra_members_reads_only_the_models_keys() {
 #[test]
 fn keypoint_json_round_trips_through_its_file() {
     use wildhand_model::keypoint_file::Keypoints2d;
-    let mut k = Keypoints2d { points: std::array::from_fn(|i| [10.5 + i as f64, -3.25 * i as f64]), confidence: std::array::from_fn(|i| (i % 3) as f64 / 2.0), is_left: true };
+    let mut k = Keypoints2d { points: std::array::from_fn(|i| [10.5 + i as f64, -3.25 * i as f64]), confidence: std::array::from_fn(|i| (i % 3) as f64 / 2.0), depth: None, is_left: true };
     k.points[4] = [1e-7, 12345.678];
     let path = std::env::temp_dir().join(format!("wildhand-kp-{}.json", std::process::id()));
     k.write(&path).unwrap();
@@ -324,4 +324,19 @@ fn keypoint_json_round_trips_through_its_file() {
     for (a, b) in back.points.iter().zip(&k.points) {
         assert!((a[0] - b[0]).abs() <= 1e-12 * b[0].abs().max(1.0) && (a[1] - b[1]).abs() <= 1e-12 * b[1].abs().max(1.0));
     }
+}
+
+#[test]
+fn the_other_reading_is_the_other_side_with_its_depth_mirrored_and_a_mirror_keeps_depth() {
+    use wildhand_model::keypoint_file::Keypoints2d;
+    let depth: [f64; 21] = std::array::from_fn(|i| 3.0 * i as f64 - 7.0);
+    let k = Keypoints2d { points: std::array::from_fn(|i| [i as f64, 2.0 * i as f64]), confidence: [1.0; 21], depth: Some(depth), is_left: false };
+    let o = k.other_reading();
+    assert!(o.is_left && o.points == k.points && o.confidence == k.confidence);
+    assert_eq!(o.depth.unwrap(), depth.map(|z| -z));
+    assert_eq!(o.other_reading(), k);
+    // A mirror in u turns the side and the points, not the depth along the camera's axis.
+    let m = k.mirrored();
+    assert_eq!(m.depth, k.depth);
+    assert_eq!(m.points[3], [-3.0, 6.0]);
 }

@@ -13,7 +13,8 @@ use wildhand_data::stream::StreamOptions;
 pub struct NetConfig {
     /// `resnet18`, `resnet34`, `resnet50`, or `mlp` (for `input = "keypoints"`).
     pub depth: DepthName,
-    /// `rgb`, `rgb+2d`, `2d` (heat maps), or `keypoints` (the 2D input as coordinates).
+    /// `rgb`, `rgb+2d`, `2d` (heat maps), `keypoints` (the 2D input as coordinates), or
+    /// `keypoints+depth` (with the landmark model's relative depth of each).
     pub input: InputName,
     /// Width of the first stage (64 in ResNets); the hidden width of the MLP.
     pub width: usize,
@@ -77,6 +78,8 @@ pub enum InputName {
     Only2d,
     #[serde(rename = "keypoints")]
     Keypoints,
+    #[serde(rename = "keypoints+depth")]
+    KeypointsDepth,
 }
 
 impl NetConfig {
@@ -93,6 +96,7 @@ impl NetConfig {
             InputName::RgbAnd2d => InputMode::RgbAnd2d,
             InputName::Only2d => InputMode::Only2d,
             InputName::Keypoints => InputMode::Keypoints,
+            InputName::KeypointsDepth => InputMode::KeypointsDepth,
         };
         let rotation = match self.rotation {
             RotationName::AxisAngle => RotationHead::AxisAngle,
@@ -223,11 +227,14 @@ impl TrainConfig {
             return Err(Error::AtLeastOne("net.width"));
         }
         let mlp = n.depth == DepthName::Mlp;
-        if mlp != (n.input == InputName::Keypoints) {
+        if mlp != matches!(n.input, InputName::Keypoints | InputName::KeypointsDepth) {
             return Err(Error::MlpInput);
         }
         if mlp && !(1..=64).contains(&n.blocks) {
             return Err(Error::Setting { name: "net.blocks", expected: "1 to 64", value: n.blocks.to_string() });
+        }
+        if n.input == InputName::KeypointsDepth && self.stream.as_ref().is_none_or(|s| s.noise.depth.is_none()) {
+            return Err(Error::StreamDepth);
         }
         if let Some(s) = &self.stream {
             s.validate().map_err(Error::Stream)?;

@@ -11,7 +11,7 @@
 //! drawn from its own seed), so a resumed run sees exactly the batches it would have seen.
 
 use crate::config::TrainConfig;
-use crate::encoder::{InputMode, heatmaps, keypoint_features};
+use crate::encoder::{InputMode, heatmaps, keypoint_depth_features, keypoint_features};
 use crate::train::Batch;
 use burn::tensor::{Device, Tensor, TensorData};
 use rayon::prelude::*;
@@ -32,7 +32,7 @@ pub enum Source {
         /// The model the samples pose.
         model: Box<HandModel<f64>>,
         /// How they are drawn.
-        options: StreamOptions,
+        options: Box<StreamOptions>,
     },
 }
 
@@ -230,9 +230,11 @@ pub fn normalise(p: u8) -> f32 {
 /// The network input `[C, size, size]` of an RGB crop (already `size` square) and, for the
 /// 2D modes, its keypoints.
 pub fn input_planes(img: Option<&image::RgbImage>, joints2d: &[[f64; 2]], visible: &[bool], mode: InputMode, size: usize, sigma: f64) -> Vec<f32> {
-    if mode == InputMode::Keypoints {
+    if mode.is_keypoints() {
+        // A labelled folder holds no relative depth: a depth network reads zeros there
+        // (its configuration refuses to train on folders; prediction refuses it first).
         let c: Vec<f64> = visible.iter().map(|&v| v as u8 as f64).collect();
-        return keypoint_features(joints2d, &c, size);
+        return keypoint_input(joints2d, &c, Some(&[0.0; 21]), mode, size, sigma);
     }
     let mut out = Vec::with_capacity(mode.channels() * size * size);
     if mode != InputMode::Only2d {
@@ -330,10 +332,12 @@ pub fn stream_seed(seed: u64, index: u64) -> u64 {
     wildhand_model::rng::image_seed(seed ^ 0x57EA_4D00, index)
 }
 
-/// The network input of keypoints in crop pixels (heat maps or features, by mode).
-pub fn keypoint_input(points: &[[f64; 2]], confidence: &[f64], mode: InputMode, size: usize, sigma: f64) -> Vec<f32> {
+/// The network input of keypoints in crop pixels (heat maps or features, by mode), with
+/// their relative depth (crop pixels) for [`InputMode::KeypointsDepth`] (zeros without).
+pub fn keypoint_input(points: &[[f64; 2]], confidence: &[f64], depth: Option<&[f64]>, mode: InputMode, size: usize, sigma: f64) -> Vec<f32> {
     match mode {
         InputMode::Keypoints => keypoint_features(points, confidence, size),
+        InputMode::KeypointsDepth => keypoint_depth_features(points, confidence, depth.unwrap_or(&[]), size),
         _ => {
             let vis: Vec<bool> = confidence.iter().map(|&c| c > 0.0).collect();
             heatmaps(points, &vis, size, sigma)
@@ -363,7 +367,10 @@ pub fn stream_batch(model: &HandModel<f64>, opt: &StreamOptions, cfg: &TrainConf
         .collect::<Result<_, _>>()?;
     let mut hb = HostBatch::empty(b, &enc, n.size);
     for s in samples {
-        hb.input.extend(keypoint_input(&s.observed, &s.confidence, enc.input, n.size, n.heatmap_sigma));
+        if enc.input == InputMode::KeypointsDepth && s.depth.is_none() {
+            return Err(crate::Error::StreamDepth);
+        }
+        hb.input.extend(keypoint_input(&s.observed, &s.confidence, s.depth.as_deref(), enc.input, n.size, n.heatmap_sigma));
         hb.joints2d.extend(s.joints2d.iter().flat_map(|p| [p[0] as f32, p[1] as f32]));
         hb.visible.extend(std::iter::repeat_n(1.0, 21));
         hb.joints3d.extend(s.joints3d.iter().flat_map(|p| p.map(|x| x as f32)));

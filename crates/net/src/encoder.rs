@@ -22,7 +22,7 @@ pub enum Depth {
     R34,
     /// ResNet-50 (bottlenecks 3, 4, 6, 3), the paper's.
     R50,
-    /// A residual MLP of this many blocks (for [`InputMode::Keypoints`]).
+    /// A residual MLP of this many blocks (for the keypoint inputs).
     Mlp(usize),
 }
 
@@ -39,6 +39,10 @@ pub enum InputMode {
     /// the crop position scaled so that the 2.2x keypoint box spans about [-1, 1]
     /// (see [`keypoint_features`]); a `[B, 63, 1, 1]` tensor.
     Keypoints,
+    /// The keypoints and the landmark model's relative depth of each: `(x, y, z,
+    /// confidence)`, z in the same unit as x and y (see [`keypoint_depth_features`]); a
+    /// `[B, 84, 1, 1]` tensor.
+    KeypointsDepth,
 }
 
 impl InputMode {
@@ -49,11 +53,16 @@ impl InputMode {
             InputMode::RgbAnd2d => 24,
             InputMode::Only2d => 21,
             InputMode::Keypoints => 63,
+            InputMode::KeypointsDepth => 84,
         }
+    }
+    /// Whether the input is keypoint features (an MLP's, no image planes).
+    pub fn is_keypoints(&self) -> bool {
+        matches!(self, InputMode::Keypoints | InputMode::KeypointsDepth)
     }
     /// The input's side for a crop of `size` pixels (1 for keypoint features).
     pub fn side(&self, size: usize) -> usize {
-        if *self == InputMode::Keypoints { 1 } else { size }
+        if self.is_keypoints() { 1 } else { size }
     }
 }
 
@@ -426,6 +435,27 @@ pub fn keypoint_features(points: &[[f64; 2]], confidence: &[f64], size: usize) -
         out[3 * k] = ((p[0] - half) / unit) as f32;
         out[3 * k + 1] = ((p[1] - half) / unit) as f32;
         out[3 * k + 2] = 1.0;
+    }
+    out
+}
+
+/// The [`InputMode::KeypointsDepth`] input `[84]`: per keypoint `(x, y, z, c)` with x, y
+/// and c as in [`keypoint_features`] and `z = depth / unit`, the relative depth (crop
+/// pixels) taken about the mean of the 21; all four 0 for a missing keypoint.
+pub fn keypoint_depth_features(points: &[[f64; 2]], confidence: &[f64], depth: &[f64], size: usize) -> Vec<f32> {
+    let xy = keypoint_features(points, confidence, size);
+    let unit = keypoint_unit(size);
+    let ok = depth.len() == 21 && depth.iter().all(|z| z.is_finite());
+    let mean = if ok { depth.iter().sum::<f64>() / 21.0 } else { 0.0 };
+    let mut out = vec![0.0f32; 84];
+    for k in 0..21 {
+        if xy[3 * k + 2] == 0.0 {
+            continue;
+        }
+        out[4 * k] = xy[3 * k];
+        out[4 * k + 1] = xy[3 * k + 1];
+        out[4 * k + 2] = if ok { ((depth[k] - mean) / unit) as f32 } else { 0.0 };
+        out[4 * k + 3] = 1.0;
     }
     out
 }

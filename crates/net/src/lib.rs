@@ -134,11 +134,18 @@ pub enum Error {
         /// The setting (`net.width`, `optim.batch`, `max_steps`).
         &'static str,
     ),
-    /// `net.depth = "mlp"` without `net.input = "keypoints"`, or the other way round.
-    #[error("net.depth = \"mlp\" goes with net.input = \"keypoints\" and only with it")]
+    /// `net.depth = "mlp"` without a keypoint input, or the other way round.
+    #[error("net.depth = \"mlp\" goes with net.input = \"keypoints\" or \"keypoints+depth\" and only with them")]
     MlpInput,
+    /// `net.input = "keypoints+depth"` without a `[stream]` whose noise has a depth part:
+    /// labelled folders hold no relative depth.
+    #[error("net.input = \"keypoints+depth\" trains on the stream alone, with a noise file that has a 'depth' part (`wildhand bench detector-noise` measures one)")]
+    StreamDepth,
+    /// A hand without relative depth given to a network that reads it.
+    #[error("this network reads the landmark model's relative depth, and the hand has none (use the 2D network for keypoints without depth)")]
+    NoDepth,
     /// A `[stream]` section with a network that reads image pixels.
-    #[error("[stream] makes keypoints only: it needs net.input = \"keypoints\" or \"2d\"")]
+    #[error("[stream] makes keypoints only: it needs net.input = \"keypoints\", \"keypoints+depth\" or \"2d\"")]
     StreamInput,
     /// A `[stream]` section with a number out of range (the data crate's message, which
     /// names the setting).

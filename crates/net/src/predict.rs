@@ -118,9 +118,24 @@ impl Predictor {
         Predictor::from_weights_for(model, &crate::weights::shipped()?, &crate::device::inference())
     }
 
+    /// The shipped depth-input network (the keypoints and the landmark model's relative
+    /// depth in), decoding with `model` (the built-in right hand, as for
+    /// [`Predictor::shipped_for`]).
+    pub fn shipped_depth_for(model: HandModel<f64>) -> Result<Predictor, crate::Error> {
+        if model.data().side != wildhand_model::Side::Right {
+            return Err(crate::Error::LeftHandModel);
+        }
+        Predictor::from_weights_for(model, &crate::weights::shipped_depth()?, &crate::device::inference())
+    }
+
     /// Whether this network reads keypoints alone (no image pixels).
     pub fn keypoints_only(&self) -> bool {
-        matches!(self.enc.input, crate::encoder::InputMode::Keypoints | crate::encoder::InputMode::Only2d)
+        matches!(self.enc.input, crate::encoder::InputMode::Keypoints | crate::encoder::InputMode::KeypointsDepth | crate::encoder::InputMode::Only2d)
+    }
+
+    /// Whether this network reads the landmark model's relative depth beside the keypoints.
+    pub fn reads_depth(&self) -> bool {
+        self.enc.input == crate::encoder::InputMode::KeypointsDepth
     }
 
     /// Hands from 2D keypoints alone (a keypoint or heat-map network), one per entry of
@@ -135,15 +150,32 @@ impl Predictor {
     /// As [`Predictor::predict_keypoints`]; with `mean_hand` every hand is the mean hand
     /// in its crop (the baseline the network starts from).
     pub fn predict_keypoints_with(&self, hands: &[([[f64; 2]; 21], [f64; 21])], mean_hand: bool) -> Vec<Result<Prediction, crate::Error>> {
+        self.predict_keypoints_depth(hands, &[], mean_hand)
+    }
+
+    /// As [`Predictor::predict_keypoints_with`], with each hand's relative depth (the
+    /// landmark model's, in the same pixels as its points; `depths[k]` for `hands[k]`,
+    /// missing entries count as none). A network that reads depth gives
+    /// [`crate::Error::NoDepth`] for a hand without it; one that does not ignores it.
+    pub fn predict_keypoints_depth(&self, hands: &[([[f64; 2]; 21], [f64; 21])], depths: &[Option<[f64; 21]>], mean_hand: bool) -> Vec<Result<Prediction, crate::Error>> {
         let size = self.enc.size;
         let scale = self.config.stream.as_ref().map_or(wildhand_model::camera::CROP_SCALE, |s| s.crop_scale);
         let windows: Vec<Option<wildhand_data::crop::CropWindow>> = hands.iter().map(|(p, c)| wildhand_data::stream::crop_of(p, c, false, scale, size as u32)).collect();
         let mut input = Vec::with_capacity(hands.len() * self.enc.input_len());
         let mut rows = vec![];
+        let mut no_depth = vec![];
         for (k, ((p, c), w)) in hands.iter().zip(&windows).enumerate() {
             if let Some(w) = w {
+                // A depth that is not finite is no depth.
+                let depth = depths.get(k).copied().flatten().filter(|d| d.iter().all(|z| z.is_finite()));
+                if self.reads_depth() && depth.is_none() {
+                    no_depth.push(k);
+                    continue;
+                }
+                // The crop scales depth as it scales x and y.
+                let z = depth.map(|d| d.map(|z| z * w.k));
                 let pts: Vec<[f64; 2]> = p.iter().map(|q| w.map(*q)).collect();
-                input.extend(crate::data::keypoint_input(&pts, c, self.enc.input, size, self.config.net.heatmap_sigma));
+                input.extend(crate::data::keypoint_input(&pts, c, z.as_ref().map(|z| &z[..]), self.enc.input, size, self.config.net.heatmap_sigma));
                 rows.push(k);
             }
         }
@@ -155,6 +187,7 @@ impl Predictor {
             self.encode(&input, rows.len())
         };
         let mut out: Vec<Result<Prediction, crate::Error>> = (0..hands.len()).map(|_| Err(crate::Error::TooFewKeypoints)).collect();
+        no_depth.iter().for_each(|&k| out[k] = Err(crate::Error::NoDepth));
         match vs {
             Err(e) => {
                 let e = std::sync::Arc::new(e);

@@ -4,7 +4,7 @@
 //! learning rate 1e-4 and weight decay 1e-5 by default.
 
 use crate::decoder::Decoder;
-use crate::encoder::{Encoder, EncoderConfig, InputMode, VLayout};
+use crate::encoder::{Encoder, EncoderConfig, VLayout};
 use crate::loss::{JointRanges, LossWeights, l2d, l3d, lmask, lparams, lreg};
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, decay::WeightDecayConfig};
@@ -88,7 +88,7 @@ impl Trainer {
     /// fingertip vertices.
     pub fn new(model: &ManoData, cfg: &EncoderConfig, device: &Device, seed: u64) -> Self {
         let pose = PoseConfig { space: PoseSpace::Pca(cfg.pose_components), flat_hand_mean: false };
-        let decoder = if cfg.input == InputMode::Keypoints { Decoder::keypoints_only(model, &pose, device) } else { Decoder::new(model, &pose, device) };
+        let decoder = if cfg.input.is_keypoints() { Decoder::keypoints_only(model, &pose, device) } else { Decoder::new(model, &pose, device) };
         Trainer {
             encoder: Some(Encoder::seeded(cfg, device, seed)),
             decoder,

@@ -24,6 +24,16 @@ static SHIPPED_ALIGNED: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("
 /// at every start.
 pub static SHIPPED: &[u8] = &SHIPPED_ALIGNED.0;
 
+static SHIPPED_DEPTH_ALIGNED: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/net_depth.whn")));
+
+/// The shipped depth-input network's bytes as built into the binary
+/// (`crates/net/weights/net_depth.whn`, aligned as [`SHIPPED`] is): the keypoints and the
+/// landmark model's relative depth in.
+pub static SHIPPED_DEPTH: &[u8] = &SHIPPED_DEPTH_ALIGNED.0;
+
+/// The SHA-256 of `crates/net/weights/net_depth.whn` as committed.
+pub const SHIPPED_DEPTH_SHA256: &str = "cdbaf811889e8ec93defdb55aac100dd5ec75d729a98d39153c3aaa602141803";
+
 /// The SHA-256 of `crates/net/weights/net2d.whn` as committed.
 pub const SHIPPED_SHA256: &str = "399eb736d65ab1a7f88cacb065660488b2ce81ae6939a4164fcca95fb6ac167a";
 
@@ -100,6 +110,13 @@ pub fn read(path: &Path) -> Result<WeightsFile, crate::Error> {
 pub fn shipped() -> Result<WeightsFile, crate::Error> {
     let name = "the built-in 2D network (crates/net/weights/net2d.whn)";
     let (config, record) = parse(SHIPPED, name, None)?;
+    Ok(WeightsFile { name: name.to_string(), config, record: record.into() })
+}
+
+/// The shipped depth-input network's weights (see [`shipped`]).
+pub fn shipped_depth() -> Result<WeightsFile, crate::Error> {
+    let name = "the built-in depth network (crates/net/weights/net_depth.whn)";
+    let (config, record) = parse(SHIPPED_DEPTH, name, None)?;
     Ok(WeightsFile { name: name.to_string(), config, record: record.into() })
 }
 

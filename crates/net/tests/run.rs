@@ -159,7 +159,7 @@ fn a_streamed_keypoint_run_learns_resumes_exactly_and_its_batches_carry_the_trut
     let data = builtin::builtin_right().clone();
     let model = HandModel::<f64>::new(data.clone()).unwrap();
     let cfg = tiny_stream();
-    let src = || Source::Stream { model: Box::new(model.clone()), options: cfg.stream.clone().unwrap() };
+    let src = || Source::Stream { model: Box::new(model.clone()), options: Box::new(cfg.stream.clone().unwrap()) };
     // A batch: v decodes onto its own 2D and 3D keypoints; no masks; the same step, the same bytes.
     let b = build_batch(&src(), &cfg, 5).unwrap();
     assert_eq!(b, build_batch(&src(), &cfg, 5).unwrap());

@@ -83,3 +83,60 @@ fn the_shipped_weights_match_their_hash_and_read_keypoints() {
     let (e1, e2) = (Predictor::shipped_for(left).err().unwrap().to_string(), Predictor::shipped(&builtin::builtin(wildhand_model::Side::Left)).err().unwrap().to_string());
     assert!(e1 == e2 && e1.contains("right hand"), "{e1}");
 }
+
+#[test]
+fn the_shipped_depth_weights_match_their_hash_and_read_depth() {
+    let committed = include_bytes!("../weights/net_depth.whn");
+    assert_eq!(sha256_hex(committed), weights::SHIPPED_DEPTH_SHA256, "crates/net/weights/net_depth.whn changed without its hash in weights.rs");
+    let (file, built) = (from_bytes(committed, "net_depth.whn", None).unwrap(), weights::shipped_depth().unwrap());
+    assert_eq!((&file.config, &file.record), (&built.config, &built.record));
+    assert!(matches!(built.record, std::borrow::Cow::Borrowed(_)) && built.record.as_ptr().align_offset(256) == 0);
+    let model = wildhand_model::HandModel::<f64>::new(builtin::builtin_right().clone()).unwrap();
+    let p = Predictor::shipped_depth_for(model).unwrap();
+    assert!(p.reads_depth() && p.keypoints_only());
+    let left = wildhand_model::HandModel::<f64>::new(builtin::builtin(wildhand_model::Side::Left)).unwrap();
+    assert!(Predictor::shipped_depth_for(left).is_err());
+}
+
+/// Root-aligned 3D error (mm, mean over joints and hands) of `p` on held-out streamed hands
+/// drawn with `noise`, each given its depth where the network reads it.
+fn streamed_error(p: &Predictor, noise: &wildhand_data::noise::KeypointNoise, count: u64) -> f64 {
+    let model = wildhand_model::HandModel::<f64>::new(builtin::builtin_right().clone()).unwrap();
+    let opt = wildhand_data::stream::StreamOptions { noise: noise.clone(), ..Default::default() };
+    // Seeds of a run seeded 2002, which no shipped network was trained on.
+    let cases: Vec<_> = (0..count).map(|i| wildhand_data::stream::view_sample(&model, &opt, 10, wildhand_net::data::stream_seed(2002, i)).unwrap()).collect();
+    let hands: Vec<([[f64; 2]; 21], [f64; 21])> = cases.iter().map(|c| (if c.is_left { c.observed.map(|q| [-q[0], q[1]]) } else { c.observed }, c.confidence)).collect();
+    let depths: Vec<Option<[f64; 21]>> = cases.iter().map(|c| c.depth).collect();
+    let (mut sum, mut n) = (0.0, 0);
+    for (c, r) in cases.iter().zip(p.predict_keypoints_depth(&hands, &depths, false)) {
+        let q = r.unwrap();
+        let j: Vec<[f64; 3]> = q.joints3d.iter().map(|x| if c.is_left { [-x[0], x[1], x[2]] } else { *x }).collect();
+        for k in 0..21 {
+            let d: f64 = (0..3).map(|a| ((j[k][a] - j[0][a]) - (c.joints3d[k][a] - c.joints3d[0][a])).powi(2)).sum();
+            sum += d.sqrt();
+            n += 1;
+        }
+    }
+    1000.0 * sum / n as f64
+}
+
+#[test]
+fn the_depth_network_reads_the_streamed_depth_better_than_the_2d_network_reads_without() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/detector_noise_depth.json");
+    let noise = wildhand_data::noise::KeypointNoise::read(&path).unwrap();
+    assert!(noise.depth.is_some());
+    let model = wildhand_model::HandModel::<f64>::new(builtin::builtin_right().clone()).unwrap();
+    let depth = Predictor::shipped_depth_for(model).unwrap();
+    let plain = Predictor::shipped(builtin::builtin_right()).unwrap();
+    let (d, p) = (streamed_error(&depth, &noise, 500), streamed_error(&plain, &noise, 500));
+    // 1,000 such hands: 17.0 mm against 18.8 mm (`wildhand synth-keypoints --noise
+    // configs/detector_noise_depth.json --seed 2002`, then `predict` and `eval`).
+    assert!(d < 0.95 * p, "depth network {d:.1} mm against the 2D network's {p:.1} mm");
+    // Its depth is what it reads: the same hands with their depth reversed are worse.
+    let mut flipped = noise.clone();
+    if let Some(dn) = flipped.depth.as_mut() {
+        dn.slope = dn.slope.iter().rev().map(|a| -a).collect();
+    }
+    let f = streamed_error(&depth, &flipped, 500);
+    assert!(f > d + 1.0, "reversed depth {f:.1} mm against {d:.1} mm");
+}

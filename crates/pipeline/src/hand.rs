@@ -238,6 +238,29 @@ fn reprojection(cam: &Pinhole, points: &[[f64; 3]], target: &[[f64; 2]]) -> (f64
     ((errs.iter().map(|e| e * e).sum::<f64>() / n).sqrt(), errs.iter().cloned().fold(0.0, f64::max))
 }
 
+/// Which of a detected hand's evidence the network reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Inputs {
+    /// The 21 keypoints alone (the 2D network).
+    #[serde(rename = "2d")]
+    TwoD,
+    /// The keypoints and the landmark model's relative depth of each (the depth network),
+    /// where the hand has it; a hand without it (from a keypoint file) is read by the 2D
+    /// network.
+    #[serde(rename = "depth")]
+    Depth,
+}
+
+impl Inputs {
+    /// The name on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Inputs::TwoD => "2d",
+            Inputs::Depth => "depth",
+        }
+    }
+}
+
 /// One hand in an image's frame; see the module's contract.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct HandRecord {
@@ -285,6 +308,10 @@ pub struct HandRecord {
     /// The fit's own report, when a fit made the hand.
     #[serde(default, skip_serializing_if = "Option::is_none", flatten)]
     pub fit: Option<FitInfo>,
+    /// What the network that read it took in, when a network read it: the keypoints
+    /// (`2d`), or with the landmark model's relative depth (`depth`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inputs: Option<Inputs>,
     /// Seconds the solve took.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seconds: Option<f64>,
@@ -340,6 +367,7 @@ impl HandRecord {
             units: "m".into(),
             camera: None,
             fit: None,
+            inputs: None,
             seconds: None,
             plausibility: h.plausibility,
         }
@@ -431,7 +459,7 @@ impl HandRecord {
             }
             p
         };
-        let mut obs = Keypoints2d { points: [[0.0; 2]; 21], confidence: [1.0; 21], is_left: false };
+        let mut obs = Keypoints2d { points: [[0.0; 2]; 21], confidence: [1.0; 21], depth: None, is_left: false };
         for (o, p) in obs.points.iter_mut().zip(&self.joints2d) {
             *o = [if m { -p[0] } else { p[0] }, p[1]];
         }

@@ -7,13 +7,18 @@
 //! errors are real: every size is multiplied by the ratio of the photos' RMS error to the
 //! renders'. Renders of a clean model on a background are easier than photos; the photos
 //! (two in the reference set) are too few for a shape of their own.
+//!
+//! The landmark model's relative depth is measured on the renders alone (the photos have
+//! no depth to compare with), against the truth `s (R J)_z`, as the depth the reconstruction
+//! would read: where the detector's handedness is wrong, the reading on the true side takes
+//! the depth mirrored, so there it is negated.
 
 use crate::{Error, Result};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use wildhand_data::K;
-use wildhand_data::noise::{KeypointNoise, measure};
+use wildhand_data::noise::{DepthNoise, KeypointNoise, measure, measure_depth};
 use wildhand_detect::Detector;
 use wildhand_model::HandModel;
 use wildhand_model::keypoint_file::Keypoints2d;
@@ -47,8 +52,48 @@ pub struct NoiseReport {
     pub photos: SetReport,
     /// The photos' RMS over the renders' (1 without photos).
     pub gain: f64,
-    /// The model to train with: the renders' model times the gain.
+    /// The model to train with: the renders' model times the gain, with the renders'
+    /// depth part as measured.
     pub model: KeypointNoise,
+    /// The relative depth's measurement on the renders (`null` with none found); its
+    /// model is `model.depth`.
+    pub depth: Option<DepthReport>,
+}
+
+/// What the renders gave of the landmark model's relative depth.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DepthReport {
+    /// Hands measured.
+    pub hands: usize,
+    /// Of them, those whose handedness was wrong (their depth taken mirrored).
+    pub side_wrong: usize,
+    /// The median per-hand slope of the measured depth on the true.
+    pub slope_median: f64,
+    /// The share of hands with a negative slope (depth reversed).
+    pub reversed: f64,
+    /// The median per-hand correlation of measured with true depth.
+    pub correlation_median: f64,
+    /// The same over the hands whose handedness was wrong (their depth mirrored).
+    pub correlation_median_side_wrong: f64,
+}
+
+fn depth_report(hands: &[([f64; K], [f64; K], f64)], wrong: &[bool]) -> Option<(DepthReport, DepthNoise)> {
+    let model = measure_depth(hands)?;
+    let side_wrong = wrong.iter().filter(|w| **w).count();
+    let corr_wrong: Vec<f64> = hands.iter().zip(wrong).filter(|(_, w)| **w).map(|((t, d, _), _)| crate::reconstruct::correlation(d, t)).filter(|c| c.is_finite()).collect();
+    let slope_median = model.slope[model.slope.len() / 2];
+    let corr: Vec<f64> = hands.iter().map(|(t, d, _)| crate::reconstruct::correlation(d, t)).filter(|c| c.is_finite()).collect();
+    // A hand's slope has its correlation's sign.
+    let reversed = corr.iter().filter(|c| **c < 0.0).count() as f64 / corr.len().max(1) as f64;
+    let r = DepthReport {
+        hands: hands.len(),
+        side_wrong,
+        slope_median,
+        reversed,
+        correlation_median: wildhand_data::noise::median(&corr),
+        correlation_median_side_wrong: wildhand_data::noise::median(&corr_wrong),
+    };
+    Some((r, model))
 }
 
 /// A detected hand counts as the true one when its keypoints lie within this share of the
@@ -121,16 +166,25 @@ pub fn measure_detector(
     drop_rate: f64,
     progress: &(dyn Fn() + Sync),
 ) -> Result<NoiseReport> {
-    let found: Vec<Option<([[f64; 2]; K], [[f64; 2]; K])>> = (0..count as u64)
+    type Found = (([[f64; 2]; K], [[f64; 2]; K]), ([f64; K], [f64; K], f64), bool);
+    let found: Vec<Option<Found>> = (0..count as u64)
         .into_par_iter()
         .map(|i| {
             let p = hand_photo(model, bg, photo, wildhand_model::rng::image_seed(seed, i))?;
-            let r = nearest(det, &p.image, &p.joints2d, tiles)?.map(|h| (p.joints2d, h));
+            let r = nearest_hand(&det.detect_searching(&p.image, tiles)?, &p.joints2d).map(|h| {
+                let truth: [f64; K] = std::array::from_fn(|j| p.camera.s * p.joints3d[j][2]);
+                let wrong = h.is_left != p.is_left;
+                let depth = if wrong { h.depth.map(|z| -z) } else { h.depth };
+                ((p.joints2d, h.keypoints), (truth, depth, box_side(p.joints2d)), wrong)
+            });
             progress();
             Ok(r)
         })
         .collect::<Result<_>>()?;
-    let pairs: Vec<_> = found.into_iter().flatten().collect();
+    let found: Vec<Found> = found.into_iter().flatten().collect();
+    let pairs: Vec<_> = found.iter().map(|f| f.0).collect();
+    let depths: Vec<_> = found.iter().map(|f| f.1).collect();
+    let depth = depth_report(&depths, &found.iter().map(|f| f.2).collect::<Vec<_>>());
     let mut photo_pairs = vec![];
     for (path, kp) in photos {
         if kp.confidence.iter().any(|&c| c <= 0.0) {
@@ -145,6 +199,8 @@ pub fn measure_detector(
     let photos_r = report(photos.len(), &photo_pairs, drop_rate);
     let base = renders.model.clone().ok_or_else(|| Error::Invalid(format!("the detector found none of the {count} renders")))?;
     let gain = if photo_pairs.is_empty() || renders.rms <= 0.0 { 1.0 } else { photos_r.rms / renders.rms };
-    let model = wildhand_data::stream::scaled(&base, gain);
-    Ok(NoiseReport { renders, photos: photos_r, gain, model })
+    let mut model = wildhand_data::stream::scaled(&base, gain);
+    let (depth, depth_model) = depth.unzip();
+    model.depth = depth_model;
+    Ok(NoiseReport { renders, photos: photos_r, gain, model, depth })
 }

@@ -11,7 +11,7 @@
 //! # Ok::<(), wildhand_pipeline::Error>(())
 //! ```
 
-use crate::reconstruct::{Pick, Scene, Solver, Stages, camera_for, pick, pictures, reconstruct};
+use crate::reconstruct::{DEFAULT_INPUTS, Inputs, Pick, Scene, Solver, Stages, camera_for, pick, pictures, reconstruct};
 use crate::{Error, Result};
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
@@ -29,6 +29,8 @@ pub struct PhotoOptions {
     pub pick: Pick,
     /// How each hand is solved from its keypoints.
     pub solver: Solver,
+    /// What the network reads of each hand.
+    pub inputs: Inputs,
     /// The camera's focal length in pixels (else the photo's EXIF 35 mm equivalent, else
     /// the longer side: a 53.13-degree field of view across it).
     pub focal: Option<f64>,
@@ -46,7 +48,7 @@ pub const MAX_HANDS: usize = 16;
 
 impl Default for PhotoOptions {
     fn default() -> Self {
-        PhotoOptions { max_hands: 2, pick: Pick::All, solver: Solver::NetFit, focal: None, principal: None, tiles: 1, size: 1024 }
+        PhotoOptions { max_hands: 2, pick: Pick::All, solver: Solver::NetFit, inputs: DEFAULT_INPUTS, focal: None, principal: None, tiles: 1, size: 1024 }
     }
 }
 
@@ -110,7 +112,7 @@ impl PhotoJob {
     /// lite landmark model with `lite`) on a thread of its own while the network loads.
     pub fn open(options: PhotoOptions, models: &Path, lite: bool) -> Result<PhotoJob> {
         options.check()?;
-        let (stages, detector) = open_stages(crate::reconstruct::builtin_right()?, options.solver, models, lite)?;
+        let (stages, detector) = open_stages(crate::reconstruct::builtin_right()?, options.solver, options.inputs, models, lite)?;
         Ok(PhotoJob::with(stages, detector, options))
     }
 
@@ -218,18 +220,22 @@ pub fn scene(stages: &Stages<'_>, detector: &Detector, options: &PhotoOptions, i
         &own
     };
     let hands = detector.detect_searching(img, o.tiles).map_err(|e| Error::Invalid(format!("{name}: detector: {e}")))?;
-    let found = if hands.is_empty() { vec![] } else { pick(hands.iter().map(|h| stages.found(h, img)).collect(), o.pick)? };
+    let mut found = if hands.is_empty() { vec![] } else { pick(hands.iter().map(|h| stages.found(h, img)).collect(), o.pick)? };
+    // Read as the options say, whatever networks the stages hold.
+    if o.inputs == Inputs::TwoD {
+        found.iter_mut().for_each(|f| f.keypoints.depth = None);
+    }
     let (cam, from) = camera_for(img.width(), img.height(), o.focal, o.principal, exif_35mm);
     reconstruct(stages, &found, o.solver, cam, from, name, (img.width(), img.height()))
 }
 
-/// The shipped stages for `model` ([`Stages::new`]) and the detector of the models in
+/// The shipped stages for `model` ([`Stages::with_inputs`]) and the detector of the models in
 /// `models` (the lite landmark model with `lite`), its models read on a thread of their own
 /// while the network loads.
-pub fn open_stages<'m>(model: &'m wildhand_model::HandModel<f64>, solver: Solver, models: &Path, lite: bool) -> Result<(Stages<'m>, Detector)> {
+pub fn open_stages<'m>(model: &'m wildhand_model::HandModel<f64>, solver: Solver, inputs: Inputs, models: &Path, lite: bool) -> Result<(Stages<'m>, Detector)> {
     let (stages, detector) = std::thread::scope(|s| {
         let det = s.spawn(|| Detector::open(models, lite));
-        (Stages::new(model, solver), det.join())
+        (Stages::with_inputs(model, solver, inputs), det.join())
     });
     let detector = detector.map_err(|_| Error::Invalid("the detector's thread stopped".into()))??;
     Ok((stages?, detector))

@@ -10,7 +10,7 @@
 //! reflection and so forgives a mirrored hand; they are reported beside, not instead.
 
 use crate::noise::nearest_hand;
-use crate::reconstruct::{Solver, Stages, camera_for, reconstruct};
+use crate::reconstruct::{Inputs, Solver, Stages, camera_for, reconstruct};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use wildhand_detect::Detector;
@@ -229,7 +229,16 @@ fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
     (n > 0).then(|| s / n as f64)
 }
 
-fn one_photo(stages: &Stages<'_>, det: &Detector, p: &Photo, solvers: &[Solver], tiles: usize) -> Result<Option<Scored>> {
+/// One way of solving a found hand: the solver, and what the network reads.
+pub type Way = (Solver, Inputs);
+
+/// A way's name in the report: the solver's, with `+depth` where the network read depth.
+pub fn way_name(w: &Way) -> String {
+    let s = serde_json::to_value(w.0).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default();
+    if w.1 == Inputs::Depth { format!("{s}+depth") } else { s }
+}
+
+fn one_photo(stages: &Stages<'_>, det: &Detector, p: &Photo, ways_in: &[Way], tiles: usize) -> Result<Option<Scored>> {
     let truth = p.pinhole.as_ref().ok_or_else(|| Error::Invalid("photos3d needs renders through a pinhole camera".into()))?;
     let t0 = std::time::Instant::now();
     let hands = det.detect_searching(&p.image, tiles)?;
@@ -242,9 +251,14 @@ fn one_photo(stages: &Stages<'_>, det: &Detector, p: &Photo, solvers: &[Solver],
     // The first solver's pixels per metre: the hand's scale for the relative depth below.
     let mut scale = None;
     let mut evidence = None;
-    for &solver in solvers {
+    for &(solver, inputs) in ways_in {
         let t = std::time::Instant::now();
-        let scene = reconstruct(stages, std::slice::from_ref(&found), solver, cam, from, String::new(), (w, ht))?;
+        // A hand without depth is read by the 2D network.
+        let mut f = found.clone();
+        if inputs == Inputs::TwoD {
+            f.keypoints.depth = None;
+        }
+        let scene = reconstruct(stages, std::slice::from_ref(&f), solver, cam, from, String::new(), (w, ht))?;
         let secs = det_secs + t.elapsed().as_secs_f64();
         let rec = &scene.hands[0];
         let (joints, mesh) = match &rec.camera {
@@ -292,8 +306,9 @@ pub struct PhotoSide {
 }
 
 /// The side of every annotated photo of `photos` (see [`PhotoSide`]), each at the default
-/// camera.
-pub fn photo_sides(stages: &Stages<'_>, det: &Detector, photos: &[(std::path::PathBuf, wildhand_model::keypoint_file::Keypoints2d)], solver: Solver, tiles: usize) -> Result<Vec<PhotoSide>> {
+/// camera, solved the way `way` says.
+pub fn photo_sides(stages: &Stages<'_>, det: &Detector, photos: &[(std::path::PathBuf, wildhand_model::keypoint_file::Keypoints2d)], way: Way, tiles: usize) -> Result<Vec<PhotoSide>> {
+    let (solver, inputs) = way;
     let mut out = vec![];
     for (path, truth) in photos {
         let img = wildhand_io::photo::load_rgb(path)?;
@@ -304,7 +319,11 @@ pub fn photo_sides(stages: &Stages<'_>, det: &Detector, photos: &[(std::path::Pa
             continue;
         };
         let (cam, from) = camera_for(img.width(), img.height(), None, None, None);
-        let scene = reconstruct(stages, &[stages.found(h, &img)], solver, cam, from, image.clone(), img.dimensions())?;
+        let mut f = stages.found(h, &img);
+        if inputs == Inputs::TwoD {
+            f.keypoints.depth = None;
+        }
+        let scene = reconstruct(stages, &[f], solver, cam, from, image.clone(), img.dimensions())?;
         let rec = &scene.hands[0];
         out.push(PhotoSide {
             image,
@@ -318,8 +337,9 @@ pub fn photo_sides(stages: &Stages<'_>, det: &Detector, photos: &[(std::path::Pa
 }
 
 /// Draws `count` photo-like renders of `opt` (through a pinhole camera) from `seed`, finds
-/// each render's hand, solves it with every solver of `solvers` at the default camera, and
-/// scores every way against the truth; `progress` is called after each render.
+/// each render's hand, solves it every way of `ways` at the default camera (a way that
+/// reads depth needs `stages.depth_net`), and scores every way against the truth;
+/// `progress` is called after each render.
 #[allow(clippy::too_many_arguments)]
 pub fn run(
     stages: &Stages<'_>,
@@ -329,23 +349,26 @@ pub fn run(
     opt: &PhotoOptions,
     count: usize,
     seed: u64,
-    solvers: &[Solver],
+    ways: &[Way],
     tiles: usize,
     progress: &dyn Fn(),
 ) -> Result<Report> {
     if opt.focal.is_none() {
         return Err(Error::Invalid("photos3d needs renders through a pinhole camera (a focal length)".into()));
     }
+    if ways.iter().any(|w| w.1 == Inputs::Depth) && stages.depth_net.is_none() {
+        return Err(Error::Invalid("photos3d: a way that reads depth needs the depth network loaded".into()));
+    }
     let (mut scored, mut left) = (vec![], 0);
     for i in 0..count as u64 {
         let p = hand_photo(model, bg, opt, image_seed(seed, i))?;
         left += p.is_left as usize;
-        if let Some(s) = one_photo(stages, det, &p, solvers, tiles)? {
+        if let Some(s) = one_photo(stages, det, &p, ways, tiles)? {
             scored.push((i as usize, p.is_left, s));
         }
         progress();
     }
-    let names: Vec<String> = solvers.iter().map(|s| serde_json::to_value(s).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()).chain(["landmark-world".to_string()]).collect();
+    let names: Vec<String> = ways.iter().map(way_name).chain(["landmark-world".to_string()]).collect();
     let rows = names
         .iter()
         .enumerate()

@@ -25,6 +25,9 @@ pub enum Crop {
 pub fn planes(p: &Predictor, img: &image::RgbImage, w: CropWindow, points: Option<(&[[f64; 2]], &[bool])>) -> Result<Vec<f32>> {
     let n = &p.config.net;
     let mode = n.encoder().input;
+    if p.reads_depth() {
+        return Err(Error::Net(wildhand_net::Error::NoDepth));
+    }
     if mode != wildhand_net::InputMode::Rgb && points.is_none() {
         return Err(Error::Invalid(format!("this run's input mode ({mode:?}) needs 2D keypoints (--keypoints)")));
     }
@@ -79,11 +82,12 @@ pub fn predict_samples(p: &Predictor, samples: &[Sample], crop: Crop, mean_hand:
     Ok(out)
 }
 
-/// A 2D-input network's hand for keypoints in an image's frame: a left hand is mirrored
-/// (u to -u) in and its record mapped back out.
+/// A keypoint-input network's hand for keypoints in an image's frame (with their depth,
+/// for a network that reads it): a left hand is mirrored (u to -u) in and its record mapped
+/// back out.
 pub fn keypoint_record(p: &Predictor, k: &wildhand_model::keypoint_file::Keypoints2d) -> Result<HandRecord> {
     let obs = k.as_right();
-    let q = p.predict_keypoints(&[(obs.points, obs.confidence)]).pop().ok_or_else(|| Error::Invalid("the network gave no prediction".into()))??;
+    let q = p.predict_keypoints_depth(&[(obs.points, obs.confidence)], &[obs.depth], false).pop().ok_or_else(|| Error::Invalid("the network gave no prediction".into()))??;
     prediction_record(q, k.is_left, p)
 }
 

@@ -25,6 +25,9 @@ pub enum Solver {
     NetFit,
 }
 
+/// The inputs a photo's hands are read with unless told.
+pub const DEFAULT_INPUTS: Inputs = Inputs::TwoD;
+
 /// The stages a reconstruction runs: the model, the fit (for `fit` and `net-fit`) and the
 /// network (for `net` and `net-fit`).
 pub struct Stages<'m> {
@@ -36,6 +39,9 @@ pub struct Stages<'m> {
     pub pinhole_fitter: Fitter<'m>,
     /// The 2D-input network.
     pub net: Option<Predictor>,
+    /// The depth-input network ([`Inputs::Depth`]): it reads the hands that carry the
+    /// landmark model's relative depth; `net` reads the rest.
+    pub depth_net: Option<Predictor>,
     /// The fit's fallback threshold (see [`crate::solve::FALLBACK_RMS`]).
     pub fallback_rms: f64,
     /// The fit's flip margin (see [`crate::solve::FLIP_MARGIN`]).
@@ -53,18 +59,25 @@ pub struct Stages<'m> {
 
 impl<'m> Stages<'m> {
     /// The shipped stages for `model`: the default fit, the placement fit, and the shipped
-    /// 2D network unless `solver` is [`Solver::Fit`]; the fit's and the side decision's
-    /// thresholds at their defaults.
+    /// networks for [`DEFAULT_INPUTS`] unless `solver` is [`Solver::Fit`]; the fit's and
+    /// the side decision's thresholds at their defaults.
     pub fn new(model: &'m HandModel<f64>, solver: Solver) -> Result<Stages<'m>> {
-        let net = match solver {
-            Solver::Fit => None,
-            _ => Some(Predictor::shipped(model.data())?),
+        Stages::with_inputs(model, solver, DEFAULT_INPUTS)
+    }
+
+    /// [`Stages::new`], the network reading `inputs`.
+    pub fn with_inputs(model: &'m HandModel<f64>, solver: Solver, inputs: Inputs) -> Result<Stages<'m>> {
+        let (net, depth_net) = match (solver, inputs) {
+            (Solver::Fit, _) => (None, None),
+            (_, Inputs::TwoD) => (Some(Predictor::shipped(model.data())?), None),
+            (_, Inputs::Depth) => (Some(Predictor::shipped(model.data())?), Some(Predictor::shipped_depth_for(HandModel::new(model.data().clone())?)?)),
         };
         Ok(Stages {
             model,
             fitter: Fitter::new(model, wildhand_fit::FitOptions::default())?,
             pinhole_fitter: pinhole_fitter(model)?,
             net,
+            depth_net,
             fallback_rms: crate::solve::FALLBACK_RMS,
             flip_margin: crate::solve::FLIP_MARGIN,
             side: Some(SIDE_WEIGHTS),
@@ -145,10 +158,10 @@ impl SideWeights {
 /// renders nothing, so that a confident score still breaks a near tie.
 pub const SIDE_WEIGHTS: SideWeights = SideWeights { appearance: 0.5, handedness: 0.1, depth: 1.5 };
 
-pub use crate::hand::{SIDE_CLOSE_MARGIN, SideDecision};
+pub use crate::hand::{Inputs, SIDE_CLOSE_MARGIN, SideDecision};
 
 /// Pearson's correlation of two series (0 when either is constant).
-fn correlation(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn correlation(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     if n < 2 {
         return 0.0;
@@ -199,7 +212,7 @@ pub struct Found {
 impl From<&wildhand_detect::Hand> for Found {
     fn from(h: &wildhand_detect::Hand) -> Found {
         Found {
-            keypoints: Keypoints2d { points: h.keypoints, confidence: [h.presence as f64; 21], is_left: h.is_left },
+            keypoints: Keypoints2d { points: h.keypoints, confidence: [h.presence as f64; 21], depth: h.depth.iter().all(|z| z.is_finite()).then_some(h.depth), is_left: h.is_left },
             confidence: Some(h.presence as f64),
             evidence: Some(h.evidence()),
             appearance: None,
@@ -263,6 +276,9 @@ impl Stages<'_> {
                 self.fit(&obs, solver)?.record(k.is_left, axis_angle)
             }
         };
+        if solver != Solver::Fit && self.net.is_some() {
+            rec.inputs = Some(if obs.depth.is_some() && self.depth_net.is_some() { Inputs::Depth } else { Inputs::TwoD });
+        }
         rec.check_finite().map_err(Error::Invalid)?;
         rec.seconds = Some(t0.elapsed().as_secs_f64());
         Ok(rec)
@@ -318,16 +334,24 @@ impl Stages<'_> {
         }
         // The network reads the facing keypoints: in 3D it is the better reading (the
         // solver's is kept for the image's 2D record).
-        let solved = self.solve(&Keypoints2d { points, ..k.clone() }, Solver::Net).ok()?;
+        // The relative depth is in the image's pixels, which the turn scales as it scales
+        // the spread.
+        let ratio = spread(&turned) / spread(&k.points);
+        let depth_px = k.depth.map(|d| d.map(|z| z * ratio));
+        let solved = self.solve(&Keypoints2d { points, depth: depth_px, ..k.clone() }, Solver::Net).ok()?;
         // Its place must be in front of the camera.
         let (rc, t) = view.place(&solved.weak(), &solved.joints3d);
         let ahead = solved.joints3d.iter().all(|p| wildhand_model::rotation::mat_vec(&rc, p)[2] + t[2] > 0.0);
         (solved.s.is_finite() && solved.s > 0.0 && ahead).then_some((solved, view))
     }
 
-    /// The network's prediction for a right hand's keypoints; an error when it is not loaded.
+    /// The network's prediction for a right hand's keypoints (the depth network's where it
+    /// is loaded and the hand has depth); an error when none is loaded.
     pub fn predict(&self, obs: &Keypoints2d) -> Result<wildhand_net::predict::Prediction> {
-        let net = self.net.as_ref().ok_or_else(|| Error::Invalid("the network is not loaded (solver net or net-fit)".into()))?;
+        let net = match (&self.depth_net, obs.depth) {
+            (Some(d), Some(_)) => d,
+            _ => self.net.as_ref().ok_or_else(|| Error::Invalid("the network is not loaded (solver net or net-fit)".into()))?,
+        };
         crate::solve::predict(net, std::slice::from_ref(obs)).pop().ok_or_else(|| Error::Invalid("the network gave no prediction".into()))?
     }
 
@@ -401,7 +425,13 @@ pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera:
         .par_iter()
         .enumerate()
         .map(|(i, f)| {
-            let mut r = placed(&f.keypoints, i)?;
+            // The side is weighed on the 2D network's readings: a network that read the
+            // landmark model's depth would agree with it by construction. The reading that
+            // wins is then read again with its depth, where the depth network is loaded.
+            let weigh = f.evidence.is_some() && stages.side.is_some();
+            let redo = weigh && f.keypoints.depth.is_some() && stages.depth_net.is_some();
+            let k = if redo { Keypoints2d { depth: None, ..f.keypoints.clone() } } else { f.keypoints.clone() };
+            let mut r = placed(&k, i)?;
             if let (Some(ev), Some(w)) = (&f.evidence, stages.side) {
                 let a = depth_agreement(&r, ev);
                 // The detector's side as a sign: the left reading's agreement is `a` for a
@@ -421,7 +451,7 @@ pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera:
                 };
                 // The other reading is solved when it wins or comes close; if it cannot be
                 // solved, the detector's reading stands.
-                if let Some(other) = (odds < SIDE_CLOSE_MARGIN).then(|| placed(&Keypoints2d { is_left: !f.keypoints.is_left, ..f.keypoints.clone() }, i).ok()).flatten() {
+                if let Some(other) = (odds < SIDE_CLOSE_MARGIN).then(|| placed(&k.other_reading(), i).ok()).flatten() {
                     let b = depth_agreement(&other, ev);
                     // Both agreements known: the detector's reading's is taken as half their
                     // difference.
@@ -438,6 +468,14 @@ pub fn reconstruct(stages: &Stages<'_>, found: &[Found], solver: Solver, camera:
                     r.runner_up = Some(Box::new(loser));
                 }
                 r.side = Some(side);
+            }
+            if redo {
+                let k = if r.is_left == f.keypoints.is_left { f.keypoints.clone() } else { f.keypoints.other_reading() };
+                // Should the depth's reading fail, the 2D one stands.
+                if let Ok(mut d) = placed(&k, i) {
+                    (d.side, d.runner_up) = (r.side.take(), r.runner_up.take());
+                    r = d;
+                }
             }
             r.confidence = f.confidence;
             r.detector = f.evidence.clone();

@@ -75,7 +75,8 @@ pub const FLIP_MARGIN: f64 = 0.5;
 /// The network's predictions for right-hand observations (one batch).
 pub fn predict(net: &Predictor, obs: &[Observation]) -> Vec<Result<Prediction>> {
     let hands: Vec<([[f64; 2]; 21], [f64; 21])> = obs.iter().map(|o| (o.points, o.confidence)).collect();
-    net.predict_keypoints(&hands).into_iter().map(|r| r.map_err(Error::Net)).collect()
+    let depths: Vec<Option<[f64; 21]>> = obs.iter().map(|o| o.depth).collect();
+    net.predict_keypoints_depth(&hands, &depths, false).into_iter().map(|r| r.map_err(Error::Net)).collect()
 }
 
 /// The starts a prediction gives: itself, and its depth-mirrored reading.

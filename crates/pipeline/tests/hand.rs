@@ -207,7 +207,7 @@ fn focal_lengths_by_hand() {
 #[test]
 fn hands_are_picked_by_number_or_box() {
     let hand = |u: f64| Found {
-        keypoints: Keypoints2d { points: std::array::from_fn(|i| [u + i as f64, 100.0 + i as f64]), confidence: [1.0; 21], is_left: false },
+        keypoints: Keypoints2d { points: std::array::from_fn(|i| [u + i as f64, 100.0 + i as f64]), confidence: [1.0; 21], depth: None, is_left: false },
         confidence: Some(0.9),
         evidence: None,
         appearance: None,

@@ -56,7 +56,7 @@ fn a_scenes_files_are_its_hands_meshes_pictures_and_record() {
     let stages = Stages::new(model, Solver::Net).unwrap();
     let opt = wildhand_render::photo::PhotoOptions { width: 320, height: 240, ..Default::default() };
     let p = wildhand_render::photo::hand_photo(model, &wildhand_render::synth::Backgrounds::Procedural, &opt, 7).unwrap();
-    let k = wildhand_model::keypoint_file::Keypoints2d { points: p.joints2d, confidence: [1.0; 21], is_left: false };
+    let k = wildhand_model::keypoint_file::Keypoints2d { points: p.joints2d, confidence: [1.0; 21], depth: None, is_left: false };
     let (cam, from) = camera_for(320, 240, None, None, None);
     let found = [Found { keypoints: k, confidence: Some(0.9), evidence: None, appearance: None }];
     let scene = reconstruct(&stages, &found, Solver::Net, cam, from, "render.png".into(), (320, 240)).unwrap();

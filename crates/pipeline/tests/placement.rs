@@ -22,7 +22,7 @@ fn placed(st: &mut Stages<'_>, solver: Solver, n: u64) -> Vec<[(f64, f64); 2]> {
             let p = hand_photo(model, &Backgrounds::Procedural, &opt, image_seed(808, i)).unwrap();
             let truth = p.pinhole.as_ref().unwrap();
             let (cam, from) = camera_for(384, 384, None, None, None);
-            let k = Keypoints2d { points: p.joints2d, confidence: [1.0; 21], is_left: p.is_left };
+            let k = Keypoints2d { points: p.joints2d, confidence: [1.0; 21], depth: None, is_left: p.is_left };
             [true, false].map(|facing| {
                 st.facing = facing;
                 let scene = reconstruct(st, &[Found { keypoints: k.clone(), confidence: None, evidence: None, appearance: None }], solver, cam, from, String::new(), (384, 384)).unwrap();

@@ -18,6 +18,7 @@ fn stages(model: &HandModel<f64>) -> Stages<'_> {
         fitter: wildhand_fit::Fitter::new(model, wildhand_fit::FitOptions::default()).unwrap(),
         pinhole_fitter: pinhole_fitter(model).unwrap(),
         net: Some(wildhand_net::predict::Predictor::shipped(model.data()).unwrap()),
+        depth_net: None,
         fallback_rms: wildhand_pipeline::solve::FALLBACK_RMS,
         flip_margin: wildhand_pipeline::solve::FLIP_MARGIN,
         // The depth alone decides here: the mechanism, not the shipped weights.
@@ -49,7 +50,7 @@ fn the_depth_evidence_decides_between_the_two_readings() {
         let p = hand_photo(&model, &Backgrounds::Procedural, &opt, image_seed(21, i)).unwrap();
         let t = p.pinhole.as_ref().unwrap();
         let (cam, from) = camera_for(384, 384, None, None, None);
-        let k = Keypoints2d { points: p.joints2d, confidence: [1.0; 21], is_left: false };
+        let k = Keypoints2d { points: p.joints2d, confidence: [1.0; 21], depth: None, is_left: false };
         for (sign, want) in [(1.0, "detector"), (-1.0, "evidence")] {
             let found = Found { keypoints: k.clone(), confidence: Some(1.0), evidence: Some(evidence(&t.joints, sign, 0.9)), appearance: None };
             let scene = reconstruct(&st, &[found], Solver::Net, cam, from, String::new(), (384, 384)).unwrap();
@@ -92,7 +93,7 @@ fn solved_render(model: &HandModel<f64>, seed: u64) -> (wildhand_render::photo::
     let st = stages(model);
     let p = hand_photo(model, &Backgrounds::Procedural, &PhotoOptions { left_share: 0.0, ..PhotoOptions::photo_like(256) }, seed).unwrap();
     let (cam, from) = camera_for(256, 256, None, None, None);
-    let k = Keypoints2d { points: p.joints2d, confidence: [1.0; 21], is_left: false };
+    let k = Keypoints2d { points: p.joints2d, confidence: [1.0; 21], depth: None, is_left: false };
     let scene = reconstruct(&st, &[Found { keypoints: k, confidence: None, evidence: None, appearance: None }], Solver::Net, cam, from, String::new(), (256, 256)).unwrap();
     (p, scene)
 }

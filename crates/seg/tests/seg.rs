@@ -52,7 +52,7 @@ fn soft_mask_is_one_inside_and_its_gradient_matches_differences() {
 
 fn hand_keypoints() -> Keypoints2d {
     // A stylised open hand in a 100 px image.
-    let mut k = Keypoints2d { points: [[0.0; 2]; 21], confidence: [1.0; 21], is_left: false };
+    let mut k = Keypoints2d { points: [[0.0; 2]; 21], confidence: [1.0; 21], depth: None, is_left: false };
     k.points[0] = [50.0, 90.0];
     for f in 0..5 {
         let ang = (-60.0 + 30.0 * f as f64).to_radians();

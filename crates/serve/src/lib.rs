@@ -172,7 +172,7 @@ impl Server {
     /// Loads the shipped stages and the detector from `models` (the lite landmark model
     /// with `lite`); from then on the server is ready.
     pub fn load(&self, models: &std::path::Path, lite: bool) -> Result<()> {
-        let (stages, detector) = wildhand_pipeline::photo::open_stages(wildhand_pipeline::reconstruct::builtin_right()?, Solver::NetFit, models, lite)?;
+        let (stages, detector) = wildhand_pipeline::photo::open_stages(wildhand_pipeline::reconstruct::builtin_right()?, Solver::NetFit, wildhand_pipeline::reconstruct::DEFAULT_INPUTS, models, lite)?;
         self.with_models(stages, detector);
         Ok(())
     }

@@ -234,7 +234,7 @@ mod tests {
         // A black photo with one white pixel at (60, 40): its centre is (60.5, 40.5).
         let mut photo = RgbImage::new(120, 80);
         photo.put_pixel(60, 40, image::Rgb([255, 255, 255]));
-        let mut k = Keypoints2d { points: [[60.5, 40.5]; 21], confidence: [1.0; 21], is_left: false };
+        let mut k = Keypoints2d { points: [[60.5, 40.5]; 21], confidence: [1.0; 21], depth: None, is_left: false };
         k.points[1] = [50.5, 30.5];
         k.points[2] = [70.5, 50.5];
         // The box's side is 20 px; at zoom 0.8 the window is 16 photo px tall in a 32 px

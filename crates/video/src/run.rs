@@ -325,7 +325,7 @@ impl<'a> Tracker<'a> {
         let st = self.stages;
         let dt = time - tr.last_time;
         let points = if self.settings.smooth { smooth_keypoints(&mut tr.kp_filter, &h.keypoints, dt) } else { h.keypoints };
-        let k2d = Keypoints2d { points, confidence: [h.presence as f64; 21], is_left: tr.is_left };
+        let k2d = Keypoints2d { points, confidence: [h.presence as f64; 21], depth: None, is_left: tr.is_left };
         let obs = k2d.as_right();
         let t = Instant::now();
         let warm = match &tr.prev {
@@ -454,7 +454,7 @@ mod tests {
         // Keypoints made by a known s and t from turned 3D keypoints are matched exactly.
         let rj: Vec<[f64; 3]> = (0..21).map(|i| [0.01 * (i % 5) as f64, 0.013 * (i / 5) as f64 + 0.002 * i as f64, 0.3]).collect();
         let (s, t) = (850.0, [320.5, 200.25]);
-        let mut obs = Keypoints2d { points: [[0.0; 2]; 21], confidence: [1.0; 21], is_left: false };
+        let mut obs = Keypoints2d { points: [[0.0; 2]; 21], confidence: [1.0; 21], depth: None, is_left: false };
         for (p, q) in obs.points.iter_mut().zip(&rj) {
             *p = [s * q[0] + t[0], s * q[1] + t[1]];
         }
