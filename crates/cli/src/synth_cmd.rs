@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use wildhand_data::stream::{HeldOutLine, view_sample};
+use wildhand_data::stream::view_sample;
 use wildhand_io::write_atomic;
 use wildhand_model::HandModel;
 use wildhand_render::synth::{Backgrounds, SynthOptions, write_dataset};
@@ -119,7 +119,7 @@ pub fn synth_keypoints(a: SynthKeypointsArgs) -> Result<()> {
         .into_par_iter()
         .map(|i| -> Result<String> {
             let v = view_sample(&model, &opt, 10, wildhand_net::data::stream_seed(a.seed, i))?;
-            Ok(serde_json::to_string(&HeldOutLine::from(v))?)
+            Ok(serde_json::to_string(&wildhand_data::labels::LabelLine::from(v))?)
         })
         .collect::<Result<_>>()?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;

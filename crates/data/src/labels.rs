@@ -5,8 +5,9 @@
 //! `joints3d` (21 x [x, y, z] metres), the hand's parameters and weak camera (`betas`,
 //! `pose`, `rot`, `t`, `s`), `is_left`, `intrinsics` ([fx, fy, cx, cy]), for photo-like renders `joints3d_cam` (21 x [x, y, z]
 //! metres in the camera's frame) and `K` (3x3), and, for crops, the
-//! `source` sample and whether it was `mirrored`. Unknown keys are ignored, so a line may
-//! carry more (the held-out keypoint sets add `truth2d` and `natural`).
+//! `source` sample and whether it was `mirrored`, and, for held-out keypoint sets, the
+//! noisy keypoints' relative `depth`, the noise-free `truth2d` and whether the pose is
+//! `natural`. Unknown keys are ignored, so a line may carry more.
 
 use crate::{Error, K, Result};
 use serde::{Deserialize, Deserializer, Serialize};
@@ -69,6 +70,13 @@ pub struct LabelLine {
     /// The sample a crop was cut from.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,
+    /// The noise-free keypoints, where `joints2d` holds noisy ones (a held-out keypoint
+    /// set's line, `wildhand synth-keypoints`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub truth2d: Option<Vec<[f64; 2]>>,
+    /// Whether the pose was drawn from the natural prior (a held-out keypoint set's line).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub natural: Option<bool>,
     /// Whether a crop was mirrored, or a photo-like render is its hand's render mirrored
     /// (its parameters and weak camera are then the unmirrored hand's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -102,6 +110,9 @@ impl LabelLine {
     /// Parses one line and checks it: keypoint lists of 21, finite numbers.
     pub fn parse(line: &str) -> std::result::Result<LabelLine, String> {
         let l: LabelLine = serde_json::from_str(line).map_err(|e| e.to_string())?;
+        if l.truth2d.as_ref().is_some_and(|j| j.len() != K || !j.iter().flatten().all(|x| x.is_finite())) {
+            return Err("'truth2d' must hold 21 finite points".into());
+        }
         if l.joints2d.as_ref().is_some_and(|j| j.len() != K) || l.joints3d.as_ref().is_some_and(|j| j.len() != K) || l.visible.as_ref().is_some_and(|v| v.len() != K) {
             return Err("keypoint lists must hold 21 points".into());
         }

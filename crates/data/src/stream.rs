@@ -224,58 +224,27 @@ pub fn sample(model: &HandModel<f64>, opt: &StreamOptions, ncomps: usize, size: 
     }))
 }
 
-/// One line of a held-out keypoint file (`wildhand synth-keypoints`): a `labels.jsonl`
-/// line as the synth reader reads it, with no image. `joints2d` holds what the predictors
-/// see (the noisy keypoints); `truth2d` the noise-free ones; `joints3d` the truth, in the
-/// image's frame (x negated for a left hand, as a mirrored photo shows it).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct HeldOutLine {
-    /// Empty: keypoints only.
-    pub image: String,
-    /// The observed keypoints (view pixels).
-    pub joints2d: Vec<[f64; 2]>,
-    /// Their confidences.
-    pub visible: Vec<f64>,
-    /// The observed relative depth (view pixels, about their mean), where the noise model
-    /// has a depth part.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub depth: Option<Vec<f64>>,
-    /// The true keypoints (view pixels).
-    pub truth2d: Vec<[f64; 2]>,
-    /// The true 3D keypoints (metres).
-    pub joints3d: Vec<[f64; 3]>,
-    /// The right hand's camera rotation (unmirrored view).
-    pub rot: [f64; 3],
-    /// Its translation.
-    pub t: [f64; 2],
-    /// Its scale.
-    pub s: f64,
-    /// Shape.
-    pub betas: Vec<f64>,
-    /// Pose.
-    pub pose: Vec<f64>,
-    /// A left hand.
-    pub is_left: bool,
-    /// A natural pose.
-    pub natural: bool,
-}
-
-impl From<ViewSample> for HeldOutLine {
+/// A held-out keypoint file's line (`wildhand synth-keypoints`): a `labels.jsonl` line with
+/// no image. `joints2d` holds what the predictors see (the noisy keypoints, view pixels),
+/// `truth2d` the noise-free ones, `depth` the noisy relative depth where the noise model has
+/// one, and `joints3d` the truth in the image's frame (x negated for a left hand, as a
+/// mirrored photo shows it); the camera and parameters are the right hand's.
+impl From<ViewSample> for crate::labels::LabelLine {
     fn from(v: ViewSample) -> Self {
-        HeldOutLine {
-            image: String::new(),
-            joints2d: v.observed.to_vec(),
-            visible: v.confidence.to_vec(),
+        crate::labels::LabelLine {
+            joints2d: Some(v.observed.to_vec()),
+            visible: Some(v.confidence.to_vec()),
             depth: v.depth.map(|d| d.to_vec()),
-            truth2d: v.joints2d.to_vec(),
-            joints3d: v.joints3d.to_vec(),
-            rot: v.rot,
-            t: v.t,
-            s: v.s,
-            betas: v.betas,
-            pose: v.pose,
+            truth2d: Some(v.joints2d.to_vec()),
+            joints3d: Some(v.joints3d.to_vec()),
+            rot: Some(v.rot),
+            t: Some(v.t),
+            s: Some(v.s),
+            betas: Some(v.betas),
+            pose: Some(v.pose),
             is_left: v.is_left,
-            natural: v.natural,
+            natural: Some(v.natural),
+            ..Default::default()
         }
     }
 }

@@ -46,12 +46,18 @@ fn flags_and_confidences_and_other_writers_lines_are_read() {
     let a = LabelLine::parse(&serde_json::json!({"image": "a.png", "joints2d": pts, "visible": flags}).to_string()).unwrap();
     assert_eq!(a.confidences()[3], 0.0);
     assert_eq!(a.confidences()[4], 1.0);
-    // The held-out keypoint sets' lines carry more keys (truth2d, natural): ignored.
+    // A held-out keypoint set's line: its noisy keypoints are the 2D it reads, with the
+    // noise-free ones beside them, and it reads back as it was written.
     let model = wildhand_model::HandModel::<f64>::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right)).unwrap();
     let v = wildhand_data::stream::view_sample(&model, &wildhand_data::stream::StreamOptions::default(), 10, 3).unwrap();
-    let held = serde_json::to_string(&wildhand_data::stream::HeldOutLine::from(v)).unwrap();
-    let h = LabelLine::parse(&held).unwrap();
-    assert!(h.image.is_empty() && h.joints2d.is_some() && h.joints3d.is_some() && h.s.is_some());
+    let line = LabelLine::from(v.clone());
+    let h = LabelLine::parse(&serde_json::to_string(&line).unwrap()).unwrap();
+    // (JSON's text reads back within an ulp or so, not always to the bit.)
+    let near = |a: &[[f64; 2]], b: &[[f64; 2]]| a.len() == b.len() && a.iter().flatten().zip(b.iter().flatten()).all(|(x, y)| (x - y).abs() <= 1e-12 * y.abs().max(1.0));
+    assert!(h.image.is_empty() && h.is_left == v.is_left && h.natural == Some(v.natural) && h.depth.is_none());
+    assert!((h.s.unwrap() - v.s).abs() <= 1e-12 * v.s);
+    assert!(near(&h.keypoints().unwrap().points, &v.observed));
+    assert!(near(h.truth2d.as_ref().unwrap(), &v.joints2d));
 }
 
 #[test]
