@@ -51,13 +51,12 @@ fn flags_and_confidences_and_other_writers_lines_are_read() {
     let model = wildhand_model::HandModel::<f64>::new(wildhand_model::builtin::builtin(wildhand_model::Side::Right)).unwrap();
     let v = wildhand_data::stream::view_sample(&model, &wildhand_data::stream::StreamOptions::default(), 10, 3).unwrap();
     let line = LabelLine::from(v.clone());
+    // Every number reads back to the bit.
     let h = LabelLine::parse(&serde_json::to_string(&line).unwrap()).unwrap();
-    // (JSON's text reads back within an ulp or so, not always to the bit.)
-    let near = |a: &[[f64; 2]], b: &[[f64; 2]]| a.len() == b.len() && a.iter().flatten().zip(b.iter().flatten()).all(|(x, y)| (x - y).abs() <= 1e-12 * y.abs().max(1.0));
+    assert_eq!(h, line);
     assert!(h.image.is_empty() && h.is_left == v.is_left && h.natural == Some(v.natural) && h.depth.is_none());
-    assert!((h.s.unwrap() - v.s).abs() <= 1e-12 * v.s);
-    assert!(near(&h.keypoints().unwrap().points, &v.observed));
-    assert!(near(h.truth2d.as_ref().unwrap(), &v.joints2d));
+    assert_eq!(h.keypoints().unwrap().points, v.observed);
+    assert_eq!(h.truth2d.unwrap(), v.joints2d.to_vec());
 }
 
 #[test]
