@@ -158,12 +158,11 @@ impl Taken {
     }
 }
 
-/// A prediction in an observation's frame as the record that predict writes, and its
-/// mesh; its warnings printed.
-fn record_of(q: Prediction, is_left: bool, p: &Predictor) -> Result<(serde_json::Value, Mesh)> {
+/// A prediction in an observation's frame as the record that predict writes, its mesh,
+/// and the record itself (for its warnings).
+fn record_of(q: Prediction, is_left: bool, p: &Predictor) -> Result<(serde_json::Value, Mesh, HandRecord)> {
     let r = wildhand_pipeline::predict::prediction_record(q, is_left, p)?;
-    crate::args::warn_hand("prediction", &r);
-    Ok((serde_json::to_value(&r)?, r.mesh(p.faces())))
+    Ok((serde_json::to_value(&r)?, r.mesh(p.faces()), r))
 }
 
 /// `wildhand predict --keypoints` with no image: the 2D network on keypoints alone.
@@ -176,13 +175,14 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
     let hands: Vec<([[f64; 2]; 21], [f64; 21])> = ok.iter().map(|(_, k)| k.as_right()).map(|k| (k.points, k.confidence)).collect();
     let depths: Vec<Option<[f64; 21]>> = ok.iter().map(|(_, k)| k.depth).collect();
     let mut preds = p.predict_keypoints_depth(&hands, &depths, a.mean_hand).into_iter();
-    let mut results: Vec<Result<(serde_json::Value, Mesh), String>> = inputs.iter().map(|i| Err(i.keypoints.as_ref().err().cloned().unwrap_or_default())).collect();
+    let mut results: Vec<Result<(serde_json::Value, Mesh, HandRecord), String>> = inputs.iter().map(|i| Err(i.keypoints.as_ref().err().cloned().unwrap_or_default())).collect();
     for (i, k) in &ok {
         results[*i] = preds.next().map(|r| r.map_err(|e| e.to_string())).unwrap_or_else(|| Err("no prediction".into())).and_then(|q| record_of(q, k.is_left, p).map_err(|e| format!("{e:#}")));
     }
     let secs = t0.elapsed().as_secs_f64();
     if !crate::batch::is_batch(path) {
-        let (v, mesh) = results.pop().context("no input")?.map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        let (v, mesh, rec) = results.pop().context("no input")?.map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        crate::args::warn_hand("prediction", &rec);
         std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
         write_atomic(&a.out.join("prediction.json"), (serde_json::to_string(&v)? + "\n").as_bytes())?;
         mesh.write(&a.out.join("mesh.obj"))?;
@@ -220,7 +220,7 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
                 eprintln!("predict: {}: {e}", inp.id);
                 failed += 1;
             }
-            Ok((v, _)) if jsonl => {
+            Ok((v, _, _)) if jsonl => {
                 let mut v = v.clone();
                 if let Some(o) = v.as_object_mut() {
                     o.remove("vertices");
@@ -228,13 +228,18 @@ fn run_keypoints(a: &PredictArgs, p: &Predictor, path: &Path, t0: std::time::Ins
                 }
                 body.push_str(&(serde_json::to_string(&v)? + "\n"));
             }
-            Ok((v, _)) => write_atomic(&a.out.join(format!("{}.json", inp.id)), (serde_json::to_string(v)? + "\n").as_bytes())?,
+            Ok((v, _, _)) => write_atomic(&a.out.join(format!("{}.json", inp.id)), (serde_json::to_string(v)? + "\n").as_bytes())?,
         }
     }
     if jsonl {
         write_atomic(&a.out, body.as_bytes())?;
     }
     let n = inputs.len() - failed;
+    // A batch's warnings are counted, not listed: each record keeps its own.
+    let warned = results.iter().flatten().filter(|(_, _, r)| !r.warnings().is_empty()).count();
+    if warned > 0 {
+        eprintln!("warning: predict: {warned} of {n} hands carry plausibility warnings (each record's plausibility.warnings)");
+    }
     if a.report.json {
         println!("{}", crate::args::json_of(&BatchSummary { count: n, failed: Some(failed), out: &a.out, seconds: secs })?);
     } else if !a.report.quiet {

@@ -94,6 +94,11 @@ fn held_out_sets_are_seeded_and_every_predictor_writes_what_eval_reads() {
     assert!(ok, "{err}");
     let lines = std::fs::read_to_string(&preds).unwrap();
     assert_eq!(lines.lines().count(), 200);
+    // A batch's plausibility warnings are one line that counts the records holding them.
+    let warned = lines.lines().filter(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["plausibility"]["warnings"].as_array().is_some_and(|w| !w.is_empty())).count();
+    assert!(warned > 0, "the paper's random poses give some implausible predictions");
+    assert_eq!(err.lines().filter(|l| l.starts_with("warning:")).count(), 1, "{err}");
+    assert!(err.contains(&format!("{warned} of 200 hands")), "{err}");
     let fits = d.join("fits");
     let (ok, _, err) = wildhand(&["fit2d", "--keypoints", labels.to_str().unwrap(), "--init", "net", "--out", fits.to_str().unwrap(), "--quiet"]);
     assert!(ok, "{err}");
