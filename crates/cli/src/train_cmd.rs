@@ -39,11 +39,12 @@ pub struct TrainArgs {
     /// Stop after this many minutes.
     #[arg(long)]
     max_minutes: Option<f64>,
-    /// Encoder: a ResNet depth, or mlp (with --input keypoints).
+    /// Encoder: a ResNet depth, or mlp (with --input keypoints or keypoints+depth).
     #[arg(long, value_parser = ["resnet18", "resnet34", "resnet50", "mlp"])]
     depth: Option<String>,
-    /// Input: rgb, rgb+2d, 2d (heat maps) or keypoints.
-    #[arg(long, value_parser = ["rgb", "rgb+2d", "2d", "keypoints"])]
+    /// Input: rgb, rgb+2d, 2d (heat maps), keypoints, or keypoints+depth (with the landmark
+    /// model's relative depth; needs a [stream] whose noise file has a depth part).
+    #[arg(long, value_parser = ["rgb", "rgb+2d", "2d", "keypoints", "keypoints+depth"])]
     input: Option<String>,
     /// Input side (pixels).
     #[arg(long)]

@@ -178,3 +178,33 @@ fn train_side_writes_a_seeded_weights_file_and_names_bad_input() {
     }
     assert!(!out.exists(), "no file after a refusal");
 }
+
+/// The depth network trains from its shipped recipe (a few steps here), its configuration
+/// without a depth noise is refused by name, and its run predicts from keypoints with depth
+/// and refuses keypoints without.
+#[test]
+fn the_depth_recipe_trains_and_its_run_needs_depth() {
+    let d = tmp("depthrun");
+    let run = d.join("run");
+    let cfg = repo().join("configs/net_depth.toml");
+    let (ok, _, err) = wildhand(&["train", "--config", cfg.to_str().unwrap(), "--out", run.to_str().unwrap(), "--max-steps", "2", "--batch", "8", "--quiet"]);
+    assert!(ok, "{err}");
+    // Without the recipe there is no stream with a depth noise.
+    let (ok, _, err) = wildhand(&["train", "--out", d.join("bare").to_str().unwrap(), "--depth", "mlp", "--input", "keypoints+depth", "--max-steps", "1"]);
+    assert!(!ok && err.contains("keypoints+depth") && err.contains("'depth' part"), "{err}");
+    // Held-out lines with depth are read with it; lines without are refused by the run.
+    let noise = repo().join("configs/detector_noise_depth.json");
+    let (with, without) = (d.join("with"), d.join("without"));
+    let (ok, _, err) = wildhand(&["synth-keypoints", "--out", with.to_str().unwrap(), "--count", "4", "--seed", "5", "--noise", noise.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{err}");
+    assert!(std::fs::read_to_string(with.join("labels.jsonl")).unwrap().contains("\"depth\""));
+    let (ok, _, err) = wildhand(&["synth-keypoints", "--out", without.to_str().unwrap(), "--count", "4", "--seed", "5", "--quiet"]);
+    assert!(ok, "{err}");
+    let preds = d.join("p.jsonl");
+    let (ok, _, err) = wildhand(&["predict", "--keypoints", with.join("labels.jsonl").to_str().unwrap(), "--checkpoint", run.to_str().unwrap(), "--out", preds.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{err}");
+    assert_eq!(std::fs::read_to_string(&preds).unwrap().lines().count(), 4);
+    let (ok, _, err) =
+        wildhand(&["predict", "--keypoints", without.join("labels.jsonl").to_str().unwrap(), "--checkpoint", run.to_str().unwrap(), "--out", d.join("q.jsonl").to_str().unwrap(), "--quiet"]);
+    assert!(!ok && err.contains("relative depth"), "{err}");
+}
