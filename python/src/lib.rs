@@ -16,7 +16,7 @@ use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::{HandModel, ManoData, Params, PoseConfig, PoseSpace, Side};
 use wildhand_net::predict::Predictor;
 use wildhand_pipeline::photo::PhotoOptions;
-use wildhand_pipeline::reconstruct::{Scene, Solver, Stages, pictures};
+use wildhand_pipeline::reconstruct::{Inputs, Scene, Solver, Stages, pictures};
 
 /// An error as Python sees it: a file the system could not read is an OSError, anything
 /// else a ValueError, with the message the command line prints.
@@ -339,17 +339,34 @@ fn detect(py: Python<'_>, image: &Bound<'_, PyAny>, max_hands: usize, tiles: usi
 /// A photo's scene as `wildhand reconstruct` makes it, as hands.json's text (no hands when
 /// the detector finds none).
 #[pyfunction]
-#[pyo3(signature = (image, focal, principal, max_hands, solver, tiles, models))]
+#[pyo3(signature = (image, focal, principal, max_hands, solver, tiles, models, inputs))]
 #[allow(clippy::too_many_arguments)]
-fn reconstruct(py: Python<'_>, image: &Bound<'_, PyAny>, focal: Option<f64>, principal: Option<[f64; 2]>, max_hands: usize, solver: &str, tiles: usize, models: Option<PathBuf>) -> PyResult<String> {
+fn reconstruct(
+    py: Python<'_>,
+    image: &Bound<'_, PyAny>,
+    focal: Option<f64>,
+    principal: Option<[f64; 2]>,
+    max_hands: usize,
+    solver: &str,
+    tiles: usize,
+    models: Option<PathBuf>,
+    inputs: &str,
+) -> PyResult<String> {
     let solver: Solver =
         serde_json::from_value(serde_json::Value::String(solver.into())).map_err(|_| PyValueError::new_err(format!("solver must be \"net-fit\", \"net\" or \"fit\", not {solver:?}")))?;
-    let options = PhotoOptions { focal, principal, max_hands, solver, tiles, ..PhotoOptions::default() };
+    let inputs: Inputs = serde_json::from_value(serde_json::Value::String(inputs.into())).map_err(|_| PyValueError::new_err(format!("inputs must be \"2d\" or \"depth\", not {inputs:?}")))?;
+    let options = PhotoOptions { focal, principal, max_hands, solver, inputs, tiles, ..PhotoOptions::default() };
     options.check().map_err(value_err)?;
     let (img, exif, name) = photo(image)?;
     let det = detector(models)?;
     py.detach(|| {
-        let s = shared()?.lock().map_err(|_| value_err("a previous call panicked"))?;
+        let mut s = shared()?.lock().map_err(|_| value_err("a previous call panicked"))?;
+        // The depth network is read the first time a call asks for it; the 2D calls read
+        // hands without their depth whatever the stages hold.
+        if inputs == Inputs::Depth && s.stages.depth_net.is_none() {
+            let model = wildhand_model::HandModel::new(s.stages.model.data().clone()).map_err(value_err)?;
+            s.stages.depth_net = Some(wildhand_net::predict::Predictor::shipped_depth_for(model).map_err(value_err)?);
+        }
         let scene = wildhand_pipeline::photo::scene(&s.stages, &det, &options, &img, exif, name).map_err(pipeline_err)?;
         // hands.json's own text, byte for byte.
         Ok::<_, PyErr>(serde_json::to_string_pretty(&scene).map_err(value_err)? + "\n")

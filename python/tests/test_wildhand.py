@@ -252,6 +252,13 @@ def test_reconstruct_and_render_are_the_command_lines(tmp_path):
         file_hands = json.load(f)["hands"]
     for h, w in zip(hands, file_hands):
         assert h["is_left"] == w["is_left"] and np.array_equal(h["hand_pts"], np.asarray(w["hand_pts"])) and h["region"] == w["region"]
+    # The depth network, as `reconstruct --inputs depth` reads the photo; and the 2D calls
+    # after it are as before.
+    subprocess.run([cli(), "reconstruct", photo, "--out", str(out / "d"), "--inputs", "depth", "--quiet"], check=True, stderr=subprocess.DEVNULL)
+    depth = wildhand.reconstruct(photo, inputs="depth")
+    close(json.loads(depth.json), json.load(open(out / "d" / "hands.json")), 1e-9)
+    assert all(h["inputs"] == "depth" for h in json.loads(depth.json)["hands"])
+    close(json.loads(wildhand.reconstruct(photo).json), want, 1e-9)
 
 
 def pil():
@@ -280,6 +287,8 @@ def test_bad_images_raise():
         wildhand.reconstruct("/nope.jpg")
     with pytest.raises(ValueError, match="focal must be a positive number"):
         wildhand.reconstruct(np.zeros((8, 8, 3), dtype=np.uint8), focal=-1)
+    with pytest.raises(ValueError, match="inputs must be"):
+        wildhand.reconstruct(np.zeros((8, 8, 3), dtype=np.uint8), inputs="3d")
 
 
 def test_a_photo_with_no_hand_is_an_answer(tmp_path):

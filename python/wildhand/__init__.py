@@ -217,17 +217,18 @@ class Scene(list):
         self.relative = _arrays(d["relative"])
 
 
-def reconstruct(image: Any, focal: Optional[float] = None, principal: Optional[Sequence[float]] = None, max_hands: int = _PHOTO["max_hands"], solver: str = _PHOTO["solver"], tiles: int = _PHOTO["tiles"], models: Any = None) -> Scene:
+def reconstruct(image: Any, focal: Optional[float] = None, principal: Optional[Sequence[float]] = None, max_hands: int = _PHOTO["max_hands"], solver: str = _PHOTO["solver"], tiles: int = _PHOTO["tiles"], models: Any = None, inputs: str = _PHOTO["inputs"]) -> Scene:
     """Every hand in a photo (a path or a JPEG/PNG file's bytes, turned upright by its
     EXIF, or an (H, W, 3) uint8 array), each solved from its keypoints (net-fit, net or
-    fit) and placed in the camera's frame, as `wildhand reconstruct` does: the Scene of
+    fit; the network reading the keypoints alone, "2d", or with the landmark model's
+    relative depth, "depth") and placed in the camera's frame, as `wildhand reconstruct` does: the Scene of
     hands.json (its `json` is the file's text, byte for byte). A photo with no hand is an
     answer, not an error: a Scene with no hands (len 0); one that cannot be read raises."""
     p = None if principal is None else [float(x) for x in _f64("principal", principal, 1)]
     if p is not None and len(p) != 2:
         raise ValueError("principal must be two numbers, cx and cy")
     f = None if focal is None else float(focal)
-    return Scene(_wildhand.reconstruct(_image(image), f, p, int(max_hands), solver, int(tiles), _path(models)))
+    return Scene(_wildhand.reconstruct(_image(image), f, p, int(max_hands), solver, int(tiles), _path(models), inputs))
 
 
 def render(image: Any, scene: Union[Scene, str, os.PathLike], size: int = _PHOTO["size"]) -> np.ndarray:
