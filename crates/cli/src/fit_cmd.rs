@@ -169,14 +169,13 @@ pub struct Fit2dArgs {
 }
 
 /// A fit as the record of the hand in the input's frame (a left hand is fitted mirrored
-/// and mapped back by [`ToImage::as_right`]), and its mesh.
-fn fit_record(what: &str, solved: wildhand_pipeline::solve::Solved, is_left: bool, axis_angle: bool, faces: &[[u32; 3]], seconds: f64) -> Result<(serde_json::Value, Mesh)> {
+/// and mapped back by [`ToImage::as_right`]), its mesh, and its warnings.
+fn fit_record(solved: wildhand_pipeline::solve::Solved, is_left: bool, axis_angle: bool, faces: &[[u32; 3]], seconds: f64) -> Result<(serde_json::Value, Mesh, Vec<String>)> {
     let mut rec = solved.record(is_left, axis_angle);
     rec.seconds = Some(seconds);
     rec.check_finite().map_err(|e| anyhow::anyhow!(e))?;
-    crate::args::warn_hand(what, &rec);
     let mesh = rec.mesh(faces);
-    Ok((serde_json::to_value(&rec)?, mesh))
+    Ok((serde_json::to_value(&rec)?, mesh, rec.warnings()))
 }
 
 /// `wildhand fit2d --json` on one keypoint file. Fields in the order printed.
@@ -361,17 +360,19 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
     };
     let net_share = t_net.elapsed().as_secs_f64() / inputs.len().max(1) as f64;
     let (fallback, margin) = (a.fit.fallback_rms, a.fit.flip_margin);
-    let run = |i: usize, k: &Keypoints2d| -> Result<(serde_json::Value, Mesh)> {
+    let run = |i: usize, k: &Keypoints2d| -> Result<(serde_json::Value, Mesh, Vec<String>)> {
         let t = Instant::now();
         let o = obs[i].as_ref().context("unreadable keypoints")?;
         let solved = wildhand_pipeline::solve::fit(&fitter, o, init, preds[i].clone(), fallback, margin)?;
         let axis_angle = matches!(fitter.options().pose.space, PoseSpace::AxisAngle);
-        let what = if inputs[i].id.is_empty() { source.display().to_string() } else { inputs[i].id.clone() };
-        fit_record(&what, solved, k.is_left, axis_angle, model.faces(), t.elapsed().as_secs_f64() + if init == Init::Net { net_share } else { 0.0 })
+        fit_record(solved, k.is_left, axis_angle, model.faces(), t.elapsed().as_secs_f64() + if init == Init::Net { net_share } else { 0.0 })
     };
     if !batch {
         let k = inputs[0].keypoints.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
-        let (v, mesh) = run(0, k).with_context(|| format!("{}", source.display()))?;
+        let (v, mesh, warnings) = run(0, k).with_context(|| format!("{}", source.display()))?;
+        for w in warnings {
+            eprintln!("warning: {}: {w}", source.display());
+        }
         write_atomic(&a.out, (serde_json::to_string(&v)? + "\n").as_bytes())?;
         if let Some(m) = &a.mesh {
             mesh.write(Path::new(m))?;
@@ -389,6 +390,8 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
         Some(e) => bail!("--mesh for a batch is a format (obj, ply or glb), not {e:?}"),
     };
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    // A batch's warnings are counted, not listed: each record keeps its own.
+    let warned = std::sync::atomic::AtomicUsize::new(0);
     let (results, failed) = crate::batch::run(
         "fit2d",
         &inputs,
@@ -396,7 +399,10 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
         |_, inp| inp.id.clone(),
         |i, inp| {
             let k = inp.keypoints.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
-            let (v, mesh) = run(i, k)?;
+            let (v, mesh, warnings) = run(i, k)?;
+            if !warnings.is_empty() {
+                warned.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            }
             write_atomic(&a.out.join(format!("{}.json", inp.id)), (serde_json::to_string(&v)? + "\n").as_bytes())?;
             if let Some(e) = &ext {
                 mesh.write(&a.out.join(format!("{}.{e}", inp.id)))?;
@@ -405,6 +411,10 @@ pub fn fit2d(a: Fit2dArgs) -> Result<()> {
         },
     )?;
     let ok: Vec<f64> = results.into_iter().flatten().collect();
+    let warned = warned.into_inner();
+    if warned > 0 {
+        eprintln!("warning: fit2d: {warned} of {} fits carry warnings (each record's plausibility.warnings)", ok.len());
+    }
     let mean = ok.iter().sum::<f64>() / ok.len().max(1) as f64;
     let secs = start.elapsed().as_secs_f64();
     if a.report.json {

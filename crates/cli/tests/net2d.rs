@@ -102,6 +102,11 @@ fn held_out_sets_are_seeded_and_every_predictor_writes_what_eval_reads() {
     let fits = d.join("fits");
     let (ok, _, err) = wildhand(&["fit2d", "--keypoints", labels.to_str().unwrap(), "--init", "net", "--out", fits.to_str().unwrap(), "--quiet"]);
     assert!(ok, "{err}");
+    // Its warnings too are at most one line, counting the records that hold them.
+    let warned = (0..200).filter(|i| json(&fits.join(format!("{i:06}.json")))["plausibility"]["warnings"].as_array().is_some_and(|w| !w.is_empty())).count();
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("warning:")).collect();
+    assert_eq!(lines.len(), (warned > 0) as usize, "{err}");
+    assert!(warned == 0 || lines[0].contains(&format!("{warned} of 200 fits")), "{err}");
     let f = json(&fits.join("000000.json"));
     assert!(["net", "net-flip", "search-fallback"].contains(&f["start"].as_str().unwrap()), "{}", f["start"]);
     // Held near their measured figures. Measured on these 200 hands (the commands above
