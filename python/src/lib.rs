@@ -364,8 +364,7 @@ fn reconstruct(
         // The depth network is read the first time a call asks for it; the 2D calls read
         // hands without their depth whatever the stages hold.
         if inputs == Inputs::Depth && s.stages.depth_net.is_none() {
-            let model = wildhand_model::HandModel::new(s.stages.model.data().clone()).map_err(value_err)?;
-            s.stages.depth_net = Some(wildhand_net::predict::Predictor::shipped_depth_for(model).map_err(value_err)?);
+            s.stages.depth_net = Some(wildhand_net::predict::Predictor::shipped_depth(s.stages.model.data()).map_err(value_err)?);
         }
         let scene = wildhand_pipeline::photo::scene(&s.stages, &det, &options, &img, exif, name).map_err(pipeline_err)?;
         // hands.json's own text, byte for byte.

@@ -40,6 +40,16 @@ fn validate_gltf(files: &[PathBuf]) -> Option<Vec<serde_json::Value>> {
     Some(out.lines().map(|l| serde_json::from_str(l).unwrap_or_else(|_| panic!("validator printed {l:?}"))).collect())
 }
 
+/// A rendered clip of 48 frames of `seed` in a fresh folder named `name`: the folder (with
+/// the clip's truth.jsonl) and its frames' folder.
+fn rendered_clip(name: &str, seed: u32) -> (PathBuf, PathBuf) {
+    let d = tmp(name);
+    let frames = d.join("frames");
+    let (ok, _, e) = wildhand(&["clip", "--render", "--seed", &seed.to_string(), "--frames", "48", "--out", frames.to_str().unwrap(), "--quiet"]);
+    assert!(ok, "{e}");
+    (d, frames)
+}
+
 fn run_json(args: &[&str]) -> serde_json::Value {
     let (ok, out, err) = wildhand(args);
     assert!(ok, "wildhand {args:?}: {err}");
@@ -295,10 +305,7 @@ fn a_tracked_hand_takes_the_weighed_side() {
     if !have_models() {
         return;
     }
-    let d = tmp("track_side");
-    let frames = d.join("frames");
-    let (ok, _, e) = wildhand(&["clip", "--render", "--seed", "44", "--frames", "48", "--out", frames.to_str().unwrap(), "--quiet"]);
-    assert!(ok, "{e}");
+    let (d, frames) = rendered_clip("track_side", 44);
     let truth: serde_json::Value = serde_json::from_str(std::fs::read_to_string(d.join("truth.jsonl")).unwrap().lines().next().unwrap()).unwrap();
     let is_left = truth["hands"][0]["is_left"].as_bool().unwrap();
     let out = d.join("v");
@@ -320,10 +327,7 @@ fn a_tracked_hand_is_as_near_in_3d_as_per_frame_and_steadier() {
     if !have_models() {
         return;
     }
-    let d = tmp("track_3d");
-    let frames = d.join("frames");
-    let (ok, _, e) = wildhand(&["clip", "--render", "--seed", "42", "--frames", "48", "--out", frames.to_str().unwrap(), "--quiet"]);
-    assert!(ok, "{e}");
+    let (d, frames) = rendered_clip("track_3d", 42);
     let truth = d.join("truth.jsonl");
     let score = |mode: Option<&str>, out: &str| {
         let mut args = vec!["video", "--input", frames.to_str().unwrap(), "--fps", "24", "--truth", truth.to_str().unwrap(), "--no-overlay", "--no-glb", "--json"];

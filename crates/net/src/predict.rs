@@ -112,20 +112,29 @@ impl Predictor {
     /// copied and built again): a process that fits what the network predicts can run the
     /// fit on [`Predictor::model`].
     pub fn shipped_for(model: HandModel<f64>) -> Result<Predictor, crate::Error> {
+        Predictor::built_in(model, crate::weights::shipped)
+    }
+
+    /// A built-in network's weights (`file`) on the CPU, decoding with `model`, which must
+    /// be a right hand: the shipped networks were trained on the built-in right hand.
+    fn built_in(model: HandModel<f64>, file: fn() -> Result<crate::weights::WeightsFile, crate::Error>) -> Result<Predictor, crate::Error> {
         if model.data().side != wildhand_model::Side::Right {
             return Err(crate::Error::LeftHandModel);
         }
-        Predictor::from_weights_for(model, &crate::weights::shipped()?, &crate::device::inference())
+        Predictor::from_weights_for(model, &file()?, &crate::device::inference())
+    }
+
+    /// The shipped depth-input network, decoding with a copy of `model` (as
+    /// [`Predictor::shipped`]).
+    pub fn shipped_depth(model: &ManoData) -> Result<Predictor, crate::Error> {
+        Predictor::shipped_depth_for(own_model(model)?)
     }
 
     /// The shipped depth-input network (the keypoints and the landmark model's relative
     /// depth in), decoding with `model` (the built-in right hand, as for
     /// [`Predictor::shipped_for`]).
     pub fn shipped_depth_for(model: HandModel<f64>) -> Result<Predictor, crate::Error> {
-        if model.data().side != wildhand_model::Side::Right {
-            return Err(crate::Error::LeftHandModel);
-        }
-        Predictor::from_weights_for(model, &crate::weights::shipped_depth()?, &crate::device::inference())
+        Predictor::built_in(model, crate::weights::shipped_depth)
     }
 
     /// Whether this network reads keypoints alone (no image pixels).

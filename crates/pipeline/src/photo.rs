@@ -220,11 +220,8 @@ pub fn scene(stages: &Stages<'_>, detector: &Detector, options: &PhotoOptions, i
         &own
     };
     let hands = detector.detect_searching(img, o.tiles).map_err(|e| Error::Invalid(format!("{name}: detector: {e}")))?;
-    let mut found = if hands.is_empty() { vec![] } else { pick(hands.iter().map(|h| stages.found(h, img)).collect(), o.pick)? };
     // Read as the options say, whatever networks the stages hold.
-    if o.inputs == Inputs::TwoD {
-        found.iter_mut().for_each(|f| f.keypoints.depth = None);
-    }
+    let found = if hands.is_empty() { vec![] } else { pick(hands.iter().map(|h| stages.found(h, img).read_with(o.inputs)).collect(), o.pick)? };
     let (cam, from) = camera_for(img.width(), img.height(), o.focal, o.principal, exif_35mm);
     reconstruct(stages, &found, o.solver, cam, from, name, (img.width(), img.height()))
 }

@@ -253,11 +253,7 @@ fn one_photo(stages: &Stages<'_>, det: &Detector, p: &Photo, ways_in: &[Way], ti
     let mut evidence = None;
     for &(solver, inputs) in ways_in {
         let t = std::time::Instant::now();
-        // A hand without depth is read by the 2D network.
-        let mut f = found.clone();
-        if inputs == Inputs::TwoD {
-            f.keypoints.depth = None;
-        }
+        let f = found.clone().read_with(inputs);
         let scene = reconstruct(stages, std::slice::from_ref(&f), solver, cam, from, String::new(), (w, ht))?;
         let secs = det_secs + t.elapsed().as_secs_f64();
         let rec = &scene.hands[0];
@@ -319,10 +315,7 @@ pub fn photo_sides(stages: &Stages<'_>, det: &Detector, photos: &[(std::path::Pa
             continue;
         };
         let (cam, from) = camera_for(img.width(), img.height(), None, None, None);
-        let mut f = stages.found(h, &img);
-        if inputs == Inputs::TwoD {
-            f.keypoints.depth = None;
-        }
+        let f = stages.found(h, &img).read_with(inputs);
         let scene = reconstruct(stages, &[f], solver, cam, from, image.clone(), img.dimensions())?;
         let rec = &scene.hands[0];
         out.push(PhotoSide {

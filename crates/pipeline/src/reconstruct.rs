@@ -70,7 +70,7 @@ impl<'m> Stages<'m> {
         let (net, depth_net) = match (solver, inputs) {
             (Solver::Fit, _) => (None, None),
             (_, Inputs::TwoD) => (Some(Predictor::shipped(model.data())?), None),
-            (_, Inputs::Depth) => (Some(Predictor::shipped(model.data())?), Some(Predictor::shipped_depth_for(HandModel::new(model.data().clone())?)?)),
+            (_, Inputs::Depth) => (Some(Predictor::shipped(model.data())?), Some(Predictor::shipped_depth(model.data())?)),
         };
         Ok(Stages {
             model,
@@ -209,6 +209,17 @@ pub struct Found {
     pub appearance: Option<f64>,
 }
 
+impl Found {
+    /// The hand as `inputs` reads it: without its depth for [`Inputs::TwoD`], so that it is
+    /// read by the 2D network whatever networks the stages hold.
+    pub fn read_with(mut self, inputs: Inputs) -> Found {
+        if inputs == Inputs::TwoD {
+            self.keypoints.depth = None;
+        }
+        self
+    }
+}
+
 impl From<&wildhand_detect::Hand> for Found {
     fn from(h: &wildhand_detect::Hand) -> Found {
         Found {
@@ -277,7 +288,7 @@ impl Stages<'_> {
             }
         };
         if solver != Solver::Fit && self.net.is_some() {
-            rec.inputs = Some(if obs.depth.is_some() && self.depth_net.is_some() { Inputs::Depth } else { Inputs::TwoD });
+            rec.inputs = Some(self.inputs_for(&obs));
         }
         rec.check_finite().map_err(Error::Invalid)?;
         rec.seconds = Some(t0.elapsed().as_secs_f64());
@@ -345,11 +356,17 @@ impl Stages<'_> {
         (solved.s.is_finite() && solved.s > 0.0 && ahead).then_some((solved, view))
     }
 
+    /// What the network reads of `obs`: its depth where the depth network is loaded and the
+    /// hand has depth, else its keypoints alone.
+    fn inputs_for(&self, obs: &Keypoints2d) -> Inputs {
+        if obs.depth.is_some() && self.depth_net.is_some() { Inputs::Depth } else { Inputs::TwoD }
+    }
+
     /// The network's prediction for a right hand's keypoints (the depth network's where it
     /// is loaded and the hand has depth); an error when none is loaded.
     pub fn predict(&self, obs: &Keypoints2d) -> Result<wildhand_net::predict::Prediction> {
-        let net = match (&self.depth_net, obs.depth) {
-            (Some(d), Some(_)) => d,
+        let net = match (self.inputs_for(obs), &self.depth_net) {
+            (Inputs::Depth, Some(d)) => d,
             _ => self.net.as_ref().ok_or_else(|| Error::Invalid("the network is not loaded (solver net or net-fit)".into()))?,
         };
         crate::solve::predict(net, std::slice::from_ref(obs)).pop().ok_or_else(|| Error::Invalid("the network gave no prediction".into()))?
