@@ -7,7 +7,6 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use wildhand_detect::{Detector, Hand, models};
 use wildhand_io::write_atomic;
-use wildhand_model::io::npy::{Array, DType, to_npy};
 
 /// `wildhand detector ...`.
 #[derive(Subcommand)]
@@ -63,50 +62,18 @@ pub fn fetch(a: FetchArgs) -> Result<()> {
     Ok(())
 }
 
-fn npy(path: &Path, shape: Vec<usize>, data: &[f32]) -> Result<()> {
-    write_atomic(path, &to_npy(&Array::new(shape, DType::F32, data.iter().map(|&x| x as f64).collect())))?;
-    Ok(())
-}
-
 /// Detects hands in one image (dumping the models' tensors when asked).
 pub fn detect_image(det: &Detector, path: &Path, tiles: usize, dump: Option<&Path>) -> Result<Vec<Hand>> {
     detect_rgb(det, &wildhand_io::photo::load_rgb(path)?, tiles, dump)
 }
 
-/// [`detect_image`] on a photo already decoded.
+/// [`detect_image`] on a photo already decoded: the search, or the single pass with its
+/// tensors written into `dump`.
 fn detect_rgb(det: &Detector, img: &image::RgbImage, tiles: usize, dump: Option<&Path>) -> Result<Vec<Hand>> {
-    let hands = if let Some(d) = dump {
-        std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create the folder", d.display()))?;
-        let lb = wildhand_detect::pipeline::letterbox(img);
-        let input = wildhand_detect::pipeline::warp(img, &lb, 192);
-        let (reg, sc) = det.run_palm(&input).map_err(|e| anyhow!(e))?;
-        npy(&d.join("palm_input.npy"), input.shape.clone(), &input.data)?;
-        npy(&d.join("palm_regressors.npy"), vec![1, 2016, 18], &reg)?;
-        npy(&d.join("palm_scores.npy"), vec![1, 2016, 1], &sc)?;
-        let palms = det.palms_with(img, 1).map_err(|e| anyhow!(e))?;
-        let mut hands = vec![];
-        let regions: Vec<_> = palms.iter().map(wildhand_detect::pipeline::hand_region).collect();
-        let rj: Vec<[f64; 4]> = regions.iter().map(|r| [r.cx, r.cy, r.w, r.rotation]).collect();
-        write_atomic(&d.join("regions.json"), serde_json::to_string(&rj)?.as_bytes())?;
-        for (k, p) in palms.iter().enumerate() {
-            let r = regions[k];
-            let li = wildhand_detect::pipeline::warp(img, &r, 224);
-            let (lm, pres, hand, world) = det.run_landmark(&li).map_err(|e| anyhow!(e))?;
-            npy(&d.join(format!("landmark_input_{k}.npy")), li.shape.clone(), &li.data)?;
-            let mut out = lm.clone();
-            out.extend([pres, hand]);
-            out.extend(world);
-            npy(&d.join(format!("landmark_output_{k}.npy")), vec![128], &out)?;
-            let h = det.landmarks(img, &r, p.score).map_err(|e| anyhow!(e))?;
-            if h.presence >= det.options.presence && hands.len() < det.options.max_hands {
-                hands.push(h);
-            }
-        }
-        hands
-    } else {
-        det.detect_searching(img, tiles).map_err(|e| anyhow!(e))?
-    };
-    Ok(hands)
+    Ok(match dump {
+        Some(d) => det.detect_dumping(img, d)?,
+        None => det.detect_searching(img, tiles)?,
+    })
 }
 
 /// `wildhand detect --json` on one photo. Fields in the order printed.

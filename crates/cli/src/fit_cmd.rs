@@ -2,12 +2,11 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use rayon::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wildhand_fit::settings::{Objective, Settings};
-use wildhand_fit::synthetic::{CaseOptions, case, case_error};
+use wildhand_fit::synthetic::{CaseOptions, draw, score};
 use wildhand_fit::{FitOptions, Fitter, Observation};
 use wildhand_io::write_atomic;
 use wildhand_model::keypoint_file::Keypoints2d;
@@ -226,34 +225,6 @@ struct CaseLine<'a> {
     truth3d: &'a [[f64; 3]],
     /// The observed keypoints' confidences (0 where dropped).
     visible: &'a [f64],
-}
-
-/// One row of `wildhand bench fit2d --json`: a hypothesis count's accuracy and speed.
-/// Fields in the order printed.
-#[derive(Serialize)]
-struct BenchRow {
-    /// Share of fits with a joint more than 5 degrees beyond its range.
-    beyond_range_share: f64,
-    /// How many cases were fitted.
-    cases: usize,
-    /// Fits per second on all cores.
-    fits_per_s_all_cores: f64,
-    /// Fits per second on one core.
-    fits_per_s_one_core: f64,
-    /// The hypothesis count.
-    hypotheses: usize,
-    /// Mean 2D keypoint error, pixels.
-    mean_2d_px: f64,
-    /// Mean 3D joint error, millimetres.
-    mean_3d_mm: f64,
-    /// Mean objective.
-    mean_objective: f64,
-    /// Mean self-penetration, millimetres.
-    mean_penetration_mm: f64,
-    /// Share of fits whose objective is at most the truth's (within 0.1%).
-    objective_at_most_truth: f64,
-    /// Share of fits within 30 degrees of the true rotation.
-    right_basin: f64,
 }
 
 /// The hand model a fit runs on, with the network that starts it.
@@ -484,24 +455,13 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
     let mut rng = SplitMix64::new(a.seed);
     let noise = a.noise_model.as_deref().map(wildhand_data::noise::KeypointNoise::read).transpose()?;
     let anatomy = wildhand_model::anatomy::Anatomy::new(&model)?;
-    let mut cases = Vec::with_capacity(a.cases);
-    while cases.len() < a.cases {
-        let mut c = case(&model, &cfg, &opt, &mut rng);
-        if a.poses == PosesArg::Plausible {
-            let flat: Vec<f64> = c.truth3d.iter().flatten().copied().collect();
-            let p = anatomy.assess(&cfg, &c.betas, &c.pose, &flat, &Default::default());
-            if p.worst_joint.beyond > 0.0 || p.penetration_mm > 0.0 {
-                continue;
-            }
-        }
+    let plausible = (a.poses == PosesArg::Plausible).then_some(&anatomy);
+    let cases = draw(&model, &cfg, &opt, a.cases, plausible, &mut rng, |c, rng| {
         if let Some(n) = &noise {
             let truth: [[f64; 2]; 21] = std::array::from_fn(|i| c.truth2d[i]);
-            let (points, confidence) = n.apply(&truth, &mut rng);
-            c.observation.points = points;
-            c.observation.confidence = confidence;
+            (c.observation.points, c.observation.confidence) = n.apply(&truth, rng);
         }
-        cases.push(c);
-    }
+    });
     if let Some(p) = &a.cases_out {
         let mut s = String::new();
         for c in &cases {
@@ -532,55 +492,20 @@ pub fn bench_fit2d(a: BenchFit2dArgs) -> Result<()> {
     }
     for &h in &a.hypotheses {
         let fitter = Fitter::new(&model, a.objective.settings(h).options().map_err(crate::args::flagged)?)?;
-        // Accuracy and speed on all cores, then speed on one core over a subset.
-        let t = Instant::now();
-        let fits: Vec<_> = cases.par_iter().map(|c| fitter.fit(&c.observation)).collect();
-        let all = cases.len() as f64 / t.elapsed().as_secs_f64();
-        let n1 = cases.len().min(100);
-        let t = Instant::now();
-        for c in &cases[..n1] {
-            let _ = fitter.fit(&c.observation);
-        }
-        let one = n1 as f64 / t.elapsed().as_secs_f64();
-        let (mut px, mut mm, mut basin, mut below, mut n, mut obj) = (0.0, 0.0, 0, 0, 0, 0.0);
-        let (mut beyond, mut pen) = (0, 0.0);
-        for (c, f) in cases.iter().zip(&fits) {
-            let Ok(f) = f else { continue };
-            let e = case_error(c, &f.joints2d, &f.joints3d, &f.camera.rot);
-            px += e.px;
-            obj += f.objective;
-            mm += e.mm;
-            beyond += (f.plausibility.worst_joint.beyond > 5.0) as usize;
-            pen += f.plausibility.penetration_mm;
-            basin += (e.rotation_deg < 30.0) as usize;
-            below += (f.objective <= fitter.objective_at(&c.observation, &c.camera, &c.betas, &c.pose) * 1.001) as usize;
-            n += 1;
-        }
-        let nf = n.max(1) as f64;
-        let row = BenchRow {
-            beyond_range_share: beyond as f64 / nf,
-            cases: n,
-            fits_per_s_all_cores: all,
-            fits_per_s_one_core: one,
-            hypotheses: h,
-            mean_2d_px: px / nf,
-            mean_3d_mm: mm / nf,
-            mean_objective: obj / nf,
-            mean_penetration_mm: pen / nf,
-            objective_at_most_truth: below as f64 / nf,
-            right_basin: basin as f64 / nf,
-        };
+        let row = score(&fitter, &cases, h);
         if a.json {
             println!("{}", crate::args::json_of(&row)?);
         } else {
             println!(
-                "{h:>5} {:>10.2} {:>10.2} {:>10.1} {:>9.1} {one:>12.1} {all:>12.1} {:>10.1} {:>8.2}",
-                px / nf,
-                mm / nf,
-                100.0 * basin as f64 / nf,
-                100.0 * below as f64 / nf,
-                100.0 * beyond as f64 / nf,
-                pen / nf
+                "{h:>5} {:>10.2} {:>10.2} {:>10.1} {:>9.1} {:>12.1} {:>12.1} {:>10.1} {:>8.2}",
+                row.mean_2d_px,
+                row.mean_3d_mm,
+                100.0 * row.right_basin,
+                100.0 * row.objective_at_most_truth,
+                row.fits_per_s_one_core,
+                row.fits_per_s_all_cores,
+                100.0 * row.beyond_range_share,
+                row.mean_penetration_mm
             );
         }
     }

@@ -171,8 +171,28 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
+            eprintln!("error: {}{}", format!("{e:#}").replace('\n', " "), hint(&e));
             ExitCode::FAILURE
         }
+    }
+}
+
+/// What the command line adds to a library error that names no flag or command: how to
+/// fetch missing detector models, and the flag that gives a wheel by hand.
+fn hint(e: &anyhow::Error) -> &'static str {
+    use wildhand_detect::Error as D;
+    let detect = e.chain().find_map(|c| {
+        c.downcast_ref::<D>().or_else(|| match c.downcast_ref::<wildhand_pipeline::Error>() {
+            Some(wildhand_pipeline::Error::Detect(d)) => Some(d),
+            _ => match c.downcast_ref::<wildhand_video::Error>() {
+                Some(wildhand_video::Error::Detect(d)) => Some(d),
+                _ => None,
+            },
+        })
+    });
+    match detect {
+        Some(D::ModelMissing { .. }) => " (run `wildhand detector fetch`)",
+        Some(D::Pip { .. } | D::Fetch { .. }) => " (--wheel FILE)",
+        _ => "",
     }
 }

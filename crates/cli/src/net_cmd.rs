@@ -6,10 +6,10 @@ use clap::{Args, Subcommand};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
-use wildhand_data::stream::view_sample;
 use wildhand_io::write_atomic;
 
 use crate::args::{ModelArgs, NoiseArgs};
+use wildhand_pipeline::net2d::{self, HeldOutScore, PhotoRow};
 
 /// `wildhand net ...`.
 #[derive(Subcommand)]
@@ -218,68 +218,15 @@ pub struct BenchNet2dArgs {
     json: bool,
 }
 
-/// One annotated photo in `wildhand bench net2d --photos`: the detector's error and the
-/// network's. Fields in the order printed.
-#[derive(Serialize)]
-struct PhotoRow {
-    /// The detector's mean keypoint error against the annotation, pixels (found only).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    detector_px: Option<f64>,
-    /// Whether the detector found a hand.
-    found: bool,
-    /// The network's mean keypoint error from the detector's keypoints, pixels (found only).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    network_px: Option<f64>,
-    /// The photo.
-    photo: PathBuf,
-    /// The network's error over the detector's (found only).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    ratio: Option<f64>,
-}
-
 /// `wildhand bench net2d --json`. Fields in the order printed.
 #[derive(Serialize)]
 struct Net2dRow<'a> {
-    /// How many held-out hands were predicted.
-    cases: usize,
-    /// Root-aligned 3D error, millimetres.
-    epe3d_mm: f64,
-    /// Milliseconds per hand, predicted in one batch.
-    ms_per_hand_batched: f64,
-    /// Milliseconds per hand, predicted one at a time.
-    ms_per_hand_single: f64,
+    #[serde(flatten)]
+    held_out: &'a HeldOutScore,
     /// The detector noise's gain the hands were drawn with.
     noise_gain: f64,
-    /// PA-MPJPE, millimetres.
-    pa_mpjpe_mm: f64,
     /// The annotated photos (empty without --photos).
     photos: &'a [PhotoRow],
-}
-
-/// The mean distance of two keypoint sets over the annotation's labelled points (pixels).
-fn mean_px(a: &[[f64; 2]], b: &wildhand_model::keypoint_file::Keypoints2d) -> f64 {
-    let pairs: Vec<f64> = a.iter().zip(&b.points).zip(&b.confidence).filter(|(_, c)| **c > 0.0).map(|((p, q), _)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt()).collect();
-    pairs.iter().sum::<f64>() / pairs.len().max(1) as f64
-}
-
-/// Per photo: the detector's error against the annotation and the network's, from the
-/// detector's hand nearest the annotation.
-fn photo_rows(p: &wildhand_net::predict::Predictor, dir: &std::path::Path, models: &crate::args::ModelsArg) -> Result<Vec<PhotoRow>> {
-    let det = models.open()?;
-    let mut rows = vec![];
-    for (path, ann) in wildhand_pipeline::noise::annotated_photos(dir)? {
-        let img = wildhand_io::photo::load_rgb(&path)?;
-        let hands = det.detect_searching(&img, models.tiles).map_err(|e| anyhow!(e))?;
-        let Some(h) = hands.iter().min_by(|a, b| mean_px(&a.keypoints, &ann).total_cmp(&mean_px(&b.keypoints, &ann))) else {
-            rows.push(PhotoRow { detector_px: None, found: false, network_px: None, photo: path, ratio: None });
-            continue;
-        };
-        let k = wildhand_model::keypoint_file::Keypoints2d { points: h.keypoints, confidence: [1.0; 21], depth: Some(h.depth), is_left: h.is_left };
-        let j2 = wildhand_pipeline::predict::keypoint_record(p, &k)?.joints2d;
-        let (d, n) = (mean_px(&h.keypoints, &ann), mean_px(&j2, &ann));
-        rows.push(PhotoRow { detector_px: Some(d), found: true, network_px: Some(n), photo: path, ratio: Some(n / d.max(1e-9)) });
-    }
-    Ok(rows)
 }
 
 /// `wildhand bench net2d`: the 2D network on held-out streamed hands: root-aligned 3D
@@ -298,50 +245,13 @@ pub fn bench_net2d(a: BenchNet2dArgs) -> Result<()> {
     if p.reads_depth() && opt.noise.depth.is_none() {
         bail!("this network reads the landmark model's depth: give --noise a noise file with a 'depth' part (configs/detector_noise_depth.json)");
     }
-    let cases: Vec<wildhand_data::stream::ViewSample> = (0..a.cases as u64).map(|i| view_sample(&model, &opt, 10, wildhand_net::data::stream_seed(a.seed, i))).collect::<Result<_, _>>()?;
-    let inputs: Vec<([[f64; 2]; 21], [f64; 21])> = cases
-        .iter()
-        .map(|c| {
-            let pts = if c.is_left { c.observed.map(|q| [-q[0], q[1]]) } else { c.observed };
-            (pts, c.confidence)
-        })
-        .collect();
-    let depths: Vec<Option<[f64; 21]>> = cases.iter().map(|c| c.depth).collect();
-    let t = Instant::now();
-    for (x, d) in inputs.iter().zip(&depths).take(200) {
-        let _ = p.predict_keypoints_depth(std::slice::from_ref(x), std::slice::from_ref(d), false);
-    }
-    let one = t.elapsed().as_secs_f64() / inputs.len().min(200) as f64;
-    let t = Instant::now();
-    let preds = p.predict_keypoints_depth(&inputs, &depths, false);
-    let batched = t.elapsed().as_secs_f64() / inputs.len().max(1) as f64;
-    let pairs: Vec<wildhand_eval::Pair> = cases
-        .iter()
-        .zip(&preds)
-        .filter_map(|(c, r)| {
-            let q = r.as_ref().ok()?;
-            let j3: Vec<[f64; 3]> = q.joints3d.iter().map(|x| if c.is_left { [-x[0], x[1], x[2]] } else { *x }).collect();
-            Some(wildhand_eval::Pair { gt3d: Some(c.joints3d.to_vec()), pred3d: Some(j3), visible: vec![true; 21], ..Default::default() })
-        })
-        .collect();
-    let m = wildhand_eval::evaluate("synth-keypoints", "held-out", &pairs, &wildhand_eval::EvalOptions::default());
-    let (n, epe, pa) = (pairs.len(), m.epe3d_mm.unwrap_or(f64::NAN) / 1000.0, m.pa_mpjpe_mm.unwrap_or(f64::NAN) / 1000.0);
-    let nf = 1.0;
+    let score = net2d::held_out(&p, &model, &opt, a.cases, a.seed)?;
     let photos = match &a.photos {
-        Some(d) => photo_rows(&p, d, &a.detector)?,
+        Some(d) => net2d::photo_rows(&p, &a.detector.open()?, d, a.detector.tiles)?,
         None => vec![],
     };
     if a.json {
-        let row = Net2dRow {
-            cases: n,
-            epe3d_mm: 1000.0 * epe / nf,
-            ms_per_hand_batched: 1000.0 * batched,
-            ms_per_hand_single: 1000.0 * one,
-            noise_gain: a.noise.noise_gain,
-            pa_mpjpe_mm: 1000.0 * pa / nf,
-            photos: &photos,
-        };
-        println!("{}", crate::args::json_of(&row)?);
+        println!("{}", crate::args::json_of(&Net2dRow { held_out: &score, noise_gain: a.noise.noise_gain, photos: &photos })?);
     } else {
         for r in &photos {
             if r.found {
@@ -357,13 +267,8 @@ pub fn bench_net2d(a: BenchNet2dArgs) -> Result<()> {
             }
         }
         println!(
-            "bench net2d: {n} held-out hands (seed {}, noise gain {}): 3D EPE {:.2} mm (root-aligned, 21 joints as eval counts them), PA-MPJPE {:.2} mm; {:.2} ms per hand alone, {:.3} ms per hand batched",
-            a.seed,
-            a.noise.noise_gain,
-            1000.0 * epe / nf,
-            1000.0 * pa / nf,
-            1000.0 * one,
-            1000.0 * batched
+            "bench net2d: {} held-out hands (seed {}, noise gain {}): 3D EPE {:.2} mm (root-aligned, 21 joints as eval counts them), PA-MPJPE {:.2} mm; {:.2} ms per hand alone, {:.3} ms per hand batched",
+            score.cases, a.seed, a.noise.noise_gain, score.epe3d_mm, score.pa_mpjpe_mm, score.ms_per_hand_single, score.ms_per_hand_batched
         );
     }
     Ok(())

@@ -274,22 +274,12 @@ pub fn run(a: PredictArgs) -> Result<()> {
         let crop = a.crop.unwrap_or(if name == DatasetName::Synth { crate::args::CropArg::Whole } else { crate::args::CropArg::Keypoints });
         let preds = crate::batch::predict_samples(&p, &samples, crop.into(), a.mean_hand, a.report.quiet || a.report.json)?;
         if a.out.extension().is_some_and(|e| e == "json") {
-            // The benchmark's own prediction file, [xyz_list, verts_list] in sample order: each
-            // hand placed in its image's camera frame (the sample's intrinsics), FreiHAND's
-            // frame and order or HO3D's.
             let bench = match name {
                 DatasetName::FreiHand => wildhand_eval::files::Benchmark::FreiHand,
                 DatasetName::Ho3d => wildhand_eval::files::Benchmark::Ho3d,
                 _ => bail!("--out {}: pred.json is FreiHAND's and HO3D's format; for {ds} write a .jsonl", a.out.display()),
             };
-            let by_id: std::collections::HashMap<&str, &HandRecord> = preds.iter().map(|(id, q)| (id.as_str(), q)).collect();
-            let entries = samples.iter().map(|s| {
-                let (q, [fx, fy, cx, cy]) = (by_id.get(s.id.as_str())?, s.intrinsics?);
-                let mut q = (*q).clone();
-                q.place(wildhand_model::camera::Pinhole { focal: (fx + fy) / 2.0, principal: [cx, cy] }, wildhand_pipeline::hand::FocalFrom::Flag);
-                q.camera.map(|c| (c.joints3d, c.vertices))
-            });
-            let file = bench.pred_file(entries, p.model().num_vertices());
+            let file = wildhand_pipeline::predict::benchmark_file(bench, &samples, &preds, p.model().num_vertices());
             write_atomic(&a.out, serde_json::to_string(&file)?.as_bytes())?;
         } else {
             let body: String = preds

@@ -7,6 +7,7 @@
 //! output's `[-0.5, size - 0.5)`, so `u' = (u - x0) size / side - 0.5`.
 
 use crate::{K, Sample};
+use wildhand_model::mirror::Mirror;
 use image::RgbImage;
 pub use wildhand_model::camera::CROP_SCALE;
 
@@ -73,13 +74,13 @@ impl CropWindow {
     pub fn map(&self, p: [f64; 2]) -> [f64; 2] {
         let u = (p[0] - self.x0) * self.k - 0.5;
         let v = (p[1] - self.y0) * self.k - 0.5;
-        [if self.mirrored { self.size as f64 - 1.0 - u } else { u }, v]
+        Mirror(self.mirrored).pixel([u, v], self.size as f64)
     }
 
     /// An output point in source pixels (the inverse of [`CropWindow::map`]).
     pub fn unmap(&self, q: [f64; 2]) -> [f64; 2] {
-        let u = if self.mirrored { self.size as f64 - 1.0 - q[0] } else { q[0] };
-        [(u + 0.5) / self.k + self.x0, (q[1] + 0.5) / self.k + self.y0]
+        let [u, v] = Mirror(self.mirrored).pixel(q, self.size as f64);
+        [(u + 0.5) / self.k + self.x0, (v + 0.5) / self.k + self.y0]
     }
 
     /// Intrinsics `[fx, fy, cx, cy]` of the output (the 3D points' x negated when mirrored).
@@ -109,7 +110,7 @@ impl CropWindow {
         let mut out = s.clone();
         out.joints2d = s.joints2d.as_ref().map(|j| j.iter().map(|p| self.map(*p)).collect());
         if self.mirrored {
-            out.joints3d = s.joints3d.as_ref().map(|j| j.iter().map(|p| [-p[0], p[1], p[2]]).collect());
+            out.joints3d = s.joints3d.as_ref().map(|j| j.iter().map(|p| Mirror(true).point3(*p)).collect());
         }
         out.intrinsics = s.intrinsics.map(|k| self.intrinsics(k));
         debug_assert!(out.visible.len() == K);

@@ -69,6 +69,37 @@ pub enum Error {
     /// A bad argument (an unknown data set name or split).
     #[error("{0}")]
     Invalid(String),
+    /// A setting, or a part of a noise model, outside its range.
+    #[error("{name} must be {expected}, not {value}")]
+    Range {
+        /// The setting (`stream.pose_range`) or part (`'bias' values`).
+        name: String,
+        /// What it must be (`in [0, 10]`).
+        expected: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A part of a noise model with the wrong number of values.
+    #[error("'{name}' holds {count} values, expected {expected}")]
+    Count {
+        /// The part.
+        name: &'static str,
+        /// How many it holds.
+        count: usize,
+        /// How many it must hold.
+        expected: &'static str,
+    },
+    /// Quantiles that do not ascend.
+    #[error("'{0}' quantiles must ascend")]
+    Unordered(&'static str),
+    /// An error inside a part of a setting or noise model, which names the part.
+    #[error("{part}: {source}")]
+    In {
+        /// The part (`stream.noise`, `'depth'`).
+        part: &'static str,
+        /// What is wrong inside it.
+        source: Box<Error>,
+    },
     /// From the hand model (writing files).
     #[error(transparent)]
     Model(#[from] wildhand_model::Error),
@@ -78,6 +109,10 @@ pub enum Error {
 }
 
 impl Error {
+    /// `self`, inside `part`.
+    pub fn within(self, part: &'static str) -> Self {
+        Error::In { part, source: Box::new(self) }
+    }
     /// An error about a file.
     pub fn file(path: &Path, message: impl std::fmt::Display) -> Self {
         Error::File { path: path.to_path_buf(), line: None, message: message.to_string() }

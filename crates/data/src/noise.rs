@@ -67,29 +67,28 @@ impl Default for KeypointNoise {
 
 impl KeypointNoise {
     /// Checks that every number is finite and in range.
-    pub fn validate(&self) -> Result<(), String> {
-        if self.joint.len() != K {
-            return Err(format!("'joint' holds {} values, expected 21", self.joint.len()));
-        }
-        if self.bias.len() != K {
-            return Err(format!("'bias' holds {} values, expected 21", self.bias.len()));
+    pub fn validate(&self) -> Result<(), Error> {
+        for (name, count) in [("joint", self.joint.len()), ("bias", self.bias.len())] {
+            if count != K {
+                return Err(Error::Count { name, count, expected: "21" });
+            }
         }
         if let Some(b) = self.bias.iter().flatten().find(|b| !(b.is_finite() && b.abs() <= 1.0)) {
-            return Err(format!("'bias' values must be finite and within 1 box side, not {b}"));
+            return Err(Error::Range { name: "'bias' values".into(), expected: "finite and within 1 box side", value: *b });
         }
         let sizes = [("shift", self.shift), ("scale", self.scale), ("outlier", self.outlier)];
         for (name, v) in sizes.iter().copied().chain(self.joint.iter().map(|&v| ("joint", v))) {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-                return Err(format!("'{name}' must be a finite number in [0, 1] (box units), not {v}"));
+                return Err(Error::Range { name: format!("'{name}'"), expected: "a finite number in [0, 1] (box units)", value: v });
             }
         }
         for (name, v) in [("outlier_rate", self.outlier_rate), ("drop_rate", self.drop_rate)] {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-                return Err(format!("'{name}' must be a probability in [0, 1], not {v}"));
+                return Err(Error::Range { name: format!("'{name}'"), expected: "a probability in [0, 1]", value: v });
             }
         }
         if let Some(d) = &self.depth {
-            d.validate().map_err(|e| format!("'depth': {e}"))?;
+            d.validate().map_err(|e| e.within("'depth'"))?;
         }
         Ok(())
     }
@@ -251,21 +250,27 @@ pub fn centred(v: &[f64; K]) -> [f64; K] {
 
 impl DepthNoise {
     /// Checks the lengths and that every number is finite and in range.
-    pub fn validate(&self) -> Result<(), String> {
-        if self.slope.len() < 2 || self.bias.len() != K || self.joint.len() != K {
-            return Err(format!("expected at least 2 slopes and 21 biases and sizes, not {}, {} and {}", self.slope.len(), self.bias.len(), self.joint.len()));
+    pub fn validate(&self) -> Result<(), Error> {
+        for (name, count, ok, expected) in [
+            ("slope", self.slope.len(), self.slope.len() >= 2, "at least 2"),
+            ("bias", self.bias.len(), self.bias.len() == K, "21"),
+            ("joint", self.joint.len(), self.joint.len() == K, "21"),
+        ] {
+            if !ok {
+                return Err(Error::Count { name, count, expected });
+            }
         }
         if let Some(v) = self.slope.iter().find(|v| !(v.is_finite() && v.abs() <= 10.0)) {
-            return Err(format!("'slope' values must be finite and within [-10, 10], not {v}"));
+            return Err(Error::Range { name: "'slope' values".into(), expected: "finite and within [-10, 10]", value: *v });
         }
         if self.slope.windows(2).any(|w| w[1] < w[0]) {
-            return Err("'slope' quantiles must ascend".into());
+            return Err(Error::Unordered("slope"));
         }
         if let Some(v) = self.bias.iter().find(|v| !(v.is_finite() && v.abs() <= 1.0)) {
-            return Err(format!("'bias' values must be finite and within 1 box side, not {v}"));
+            return Err(Error::Range { name: "'bias' values".into(), expected: "finite and within 1 box side", value: *v });
         }
         if let Some(v) = self.joint.iter().find(|v| !(v.is_finite() && (0.0..=1.0).contains(*v))) {
-            return Err(format!("'joint' values must be finite numbers in [0, 1] (box units), not {v}"));
+            return Err(Error::Range { name: "'joint' values".into(), expected: "finite numbers in [0, 1] (box units)", value: *v });
         }
         Ok(())
     }

@@ -15,6 +15,7 @@ use crate::crop::{CropOptions, CropWindow};
 use crate::noise::KeypointNoise;
 use serde::{Deserialize, Serialize};
 use wildhand_model::camera::{frame_in_crop, uniform_rotation};
+use wildhand_model::mirror::Mirror;
 use wildhand_model::rng::SplitMix64;
 use wildhand_model::rotation::{mat_vec, rodrigues};
 use wildhand_model::{HandModel, Params, PoseConfig, PoseSpace};
@@ -63,20 +64,22 @@ impl Default for StreamOptions {
 
 impl StreamOptions {
     /// Checks every number.
-    pub fn validate(&self) -> Result<(), String> {
-        for (name, v, lo, hi) in [
-            ("pose_range", self.pose_range, 0.0, 10.0),
-            ("natural_share", self.natural_share, 0.0, 1.0),
-            ("shape_range", self.shape_range, 0.0, 10.0),
-            ("left_share", self.left_share, 0.0, 1.0),
-            ("crop_scale", self.crop_scale, 1.0, 10.0),
-            ("noise_gain", self.noise_gain, 0.0, 10.0),
+    pub fn validate(&self) -> Result<(), crate::Error> {
+        const UNIT: (f64, f64, &str) = (0.0, 1.0, "in [0, 1]");
+        const TEN: (f64, f64, &str) = (0.0, 10.0, "in [0, 10]");
+        for (name, v, (lo, hi, expected)) in [
+            ("pose_range", self.pose_range, TEN),
+            ("natural_share", self.natural_share, UNIT),
+            ("shape_range", self.shape_range, TEN),
+            ("left_share", self.left_share, UNIT),
+            ("crop_scale", self.crop_scale, (1.0, 10.0, "in [1, 10]")),
+            ("noise_gain", self.noise_gain, TEN),
         ] {
             if !(v.is_finite() && v >= lo && v <= hi) {
-                return Err(format!("stream.{name} must be in [{lo}, {hi}], not {v}"));
+                return Err(crate::Error::Range { name: format!("stream.{name}"), expected, value: v });
             }
         }
-        self.noise.validate().map_err(|e| format!("stream.noise: {e}"))
+        self.noise.validate().map_err(|e| e.within("stream.noise"))
     }
 }
 
@@ -169,12 +172,9 @@ pub fn view_sample(model: &HandModel<f64>, opt: &StreamOptions, ncomps: usize, s
         let truth: [f64; K] = std::array::from_fn(|i| s * joints3d[i][2]);
         d.apply(&truth, wildhand_model::keypoints::box_side(joints2d), &mut SplitMix64::new(seed ^ DEPTH_SEED))
     });
-    if is_left {
-        let m = |p: &mut [f64; 2]| p[0] = VIEW - 1.0 - p[0];
-        observed.iter_mut().for_each(m);
-        joints2d.iter_mut().for_each(m);
-        joints3d.iter_mut().for_each(|p| p[0] = -p[0]);
-    }
+    let m = Mirror(is_left);
+    observed.iter_mut().chain(joints2d.iter_mut()).for_each(|p| *p = m.pixel(*p, VIEW));
+    joints3d.iter_mut().for_each(|p| *p = m.point3(*p));
     Ok(ViewSample { observed, confidence, depth, joints2d, joints3d, rot, t, s, betas, pose, is_left, natural })
 }
 
@@ -203,11 +203,9 @@ pub fn sample(model: &HandModel<f64>, opt: &StreamOptions, ncomps: usize, size: 
     };
     // The crop maps view pixels affinely; for a left hand it undoes the view's mirror, so
     // the right hand's camera maps as u -> map(mirror(u)) with slope +k.
-    let mirror = |p: [f64; 2]| {
-        if v.is_left { [VIEW - 1.0 - p[0], p[1]] } else { p }
-    };
-    let t = w.map(mirror(v.t));
-    let joints3d: Vec<[f64; 3]> = v.joints3d.iter().map(|p| if v.is_left { [-p[0], p[1], p[2]] } else { *p }).collect();
+    let m = Mirror(v.is_left);
+    let t = w.map(m.pixel(v.t, VIEW));
+    let joints3d: Vec<[f64; 3]> = v.joints3d.iter().map(|p| m.point3(*p)).collect();
     Ok(Some(StreamSample {
         observed: v.observed.iter().map(|p| w.map(*p)).collect(),
         confidence: v.confidence.to_vec(),

@@ -83,11 +83,11 @@ fn applied_depth_is_centred_scales_with_the_box_and_is_exact_without_noise() {
 fn bad_depth_parts_are_refused_by_name() {
     let mut n = depth_noise();
     n.slope.swap(0, 20);
-    assert!(n.validate().unwrap_err().contains("ascend"));
+    assert!(n.validate().unwrap_err().to_string().contains("ascend"));
     let mut n = depth_noise();
     n.joint[3] = f64::NAN;
     let k = KeypointNoise { depth: Some(n), ..Default::default() };
-    assert!(k.validate().unwrap_err().contains("'depth'"));
+    assert!(k.validate().unwrap_err().to_string().contains("'depth'"));
     let n = DepthNoise { slope: vec![0.5], ..depth_noise() };
     assert!(n.validate().is_err());
 }

@@ -6,6 +6,7 @@
 //! operators they use.
 #![deny(missing_docs)]
 
+pub mod dump;
 pub mod fbs;
 pub mod flat;
 pub mod interp;
@@ -80,7 +81,7 @@ pub enum Error {
         world: usize,
     },
     /// A model file that is not in the models' folder.
-    #[error("{path}: the hand detector's model is missing; run `wildhand detector fetch` (or set WILDHAND_MODELS to a folder that has it)")]
+    #[error("{path}: the hand detector's model is missing; fetch the detector's models or set WILDHAND_MODELS to a folder that has them")]
     ModelMissing {
         /// The file.
         path: PathBuf,
@@ -122,7 +123,7 @@ pub enum Error {
         err: std::io::Error,
     },
     /// Python's pip that cannot be started.
-    #[error("cannot run {python} -m pip ({err}); download {} yourself and pass it with --wheel", models::WHEEL)]
+    #[error("cannot run {python} -m pip ({err}); download {} yourself and give it as the wheel", models::WHEEL)]
     Pip {
         /// The Python interpreter (`$PYTHON`, else `python3`).
         python: String,
@@ -130,7 +131,7 @@ pub enum Error {
         err: std::io::Error,
     },
     /// pip that failed to download the pinned wheel.
-    #[error("cannot fetch the detector's models: pip could not download mediapipe 0.10.14 ({status}); download {} yourself and pass it with --wheel", models::WHEEL)]
+    #[error("cannot fetch the detector's models: pip could not download mediapipe 0.10.14 ({status}); download {} yourself and give it as the wheel", models::WHEEL)]
     Fetch {
         /// How pip ended.
         status: std::process::ExitStatus,

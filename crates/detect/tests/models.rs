@@ -202,7 +202,7 @@ fn damaged_models_and_missing_files_are_named() {
     let tmp = std::env::temp_dir().join(format!("wildhand-detect-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).unwrap();
     let e = Detector::open(&tmp, false).err().unwrap().to_string();
-    assert!(e.contains("wildhand detector fetch"), "{e}");
+    assert!(e.contains("the hand detector's model is missing; fetch the detector's models"), "{e}");
     // A wheel with another hash, and one without the models.
     let fake = tmp.join("fake.whl");
     {

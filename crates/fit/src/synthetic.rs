@@ -2,7 +2,11 @@
 //! square crop as the paper's 2.2x keypoint-box crop would frame them, with Gaussian pixel
 //! noise and dropped keypoints. Used by the tests and by `wildhand bench fit2d`.
 
-use crate::fit::{Camera, Observation};
+use crate::fit::{Camera, Fitter, Observation};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::time::Instant;
+use wildhand_model::anatomy::Anatomy;
 use wildhand_model::keypoints::NUM_KEYPOINTS;
 use wildhand_model::rng::SplitMix64;
 use wildhand_model::rotation::{mat_vec, rodrigues};
@@ -90,4 +94,98 @@ pub fn case_error(case: &Case, joints2d: &[[f64; 2]], joints3d: &[[f64; 3]], rot
     let (ma, mb) = (rodrigues(rot), rodrigues(&case.camera.rot));
     let tr: f64 = (0..3).map(|i| (0..3).map(|k| ma[k * 3 + i] * mb[k * 3 + i]).sum::<f64>()).sum();
     CaseError { px, mm, rotation_deg: ((tr - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees() }
+}
+
+/// Draws `count` cases with `opt`. With `plausible`, only those within every joint range
+/// and free of self-penetration (measured by that anatomy) are kept. `observe` may replace
+/// a kept case's observation (with a detector's noise model), drawing from the same
+/// generator.
+pub fn draw(model: &HandModel<f64>, cfg: &PoseConfig, opt: &CaseOptions, count: usize, plausible: Option<&Anatomy>, rng: &mut SplitMix64, mut observe: impl FnMut(&mut Case, &mut SplitMix64)) -> Vec<Case> {
+    let mut cases = Vec::with_capacity(count);
+    while cases.len() < count {
+        let mut c = case(model, cfg, opt, rng);
+        if let Some(anatomy) = plausible {
+            let flat: Vec<f64> = c.truth3d.iter().flatten().copied().collect();
+            let p = anatomy.assess(cfg, &c.betas, &c.pose, &flat, &Default::default());
+            if p.worst_joint.beyond > 0.0 || p.penetration_mm > 0.0 {
+                continue;
+            }
+        }
+        observe(&mut c, rng);
+        cases.push(c);
+    }
+    cases
+}
+
+/// A fitter's accuracy and speed on synthetic cases (`wildhand bench fit2d`, a row per
+/// hypothesis count). Fields in the order printed.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Score {
+    /// Share of fits with a joint more than 5 degrees beyond its range.
+    pub beyond_range_share: f64,
+    /// How many cases were fitted.
+    pub cases: usize,
+    /// Fits per second on all cores.
+    pub fits_per_s_all_cores: f64,
+    /// Fits per second on one core.
+    pub fits_per_s_one_core: f64,
+    /// The hypothesis count.
+    pub hypotheses: usize,
+    /// Mean 2D keypoint error, pixels.
+    pub mean_2d_px: f64,
+    /// Mean 3D joint error, millimetres.
+    pub mean_3d_mm: f64,
+    /// Mean objective.
+    pub mean_objective: f64,
+    /// Mean self-penetration, millimetres.
+    pub mean_penetration_mm: f64,
+    /// Share of fits whose objective is at most the truth's (within 0.1%).
+    pub objective_at_most_truth: f64,
+    /// Share of fits within 30 degrees of the true rotation.
+    pub right_basin: f64,
+}
+
+/// How many cases are fitted again on one core for [`Score::fits_per_s_one_core`].
+const TIMED_ALONE: usize = 100;
+
+/// Fits every case on all cores, then the first 100 again on one, and scores the fits
+/// (`hypotheses` is recorded as the fitter's hypothesis count).
+pub fn score(fitter: &Fitter<'_>, cases: &[Case], hypotheses: usize) -> Score {
+    let t = Instant::now();
+    let fits: Vec<_> = cases.par_iter().map(|c| fitter.fit(&c.observation)).collect();
+    let all = cases.len() as f64 / t.elapsed().as_secs_f64();
+    let n1 = cases.len().min(TIMED_ALONE);
+    let t = Instant::now();
+    for c in &cases[..n1] {
+        let _ = fitter.fit(&c.observation);
+    }
+    let one = n1 as f64 / t.elapsed().as_secs_f64();
+    let (mut px, mut mm, mut basin, mut below, mut n, mut obj) = (0.0, 0.0, 0, 0, 0, 0.0);
+    let (mut beyond, mut pen) = (0, 0.0);
+    for (c, f) in cases.iter().zip(&fits) {
+        let Ok(f) = f else { continue };
+        let e = case_error(c, &f.joints2d, &f.joints3d, &f.camera.rot);
+        px += e.px;
+        obj += f.objective;
+        mm += e.mm;
+        beyond += (f.plausibility.worst_joint.beyond > 5.0) as usize;
+        pen += f.plausibility.penetration_mm;
+        basin += (e.rotation_deg < 30.0) as usize;
+        below += (f.objective <= fitter.objective_at(&c.observation, &c.camera, &c.betas, &c.pose) * 1.001) as usize;
+        n += 1;
+    }
+    let nf = n.max(1) as f64;
+    Score {
+        beyond_range_share: beyond as f64 / nf,
+        cases: n,
+        fits_per_s_all_cores: all,
+        fits_per_s_one_core: one,
+        hypotheses,
+        mean_2d_px: px / nf,
+        mean_3d_mm: mm / nf,
+        mean_objective: obj / nf,
+        mean_penetration_mm: pen / nf,
+        objective_at_most_truth: below as f64 / nf,
+        right_basin: basin as f64 / nf,
+    }
 }

@@ -34,12 +34,7 @@ impl Keypoints2d {
     /// The same keypoints mirrored about the vertical line `u = 0` (`u` becomes `-u`), as a
     /// right-hand model sees a left hand.
     pub fn mirrored(&self) -> Keypoints2d {
-        let mut m = self.clone();
-        for p in &mut m.points {
-            p[0] = -p[0];
-        }
-        m.is_left = !self.is_left;
-        m
+        Keypoints2d { points: self.points.map(|p| crate::mirror::Mirror(true).point2(p)), is_left: !self.is_left, ..self.clone() }
     }
 
     /// The keypoints as the right-hand model sees them: mirrored (see

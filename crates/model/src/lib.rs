@@ -27,6 +27,7 @@ pub mod keypoint_file;
 pub mod keypoints;
 pub mod linalg;
 pub mod mesh_io;
+pub mod mirror;
 pub mod model;
 pub mod real;
 pub mod rng;

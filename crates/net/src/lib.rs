@@ -150,7 +150,7 @@ pub enum Error {
     /// A `[stream]` section with a number out of range (the data crate's message, which
     /// names the setting).
     #[error("{0}")]
-    Stream(String),
+    Stream(#[source] wildhand_data::Error),
     /// More pretraining steps than steps.
     #[error("optim.pretrain_steps ({pretrain_steps}) is more than optim.steps ({steps})")]
     PretrainSteps {

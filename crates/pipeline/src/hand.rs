@@ -16,6 +16,7 @@ use wildhand_model::PoseConfig;
 use wildhand_model::anatomy::{Anatomy, Plausibility, Thresholds};
 use wildhand_model::camera::{FacingView, Pinhole, WeakPerspective, place};
 use wildhand_model::data::mirror_axis_angle;
+use wildhand_model::mirror::Mirror;
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::mesh_io::Mesh;
 use wildhand_model::rotation::{log_map, mat_mul, mat_vec, rodrigues};
@@ -50,13 +51,13 @@ impl ToImage {
 
     /// A frame point in image pixels.
     pub fn point(&self, q: [f64; 2]) -> [f64; 2] {
-        let u = if self.mirrored { -q[0] } else { q[0] };
-        [self.scale * u + self.offset[0], self.scale * q[1] + self.offset[1]]
+        let [u, v] = Mirror(self.mirrored).point2(q);
+        [self.scale * u + self.offset[0], self.scale * v + self.offset[1]]
     }
 
     /// A 3D point (`R X`, metres) as the image's hand has it: x negated when mirrored.
     pub fn point3(&self, p: [f64; 3]) -> [f64; 3] {
-        [if self.mirrored { -p[0] } else { p[0] }, p[1], p[2]]
+        Mirror(self.mirrored).point3(p)
     }
 }
 
@@ -451,7 +452,7 @@ impl HandRecord {
         let axis_angle = matches!(fitter.options().pose.space, wildhand_model::PoseSpace::AxisAngle);
         // The fit works in the right model's frame: mirror a mirrored hand in, and back out.
         let m = self.mirrored;
-        let flip = |v: &[f64; 3]| if m { [v[0], -v[1], -v[2]] } else { *v };
+        let flip = |v: &[f64; 3]| Mirror(m).axis_angle(*v);
         let flip_pose = |p: &[f64]| {
             let mut p = p.to_vec();
             if m && axis_angle {

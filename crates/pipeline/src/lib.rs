@@ -6,11 +6,14 @@
 //! record of a hand in it ([`hand`]), the hand's place in the camera's frame, the scene
 //! and its pictures ([`reconstruct`]); and the measurement of the hand detector's keypoint
 //! noise on renders and photos ([`noise`]); and the image networks on photos and data sets
-//! ([`predict`]); and the 3D benchmark of the whole photo path on photo-like renders
+//! ([`predict`]); the keypoint-input networks scored on held-out hands and annotated photos
+//! ([`net2d`]); and the 3D benchmark of the whole photo path on photo-like renders
 //! ([`photos3d`]).
 #![deny(missing_docs)]
 
+pub mod demo;
 pub mod hand;
+pub mod net2d;
 pub mod noise;
 pub mod photo;
 pub mod photos3d;
@@ -50,6 +53,9 @@ pub enum Error {
     /// From the I/O crate (a file that cannot be read or written, a photo that does not decode).
     #[error(transparent)]
     Io(#[from] wildhand_io::Error),
+    /// From GrabCut.
+    #[error(transparent)]
+    GrabCut(#[from] wildhand_seg::grabcut::GrabCutError),
 }
 
 /// This crate's result type.

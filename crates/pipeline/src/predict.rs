@@ -98,3 +98,19 @@ pub fn prediction_record(q: wildhand_net::predict::Prediction, is_left: bool, p:
     r.check_finite().map_err(Error::Invalid)?;
     Ok(r)
 }
+
+/// A benchmark's own prediction file (FreiHAND's or HO3D's `pred.json`: `[xyz_list,
+/// verts_list]` in sample order) from predictions by sample id: each hand placed in its
+/// image's camera frame (the sample's intrinsics), in the benchmark's frame and order. A
+/// sample without a prediction or intrinsics gets zeros, as the benchmark's format wants
+/// every sample listed.
+pub fn benchmark_file(bench: wildhand_eval::files::Benchmark, samples: &[Sample], preds: &[(String, HandRecord)], num_vertices: usize) -> wildhand_eval::freihand::PredFile {
+    let by_id: std::collections::HashMap<&str, &HandRecord> = preds.iter().map(|(id, q)| (id.as_str(), q)).collect();
+    let entries = samples.iter().map(|s| {
+        let (q, [fx, fy, cx, cy]) = (by_id.get(s.id.as_str())?, s.intrinsics?);
+        let mut q = (*q).clone();
+        q.place(wildhand_model::camera::Pinhole { focal: (fx + fy) / 2.0, principal: [cx, cy] }, crate::hand::FocalFrom::Flag);
+        q.camera.map(|c| (c.joints3d, c.vertices))
+    });
+    bench.pred_file(entries, num_vertices)
+}

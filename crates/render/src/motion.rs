@@ -8,6 +8,7 @@ use crate::synth::Backgrounds;
 use crate::{Error, Result};
 use wildhand_model::camera::{Pinhole, WeakPerspective};
 use wildhand_model::keypoints::NUM_KEYPOINTS;
+use wildhand_model::mirror::Mirror;
 use wildhand_model::rng::{SplitMix64, image_seed};
 use wildhand_model::rotation::{Mat3, log_map, mat_mul, mat_vec, rodrigues, scale, transpose};
 use wildhand_model::{HandModel, Params, PoseConfig};
@@ -176,13 +177,11 @@ impl Motion {
         let camera = WeakPerspective { rot: log_map(&rm), t: [cam.principal[0] + f * shift[0] / shift[2], cam.principal[1] + f * shift[1] / shift[2]], s: f / tz };
         if self.mirrored {
             image::imageops::flip_horizontal_in_place(&mut image);
-            let w1 = self.opt.photo.width as f64 - 1.0;
-            for i in 0..NUM_KEYPOINTS {
-                joints2d[i][0] = w1 - joints2d[i][0];
-                joints3d[i][0] = -joints3d[i][0];
-            }
-            for p in joints.iter_mut().chain(vertices.iter_mut()) {
-                p[0] = -p[0];
+            let m = Mirror(true);
+            let width = self.opt.photo.width as f64;
+            joints2d.iter_mut().for_each(|p| *p = m.pixel(*p, width));
+            for p in joints3d.iter_mut().chain(joints.iter_mut()).chain(vertices.iter_mut()) {
+                *p = m.point3(*p);
             }
         }
         let is_left = self.mirrored != (model.data().side == wildhand_model::Side::Left);

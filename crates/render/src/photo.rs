@@ -13,6 +13,7 @@ use std::path::Path;
 use wildhand_io::write_atomic;
 use wildhand_model::camera::{Pinhole, WeakPerspective};
 use wildhand_model::keypoints::NUM_KEYPOINTS;
+use wildhand_model::mirror::Mirror;
 use wildhand_model::keypoints::{INDEX_MCP, LITTLE_MCP, MIDDLE_MCP, WRIST};
 use wildhand_model::rng::SplitMix64;
 use wildhand_model::rotation::{Mat3, cross, log_map, mat_mul, mat_vec, norm, rodrigues, scale, sub};
@@ -257,15 +258,11 @@ pub fn hand_photo(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, 
     let is_left = mirrored != (model.data().side == wildhand_model::Side::Left);
     if mirrored {
         image::imageops::flip_horizontal_in_place(&mut image);
-        let w1 = w - 1.0;
-        for i in 0..NUM_KEYPOINTS {
-            joints2d[i][0] = w1 - joints2d[i][0];
-            joints3d[i][0] = -joints3d[i][0];
-        }
-        if let Some(t) = &mut cam_joints {
-            for p in t.joints.iter_mut().chain(t.vertices.iter_mut()) {
-                p[0] = -p[0];
-            }
+        let m = Mirror(true);
+        joints2d.iter_mut().for_each(|p| *p = m.pixel(*p, w));
+        let truth = cam_joints.iter_mut().flat_map(|t| t.joints.iter_mut().chain(t.vertices.iter_mut()));
+        for p in joints3d.iter_mut().chain(truth) {
+            *p = m.point3(*p);
         }
     }
     Ok(Photo { image, joints2d, joints3d, camera, pinhole: cam_joints, is_left, mirrored, betas, pose })
