@@ -252,12 +252,13 @@ def test_reconstruct_and_render_are_the_command_lines(tmp_path):
         file_hands = json.load(f)["hands"]
     for h, w in zip(hands, file_hands):
         assert h["is_left"] == w["is_left"] and np.array_equal(h["hand_pts"], np.asarray(w["hand_pts"])) and h["region"] == w["region"]
-    # The depth network, as `reconstruct --inputs depth` reads the photo; and the 2D calls
-    # after it are as before.
-    subprocess.run([cli(), "reconstruct", photo, "--out", str(out / "d"), "--inputs", "depth", "--quiet"], check=True, stderr=subprocess.DEVNULL)
-    depth = wildhand.reconstruct(photo, inputs="depth")
-    close(json.loads(depth.json), json.load(open(out / "d" / "hands.json")), 1e-9)
-    assert all(h["inputs"] == "depth" for h in json.loads(depth.json)["hands"])
+    # The default reads with the depth network; the keypoints alone, as `reconstruct
+    # --inputs 2d` reads the photo; and the default calls after it are as before.
+    assert all(h["inputs"] == "depth" for h in want["hands"])
+    subprocess.run([cli(), "reconstruct", photo, "--out", str(out / "d"), "--inputs", "2d", "--quiet"], check=True, stderr=subprocess.DEVNULL)
+    flat = wildhand.reconstruct(photo, inputs="2d")
+    close(json.loads(flat.json), json.load(open(out / "d" / "hands.json")), 1e-9)
+    assert all(h["inputs"] == "2d" for h in json.loads(flat.json)["hands"])
     close(json.loads(wildhand.reconstruct(photo).json), want, 1e-9)
 
 

@@ -88,16 +88,8 @@ pub fn demo(a: DemoArgs) -> Result<()> {
     let (iou, px, mm) = (summary.synthetic.grabcut_mean_iou, summary.synthetic.fit2d_mean_error_px, summary.synthetic.fit2d_mean_root_aligned_error_mm);
     let secs = start.elapsed().as_secs_f64();
     if a.report.json {
-        let line = DemoLine {
-            count: a.count,
-            fit2d_mean_error_px: px,
-            fit2d_mean_root_aligned_error_mm: mm,
-            grabcut_mean_iou: iou,
-            out: &a.out,
-            photo: &summary.photo,
-            seconds: secs,
-            summary: summary_path,
-        };
+        let line =
+            DemoLine { count: a.count, fit2d_mean_error_px: px, fit2d_mean_root_aligned_error_mm: mm, grabcut_mean_iou: iou, out: &a.out, photo: &summary.photo, seconds: secs, summary: summary_path };
         println!("{}", crate::args::json_of(&line)?);
     } else if !a.report.quiet {
         let m = &summary.photo;

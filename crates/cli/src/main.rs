@@ -100,6 +100,10 @@ enum Command {
     /// Write held-out 2D keypoint hands (no images) as the 2D network's training stream
     /// draws them, with the detector's measured noise: a labels.jsonl for fit2d, predict and eval.
     SynthKeypoints(synth_cmd::SynthKeypointsArgs),
+    /// The detector's readings of photo-like renders (labels.jsonl): what the keypoint
+    /// networks read when a photo's hand is placed, with the truth in the same frame, to
+    /// train on beside the stream (`[stream] readings_file`).
+    SynthReadings(synth_cmd::SynthReadingsArgs),
     /// The network's weights files and training runs' loss curves.
     #[command(subcommand)]
     Net(net_cmd::NetCommand),
@@ -164,6 +168,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Photos3d(a)) => photos3d_cmd::bench_photos3d(a),
         Command::Bench(BenchCommand::Serve(a)) => serve_cmd::bench_serve(a),
         Command::SynthKeypoints(a) => synth_cmd::synth_keypoints(a),
+        Command::SynthReadings(a) => synth_cmd::synth_readings(a),
         Command::Net(net_cmd::NetCommand::Export(a)) => net_cmd::export(a),
         Command::Net(net_cmd::NetCommand::Plot(a)) => net_cmd::plot(a),
         Command::Net(net_cmd::NetCommand::TrainSide(a)) => net_cmd::train_side(a),

@@ -34,9 +34,9 @@ pub struct BenchPhotos3dArgs {
     #[arg(long)]
     no_appearance: bool,
     /// What the network reads of each hand, comma-separated: its keypoints (`2d`), or with
-    /// the landmark model's relative depth of each (`depth`). Every solver is scored with
-    /// each.
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "2d")]
+    /// the landmark model's relative depth of each (`depth`, the photo path's default).
+    /// Every solver is scored with each.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "depth")]
     inputs: Vec<crate::args::InputsArg>,
     /// Place each hand by its pinhole refit alone, not as the view facing it sees it.
     #[arg(long)]
@@ -45,6 +45,10 @@ pub struct BenchPhotos3dArgs {
     /// the side of each annotated hand, by the detector and by the default solver.
     #[arg(long)]
     photos: Option<PathBuf>,
+    /// A training run (folder) of a keypoint network to score in place of the shipped one:
+    /// the 2D network's place, or the depth network's if it reads depth.
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
     /// Write the report here (JSON).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -88,6 +92,17 @@ pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
         stages.side_net = None;
     }
     stages.facing = !a.refit_placement;
+    if let Some(run) = &a.checkpoint {
+        let p = crate::args::open_run(run, &a.model, "cpu")?;
+        if !p.keypoints_only() {
+            bail!("--checkpoint {}: a network that reads images; photos3d scores the keypoint networks", run.display());
+        }
+        if p.reads_depth() {
+            stages.depth_net = Some(p);
+        } else {
+            stages.net = Some(p);
+        }
+    }
     let bg = wildhand_render::synth::Backgrounds::from_option(a.backgrounds.as_deref())?;
     let opt = wildhand_render::photo::PhotoOptions::photo_like(a.size);
     let bar = if a.report.quiet || a.report.json { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(a.count as u64) };

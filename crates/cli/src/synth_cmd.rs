@@ -1,5 +1,5 @@
-//! `wildhand synth` and `wildhand synth-keypoints`: the synthetic data sets, rendered
-//! images or keypoints alone.
+//! `wildhand synth`, `wildhand synth-keypoints` and `wildhand synth-readings`: the synthetic
+//! data sets, rendered images, keypoints alone, or the detector's readings of renders.
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -153,4 +153,77 @@ struct KeypointsSummary<'a> {
     count: usize,
     /// The labels.jsonl written.
     out: &'a Path,
+}
+
+/// `wildhand synth-readings`.
+#[derive(Args)]
+pub struct SynthReadingsArgs {
+    /// Output folder (labels.jsonl).
+    #[arg(long)]
+    out: PathBuf,
+    /// How many photo-like renders to read (about half are found).
+    #[arg(long)]
+    count: usize,
+    /// Random seed (same seed, same bytes).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Image side, pixels (the pinhole camera's focal length too).
+    #[arg(long, default_value_t = 384)]
+    size: usize,
+    /// A folder of background photos (PNG or JPEG); procedural textures without it.
+    #[arg(long)]
+    backgrounds: Option<PathBuf>,
+    #[command(flatten)]
+    detector: crate::args::ModelsArg,
+    #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
+    report: crate::args::Report,
+}
+
+/// `wildhand synth-readings --json`. Fields in the order printed.
+#[derive(Serialize)]
+struct ReadingsSummary<'a> {
+    /// The labels file written.
+    labels: &'a Path,
+    /// How many hands were read.
+    readings: usize,
+    /// How many renders were drawn.
+    renders: usize,
+    /// Wall time.
+    seconds: f64,
+}
+
+/// `wildhand synth-readings`: the detector's readings of photo-like renders, as the
+/// network reads them when the photo path places a hand, with their truth.
+pub fn synth_readings(a: SynthReadingsArgs) -> Result<()> {
+    let t0 = Instant::now();
+    if a.count == 0 || a.count > 1_000_000 {
+        bail!("--count must be 1 to 1000000, not {}", a.count);
+    }
+    if !(64..=4096).contains(&a.size) {
+        bail!("--size must be 64 to 4096, not {}", a.size);
+    }
+    let model = HandModel::<f64>::new(a.model.load()?)?;
+    let (stages, det) = crate::args::stages_and_detector(&model, wildhand_pipeline::reconstruct::Solver::Net, wildhand_pipeline::reconstruct::Inputs::TwoD, &a.detector)?;
+    let bg = Backgrounds::from_option(a.backgrounds.as_deref())?;
+    let opt = wildhand_render::photo::PhotoOptions::photo_like(a.size);
+    let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(a.count as u64) };
+    bar.set_style(ProgressStyle::with_template("synth-readings [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
+    let lines = wildhand_pipeline::readings::readings(&stages, &det, &model, &bg, &opt, a.count, a.seed, a.detector.tiles, &|_| bar.inc(1))?;
+    bar.finish_and_clear();
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    let labels = a.out.join("labels.jsonl");
+    let mut body = String::new();
+    for l in &lines {
+        body.push_str(&(serde_json::to_string(l)? + "\n"));
+    }
+    write_atomic(&labels, body.as_bytes())?;
+    let secs = t0.elapsed().as_secs_f64();
+    if a.report.json {
+        println!("{}", crate::args::json_of(&ReadingsSummary { labels: &labels, readings: lines.len(), renders: a.count, seconds: secs })?);
+    } else if !a.report.quiet {
+        println!("synth-readings: {} hands read of {} renders (seed {}, {} px) in {secs:.1} s; wrote {}", lines.len(), a.count, a.seed, a.size, labels.display());
+    }
+    Ok(())
 }

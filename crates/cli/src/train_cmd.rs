@@ -84,13 +84,16 @@ fn config(a: &TrainArgs) -> Result<TrainConfig> {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
             let mut c = toml::from_str::<TrainConfig>(&text).map_err(|e| anyhow!("{}: {}", p.display(), e.to_string().trim().replace('\n', " ")))?;
-            // A noise file named by the configuration is read into it, relative to the file.
-            if let Some(st) = c.stream.as_mut()
-                && let Some(f) = st.noise_file.clone()
-            {
-                let path = p.parent().unwrap_or(std::path::Path::new(".")).join(&f);
-                st.noise = wildhand_data::noise::KeypointNoise::read(&path).with_context(|| format!("{}: stream.noise_file", p.display()))?;
+            // A noise file named by the configuration is read into it, relative to the file;
+            // the readings and the starting weights are named relative to it, and recorded so.
+            let near = |f: &str| p.parent().unwrap_or(std::path::Path::new(".")).join(f);
+            if let Some(st) = c.stream.as_mut() {
+                if let Some(f) = st.noise_file.clone() {
+                    st.noise = wildhand_data::noise::KeypointNoise::read(&near(&f)).with_context(|| format!("{}: stream.noise_file", p.display()))?;
+                }
+                st.readings_file = st.readings_file.as_deref().map(|f| near(f).display().to_string());
             }
+            c.init = c.init.as_deref().map(|f| near(f).display().to_string());
             c
         }
         None => TrainConfig::default(),
@@ -142,7 +145,13 @@ pub fn run(a: TrainArgs) -> Result<()> {
     let cfg = config(&a)?;
     let model = a.model.load()?;
     let set = match (&cfg.stream, a.data.is_empty()) {
-        (Some(opt), true) => Source::Stream { model: Box::new(wildhand_model::HandModel::new(model.clone())?), options: Box::new(opt.clone()) },
+        (Some(opt), true) => {
+            let readings = match &opt.readings_file {
+                Some(f) => wildhand_data::stream::Reading::read_all(std::path::Path::new(f)).context("stream.readings_file")?,
+                None => vec![],
+            };
+            Source::Stream { model: Box::new(wildhand_model::HandModel::new(model.clone())?), options: Box::new(opt.clone()), readings }
+        }
         (Some(_), false) => bail!("the configuration streams keypoints ([stream]); give no --data"),
         (None, true) => {
             bail!("give --data DIR (a labels.jsonl folder), or a --config with a [stream] table")

@@ -213,3 +213,47 @@ fn the_depth_recipe_trains_and_its_run_needs_depth() {
         wildhand(&["predict", "--keypoints", without.join("labels.jsonl").to_str().unwrap(), "--checkpoint", run.to_str().unwrap(), "--out", d.join("q.jsonl").to_str().unwrap(), "--quiet"]);
     assert!(!ok && err.contains("relative depth"), "{err}");
 }
+
+#[test]
+fn readings_are_seeded_and_the_readings_recipe_trains_on_them() {
+    if !have_models() {
+        return;
+    }
+    let d = tmp("readings");
+    let (a, b) = (d.join("a"), d.join("b"));
+    for o in [&a, &b] {
+        let (ok, out, err) = wildhand(&["synth-readings", "--count", "12", "--seed", "3", "--size", "256", "--out", o.to_str().unwrap()]);
+        assert!(ok, "{err}");
+        assert!(out.starts_with("synth-readings: ") && out.contains("of 12 renders"), "{out}");
+    }
+    let text = std::fs::read_to_string(a.join("labels.jsonl")).unwrap();
+    assert_eq!(text, std::fs::read_to_string(b.join("labels.jsonl")).unwrap(), "the same seed, the same bytes");
+    let n = wildhand_data::stream::Reading::read_all(&a.join("labels.jsonl")).unwrap().len();
+    assert!(n >= 3, "{n} of 12 renders read");
+    // The recipe, pointed at these readings and the shipped weights.
+    let recipe = std::fs::read_to_string(repo().join("configs/net2d_readings.toml")).unwrap();
+    let weights = repo().join("crates/net/weights/net2d.whn");
+    let noise = repo().join("configs/detector_noise.json");
+    let cfg: String = recipe
+        .lines()
+        .map(|l| match l.split(' ').next() {
+            Some("init") => format!("init = {:?}", weights.display().to_string()),
+            Some("readings_file") => format!("readings_file = {:?}", a.join("labels.jsonl").display().to_string()),
+            Some("noise_file") => format!("noise_file = {:?}", noise.display().to_string()),
+            _ => l.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let cfg_path = d.join("readings.toml");
+    std::fs::write(&cfg_path, cfg).unwrap();
+    let run = d.join("run");
+    let (ok, _, err) = wildhand(&["train", "--config", cfg_path.to_str().unwrap(), "--out", run.to_str().unwrap(), "--max-steps", "2", "--batch", "8", "--quiet"]);
+    assert!(ok, "{err}");
+    let data = json(&run.join("data.json"));
+    assert_eq!(data["source"], format!("streamed keypoints and {n} detector readings"));
+    // A readings file that is not one is named.
+    let bad = d.join("bad.toml");
+    std::fs::write(&bad, std::fs::read_to_string(&cfg_path).unwrap().replace(&a.join("labels.jsonl").display().to_string(), &noise.display().to_string())).unwrap();
+    let (ok, _, err) = wildhand(&["train", "--config", bad.to_str().unwrap(), "--out", d.join("bad").to_str().unwrap(), "--max-steps", "1", "--quiet"]);
+    assert!(!ok && err.contains("stream.readings_file") && err.trim().lines().count() == 1, "{err}");
+}

@@ -413,7 +413,8 @@ fn photo_like_renders_and_their_3d_benchmark() {
     assert!(found >= 4, "found {found} of 16 renders (57-59% in the runs above)");
     let rows = r["rows"].as_array().unwrap();
     let names: Vec<&str> = rows.iter().map(|r| r["name"].as_str().unwrap()).collect();
-    assert_eq!(names, ["net", "landmark-world"]);
+    // A row per solver, read as the photo path reads by default (with the depth).
+    assert_eq!(names, ["net+depth", "landmark-world"]);
     // The landmark model's world landmarks are Google's to improve: 50-72 mm root-aligned
     // median and 20-22 mm PA-MPJPE on these renders (seeds 4242 and 31), so their bounds
     // only hold them to a hand's frame (every joint at the wrist: 75 mm and more).

@@ -7,9 +7,9 @@
 //! output's `[-0.5, size - 0.5)`, so `u' = (u - x0) size / side - 0.5`.
 
 use crate::{K, Sample};
-use wildhand_model::mirror::Mirror;
 use image::RgbImage;
 pub use wildhand_model::camera::CROP_SCALE;
+use wildhand_model::mirror::Mirror;
 
 /// Crop settings.
 #[derive(Clone, Copy, Debug, PartialEq)]

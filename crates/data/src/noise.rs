@@ -251,11 +251,9 @@ pub fn centred(v: &[f64; K]) -> [f64; K] {
 impl DepthNoise {
     /// Checks the lengths and that every number is finite and in range.
     pub fn validate(&self) -> Result<(), Error> {
-        for (name, count, ok, expected) in [
-            ("slope", self.slope.len(), self.slope.len() >= 2, "at least 2"),
-            ("bias", self.bias.len(), self.bias.len() == K, "21"),
-            ("joint", self.joint.len(), self.joint.len() == K, "21"),
-        ] {
+        for (name, count, ok, expected) in
+            [("slope", self.slope.len(), self.slope.len() >= 2, "at least 2"), ("bias", self.bias.len(), self.bias.len() == K, "21"), ("joint", self.joint.len(), self.joint.len() == K, "21")]
+        {
             if !ok {
                 return Err(Error::Count { name, count, expected });
             }

@@ -45,6 +45,21 @@ pub struct StreamOptions {
     /// A noise file to read into `noise` (relative to the configuration file).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub noise_file: Option<String>,
+    /// The detector's readings of photo-like renders to mix in (`wildhand synth-readings`'
+    /// `labels.jsonl`; relative to the configuration file, which a run's own configuration
+    /// records resolved).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub readings_file: Option<String>,
+    /// The share of each batch drawn from those readings (0: the stream alone).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub readings_share: f64,
+    /// A reading is turned in the image plane by up to this many degrees either way.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub readings_turn_deg: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl Default for StreamOptions {
@@ -58,6 +73,9 @@ impl Default for StreamOptions {
             noise_gain: 1.0,
             noise: KeypointNoise::default(),
             noise_file: None,
+            readings_file: None,
+            readings_share: 0.0,
+            readings_turn_deg: 0.0,
         }
     }
 }
@@ -74,6 +92,8 @@ impl StreamOptions {
             ("left_share", self.left_share, UNIT),
             ("crop_scale", self.crop_scale, (1.0, 10.0, "in [1, 10]")),
             ("noise_gain", self.noise_gain, TEN),
+            ("readings_share", self.readings_share, UNIT),
+            ("readings_turn_deg", self.readings_turn_deg, (0.0, 180.0, "in [0, 180]")),
         ] {
             if !(v.is_finite() && v >= lo && v <= hi) {
                 return Err(crate::Error::Range { name: format!("stream.{name}"), expected, value: v });
@@ -245,4 +265,87 @@ impl From<ViewSample> for crate::labels::LabelLine {
             ..Default::default()
         }
     }
+}
+
+/// A detector's reading of a rendered hand, ready to train on (a line of `wildhand
+/// synth-readings`' `labels.jsonl`): what the network reads, in the right model's frame
+/// (image pixels), and the truth in the same frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reading {
+    /// The keypoints the network reads.
+    pub observed: [[f64; 2]; K],
+    /// Their confidences.
+    pub confidence: [f64; K],
+    /// The relative depth it reads (pixels, about the mean).
+    pub depth: [f64; K],
+    /// The true keypoints, where the network's weak-perspective camera should draw them.
+    pub truth2d: [[f64; 2]; K],
+    /// The true `R J` (metres), the camera's axes.
+    pub joints3d: [[f64; 3]; K],
+}
+
+impl Reading {
+    /// The reading of a labels line; `None` names what it lacks.
+    pub fn from_line(l: &crate::labels::LabelLine) -> std::result::Result<Reading, &'static str> {
+        fn arr<T: Copy, const N: usize>(v: Option<&Vec<T>>, what: &'static str) -> std::result::Result<[T; N], &'static str> {
+            v.and_then(|v| <[T; N]>::try_from(v.as_slice()).ok()).ok_or(what)
+        }
+        let r = Reading {
+            observed: arr(l.joints2d.as_ref(), "no 21 'joints2d'")?,
+            confidence: arr(l.visible.as_ref(), "no 21 'visible'")?,
+            depth: arr(l.depth.as_ref(), "no 21 'depth'")?,
+            truth2d: arr(l.truth2d.as_ref(), "no 21 'truth2d'")?,
+            joints3d: arr(l.joints3d.as_ref(), "no 21 'joints3d'")?,
+        };
+        let finite = r.observed.iter().chain(&r.truth2d).flatten().chain(&r.confidence).chain(&r.depth).chain(r.joints3d.iter().flatten()).all(|x| x.is_finite());
+        if !finite {
+            return Err("a value that is not finite");
+        }
+        Ok(r)
+    }
+
+    /// Reads a readings file (every line must be a reading, named by line when not).
+    pub fn read_all(path: &std::path::Path) -> crate::Result<Vec<Reading>> {
+        let lines = crate::labels::read(path)?;
+        lines.iter().map(|(n, l)| Reading::from_line(l).map_err(|e| crate::Error::line(path, n + 1, e))).collect()
+    }
+
+    /// The reading turned by `angle` (radians) in the image plane about its keypoints'
+    /// mean, and cropped to `size` pixels as inference crops it (`scale` times the box):
+    /// the keypoints, depth and 2D truth in crop pixels, the 3D truth turned about the
+    /// camera's axis to match. `None` with fewer than two confident keypoints.
+    pub fn sample(&self, angle: f64, scale: f64, size: u32) -> Option<ReadingSample> {
+        let n = self.observed.len() as f64;
+        let c = self.observed.iter().fold([0.0; 2], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
+        let (co, si) = (angle.cos(), angle.sin());
+        let turn = |p: &[f64; 2]| {
+            let (u, v) = (p[0] - c[0], p[1] - c[1]);
+            [c[0] + co * u - si * v, c[1] + si * u + co * v]
+        };
+        let observed: Vec<[f64; 2]> = self.observed.iter().map(turn).collect();
+        let w = crop_of(&observed, &self.confidence, false, scale, size)?;
+        Some(ReadingSample {
+            observed: observed.iter().map(|p| w.map(*p)).collect(),
+            confidence: self.confidence.to_vec(),
+            depth: self.depth.iter().map(|z| z * w.k).collect(),
+            joints2d: self.truth2d.iter().map(|p| w.map(turn(p))).collect(),
+            joints3d: self.joints3d.iter().map(|p| [co * p[0] - si * p[1], si * p[0] + co * p[1], p[2]]).collect(),
+        })
+    }
+}
+
+/// A reading as the network trains on it (see [`Reading::sample`]): no parameters, only
+/// the truth's keypoints.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReadingSample {
+    /// What the network reads, crop pixels.
+    pub observed: Vec<[f64; 2]>,
+    /// Their confidences.
+    pub confidence: Vec<f64>,
+    /// The relative depth, crop pixels.
+    pub depth: Vec<f64>,
+    /// The true keypoints, crop pixels.
+    pub joints2d: Vec<[f64; 2]>,
+    /// The true `R J`, metres.
+    pub joints3d: Vec<[f64; 3]>,
 }

@@ -162,3 +162,70 @@ fn the_same_seed_gives_the_same_sample_and_left_hands_are_mirrors() {
         assert!((l.joints3d[i][0] + r.joints3d[i][0]).abs() < 1e-12);
     }
 }
+
+/// A reading built from a weak-perspective hand: observed = truth2d = `s (R J)_xy + t`.
+fn weak_reading(seed: u64) -> wildhand_data::stream::Reading {
+    let model = HandModel::new(wildhand_model::builtin::builtin_right().clone()).unwrap();
+    let v = wildhand_data::stream::view_sample(&model, &StreamOptions { left_share: 0.0, ..Default::default() }, 10, seed).unwrap();
+    wildhand_data::stream::Reading { observed: v.joints2d, confidence: [1.0; 21], depth: std::array::from_fn(|i| v.s * v.joints3d[i][2]), truth2d: v.joints2d, joints3d: v.joints3d }
+}
+
+#[test]
+fn a_turned_reading_keeps_its_2d_truth_the_image_of_its_3d_truth() {
+    for (seed, angle) in [(3u64, 0.0), (4, 0.4), (5, -2.5), (6, 3.1)] {
+        let r = weak_reading(seed);
+        let s = r.sample(angle, 2.2, 64).unwrap();
+        // The crop's 2D truth is `k (R' J)_xy + t'` for the turned 3D truth: one scale and
+        // one shift for all 21 points (weak perspective after the turn about the camera axis).
+        let (a, b) = (&s.joints3d, &s.joints2d);
+        let k = (b[9][0] - b[0][0]) / (a[9][0] - a[0][0]);
+        let t = [b[0][0] - k * a[0][0], b[0][1] - k * a[0][1]];
+        for i in 0..21 {
+            for d in 0..2 {
+                assert!((k * a[i][d] + t[d] - b[i][d]).abs() < 1e-6, "seed {seed}, joint {i}: {} against {}", k * a[i][d] + t[d], b[i][d]);
+            }
+        }
+        // The turn keeps lengths and depths; the observed points sit in the crop, and are
+        // the 2D truth here; the depth scales with the crop.
+        for i in 0..21 {
+            assert!((s.joints3d[i][2] - r.joints3d[i][2]).abs() < 1e-12);
+            let (l0, l1) = (r.joints3d[i][0].hypot(r.joints3d[i][1]), s.joints3d[i][0].hypot(s.joints3d[i][1]));
+            assert!((l0 - l1).abs() < 1e-12);
+            assert!(s.observed[i].iter().all(|x| (0.0..64.0).contains(x)), "{:?}", s.observed[i]);
+            assert!((s.observed[i][0] - b[i][0]).abs() < 1e-9);
+        }
+        let dist = |p: &[f64; 2], q: &[f64; 2]| (p[0] - q[0]).hypot(p[1] - q[1]);
+        let zoom = dist(&b[9], &b[0]) / dist(&r.truth2d[9], &r.truth2d[0]);
+        for i in 0..21 {
+            assert!((s.depth[i] - zoom * r.depth[i]).abs() < 1e-9 * (1.0 + r.depth[i].abs()));
+        }
+    }
+}
+
+#[test]
+fn readings_lines_are_refused_by_what_they_lack() {
+    let r = weak_reading(7);
+    let line = wildhand_data::labels::LabelLine {
+        joints2d: Some(r.observed.to_vec()),
+        visible: Some(r.confidence.to_vec()),
+        depth: Some(r.depth.to_vec()),
+        truth2d: Some(r.truth2d.to_vec()),
+        joints3d: Some(r.joints3d.to_vec()),
+        ..Default::default()
+    };
+    assert_eq!(wildhand_data::stream::Reading::from_line(&line).unwrap(), r);
+    let e = wildhand_data::stream::Reading::from_line(&wildhand_data::labels::LabelLine { depth: None, ..line.clone() }).unwrap_err();
+    assert!(e.contains("'depth'"), "{e}");
+    let e = wildhand_data::stream::Reading::from_line(&wildhand_data::labels::LabelLine { truth2d: Some(vec![[0.0; 2]; 20]), ..line.clone() }).unwrap_err();
+    assert!(e.contains("'truth2d'"), "{e}");
+    let mut bad = line.clone();
+    bad.depth.as_mut().unwrap()[3] = f64::NAN;
+    assert!(wildhand_data::stream::Reading::from_line(&bad).is_err());
+    // A file names its bad line.
+    let dir = std::env::temp_dir().join(format!("wildhand-readings-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("labels.jsonl");
+    std::fs::write(&f, format!("{}\n{}\n", serde_json::to_string(&line).unwrap(), serde_json::to_string(&bad).unwrap())).unwrap();
+    let e = wildhand_data::stream::Reading::read_all(&f).unwrap_err().to_string();
+    assert!(e.contains("line 2"), "{e}");
+}

@@ -100,7 +100,15 @@ pub fn case_error(case: &Case, joints2d: &[[f64; 2]], joints3d: &[[f64; 3]], rot
 /// and free of self-penetration (measured by that anatomy) are kept. `observe` may replace
 /// a kept case's observation (with a detector's noise model), drawing from the same
 /// generator.
-pub fn draw(model: &HandModel<f64>, cfg: &PoseConfig, opt: &CaseOptions, count: usize, plausible: Option<&Anatomy>, rng: &mut SplitMix64, mut observe: impl FnMut(&mut Case, &mut SplitMix64)) -> Vec<Case> {
+pub fn draw(
+    model: &HandModel<f64>,
+    cfg: &PoseConfig,
+    opt: &CaseOptions,
+    count: usize,
+    plausible: Option<&Anatomy>,
+    rng: &mut SplitMix64,
+    mut observe: impl FnMut(&mut Case, &mut SplitMix64),
+) -> Vec<Case> {
     let mut cases = Vec::with_capacity(count);
     while cases.len() < count {
         let mut c = case(model, cfg, opt, rng);

@@ -210,6 +210,11 @@ pub struct TrainConfig {
     /// Streaming keypoint samples instead of data folders (the 2D-input network's data).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stream: Option<StreamOptions>,
+    /// A weights file (`.whn`) whose encoder a fresh run starts from instead of seeded
+    /// weights, for the same `[net]` (relative to the configuration file, which a run's own
+    /// configuration records resolved). A resumed run goes on from its checkpoint.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub init: Option<String>,
 }
 
 impl TrainConfig {
@@ -238,6 +243,9 @@ impl TrainConfig {
         }
         if let Some(s) = &self.stream {
             s.validate().map_err(Error::Stream)?;
+            if s.readings_share > 0.0 && s.readings_file.is_none() {
+                return Err(Error::NoReadings);
+            }
             if matches!(n.input, InputName::Rgb | InputName::RgbAnd2d) {
                 return Err(Error::StreamInput);
             }

@@ -19,7 +19,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use wildhand_data::augment::{Affine, jitter};
-use wildhand_data::stream::StreamOptions;
+use wildhand_data::stream::{Reading, ReadingSample, StreamOptions};
 use wildhand_model::HandModel;
 use wildhand_model::rng::SplitMix64;
 
@@ -27,12 +27,15 @@ use wildhand_model::rng::SplitMix64;
 pub enum Source {
     /// Labelled folders (`labels.jsonl` with images).
     Folders(TrainSet),
-    /// Keypoint samples streamed from the hand model.
+    /// Keypoint samples streamed from the hand model, with the detector's readings of
+    /// renders mixed in at `options.readings_share`.
     Stream {
         /// The model the samples pose.
         model: Box<HandModel<f64>>,
         /// How they are drawn.
         options: Box<StreamOptions>,
+        /// The readings (`options.readings_file`, read).
+        readings: Vec<Reading>,
     },
 }
 
@@ -41,6 +44,7 @@ impl Source {
     pub fn describe(&self) -> String {
         match self {
             Source::Folders(set) => format!("{} samples", set.len()),
+            Source::Stream { readings, .. } if !readings.is_empty() => format!("streamed keypoints and {} detector readings", readings.len()),
             Source::Stream { .. } => "streamed keypoints".into(),
         }
     }
@@ -69,7 +73,15 @@ impl Source {
                     eat(&it.visible.iter().map(|&v| v as u8).collect::<Vec<_>>());
                 }
             }
-            Source::Stream { options, .. } => eat(serde_json::to_string(options).unwrap_or_default().as_bytes()),
+            Source::Stream { options, readings, .. } => {
+                eat(serde_json::to_string(options).unwrap_or_default().as_bytes());
+                // A stream without readings keeps the fingerprint it always had.
+                for r in readings {
+                    for x in r.observed.iter().chain(&r.truth2d).flatten().chain(&r.confidence).chain(&r.depth).chain(r.joints3d.iter().flatten()) {
+                        eat(&x.to_le_bytes());
+                    }
+                }
+            }
         }
         format!("{h:016x}")
     }
@@ -323,7 +335,7 @@ pub fn indices(len: usize, batch: usize, seed: u64, step: u64) -> Vec<usize> {
 pub fn build_batch(source: &Source, cfg: &TrainConfig, step: u64) -> Result<HostBatch, crate::Error> {
     match source {
         Source::Folders(set) => folder_batch(set, cfg, step),
-        Source::Stream { model, options } => stream_batch(model, options, cfg, step),
+        Source::Stream { model, options, readings } => stream_batch(model, options, readings, cfg, step),
     }
 }
 
@@ -345,13 +357,32 @@ pub fn keypoint_input(points: &[[f64; 2]], confidence: &[f64], depth: Option<&[f
     }
 }
 
+/// How many of a batch of `b` come from the readings at `share` (none without readings).
+pub fn readings_in_batch(b: usize, share: f64, readings: usize) -> usize {
+    if readings == 0 { 0 } else { ((b as f64 * share).round() as usize).min(b) }
+}
+
 /// A batch of streamed keypoint samples, drawn in parallel: every sample has its truth
-/// (2D, 3D, v), no masks.
-pub fn stream_batch(model: &HandModel<f64>, opt: &StreamOptions, cfg: &TrainConfig, step: u64) -> Result<HostBatch, crate::Error> {
+/// (2D, 3D, v), no masks. The first [`readings_in_batch`] come from `readings` instead
+/// (drawn in the run's seeded order, each turned in the image plane by a seeded angle),
+/// with 2D and 3D truth but no parameters.
+pub fn stream_batch(model: &HandModel<f64>, opt: &StreamOptions, readings: &[Reading], cfg: &TrainConfig, step: u64) -> Result<HostBatch, crate::Error> {
     let b = cfg.optim.batch;
     let n = &cfg.net;
     let enc = n.encoder();
-    let samples: Vec<wildhand_data::stream::StreamSample> = (0..b as u64)
+    let nr = readings_in_batch(b, opt.readings_share, readings.len());
+    let picked = if nr > 0 { indices(readings.len(), nr, cfg.optim.seed ^ 0x4EAD, step) } else { vec![] };
+    let turn = opt.readings_turn_deg.to_radians();
+    let read: Vec<ReadingSample> = picked
+        .par_iter()
+        .enumerate()
+        .map(|(k, &i)| {
+            let mut rng = SplitMix64::new(wildhand_model::rng::image_seed(cfg.optim.seed ^ 0x4EAD_7E5D, step * b as u64 + k as u64));
+            let angle = rng.range(-turn, turn);
+            readings[i].sample(angle, opt.crop_scale, n.size as u32).ok_or(crate::Error::NoStreamSample)
+        })
+        .collect::<Result<_, _>>()?;
+    let samples: Vec<wildhand_data::stream::StreamSample> = (nr as u64..b as u64)
         .into_par_iter()
         .map(|k| {
             let base = stream_seed(cfg.optim.seed, step * b as u64 + k);
@@ -366,6 +397,17 @@ pub fn stream_batch(model: &HandModel<f64>, opt: &StreamOptions, cfg: &TrainConf
         })
         .collect::<Result<_, _>>()?;
     let mut hb = HostBatch::empty(b, &enc, n.size);
+    let np = 16 + n.pose_components;
+    for r in read {
+        hb.input.extend(keypoint_input(&r.observed, &r.confidence, Some(&r.depth), enc.input, n.size, n.heatmap_sigma));
+        hb.joints2d.extend(r.joints2d.iter().flat_map(|p| [p[0] as f32, p[1] as f32]));
+        hb.visible.extend(std::iter::repeat_n(1.0, 21));
+        hb.joints3d.extend(r.joints3d.iter().flat_map(|p| p.map(|x| x as f32)));
+        hb.has3d.push(1.0);
+        hb.has_mask.push(0.0);
+        hb.params.extend(std::iter::repeat_n(0.0, np));
+        hb.has_params.push(0.0);
+    }
     for s in samples {
         if enc.input == InputMode::KeypointsDepth && s.depth.is_none() {
             return Err(crate::Error::StreamDepth);

@@ -151,6 +151,15 @@ pub enum Error {
     /// names the setting).
     #[error("{0}")]
     Stream(#[source] wildhand_data::Error),
+    /// A `[stream]` that mixes in readings without naming their file.
+    #[error("stream.readings_share is above 0 but no stream.readings_file is given")]
+    NoReadings,
+    /// A run started from a weights file made for another network.
+    #[error("{path}: its network ([net]) is not this run's, so its weights cannot start it")]
+    InitNet {
+        /// The weights file.
+        path: std::path::PathBuf,
+    },
     /// More pretraining steps than steps.
     #[error("optim.pretrain_steps ({pretrain_steps}) is more than optim.steps ({steps})")]
     PretrainSteps {

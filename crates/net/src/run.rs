@@ -117,6 +117,14 @@ pub fn train(model: &ManoData, set: Source, cfg: &TrainConfig, out: &Path, resum
     trainer.weights = cfg.loss.weights();
     trainer.wparams = cfg.loss.wparams;
     let start = if resume && ckpt.exists() { trainer.load_checkpoint(&ckpt)? } else { 0 };
+    if let (0, Some(init)) = (start, &cfg.init) {
+        let path = Path::new(init);
+        let w = crate::weights::read(path)?;
+        if w.config.net != cfg.net {
+            return Err(crate::Error::InitNet { path: path.to_path_buf() });
+        }
+        trainer.load_weights(&w.record, path)?;
+    }
     trainer.lr = cfg.optim.lr;
     let log_path = out.join("log.jsonl");
     if start == 0 {

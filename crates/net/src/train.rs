@@ -135,6 +135,15 @@ impl Trainer {
         (j2, j3, pv)
     }
 
+    /// Replaces the encoder's weights with a weights file's record (`path` names it in
+    /// errors); the optimiser's state is untouched.
+    pub fn load_weights(&mut self, record: &[u8], path: &std::path::Path) -> Result<(), crate::Error> {
+        if let Some(enc) = self.encoder.take() {
+            self.encoder = Some(crate::checkpoint::load_weights(enc, record, path)?);
+        }
+        Ok(())
+    }
+
     /// Writes the encoder's weights, the optimiser's state and the step count to `path`
     /// (through a temporary file and a rename).
     pub fn save_checkpoint(&self, path: &std::path::Path, step: u64) -> Result<(), crate::Error> {

@@ -32,10 +32,10 @@ static SHIPPED_DEPTH_ALIGNED: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(
 pub static SHIPPED_DEPTH: &[u8] = &SHIPPED_DEPTH_ALIGNED.0;
 
 /// The SHA-256 of `crates/net/weights/net_depth.whn` as committed.
-pub const SHIPPED_DEPTH_SHA256: &str = "cdbaf811889e8ec93defdb55aac100dd5ec75d729a98d39153c3aaa602141803";
+pub const SHIPPED_DEPTH_SHA256: &str = "14088265be42514464e0083ba32a67b6f9b481d7da769da6f23c27670eebc9b4";
 
 /// The SHA-256 of `crates/net/weights/net2d.whn` as committed.
-pub const SHIPPED_SHA256: &str = "399eb736d65ab1a7f88cacb065660488b2ce81ae6939a4164fcca95fb6ac167a";
+pub const SHIPPED_SHA256: &str = "fb64cb36a765f90dbf5fbda09fb040a9617f7d98fabfc6446aab9a249f4f7089";
 
 /// A weights file, read.
 #[derive(Clone, Debug)]

@@ -2,6 +2,9 @@
 //! augmented labels stay consistent with the augmented parameters, and a run stopped and
 //! resumed logs bit-identical losses to one that ran straight through.
 
+mod common;
+use common::tiny_stream;
+
 use burn::tensor::Device;
 use std::path::{Path, PathBuf};
 use wildhand_model::{HandModel, builtin};
@@ -130,36 +133,12 @@ fn a_resumed_run_logs_the_same_losses() {
     assert!(e.contains("config.json"), "{e}");
 }
 
-fn tiny_stream() -> TrainConfig {
-    let mut c = TrainConfig::default();
-    c.net.depth = DepthName::Mlp;
-    c.net.input = wildhand_net::config::InputName::Keypoints;
-    c.net.rotation = wildhand_net::config::RotationName::SixD;
-    c.net.width = 32;
-    c.net.blocks = 2;
-    c.net.size = 64;
-    c.loss.w3d = 1e4;
-    c.loss.w2d = 0.1;
-    c.loss.wmask = 0.0;
-    c.loss.wreg = 0.0;
-    c.optim.batch = 32;
-    c.optim.steps = 60;
-    c.optim.pretrain_steps = 60;
-    c.optim.lr = 1e-3;
-    c.optim.lr_end = Some(1e-4);
-    c.optim.weight_decay = 0.0;
-    c.optim.checkpoint_every = 20;
-    c.optim.seed = 9;
-    c.stream = Some(wildhand_data::stream::StreamOptions::default());
-    c
-}
-
 #[test]
 fn a_streamed_keypoint_run_learns_resumes_exactly_and_its_batches_carry_the_truth() {
     let data = builtin::builtin_right().clone();
     let model = HandModel::<f64>::new(data.clone()).unwrap();
     let cfg = tiny_stream();
-    let src = || Source::Stream { model: Box::new(model.clone()), options: Box::new(cfg.stream.clone().unwrap()) };
+    let src = || Source::Stream { model: Box::new(model.clone()), options: Box::new(cfg.stream.clone().unwrap()), readings: vec![] };
     // A batch: v decodes onto its own 2D and 3D keypoints; no masks; the same step, the same bytes.
     let b = build_batch(&src(), &cfg, 5).unwrap();
     assert_eq!(b, build_batch(&src(), &cfg, 5).unwrap());

@@ -2,21 +2,17 @@
 //! guards the shipped file, damaged files are refused by name, and the shipped network
 //! reads keypoints and answers in their frame.
 
+mod common;
+
 use burn::module::Module;
 use wildhand_model::builtin;
-use wildhand_net::config::{DepthName, InputName, RotationName, TrainConfig};
+use wildhand_net::config::TrainConfig;
 use wildhand_net::encoder::Encoder;
 use wildhand_net::predict::Predictor;
 use wildhand_net::weights::{self, from_bytes, sha256_hex, to_bytes};
 
 fn tiny() -> TrainConfig {
-    let mut c = TrainConfig::default();
-    c.net.depth = DepthName::Mlp;
-    c.net.input = InputName::Keypoints;
-    c.net.rotation = RotationName::SixD;
-    c.net.width = 8;
-    c.net.blocks = 1;
-    c.net.size = 64;
+    let mut c = common::tiny_mlp(8, 1);
     c.optim.seed = 3;
     c
 }

@@ -16,9 +16,9 @@ use wildhand_model::PoseConfig;
 use wildhand_model::anatomy::{Anatomy, Plausibility, Thresholds};
 use wildhand_model::camera::{FacingView, Pinhole, WeakPerspective, place};
 use wildhand_model::data::mirror_axis_angle;
-use wildhand_model::mirror::Mirror;
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::mesh_io::Mesh;
+use wildhand_model::mirror::Mirror;
 use wildhand_model::rotation::{log_map, mat_mul, mat_vec, rodrigues};
 
 /// A similarity of the plane that takes a solver's frame into the image's:

@@ -18,6 +18,7 @@ pub mod noise;
 pub mod photo;
 pub mod photos3d;
 pub mod predict;
+pub mod readings;
 pub mod reconstruct;
 pub mod solve;
 

@@ -25,8 +25,10 @@ pub enum Solver {
     NetFit,
 }
 
-/// The inputs a photo's hands are read with unless told.
-pub const DEFAULT_INPUTS: Inputs = Inputs::TwoD;
+/// The inputs a photo's hands are read with unless told: with the landmark model's relative
+/// depth, which both networks' training on the detector's own readings made the better 3D
+/// on photo-like renders (a hand without depth, from a keypoint file, is read in 2D).
+pub const DEFAULT_INPUTS: Inputs = Inputs::Depth;
 
 /// The stages a reconstruction runs: the model, the fit (for `fit` and `net-fit`) and the
 /// network (for `net` and `net-fit`).
@@ -321,35 +323,8 @@ impl Stages<'_> {
     /// loaded, or the view or the solve fails.
     fn solve_facing(&self, k: &Keypoints2d, rec: &HandRecord, camera: &Pinhole) -> Option<(HandRecord, FacingView)> {
         self.net.as_ref()?;
-        let view = FacingView::towards(camera, &k.points, &k.confidence)?;
-        // A weak-perspective solve reads an off-axis hand as the facing camera sees it, so
-        // `rec`'s depths are already the facing view's; its scale is the image's, which the
-        // turn magnifies or shrinks by the ratio of the keypoints' spreads.
-        let z: Vec<f64> = rec.joints3d.iter().map(|p| p[2]).collect();
-        let mean = z.iter().sum::<f64>() / z.len().max(1) as f64;
-        let turned: Vec<[f64; 2]> = k.points.iter().map(|p| view.point(p)).collect::<Option<_>>()?;
-        let spread = |q: &[[f64; 2]]| {
-            let w: Vec<(&[f64; 2], &f64)> = q.iter().zip(&k.confidence).filter(|(_, c)| **c > 0.0).collect();
-            let n = w.len().max(1) as f64;
-            let c = w.iter().fold([0.0; 2], |a, (p, _)| [a[0] + p[0] / n, a[1] + p[1] / n]);
-            (w.iter().map(|(p, _)| (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sum::<f64>() / n).sqrt()
-        };
-        let depth = camera.focal / (rec.s * spread(&turned) / spread(&k.points));
-        // A joint nearer than a tenth of the hand's depth is no hand a camera sees whole.
-        if !(depth.is_finite() && depth > 0.0) || z.len() != k.points.len() || z.iter().any(|d| depth + d - mean < 0.1 * depth) {
-            return None;
-        }
-        let mut points = k.points;
-        for ((p, q), d) in points.iter_mut().zip(&turned).zip(&z) {
-            *p = view.to_weak(q, d - mean, depth);
-        }
-        // The network reads the facing keypoints: in 3D it is the better reading (the
-        // solver's is kept for the image's 2D record).
-        // The relative depth is in the image's pixels, which the turn scales as it scales
-        // the spread.
-        let ratio = spread(&turned) / spread(&k.points);
-        let depth_px = k.depth.map(|d| d.map(|z| z * ratio));
-        let solved = self.solve(&Keypoints2d { points, depth: depth_px, ..k.clone() }, Solver::Net).ok()?;
+        let (facing, view) = facing_keypoints(k, rec, camera)?;
+        let solved = self.solve(&facing, Solver::Net).ok()?;
         // Its place must be in front of the camera.
         let (rc, t) = view.place(&solved.weak(), &solved.joints3d);
         let ahead = solved.joints3d.iter().all(|p| wildhand_model::rotation::mat_vec(&rc, p)[2] + t[2] > 0.0);
@@ -536,4 +511,39 @@ pub fn pictures(img: &image::RgbImage, scene: &Scene, model_faces: &[[u32; 3]], 
         }
     }
     rayon::join(|| hands_overlay(img, &drawn, 0.3, size), || hands_views(img, &rows, (size / 2).max(64)))
+}
+
+/// The keypoints `k` as the camera turned to face the hand sees them, where weak
+/// perspective would draw them at the depths that `rec` (solved from `k`) gives them
+/// ([`FacingView::to_weak`]), with the relative depth scaled as the turn scales the
+/// keypoints' spread; and the view. These are what the network reads to place a hand
+/// ([`Stages::place`]). `None` when the view cannot be made, or a joint would lie nearer
+/// than a tenth of the hand's depth (no hand a camera sees whole).
+pub fn facing_keypoints(k: &Keypoints2d, rec: &HandRecord, camera: &Pinhole) -> Option<(Keypoints2d, FacingView)> {
+    let view = FacingView::towards(camera, &k.points, &k.confidence)?;
+    // A weak-perspective solve reads an off-axis hand as the facing camera sees it, so
+    // `rec`'s depths are already the facing view's; its scale is the image's, which the
+    // turn magnifies or shrinks by the ratio of the keypoints' spreads.
+    let z: Vec<f64> = rec.joints3d.iter().map(|p| p[2]).collect();
+    let mean = z.iter().sum::<f64>() / z.len().max(1) as f64;
+    let turned: Vec<[f64; 2]> = k.points.iter().map(|p| view.point(p)).collect::<Option<_>>()?;
+    let spread = |q: &[[f64; 2]]| {
+        let w: Vec<(&[f64; 2], &f64)> = q.iter().zip(&k.confidence).filter(|(_, c)| **c > 0.0).collect();
+        let n = w.len().max(1) as f64;
+        let c = w.iter().fold([0.0; 2], |a, (p, _)| [a[0] + p[0] / n, a[1] + p[1] / n]);
+        (w.iter().map(|(p, _)| (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sum::<f64>() / n).sqrt()
+    };
+    let ratio = spread(&turned) / spread(&k.points);
+    let depth = camera.focal / (rec.s * ratio);
+    if !(depth.is_finite() && depth > 0.0) || z.len() != k.points.len() || z.iter().any(|d| depth + d - mean < 0.1 * depth) {
+        return None;
+    }
+    let mut points = k.points;
+    for ((p, q), d) in points.iter_mut().zip(&turned).zip(&z) {
+        *p = view.to_weak(q, d - mean, depth);
+    }
+    // The relative depth is in the image's pixels, which the turn scales as it scales the
+    // spread.
+    let depth_px = k.depth.map(|d| d.map(|z| z * ratio));
+    Some((Keypoints2d { points, depth: depth_px, ..k.clone() }, view))
 }
