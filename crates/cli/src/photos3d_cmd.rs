@@ -113,7 +113,8 @@ pub fn bench_photos3d(a: BenchPhotos3dArgs) -> Result<()> {
         None => vec![],
     };
     let sides = wildhand_pipeline::photos3d::photo_sides(&stages, &det, &annotated, (wildhand_pipeline::reconstruct::Solver::NetFit, inputs), a.detector.tiles)?;
-    let r = wildhand_pipeline::photos3d::run(&stages, &det, &model, &bg, &opt, a.count, a.seed, &ways, a.detector.tiles, &|| bar.inc(1))?;
+    let set = wildhand_render::photo::RenderSet { model: &model, backgrounds: &bg, options: &opt, count: a.count, seed: a.seed };
+    let r = wildhand_pipeline::photos3d::run(&stages, &det, &set, &ways, a.detector.tiles, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let r = wildhand_pipeline::photos3d::Report { photos: sides, ..r };
     if !a.report.finish(a.out.as_deref(), &r)? {

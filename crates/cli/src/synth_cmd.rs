@@ -210,7 +210,8 @@ pub fn synth_readings(a: SynthReadingsArgs) -> Result<()> {
     let opt = wildhand_render::photo::PhotoOptions::photo_like(a.size);
     let bar = if a.report.quiet || a.report.json { ProgressBar::hidden() } else { ProgressBar::new(a.count as u64) };
     bar.set_style(ProgressStyle::with_template("synth-readings [{bar:30}] {pos}/{len} {per_sec} eta {eta}")?.progress_chars("=> "));
-    let lines = wildhand_pipeline::readings::readings(&stages, &det, &model, &bg, &opt, a.count, a.seed, a.detector.tiles, &|_| bar.inc(1))?;
+    let set = wildhand_render::photo::RenderSet { model: &model, backgrounds: &bg, options: &opt, count: a.count, seed: a.seed };
+    let lines = wildhand_pipeline::readings::readings(&stages, &det, &set, a.detector.tiles, &|_| bar.inc(1))?;
     bar.finish_and_clear();
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
     let labels = a.out.join("labels.jsonl");

@@ -15,10 +15,7 @@ use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use wildhand_detect::Detector;
 use wildhand_eval::freihand::{align_w_scale, fscore};
-use wildhand_model::HandModel;
-use wildhand_model::rng::image_seed;
-use wildhand_render::photo::{Photo, PhotoOptions, hand_photo};
-use wildhand_render::synth::Backgrounds;
+use wildhand_render::photo::{Photo, RenderSet};
 
 type P3 = [f64; 3];
 
@@ -329,24 +326,13 @@ pub fn photo_sides(stages: &Stages<'_>, det: &Detector, photos: &[(std::path::Pa
     Ok(out)
 }
 
-/// Draws `count` photo-like renders of `opt` (through a pinhole camera) from `seed`, finds
-/// each render's hand, solves it every way of `ways` at the default camera (a way that
-/// reads depth needs `stages.depth_net`), and scores every way against the truth;
-/// `progress` is called after each render.
-#[allow(clippy::too_many_arguments)]
-pub fn run(
-    stages: &Stages<'_>,
-    det: &Detector,
-    model: &HandModel<f64>,
-    bg: &Backgrounds,
-    opt: &PhotoOptions,
-    count: usize,
-    seed: u64,
-    ways: &[Way],
-    tiles: usize,
-    progress: &dyn Fn(),
-) -> Result<Report> {
-    if opt.focal.is_none() {
+/// Draws the photo-like renders of `set` (through a pinhole camera), finds each render's
+/// hand, solves it every way of `ways` at the default camera (a way that reads depth needs
+/// `stages.depth_net`), and scores every way against the truth; `progress` is called
+/// after each render.
+pub fn run(stages: &Stages<'_>, det: &Detector, set: &RenderSet<'_>, ways: &[Way], tiles: usize, progress: &dyn Fn()) -> Result<Report> {
+    let count = set.count;
+    if set.options.focal.is_none() {
         return Err(Error::Invalid("photos3d needs renders through a pinhole camera (a focal length)".into()));
     }
     if ways.iter().any(|w| w.1 == Inputs::Depth) && stages.depth_net.is_none() {
@@ -354,7 +340,7 @@ pub fn run(
     }
     let (mut scored, mut left) = (vec![], 0);
     for i in 0..count as u64 {
-        let p = hand_photo(model, bg, opt, image_seed(seed, i))?;
+        let p = set.photo(i)?;
         left += p.is_left as usize;
         if let Some(s) = one_photo(stages, det, &p, ways, tiles)? {
             scored.push((i as usize, p.is_left, s));

@@ -11,12 +11,9 @@ use rayon::prelude::*;
 use wildhand_data::K;
 use wildhand_data::labels::LabelLine;
 use wildhand_detect::Detector;
-use wildhand_model::HandModel;
 use wildhand_model::keypoint_file::Keypoints2d;
 use wildhand_model::mirror::Mirror;
-use wildhand_model::rng::image_seed;
-use wildhand_render::photo::{Photo, PhotoOptions, hand_photo};
-use wildhand_render::synth::Backgrounds;
+use wildhand_render::photo::{Photo, RenderSet};
 
 /// `labels.jsonl`'s `source` of a reading.
 pub const SOURCE: &str = "detector-reading";
@@ -65,28 +62,17 @@ pub fn reading_of(stages: &Stages<'_>, found: &Keypoints2d, p: &Photo) -> Result
     }))
 }
 
-/// The readings of `count` renders of `opt` drawn from `seed` (those the detector finds),
-/// in render order, the renders read in parallel; `progress` is told after each render
-/// whether its hand was read.
-#[allow(clippy::too_many_arguments)]
-pub fn readings(
-    stages: &Stages<'_>,
-    det: &Detector,
-    model: &HandModel<f64>,
-    bg: &Backgrounds,
-    opt: &PhotoOptions,
-    count: usize,
-    seed: u64,
-    tiles: usize,
-    progress: &(dyn Fn(bool) + Sync),
-) -> Result<Vec<LabelLine>> {
-    if opt.focal.is_none() {
+/// The readings of the renders of `set` (those the detector finds), in render order, the
+/// renders read in parallel; `progress` is told after each render whether its hand was
+/// read.
+pub fn readings(stages: &Stages<'_>, det: &Detector, set: &RenderSet<'_>, tiles: usize, progress: &(dyn Fn(bool) + Sync)) -> Result<Vec<LabelLine>> {
+    if set.options.focal.is_none() {
         return Err(Error::Invalid("readings need renders through a pinhole camera (a focal length)".into()));
     }
-    let read: Vec<Option<LabelLine>> = (0..count as u64)
+    let read: Vec<Option<LabelLine>> = (0..set.count as u64)
         .into_par_iter()
         .map(|i| {
-            let p = hand_photo(model, bg, opt, image_seed(seed, i))?;
+            let p = set.photo(i)?;
             let r = reading(stages, det, &p, tiles)?;
             progress(r.is_some());
             Ok(r)

@@ -166,6 +166,29 @@ pub fn forearm(joints3d: &[[f64; 3]]) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
     (verts, faces)
 }
 
+/// A seeded set of photo-like renders: photo `i` is [`hand_photo`] of seed
+/// `image_seed(seed, i)`, for `i` below `count` (the benchmarks' and the readings' sets).
+#[derive(Clone, Copy)]
+pub struct RenderSet<'a> {
+    /// The hand model posed.
+    pub model: &'a HandModel<f64>,
+    /// The backgrounds drawn behind.
+    pub backgrounds: &'a Backgrounds,
+    /// How each photo is drawn.
+    pub options: &'a PhotoOptions,
+    /// How many photos.
+    pub count: usize,
+    /// The set's seed.
+    pub seed: u64,
+}
+
+impl RenderSet<'_> {
+    /// Photo `i` of the set.
+    pub fn photo(&self, i: u64) -> Result<Photo> {
+        hand_photo(self.model, self.backgrounds, self.options, wildhand_model::rng::image_seed(self.seed, i))
+    }
+}
+
 /// Renders photo `seed`.
 pub fn hand_photo(model: &HandModel<f64>, bg: &Backgrounds, opt: &PhotoOptions, seed: u64) -> Result<Photo> {
     if opt.width < 16 || opt.height < 16 || opt.width > 8192 || opt.height > 8192 {
