@@ -304,9 +304,13 @@ impl Reading {
         Ok(r)
     }
 
-    /// Reads a readings file (every line must be a reading, named by line when not).
+    /// Reads a readings file (every line must be a reading, named by line when not; a file
+    /// without any is refused, since a run would then quietly train on the stream alone).
     pub fn read_all(path: &std::path::Path) -> crate::Result<Vec<Reading>> {
         let lines = crate::labels::read(path)?;
+        if lines.is_empty() {
+            return Err(crate::Error::file(path, "no readings"));
+        }
         lines.iter().map(|(n, l)| Reading::from_line(l).map_err(|e| crate::Error::line(path, n + 1, e))).collect()
     }
 

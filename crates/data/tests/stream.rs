@@ -228,4 +228,7 @@ fn readings_lines_are_refused_by_what_they_lack() {
     std::fs::write(&f, format!("{}\n{}\n", serde_json::to_string(&line).unwrap(), serde_json::to_string(&bad).unwrap())).unwrap();
     let e = wildhand_data::stream::Reading::read_all(&f).unwrap_err().to_string();
     assert!(e.contains("line 2"), "{e}");
+    std::fs::write(&f, "").unwrap();
+    let e = wildhand_data::stream::Reading::read_all(&f).unwrap_err().to_string();
+    assert!(e.contains("labels.jsonl") && e.contains("no readings"), "{e}");
 }
