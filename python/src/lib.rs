@@ -360,12 +360,9 @@ fn reconstruct(
     let (img, exif, name) = photo(image)?;
     let det = detector(models)?;
     py.detach(|| {
-        let mut s = shared()?.lock().map_err(|_| value_err("a previous call panicked"))?;
-        // The depth network is read the first time a call asks for it; the 2D calls read
-        // hands without their depth whatever the stages hold.
-        if inputs == Inputs::Depth && s.stages.depth_net.is_none() {
-            s.stages.depth_net = Some(wildhand_net::predict::Predictor::shipped_depth(s.stages.model.data()).map_err(value_err)?);
-        }
+        // The shared stages hold both networks (the default reads depth); a 2D call reads
+        // its hands without their depth.
+        let s = shared()?.lock().map_err(|_| value_err("a previous call panicked"))?;
         let scene = wildhand_pipeline::photo::scene(&s.stages, &det, &options, &img, exif, name).map_err(pipeline_err)?;
         // hands.json's own text, byte for byte.
         Ok::<_, PyErr>(serde_json::to_string_pretty(&scene).map_err(value_err)? + "\n")

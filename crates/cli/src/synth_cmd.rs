@@ -9,7 +9,6 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wildhand_data::stream::view_sample;
-use wildhand_io::write_atomic;
 use wildhand_model::HandModel;
 use wildhand_render::synth::{Backgrounds, SynthOptions, write_dataset};
 
@@ -115,16 +114,11 @@ pub fn synth_keypoints(a: SynthKeypointsArgs) -> Result<()> {
     }
     let opt = a.noise.options()?;
     let model = wildhand_model::HandModel::<f64>::new(a.model.load()?)?;
-    let lines: Vec<String> = (0..a.count as u64)
-        .into_par_iter()
-        .map(|i| -> Result<String> {
-            let v = view_sample(&model, &opt, 10, wildhand_net::data::stream_seed(a.seed, i))?;
-            Ok(serde_json::to_string(&wildhand_data::labels::LabelLine::from(v))?)
-        })
-        .collect::<Result<_>>()?;
+    let lines: Vec<wildhand_data::labels::LabelLine> =
+        (0..a.count as u64).into_par_iter().map(|i| view_sample(&model, &opt, 10, wildhand_net::data::stream_seed(a.seed, i)).map(Into::into)).collect::<Result<_, _>>()?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
     let path = a.out.join("labels.jsonl");
-    write_atomic(&path, (lines.join("\n") + "\n").as_bytes())?;
+    wildhand_data::labels::write(&path, &lines)?;
     if a.report.json {
         println!("{}", crate::args::json_of(&KeypointsSummary { count: a.count, out: &path })?);
     } else if !a.report.quiet {
@@ -215,11 +209,7 @@ pub fn synth_readings(a: SynthReadingsArgs) -> Result<()> {
     bar.finish_and_clear();
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
     let labels = a.out.join("labels.jsonl");
-    let mut body = String::new();
-    for l in &lines {
-        body.push_str(&(serde_json::to_string(l)? + "\n"));
-    }
-    write_atomic(&labels, body.as_bytes())?;
+    wildhand_data::labels::write(&labels, &lines)?;
     let secs = t0.elapsed().as_secs_f64();
     if a.report.json {
         println!("{}", crate::args::json_of(&ReadingsSummary { labels: &labels, readings: lines.len(), renders: a.count, seconds: secs })?);

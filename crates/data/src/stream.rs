@@ -285,7 +285,7 @@ pub struct Reading {
 }
 
 impl Reading {
-    /// The reading of a labels line; `None` names what it lacks.
+    /// The reading of a labels line; the error names what it lacks.
     pub fn from_line(l: &crate::labels::LabelLine) -> std::result::Result<Reading, &'static str> {
         fn arr<T: Copy, const N: usize>(v: Option<&Vec<T>>, what: &'static str) -> std::result::Result<[T; N], &'static str> {
             v.and_then(|v| <[T; N]>::try_from(v.as_slice()).ok()).ok_or(what)

@@ -190,11 +190,9 @@ pub fn run(model: &HandModel<f64>, det: &Detector, opt: &DemoOptions, out: &Path
     if opt.count == 0 {
         return Err(crate::Error::Setting("count must be at least 1".into()));
     }
-    let mkdir = |d: &Path| std::fs::create_dir_all(d).map_err(|e| crate::Error::Invalid(format!("{}: cannot create the folder: {e}", d.display())));
-    mkdir(out)?;
+    std::fs::create_dir_all(out).map_err(|e| crate::Error::Invalid(format!("{}: cannot create the folder: {e}", out.display())))?;
     let mut warnings = vec![];
     let main = main_job(opt, model, det, out, page, &mut warnings)?;
-    mkdir(&out.join("meshes"))?;
     // 1. Hands from the pose prior: coefficients ~ N(0, 1) within [-2, 2], as meshes.
     step("posing hands");
     let cfg = PoseConfig::default();
@@ -220,8 +218,6 @@ pub fn run(model: &HandModel<f64>, det: &Detector, opt: &DemoOptions, out: &Path
     // 3 and 4. GrabCut masks from the keypoints, and the 2D fit, for every image.
     step("masking and fitting");
     let fitter = Fitter::new(model, FitOptions::default())?;
-    mkdir(&out.join("masks"))?;
-    mkdir(&out.join("fits"))?;
     let results: Vec<Result<(f64, f64, f64)>> = (0..ds.len())
         .into_par_iter()
         .map(|i| {
@@ -281,9 +277,8 @@ fn main_job(opt: &DemoOptions, model: &HandModel<f64>, det: &Detector, out: &Pat
     let bg = Backgrounds::from_option(opt.backgrounds.as_deref())?;
     let look = wildhand_render::photo::PhotoOptions { width: 960, height: 640, hand_share: (0.3, 0.42), ..Default::default() };
     let near = |h: &wildhand_detect::Hand, truth: &[[f64; 2]; 21]| {
-        let side = wildhand_model::keypoints::tight_box(truth.iter());
         let err = wildhand_eval::mean_error2d(&h.keypoints, truth);
-        err < 0.06 * (side[2] - side[0]).max(side[3] - side[1]) && h.is_left == (model.data().side == wildhand_model::Side::Left)
+        err < 0.06 * wildhand_model::keypoints::box_side(truth) && h.is_left == (model.data().side == wildhand_model::Side::Left)
     };
     let mut chosen = None;
     for k in 0..64u64 {

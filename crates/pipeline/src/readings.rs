@@ -49,12 +49,11 @@ pub fn reading_of(stages: &Stages<'_>, found: &Keypoints2d, p: &Photo) -> Result
     let c = cam.principal;
     let truth2d: Vec<[f64; 2]> = turned.iter().map(|q| [c[0] + cam.focal * q[0] / mean_z, c[1] + cam.focal * q[1] / mean_z]).collect();
     let m = Mirror(p.is_left);
-    let right = |q: [f64; 2]| m.point2(q);
     Ok(Some(LabelLine {
-        joints2d: Some(facing.points.iter().map(|q| right(*q)).collect()),
+        joints2d: Some(facing.points.iter().map(|q| m.point2(*q)).collect()),
         visible: Some(facing.confidence.to_vec()),
         depth: Some(depth.to_vec()),
-        truth2d: Some(truth2d.into_iter().map(right).collect()),
+        truth2d: Some(truth2d.into_iter().map(|q| m.point2(q)).collect()),
         joints3d: Some(p.joints3d.iter().map(|q| m.point3(view.turned(q))).collect()),
         mirrored: Some(p.is_left),
         source: Some(SOURCE.into()),
